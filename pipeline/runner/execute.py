@@ -71,6 +71,7 @@ class RunReport:
 
     run_dir: Path
     stages: list[StageReport]
+    values: dict = field(default_factory=dict)  # stage name -> in-memory result (StageResult.value)
 
     @property
     def failed(self) -> StageReport | None:
@@ -295,7 +296,7 @@ def _run_locked(config, stages, run_dir, order, force, cache_dir, scenario_id, c
         say(f"[{i}/{len(order)}] {name}: {verb} in {seconds:.2f} s "
             f"({len(entry['outputs'])} files, {size / 1024:.0f} KiB, hash {h})")
         _write_manifest(run_dir, config, config_path, hashes, reports, scenario_id)
-    return RunReport(run_dir, reports)
+    return RunReport(run_dir, reports, values)
 
 
 def _write_manifest(run_dir: Path, config: Config, config_path: str | None,

@@ -3,7 +3,7 @@ paper's headline (Pillai et al. 2022, Fig. 3; DESIGN.md, issue 5).
 
 Reference: the MBS contact force and wheel displacement of the exudyn passage.
 Tolerance: the calibrated FE's contact-force RMS error below half the rigid/static FE's.
-Runs the track, mbs and fe stages through the runner (tens of minutes on 2 cores):
+Runs the fe stage through the runner in the session's shared default run (tests/conftest.py):
 validation tier.
 """
 
@@ -14,22 +14,20 @@ import time
 
 import pytest
 
-from pipeline.config import load_config
-from pipeline.runner import pipeline_stages, run_stages
 
-pytestmark = [pytest.mark.validation,
-              pytest.mark.xfail(reason='the whole MBS passage through the turnout is not yet shown to converge and finish in reasonable time (issue 4: until 2026-12-13 Newton stalled in the switch-rail flange contact; the contact-table fix of that day gets through 0.2 s of it); remove when it does', strict=False)]
+from tests.conftest import run_default_stage
+
+pytestmark = pytest.mark.validation
 
 
 @pytest.fixture(scope="module")
-def fe_run(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("fe_default")
-    stages = pipeline_stages()
+def fe_run(default_run):
+    """The fe stage in the session's shared default run (track and mbs are cache hits)."""
     t0 = time.perf_counter()
-    report = run_stages(load_config(), {k: stages[k] for k in ("track", "mbs", "fe")}, run_dir, ["fe"])
+    report = run_default_stage(default_run, "fe")
     fe = next(s for s in report.stages if s.name == "fe")
     print(f"fe stage {fe.status} in {fe.seconds:.1f} s (run {time.perf_counter() - t0:.1f} s)")
-    return run_dir, fe
+    return report.run_dir, fe
 
 
 def test_headline_calibrated_beats_rigid_static(fe_run):

@@ -3,7 +3,6 @@ MBS passage (pipeline.mbs.passage).
 
 Each test names its independent reference and tolerance.
 """
-import dataclasses
 
 import numpy as np
 import pytest
@@ -14,14 +13,12 @@ from pipeline.config import load_config  # noqa: E402
 from pipeline.contact.conicity import contact_half_spacing_m, equivalent_conicity  # noqa: E402
 from pipeline.contact.profiles import s1002  # noqa: E402
 from pipeline.mbs.irregularities import german_psd, track_irregularity  # noqa: E402
-from pipeline.mbs.passage import simulate_passage  # noqa: E402
 from pipeline.mbs.track_coupling import (NoWheelRailForces, attach_flexible_track,  # noqa: E402
                                          solve_static_sparse)
 from pipeline.mbs.vehicle_model import build_free_wheelset, build_vehicle_model  # noqa: E402
 from pipeline.mbs.wheel_rail import (RouteFrame, WheelRailContact, build_contact_tables,  # noqa: E402
                                      straight_route)
 from pipeline.track.model import plain_track_model  # noqa: E402
-from pipeline.track.turnout import build_turnout  # noqa: E402
 from pipeline.vehicle import manchester_passenger  # noqa: E402
 
 
@@ -139,60 +136,9 @@ def test_bad_input_raises():
         build_contact_tables(s1002(), route="sideways")
 
 
-def _short_passage(route: str, tables_cache={}):
-    cfg = load_config()
-    cfg = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, route=route,
-                                                                move="facing"))
-    layout = build_turnout(cfg)
-    if route not in tables_cache:
-        tables_cache[route] = build_contact_tables(s1002(), layout, route, station_step_m=1.0, n_y=121)
-    veh = manchester_passenger()
-    half = veh.geometry.bogie_semi_spacing_m + veh.geometry.semi_wheelbase_m
-    # leading wheelset from s = 1 m to 8 m (through the load transfer to the switch rail)
-    return simulate_passage(cfg, layout, veh, tables_cache[route], t_step_s=4e-3, record_every=1,
-                            s_start_m=1.0 - half, t_end_s=7.0 / cfg.scenario.speed_mps)
-
-
-XFAIL_MBS = ('the whole MBS passage through the turnout is not yet shown to converge and finish in reasonable time (issue 4: until 2026-12-13 Newton stalled in the switch-rail flange contact; the contact-table fix of that day gets through 0.2 s of it); remove when it does')
-
-
-@pytest.mark.validation
-@pytest.mark.xfail(reason=XFAIL_MBS, strict=False)
-def test_diverging_facing_flange_contact_on_switch_rail():
-    """Reference: turnout mechanics (the closed curved switch rail steers the wheelset
-    into the diverging route by flange contact; Pillai et al. 2022 and the S&C literature:
-    the switch panel is the RCF hotspot of the diverging route). Checks: the leading
-    wheelset's switch-side wheel has flange contact (contact angle > 0.35 rad) on the
-    switch rail in the switch panel, and its peak T-gamma there is > 3x the through
-    route's peak over the same stretch."""
-    div = _short_passage("diverging").wheel_rail
-    thr = _short_passage("through").wheel_rail
-    lead_d = div[(div.wheelset == 0) & (div.rail == "switch")]
-    assert len(lead_d) > 0
-    assert (lead_d.wheel_part == "flange").any()
-    t_div = div[div.wheelset == 0].tgamma_N.max()
-    t_thr = thr[thr.wheelset == 0].tgamma_N.max()
-    print(f"peak T-gamma leading wheelset: diverging {t_div:.1f} N, through {t_thr:.1f} N")
-    assert t_div > 3 * t_thr
-
-
-@pytest.mark.validation
-@pytest.mark.xfail(reason=XFAIL_MBS, strict=False)
-def test_default_passage_whole_turnout():
-    """Reference: the brief's run-time goal (whole default passage < 5 min on 2 cores) and
-    vertical equilibrium: the mean of the recorded sum of Q over the run equals the vehicle
-    weight within 2 % (dynamic loads average out; no vertical track geometry)."""
-    cfg = load_config()
-    layout = build_turnout(cfg)
-    veh = manchester_passenger()
-    res = simulate_passage(cfg, layout, veh, t_step_s=2e-3, record_every=5)
-    total = res.timings_s["integration_s"] + res.timings_s.get("contact_tables_s", 0.0)
-    print(res.timings_s, res.real_time_factor)
-    assert total < 300.0
-    q = res.wheel_rail.groupby("time_s").Q_N.sum()
-    assert abs(q.mean() / (veh.total_mass_kg * 9.81) - 1) < 0.02
-    last = res.wheelsets[res.wheelsets.wheelset == 3].x_m.max()
-    assert last > layout.crossing_nose_x_m
+# The whole-turnout passages (diverging vs through, flange contact on the switch rail,
+# vertical equilibrium of the whole run) are validation studies in
+# tests/mbs/test_stage_validation.py; their run time is measured by scripts/bench_mbs.py.
 
 
 def test_law_hertz_and_creep_match_contact_library(plain_tables):

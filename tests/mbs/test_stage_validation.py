@@ -7,7 +7,8 @@ through route's; the top hotspot lies in the switch panel where the load transfe
 the stock rail to the switch rail. 'Clearly above' is taken as at least twice. Static
 wheel loads sum to the vehicle weight within 0.1 %.
 
-These run whole passages (about 4 min each on 2 cores) and are validation studies.
+These run whole passages (about 4 min each on 2 cores) and are validation studies; the
+diverging one is the session's shared default run (tests/conftest.py).
 First passed 2026-12-13 (both passages and the four tests: 459 s).
 """
 
@@ -15,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 
-import numpy as np
 import pytest
 
 from pipeline.config import load_config
@@ -25,23 +25,37 @@ pytestmark = pytest.mark.validation
 
 
 @pytest.fixture(scope="module")
-def passages(tmp_path_factory):
+def passages(default_run, tmp_path_factory):
+    """The default (diverging facing) passage from the session's shared run, and the
+    through route computed here."""
     base = load_config()
-    out = {}
-    for route in ("diverging", "through"):
-        config = dataclasses.replace(base, scenario=dataclasses.replace(base.scenario, route=route))
-        run_dir = tmp_path_factory.mktemp(route)
-        stages = pipeline_stages()
-        report = run_stages(config, {k: stages[k] for k in ("track", "mbs")}, run_dir, ["mbs"])
-        import pickle
-        entry = run_dir / ".cache" / "mbs" / report.stages[-1].hash / "value.pkl"
-        out[route] = pickle.loads(entry.read_bytes())
+    assert base.scenario.route == "diverging"
+    out = {"diverging": default_run[1].values["mbs"]}
+    config = dataclasses.replace(base, scenario=dataclasses.replace(base.scenario, route="through"))
+    report = run_stages(config, pipeline_stages(), tmp_path_factory.mktemp("through"), ["mbs"])
+    out["through"] = report.values["mbs"]
     return out
 
 
 def test_static_loads_sum_to_weight(passages):
     for result in passages.values():
         assert abs(result.verification["static_wheel_load_sum_error"]) < 1e-3
+
+
+def test_whole_turnout_passed_and_mean_load_equals_weight(passages):
+    """Reference: vertical equilibrium. With no vertical track geometry the dynamic wheel
+    loads average out: the time mean of the summed Q equals the vehicle weight within 2 %.
+    The last wheelset must have passed the crossing nose (the whole turnout is run)."""
+    from pipeline.track.turnout import build_turnout
+    from pipeline.vehicle import manchester_passenger
+    layout = build_turnout(load_config())
+    weight = manchester_passenger().total_mass_kg * 9.81
+    for route, result in passages.items():
+        q = result.wheel_rail.groupby("time_s").Q_N.sum()
+        assert abs(q.mean() / weight - 1) < 0.02, (route, q.mean(), weight)
+        wheelsets = result.wheelsets
+        last = wheelsets.wheelset.max()
+        assert wheelsets[wheelsets.wheelset == last].x_m.max() > layout.crossing_nose_x_m, route
 
 
 def test_diverging_flange_contact_on_switch_rail_in_switch_panel(passages):

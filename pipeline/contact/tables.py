@@ -133,8 +133,15 @@ class ContactTable:
         stack = self.__dict__.get("_stack")
         if stack is None:  # (n_s, n_y, 2, K, F), gathered once per corner
             arrays = [self.values[f] for f in FIELDS] + [self.extra[f] for f in self.extra]
-            stack = np.ascontiguousarray(np.stack(arrays, -1).transpose(0, 2, 1, 3, 4))
-            part = np.ascontiguousarray(self.part.transpose(0, 2, 1, 3))
+            stack = np.stack(arrays, -1).transpose(0, 2, 1, 3, 4)
+            part = self.part.transpose(0, 2, 1, 3)
+            # slots sorted by (part, position on the rail), empty slots last: neighbouring
+            # entries then hold the same contact in the same slot (the blend's fast path)
+            y_rail = stack[..., FIELDS.index("y_rail_m")]
+            key = np.where(part >= 0, part, np.iinfo(np.int16).max).astype(float)
+            order = np.lexsort((np.nan_to_num(y_rail, nan=np.inf), key), axis=-1)
+            part = np.ascontiguousarray(np.take_along_axis(part, order, -1))
+            stack = np.ascontiguousarray(np.take_along_axis(stack, order[..., None], -2))
             object.__setattr__(self, "_stack", stack)
             object.__setattr__(self, "_part_t", part)
         part = self.__dict__["_part_t"]
@@ -163,6 +170,49 @@ class ContactTable:
 
 
 def _blend(pa, va, wa, pb, vb, wb, w, iy, max_jump_m):
+    """Blend the contacts of neighbouring entries a and b (see :func:`_blend_paired`).
+
+    Fast path: where, in a row, every slot holds the same rail part in a and b and each
+    active contact's nearest same-part contact of b is in its own slot, less than
+    ``max_jump_m`` away, the pairing of :func:`_blend_paired` is the identity and the
+    blend is a plain linear interpolation; only the other rows go through the pairing.
+    Both give the same numbers (tests/contact/test_geometry.py). The lookup stores each
+    entry's contacts sorted by part and position so that neighbours line up."""
+    act = pa >= 0
+    K = pa.shape[-1]
+    slots = np.arange(K)
+    with np.errstate(invalid="ignore"):
+        d = np.abs(va[..., :, None, iy] - vb[..., None, :, iy])          # (n, 2, Ka, Kb)
+    same = (pa[..., :, None] == pb[..., None, :]) & act[..., :, None]
+    d = np.where(same & np.isfinite(d), d, np.inf)
+    # the identity pairing: each contact's nearest same-part partner is its own slot
+    own = np.argmin(d, axis=-1) == slots
+    near = d[..., slots, slots] < max_jump_m
+    simple = (pa == pb) & (~act | (own & near))
+    rows = simple.all(axis=(1, 2))
+    if not rows.all():
+        if not rows.any():
+            return _blend_paired(pa, va, wa, pb, vb, wb, w, iy, max_jump_m, d)
+        p, v, g = _blend_linear(pa, va, wa, vb, wb, w)
+        hard = ~rows
+        p[hard], v[hard], g[hard] = _blend_paired(pa[hard], va[hard], wa[hard], pb[hard], vb[hard],
+                                                  wb[hard], w[hard], iy, max_jump_m, d[hard])
+        return p, v, g
+    return _blend_linear(pa, va, wa, vb, wb, w)
+
+
+def _blend_linear(pa, va, wa, vb, wb, w):
+    """Slot-by-slot linear blend (the pairing is the identity)."""
+    ww = w[:, None, None]
+    act = pa >= 0
+    with np.errstate(invalid="ignore"):
+        lin = act[..., None] & np.isfinite(va) & np.isfinite(vb)
+        v = np.where(lin, va + ww[..., None] * (vb - va), va)
+    g = np.where(act, wa + ww * (wb - wa), 0.0)
+    return pa.copy(), v, g
+
+
+def _blend_paired(pa, va, wa, pb, vb, wb, w, iy, max_jump_m, d=None):
     """Blend the contacts of neighbouring entries a and b ((n, 2, K) parts and weights,
     (n, 2, K, F) values) at weight w (n,).
 
@@ -177,42 +227,54 @@ def _blend(pa, va, wa, pb, vb, wb, w, iy, max_jump_m):
     """
     K = pa.shape[-1]
     slots = np.arange(K)
-    d = np.abs(va[..., :, None, iy] - vb[..., None, :, iy])            # (n, 2, Ka, Kb)
-    same = (pa[..., :, None] == pb[..., None, :]) & (pa[..., :, None] >= 0)
-    d = np.where(same & np.isfinite(d), d, np.inf)
+    if d is None:
+        with np.errstate(invalid="ignore"):
+            d = np.abs(va[..., :, None, iy] - vb[..., None, :, iy])        # (n, 2, Ka, Kb)
+        same = (pa[..., :, None] == pb[..., None, :]) & (pa[..., :, None] >= 0)
+        d = np.where(same & np.isfinite(d), d, np.inf)
     kb = np.argmin(d, axis=-1)                                           # partner of a
-    dmin = np.take_along_axis(d, kb[..., None], -1)[..., 0]
+    dmin = d.min(axis=-1)
     claims = np.where(kb[..., :, None] == slots, dmin[..., :, None], np.inf)
     best_a = np.argmin(claims, axis=-2)                                  # (n, 2, Kb)
-    matched = (dmin < max_jump_m) & (np.take_along_axis(best_a, kb, -1) == slots)
-    vbm = np.take_along_axis(vb, kb[..., None], -2)
-    wbm = np.take_along_axis(wb, kb, -1)
+    fkb = _flat(kb)
+    matched = (dmin < max_jump_m) & (best_a.ravel()[fkb].reshape(kb.shape) == slots)
+    vbm = _take(vb, fkb)
+    wbm = wb.ravel()[fkb].reshape(kb.shape)
     ww = w[:, None, None]
-    lin = matched[..., None] & np.isfinite(va) & np.isfinite(vbm)
-    v = np.where(lin, va + ww[..., None] * (vbm - va), va)
+    with np.errstate(invalid="ignore"):
+        lin = matched[..., None] & np.isfinite(va) & np.isfinite(vbm)
+        v = np.where(lin, va + ww[..., None] * (vbm - va), va)
     wgt = np.where(matched, wa + ww * (wbm - wa), np.where(pa >= 0, wa * (1 - ww), 0.0))
     p = pa.copy()
     # contacts of b that no contact of a paired with go into a's free slots
     free_b = (pb >= 0) & ~_claimed(kb, matched, K)
     free_a = pa < 0
-    order_a = np.argsort(~free_a, axis=-1, kind="stable")
-    order_b = np.argsort(~free_b, axis=-1, kind="stable")
     n_place = np.minimum(free_a.sum(-1), free_b.sum(-1))[..., None]
     place = slots < n_place                                              # (n, 2, K)
-    sa, sb = order_a, order_b
-    vb_sorted = np.take_along_axis(vb, sb[..., None], -2)
-    pb_sorted = np.take_along_axis(pb, sb, -1)
-    wb_sorted = np.take_along_axis(wb, sb, -1)
-    v_sorted = np.take_along_axis(v, sa[..., None], -2)
-    p_sorted = np.take_along_axis(p, sa, -1)
-    g_sorted = np.take_along_axis(wgt, sa, -1)
-    v_sorted = np.where(place[..., None], vb_sorted, v_sorted)
-    p_sorted = np.where(place, pb_sorted, p_sorted)
-    g_sorted = np.where(place, wb_sorted * ww, g_sorted)
-    np.put_along_axis(v, sa[..., None], v_sorted, -2)
-    np.put_along_axis(p, sa, p_sorted, -1)
-    np.put_along_axis(wgt, sa, g_sorted, -1)
+    if not place.any():
+        return p, v, wgt
+    sa = _flat(np.argsort(~free_a, axis=-1, kind="stable"))
+    sb = _flat(np.argsort(~free_b, axis=-1, kind="stable"))
+    v_sorted = np.where(place[..., None], _take(vb, sb), _take(v, sa))
+    p_sorted = np.where(place, pb.ravel()[sb].reshape(pb.shape), p.ravel()[sa].reshape(p.shape))
+    g_sorted = np.where(place, wb.ravel()[sb].reshape(wb.shape) * ww, wgt.ravel()[sa].reshape(wgt.shape))
+    F = v.shape[-1]
+    v.reshape(-1, F)[sa] = v_sorted.reshape(-1, F)
+    p.reshape(-1)[sa] = p_sorted.reshape(-1)
+    wgt.reshape(-1)[sa] = g_sorted.reshape(-1)
     return p, v, wgt
+
+
+def _flat(idx):
+    """Flat indices into an (n, 2, K) array of per-row slot indices ``idx`` (n, 2, K)."""
+    K = idx.shape[-1]
+    rows = np.arange(idx.size // K).reshape(idx.shape[:-1] + (1,)) * K
+    return (rows + idx).ravel()
+
+
+def _take(x, flat):
+    """x (n, 2, K, F) gathered at flat slot indices (as from :func:`_flat`)."""
+    return x.reshape((-1, x.shape[-1]))[flat].reshape(x.shape)
 
 
 def _claimed(kb, matched, K):

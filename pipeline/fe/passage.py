@@ -50,7 +50,7 @@ from pipeline.fe.solve import (Factor, ModalBasis, StaticSolver, free_dofs, moda
                                modal_damping_ratios, sdof_foh_coefficients)
 
 __all__ = ["WheelParams", "WheelInput", "FEPassage", "LinearStructure", "simulate_fe_passage",
-           "wheel_input_from_mbs", "synthetic_mbs_tables", "contact_weights",
+           "wheel_input_from_mbs", "unique_times", "synthetic_mbs_tables", "contact_weights",
            "rail_seat_nodes", "GRAVITY_MPS2"]
 
 GRAVITY_MPS2 = 9.81
@@ -154,6 +154,16 @@ class WheelInput:
         return WheelInput(tn, wheel=self.wheel, **cols)
 
 
+def unique_times(df: pd.DataFrame, eps_s: float = 1e-9) -> pd.DataFrame:
+    """Rows of one body's time history sorted by time_s, keeping the last of any rows
+    closer than ``eps_s`` in time (an MBS log that recorded a retried step twice): a
+    repeated instant would make time derivatives of the history infinite."""
+    df = df.sort_values("time_s", kind="stable")
+    t = df.time_s.to_numpy(float)
+    keep = np.append(np.diff(t) > eps_s, True)
+    return df[keep]
+
+
 def wheel_input_from_mbs(wheel_rail: pd.DataFrame, wheelsets: pd.DataFrame, *, wheelset: int = 0,
                          side: int = 0, x_offset_m: float = 0.0, wheel: WheelParams | None = None,
                          contact_semi_spacing_m: float = 0.75,
@@ -191,8 +201,9 @@ def wheel_input_from_mbs(wheel_rail: pd.DataFrame, wheelsets: pd.DataFrame, *, w
             raise ValueError(f"{name} lacks columns {missing}")
     if side not in (0, 1):
         raise ValueError(f"side must be 0 or 1, got {side!r}")
+    ws = unique_times(wheelsets[wheelsets.wheelset == wheelset])
     wr = wheel_rail[(wheel_rail.wheelset == wheelset) & (wheel_rail.side == side)]
-    ws = wheelsets[wheelsets.wheelset == wheelset].sort_values("time_s")
+    wr = wr[wr.time_s.isin(ws.time_s)]
     if wr.empty or ws.empty:
         raise ValueError(f"no MBS rows for wheelset={wheelset}, side={side}")
     g = wr.groupby("time_s").agg(Q_N=("Q_N", "sum"), Y_N=("Y_N", "sum"), x_m=("x_m", "mean"))

@@ -49,7 +49,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.fe.passage import (GRAVITY_MPS2, FEPassage, LinearStructure, WheelInput, WheelParams,
-                                 simulate_fe_passage, structure_of, wheel_input_from_mbs)
+                                 simulate_fe_passage, structure_of, unique_times, wheel_input_from_mbs)
 from pipeline.fe.passage import contact_weights as ps_contact_weights
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 
@@ -268,7 +268,7 @@ def mbs_wheel_input(mbs, layout, side, *, wheelset: int | None = None,
     x = np.interp(inp.x_m, r.s_m.to_numpy(), r.x_m.to_numpy())
     # the wheel's vertical velocity at the contact: wheelset vz plus the roll rate's share
     t = np.asarray(inp.time_s)
-    one = ws[ws.wheelset == ws_id].sort_values("time_s")
+    one = unique_times(ws[ws.wheelset == ws_id])
     roll_rate = np.gradient(one.roll_rad.to_numpy(float), one.time_s.to_numpy(float))
     vz = np.asarray(inp.wheel_vz_mps) + (1.0 if si == 0 else -1.0) * contact_semi_spacing_m * roll_rate
     if suspension == "equilibrium":

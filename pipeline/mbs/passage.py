@@ -99,7 +99,7 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
                      s_start_m: float | None = None, irregularity=None,
                      elements_per_bay: int = 2, newton_tolerance_N: float = 10.0,
                      newton_relative_tolerance: float = 1e-6, modified_newton: bool = True,
-                     jacobian_update_per_step: bool = True):
+                     jacobian_update_per_step: bool = False, newton_contractivity: float = 0.5):
     """Simulate one passage of ``vehicle_data`` over ``config.scenario``'s route and move.
 
     Parameters
@@ -127,14 +127,19 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     newton_tolerance_N, newton_relative_tolerance : float
         Newton tolerances of the time integration (absolute, N; relative).
     modified_newton, jacobian_update_per_step : bool
-        exudyn's modified Newton (Jacobian reused over the iterations of a step) with one
-        Jacobian (and one sparse factorisation) per step: measured on the approach at
-        2 ms steps (scripts/bench_mbs.py, loaded 2-core machine) 27 ms per step against
-        38 ms for full Newton (2.1 iterations, 2.3 Jacobians per step) and 28 ms without
-        the per-step update (5.7 iterations per step), with identical peak Q and T-gamma.
-        The factorisation (~10 ms for ~3900 DOFs) and the Python force calls (~2 ms each)
-        dominate. Newton's absolute goal of 10 N on the residual norm is 1e-4 of a wheel
-        load.
+        exudyn's modified Newton: the Jacobian (and its sparse factorisation) is reused
+        over iterations and, without the per-step update (the default), over steps, and
+        recomputed only when an iteration contracts the residual by less than
+        ``newton_contractivity``. Measured on 1 s of the diverging switch panel at 2 ms
+        steps (loaded 2-core machine, 2026-12-13): 43.9 s with 0.59 Jacobians and 6.0
+        iterations per step, against 55.9 s (1.56, 5.3) with one update per step and
+        49.5 s (0.55, 7.1) at contractivity 0.9; peak Q equal to 1 N, 99th-percentile
+        T-gamma within 0.02 %. On the approach alone (no flange contact) the two
+        strategies cost the same (27-28 ms per step). Newton's absolute goal of 10 N on
+        the residual norm is 1e-4 of a wheel load; 100 N and a relative goal of 1e-4
+        change peak Q by < 20 N and save < 10 %.
+    newton_contractivity : float
+        exudyn's ``modifiedNewtonContractivity``.
 
     Returns
     -------
@@ -198,6 +203,7 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     ss.timeIntegration.newton.relativeTolerance = newton_relative_tolerance
     ss.timeIntegration.newton.useModifiedNewton = modified_newton
     ss.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = jacobian_update_per_step
+    ss.timeIntegration.newton.modifiedNewtonContractivity = newton_contractivity
     # Let exudyn halve a step a few times on a hard contact transition, but not crawl at
     # microsecond steps for hours: below this it stops and the passage fails clearly.
     ss.timeIntegration.minimumStepSize = t_step_s / MAX_STEP_REDUCTION
@@ -224,7 +230,7 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
             "layout_extended": extended, "approach_length_m": config.turnout.approach_length_m,
             "run_off_length_m": config.turnout.run_off_length_m, "direction": direction,
             "s_start_m": s0, "force_calls": tc.force_calls, "jacobian_calls": tc.jacobian_calls,
-            "law_calls": tc.law_calls,
+            "law_calls": tc.law_calls, "steps_taken": rec.k, "step_retries": rec.retries,
             "newton_iterations": int(mbs.sys["dynamicSolver"].it.newtonStepsCount)}
     return PassageResult(wheel_rail, wheelsets, static, rec.energy(track), t_end_s / wall,
                          timings, info)
@@ -239,8 +245,17 @@ def _static_loads(model, tc, ltg) -> np.ndarray:
     return tc.law.evaluate(st, rz, ry, details=True)[5]["Q_N"].sum(axis=2)
 
 
+#: Times closer than this are the same instant (a retried step restarts at the same t,
+#: up to rounding); far below the smallest step exudyn may take (t_step / MAX_STEP_REDUCTION).
+TIME_EPS_S = 1e-9
+
+
 class _Recorder:
-    """Pre-step user function: stores the converged state of every n-th step."""
+    """Pre-step user function: stores the converged state of every n-th step.
+
+    exudyn calls the pre-step function again at the same time when it retries a step
+    with a reduced step size (the state is reset to the last converged one): such a
+    repeated call is ignored, so every recorded time is unique and increasing."""
 
     def __init__(self, model, tc, ltg, every: int):
         self.model, self.tc, self.ltg, self.every = model, tc, ltg, every
@@ -250,12 +265,20 @@ class _Recorder:
         self.power_t, self.track_power = [], []
         self.first_track = None
         self.time_s = 0.0
+        self.last_call_t = -np.inf
+        self.retries = 0
         names = list(model.nodes)
         self.node_idx = {k: int(model.mbs.GetNodeODE2Index(model.nodes[k])) for k in names}
 
     def __call__(self, mbs, t, final: bool = False):
         import exudyn as exu
         t0 = time.perf_counter()
+        if not final and t <= self.last_call_t + TIME_EPS_S:
+            self.retries += 1
+            return True          # a retried step (reduced step size): already seen
+        self.last_call_t = t
+        if final and self.t and t <= self.t[-1] + TIME_EPS_S:
+            return True
         if final or self.k % self.every == 0:
             sd = mbs.systemData
             q_all = sd.GetODE2Coordinates(exu.ConfigurationType.Current)

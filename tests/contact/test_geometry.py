@@ -225,3 +225,37 @@ def test_jump_hands_over_by_weights_linearly(table):
         new = np.isclose(rr, r[k + 1], atol=1e-9)
         assert w[old].sum() == pytest.approx(1 - t, abs=1e-9)
         assert w[new].sum() == pytest.approx(t, abs=1e-9)
+
+
+def test_lookup_fast_path_equals_pairing(monkeypatch):
+    """Reference: the pairing blend (tables._blend_paired), a second method. The lookup's
+    fast path (slot-by-slot interpolation where the pairing is the identity) must give
+    the same parts, values and weights to 1e-12 over a switch panel's table (stations
+    with stock and switch rail, two-point contact, contact jumps) at random (y, s)."""
+    from pipeline.config import load_config
+    from pipeline.contact import tables
+    from pipeline.mbs.wheel_rail import build_contact_tables
+    from pipeline.track.turnout import build_turnout
+    cfg = load_config()
+    sw = build_contact_tables(s1002(), build_turnout(cfg), "diverging", n_y=81,
+                              station_step_m=2.0).switch
+    rng = np.random.default_rng(3)
+    y = rng.uniform(sw.y_m[0], sw.y_m[-1], 4000)
+    s = rng.uniform(sw.s_m[0], sw.s_m[-1], 4000)
+    paired_rows = []
+    orig = tables._blend_paired
+
+    def counting(pa, *args):
+        paired_rows.append(pa.shape[0])
+        return orig(pa, *args)
+
+    monkeypatch.setattr(tables, "_blend_paired", counting)
+    fast = sw.lookup(y, s)
+    monkeypatch.setattr(tables, "_blend", orig)
+    slow = sw.lookup(y, s)
+    assert set(fast) == set(slow)
+    for k in fast:
+        np.testing.assert_array_equal(np.isnan(fast[k]), np.isnan(slow[k]), err_msg=k)
+        np.testing.assert_allclose(fast[k], slow[k], rtol=1e-12, atol=1e-15, err_msg=k)
+    # both paths are exercised: some rows need the pairing, most do not (3 blends per row)
+    assert 0 < sum(paired_rows[:3]) < 0.5 * 3 * y.size, paired_rows

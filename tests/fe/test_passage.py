@@ -228,3 +228,16 @@ def test_passage_input_validation():
         ps.simulate_fe_passage(m, far, structure=st)
     with pytest.raises(ValueError, match="time_s"):
         ps.WheelInput(np.zeros(3), *([np.zeros(3)] * 7))
+
+
+def test_unique_times_drops_a_repeated_instant():
+    """Reference: a time history with one instant logged twice (1e-17 s apart, as an MBS
+    recorder that logged a retried step would) must keep one row there, or np.gradient of
+    the wheel velocity is ~1e16 times too large."""
+    import pandas as pd
+    from pipeline.fe.passage import unique_times
+    t = np.array([0.0, 1e-3, 2e-3, 2e-3 + 1e-17, 3e-3])
+    df = pd.DataFrame({"time_s": t[[3, 0, 1, 2, 4]], "v": [9.0, 0.0, 1.0, 2.0, 3.0]})
+    out = unique_times(df)
+    np.testing.assert_array_equal(out.time_s.to_numpy(), t[[0, 1, 3, 4]])
+    assert out.v.tolist() == [0.0, 1.0, 9.0, 3.0]   # the later of the two repeats

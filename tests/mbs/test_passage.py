@@ -183,3 +183,26 @@ def test_law_hertz_and_creep_match_contact_library(plain_tables):
                       look["ry_rail_m"][on], 210e9, 0.3)
     assert np.allclose(info["a_m"][on], h.a_m, rtol=5e-3)
     assert np.allclose(info["b_m"][on], h.b_m, rtol=5e-3)
+
+
+def test_retried_steps_are_recorded_once():
+    """Reference: the recorder's contract (pipeline.mbs.passage._Recorder). A short
+    diverging passage through the load transfer to the switch rail at 4 ms steps, where
+    exudyn retries steps at a reduced size (measured: 6 retries in 0.15 s): every recorded
+    time is unique and increasing (a repeated instant made the FE stage's time derivatives
+    of the MBS wheel motion ~1e18), one row per step taken and wheel contact slot."""
+    from pipeline.mbs.passage import simulate_passage
+    from pipeline.track.turnout import build_turnout
+    cfg = load_config()
+    layout = build_turnout(cfg)
+    veh = manchester_passenger()
+    tables = build_contact_tables(s1002(), layout, "diverging", n_y=121, station_step_m=1.0)
+    half = veh.geometry.bogie_semi_spacing_m + veh.geometry.semi_wheelbase_m
+    res = simulate_passage(cfg, layout, veh, tables, t_step_s=4e-3, t_end_s=0.15,
+                           s_start_m=2.0 - half, record_every=1)
+    assert res.info["step_retries"] > 0   # the case is exercised
+    for _, one in res.wheelsets.groupby("wheelset"):
+        t = one.time_s.to_numpy()
+        assert np.all(np.diff(t) > 1e-6), np.diff(t).min()
+        assert len(t) == res.info["steps_taken"]
+    assert res.wheel_rail.duplicated(["time_s", "wheelset", "side", "contact"]).sum() == 0

@@ -44,7 +44,7 @@ import pandas as pd
 
 from pipeline.fe.assembly import rayleigh_beta
 
-__all__ = ["pad_modulus_Pa", "reference_receptance_table", "track_resonances_hz",
+__all__ = ["pad_modulus_Pa", "reference_receptance_table", "local_reference_receptance", "track_resonances_hz",
            "receptance_misfit_db", "eta_study", "choose_eta", "calibration_record",
            "calibrated_track_fe", "rayleigh_beta", "mbs_time_domain_omegas", "DAMPING_MODELS"]
 
@@ -141,6 +141,71 @@ def reference_receptance_table(config, damping: str = "hysteretic") -> pd.DataFr
     if damping not in DAMPING_MODELS:
         raise ValueError(f"damping must be one of {DAMPING_MODELS}, got {damping!r}")
     return _reference_cached(_track_key(config), _table_json(config), damping).copy()
+
+
+@functools.lru_cache(maxsize=8)
+def _local_cached(config_json: str, route: str, s_points: tuple, rail: int, damping: str):
+    from pipeline.config.loader import config_from_dict
+    from pipeline.mbs.track_coupling import reference_omegas
+    from pipeline.track import build_turnout
+    from pipeline.track.model import RECEPTANCE_FREQUENCIES_HZ, route_track_model
+    from pipeline.track.receptance import receptance_table
+    config = config_from_dict(json.loads(config_json))
+    track = route_track_model(config, build_turnout(config), route,
+                              elements_per_bay=max(4, config.mbs.elements_per_bay))
+    omegas = None
+    if damping == "viscous":
+        # the MBS passage's own reference frequencies (its track, its elements per bay)
+        omegas = {k: float(v) for k, v in reference_omegas(route_track_model(
+            config, build_turnout(config), route, elements_per_bay=config.mbs.elements_per_bay)).items()}
+    return receptance_table(track, RECEPTANCE_FREQUENCIES_HZ, s_points[0], s_points[1], rail=rail,
+                            damping=damping, omega_ref_rad_per_s=omegas)
+
+
+def local_reference_receptance(config, layout, x_points_m, rail: int = 0,
+                               damping: str = "hysteretic") -> pd.DataFrame:
+    """The MBS track's receptance where the FE region is: the route track of the MBS
+    passage (``pipeline.track.model.route_track_model``: both rails on the turnout's
+    bearers, each bearer's mass and ballast shared among its rail seats) at the FE's
+    receptance points.
+
+    In the switch and crossing panels the bearers differ from plain-line sleepers (the
+    route's rail seats get 2/n of a longer bearer's mass and ballast), so the plain-line
+    reference (:func:`reference_receptance_table`) is not the track the MBS wheel ran on
+    there; this is. Cached by config, route, points, rail and damping.
+
+    Parameters
+    ----------
+    config : Config
+    layout : TurnoutLayout
+        Gives the route's x -> s mapping (the route track's x is its arc length s).
+    x_points_m : (x_sleeper, x_midspan)
+        Layout x of the two receptance points (``TrackFEModel.receptance_points_m``), m.
+    rail : {0, 1}
+        0 the layout's left (+y) rail, as the FE's rail index.
+    damping : {"hysteretic", "viscous"}
+        As :func:`reference_receptance_table`; "viscous" uses the MBS passage's own
+        reference frequencies (``pipeline.mbs.track_coupling.reference_omegas`` of its
+        route track).
+
+    Returns
+    -------
+    DataFrame
+        As :func:`reference_receptance_table`, x_m in the layout's x.
+    """
+    from pipeline.config.fields import to_dict
+    if damping not in DAMPING_MODELS:
+        raise ValueError(f"damping must be one of {DAMPING_MODELS}, got {damping!r}")
+    if rail not in (0, 1):
+        raise ValueError(f"rail must be 0 or 1, got {rail!r}")
+    route = config.scenario.route
+    r = layout.routes[layout.routes.route == route]
+    x = np.asarray(x_points_m, dtype=float)
+    s = np.interp(x, r.x_m.to_numpy(), r.s_m.to_numpy())
+    cfg_json = json.dumps(to_dict(config), sort_keys=True, default=str)
+    table = _local_cached(cfg_json, route, (float(s[0]), float(s[1])), int(rail), damping).copy()
+    table["x_m"] = np.where(table.location == "sleeper", x[0], x[1])
+    return table
 
 
 def track_resonances_hz(reference: pd.DataFrame, f_max_hz: float = 1000.0) -> tuple[float, float]:

@@ -78,13 +78,18 @@ def plain_line_supports(track: TrackConfig, n_rails: int = 2) -> SupportParams:
 def route_supports(track: TrackConfig, sleepers: pd.DataFrame) -> SupportParams:
     """Per-sleeper rail-seat parameters for the two rails of one route through the turnout.
 
-    Each bearer gives the route's two rail seats 2/n_rail_seats of its mass and ballast.
+    One vehicle loads one route at a time, and a concrete bearer moves as one body under
+    it: the route's two rail seats carry the whole bearer, half of its mass and ballast
+    each, however many rail seats (of the other route) it also holds. The rocking of a
+    long bearer loaded off its centre, which makes it somewhat softer, is neglected.
+    (Sharing a bearer's mass and ballast among all its n rail seats, 2/n to the route,
+    as an earlier version did, made the switch panel 1.55 times softer at 10 Hz than
+    plain line, where real switch panels are as stiff or stiffer.)
     """
-    share = 2.0 / sleepers.n_rail_seats.to_numpy(dtype=float)
     per_length = sleepers.length_m.to_numpy() / track.sleeper.length_m
-    ballast_v = 0.5 * sleepers.ballast_stiffness_N_per_m.to_numpy() * share
-    ballast_l = track.ballast.lateral_stiffness_N_per_m * per_length * share
-    return _supports(track, sleepers.mass_kg.to_numpy() * share, ballast_v, ballast_l,
+    ballast_v = 0.5 * sleepers.ballast_stiffness_N_per_m.to_numpy()
+    ballast_l = track.ballast.lateral_stiffness_N_per_m * per_length
+    return _supports(track, sleepers.mass_kg.to_numpy(), ballast_v, ballast_l,
                      track.sleeper.length_m)
 
 

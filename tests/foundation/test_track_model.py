@@ -43,12 +43,17 @@ def test_rail_beam_from_outline(config):
     assert beam.mass_per_m_kg == pytest.approx(60.21, rel=0.015)  # EN 13674-1: 60.21 kg/m
 
 
-def test_route_supports_conserve_bearer_shares(config):
+def test_route_supports_carry_whole_bearers(config):
+    """Reference: a rigid bearer under the one loaded route (track.model.route_supports):
+    the route's two seats carry the whole bearer mass and ballast, so the supports of
+    the route sum to the bearers' totals; plain line is the 162 kg half sleeper and
+    50 MN/m per seat (REFERENCE.md's first track set)."""
     layout = build_turnout(config)
     sl = layout.sleepers
     arrays = route_supports(config.track, sl).arrays(len(sl))
-    share = 2.0 / sl.n_rail_seats.to_numpy()
-    assert arrays["sleeper_mass_kg"].sum() == pytest.approx((sl.mass_kg * share).sum())
+    assert arrays["sleeper_mass_kg"].sum() == pytest.approx(sl.mass_kg.sum(), rel=1e-12)
+    assert (2 * arrays["ballast_vertical_N_per_m"]).sum() == pytest.approx(
+        sl.ballast_stiffness_N_per_m.sum(), rel=1e-12)
     plain = (sl.zone == "approach").to_numpy()
     assert np.allclose(arrays["sleeper_mass_kg"][plain], 324.0)       # whole sleeper, 2 rails
     assert np.allclose(arrays["ballast_vertical_N_per_m"][plain], 50e6)  # per rail seat

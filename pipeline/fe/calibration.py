@@ -352,7 +352,10 @@ def calibrated_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int 
     model = build_track_fe(config, layout, centre_x_m, hotspot_rail=hotspot_rail)
     if config.fe.eta is not None:
         return model, calibration_record(model), None
-    study = eta_study(model, reference_receptance_table(config, "viscous"), config.fe.eta_candidates,
+    # like with like: the MBS track as simulated (viscous) where the FE region is
+    reference = local_reference_receptance(config, layout, model.receptance_points_m(), hotspot_rail,
+                                           "viscous")
+    study = eta_study(model, reference, config.fe.eta_candidates, rail=hotspot_rail,
                       f_min_hz=config.fe.misfit_f_min_hz, f_max_hz=config.fe.misfit_f_max_hz)
     chosen = model.with_eta(choose_eta(study))
     return chosen, calibration_record(chosen, study), study

@@ -422,7 +422,7 @@ def _subsurface(model, passage: FEPassage, x_hot_m: float, rail: int, wheel: Whe
 def fe_stage(inputs: StageInputs) -> StageResult:
     """Calibrated FE model at the top MBS hotspot, receptance check, wheel passages
     (calibrated/MBS vs rigid/static against MBS), subsurface stress, deck export."""
-    from pipeline.fe.calibration import calibrated_track_fe, reference_receptance_table
+    from pipeline.fe.calibration import calibrated_track_fe, local_reference_receptance
     from pipeline.fe.figures import plot_eta_study, plot_passage, plot_subsurface
     from pipeline.fe.modes import mode_table
     from pipeline.fe.receptance import plot_receptance, receptance_comparison
@@ -439,7 +439,10 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     t = time.perf_counter()
     modes = mode_table(model, basis)
     etas = _figure_etas(fe.eta_candidates if study is not None else [], model.eta)
-    receptance = receptance_comparison(model, reference_receptance_table(config), etas=etas, basis=basis)
+    points = model.receptance_points_m()
+    receptance = receptance_comparison(
+        model, local_reference_receptance(config, layout, points, rail, "hysteretic"), etas=etas,
+        basis=basis, time_domain_reference=local_reference_receptance(config, layout, points, rail, "viscous"))
     timings["receptance_s"] = time.perf_counter() - t
 
     # wheel passage: the hotspot-side wheel of the leading wheelset over the region,

@@ -61,3 +61,23 @@ def test_eta_study_choose_eta_is_the_minimum_of_the_misfit():
     assert study.misfit_db.min() == study.misfit_db[study.eta == eta].iloc[0]
     fine = eta_study(m, ref, [max(eta - 0.05, 0.01), eta + 0.05], basis=basis, f_max_hz=1000.0)
     assert fine.misfit_db.min() >= study.misfit_db.min() - 0.05
+
+
+def test_local_reference_on_plain_line_equals_plain_reference():
+    """Reference: the one-rail plain-line model (reference_receptance_table), a second,
+    separately assembled model. On the plain line before the toe (x = -15 m) the route
+    track of the MBS passage (two rails, bearers of the layout) has the same vertical
+    receptance over a sleeper: 10 Hz within 1 %, both resonances within 1 %."""
+    from pipeline.fe.calibration import local_reference_receptance
+    from pipeline.track import build_turnout
+    cfg = load_config()
+    layout = build_turnout(cfg)
+    x = layout.sleepers.x_m.to_numpy()
+    j = int(np.argmin(np.abs(x + 15.0)))
+    local = local_reference_receptance(cfg, layout, (x[j], 0.5 * (x[j] + x[j + 1])), rail=0)
+    plain = reference_receptance_table(cfg)
+    sel = lambda t: t[(t.direction == "vertical") & (t.location == "sleeper")].sort_values("frequency_hz")
+    assert sel(local).receptance_abs_m_per_N.iloc[0] == pytest.approx(
+        sel(plain).receptance_abs_m_per_N.iloc[0], rel=0.01)
+    np.testing.assert_allclose(track_resonances_hz(local), track_resonances_hz(plain), rtol=0.01)
+    assert np.allclose(local[local.location == "sleeper"].x_m, x[j])

@@ -805,7 +805,8 @@ def synthetic_mbs_tables(track, *, speed_mps: float, x_start_m: float, duration_
     Returns
     -------
     wheel_rail, wheelsets : DataFrame
-        Columns as the MBS stage (time_s, wheelset, side, contact, x_m, Q_N, Y_N) and
+        Columns as the MBS stage (time_s, wheelset, side, contact, x_m, Q_N, Y_N,
+        rail_dz_m: the rail's displacement under the wheel, up) and
         (time_s, wheelset, x_m, y_m, z_m, yaw_rad, roll_rad, vz_mps, primary_force_z_N).
     """
     for name, v in (("speed_mps", speed_mps), ("duration_s", duration_s), ("dt_s", dt_s),
@@ -828,7 +829,7 @@ def synthetic_mbs_tables(track, *, speed_mps: float, x_start_m: float, duration_
     n = len(t)
     wheel_rail = pd.DataFrame({"time_s": np.tile(t, 2), "wheelset": 0, "side": np.repeat([0, 1], n),
                                "contact": 0, "x_m": np.tile(x, 2), "Q_N": np.tile(res["Q"], 2),
-                               "Y_N": -lateral_force_N})
+                               "Y_N": -lateral_force_N, "rail_dz_m": np.tile(res["w"], 2)})
     wheelsets = pd.DataFrame({"time_s": t, "wheelset": 0, "x_m": x, "y_m": 0.0, "z_m": res["z"],
                               "yaw_rad": 0.0, "roll_rad": 0.0, "vz_mps": res["vz"],
                               "primary_force_z_N": 2 * Fs})

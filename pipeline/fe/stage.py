@@ -54,7 +54,7 @@ from pipeline.fe.passage import contact_weights as ps_contact_weights
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 
 __all__ = ["FEStageResult", "fe_stage", "FE_STAGE", "fe_region", "mbs_wheel_input",
-           "passage_window", "wheel_params", "rms_m", "mbs_rail_geometry", "contact_flexibility_m_per_N",
+           "passage_window", "wheel_params", "rms_m", "mbs_rail_geometry", "mbs_rail_dz", "contact_flexibility_m_per_N",
            "leading_wheelset", "RIGID_N_MODES", "SUBSURFACE_DEPTH_M"]
 
 #: Modes of the rigid-substructure model (its passage is quasi-static under a constant
@@ -319,24 +319,45 @@ def contact_flexibility_m_per_N(model, x_m, rail: int = 0, chunk: int = 64) -> n
     return np.interp(x, xn[o], g[o])
 
 
-def mbs_rail_geometry(model, inp: WheelInput, rail: int = 0) -> np.ndarray:
+def mbs_rail_geometry(model, inp: WheelInput, rail: int = 0, rail_dz_m=None) -> np.ndarray:
     """Equivalent rail-surface geometry (m, up positive, 0 at the start) seen by the MBS
     wheel, inferred from its trajectory.
 
     The MBS wheel at the contact sits at z_w = w_rail + r - δ(Q) (Hertz approach
-    δ = (Q/C_h)^(2/3)); with the rail deflection under the wheel taken quasi-static,
-    w_rail = -g(x) Q with the FE model's contact flexibility g (the FE is calibrated to
-    the MBS track), r(t) - r(0) = Δz_w + Δδ(Q) + Δ(g Q). It carries what the FE rail
-    does not model: the turnout's vertical contact geometry (switch-rail planing, the
-    transfer between stock and switch rail, wheel-profile radius changes) and any
-    irregularity, so the FE wheel driven by the MBS forces follows the MBS kinematics.
+    δ = (Q/C_h)^(2/3)), so r(t) - r(0) = Δz_w + Δδ(Q) - Δw_rail. With ``rail_dz_m``
+    (the MBS track's own rail displacement under the wheel, up, at ``inp.time_s``:
+    the ``rail_dz_m`` column of the MBS wheel_rail table) this is exact; without it the
+    rail deflection is taken quasi-static, w_rail = -g(x) Q with the FE model's contact
+    flexibility g (a fallback for MBS tables without that column; wrong above the
+    track's resonances). r carries what the FE rail does not model: the turnout's
+    vertical contact geometry (switch-rail planing, the transfer between stock and
+    switch rail, wheel-profile radius changes) and any irregularity, so the FE wheel
+    driven by the MBS forces follows the MBS kinematics.
     """
     Q = np.maximum(np.asarray(inp.contact_force_N, dtype=float), 0.0)
     C_h = inp.wheel.hertz_constant_N_per_m1p5()
     delta = (Q / C_h) ** (2.0 / 3.0)
-    gQ = contact_flexibility_m_per_N(model, inp.x_m, rail) * Q
-    r = np.asarray(inp.wheel_dz_m) + delta + gQ
+    if rail_dz_m is None:
+        w_rail = -contact_flexibility_m_per_N(model, inp.x_m, rail) * Q
+    else:
+        w_rail = np.asarray(rail_dz_m, dtype=float)
+        if w_rail.shape != Q.shape:
+            raise ValueError(f"rail_dz_m has shape {w_rail.shape}, the wheel input {Q.shape}")
+    r = np.asarray(inp.wheel_dz_m) + delta - w_rail
     return r - r[0]
+
+
+def mbs_rail_dz(mbs, side, wheelset: int, time_s) -> np.ndarray | None:
+    """The MBS rail's elastic vertical displacement under one wheel (m, up; mean over
+    the wheel's contact points) at ``time_s``, or None if the MBS table lacks it."""
+    wr = mbs.wheel_rail
+    if "rail_dz_m" not in wr.columns:
+        return None
+    si = _side_index(side)
+    sides = np.array([_side_index(v) for v in wr.side.to_numpy()])
+    one = wr[(wr.wheelset.to_numpy() == wheelset) & (sides == si)]
+    g = one.groupby("time_s").rail_dz_m.mean()
+    return np.interp(np.asarray(time_s, dtype=float), g.index.to_numpy(float), g.to_numpy(float))
 
 
 def _along(x_m, values):
@@ -461,7 +482,7 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     static_inp = dataclasses.replace(inp, suspension_force_N=np.full_like(
         inp.suspension_force_N, wheel.mass_kg * GRAVITY_MPS2 - q_static))
     dt = fe.passage_time_step_s
-    geometry = mbs_rail_geometry(model, inp, rail)
+    geometry = mbs_rail_geometry(model, inp, rail, mbs_rail_dz(mbs, side, ws_id, inp.time_s))
     cal = simulate_fe_passage(model, inp, substructure="calibrated", load="mbs", method="modal",
                               dt_s=dt, rail=rail, irregularity=_along(inp.x_m, geometry))
     cal_primary = simulate_fe_passage(model, inp_primary, substructure="calibrated", load="mbs",

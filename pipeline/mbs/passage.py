@@ -366,7 +366,11 @@ def _tables(rec: _Recorder, tc, law):
             "spin_per_m": info["spin_per_m"], "a_m": info["a_m"], "b_m": info["b_m"],
             "p0_Pa": info["p0_Pa"], "tgamma_N": info["tgamma_N"],
             "contact_angle_rad": info["contact_angle_rad"],
-            "rolling_radius_m": info["rolling_radius_m"], "rail_part": part}
+            "rolling_radius_m": info["rolling_radius_m"], "rail_part": part,
+            # elastic displacement of the rail under the wheel (the track model's), m:
+            # vertical up, lateral to the vehicle's left
+            "rail_dz_m": np.broadcast_to(rz[:, :, None], shape),
+            "rail_dy_m": np.broadcast_to(ry[:, :, None], shape)}
     wheel_rail = pd.DataFrame({k: np.asarray(val)[keep] for k, val in cols.items()})
     vz = v[:, 2]
     pz = _primary_forces(rec, tc)

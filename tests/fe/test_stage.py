@@ -160,22 +160,27 @@ def test_equilibrium_force_reproduces_the_synthetic_suspension_force():
 
 
 def test_inferred_rail_geometry_recovers_the_synthetic_irregularity(run):
-    """The equivalent rail geometry inferred from the MBS wheel trajectory is the
-    synthetic track's 0.3 mm irregularity (reference: irregularity(x) - irregularity(x0);
-    tolerance 25 % of its 0.6 mm peak-to-peak: the inference takes the rail deflection
-    quasi-static and the FE's nodal contact flexibility for the beam's; on this coarse
-    mesh that flexibility varies 9.7e-9 .. 11.3e-9 m/N along the rail, 0.12 mm under
-    75 kN, which the inferred geometry absorbs so that the FE wheel follows the MBS one).
-    Measured: max error 0.11 mm (18 %), mean -0.08 mm.
+    """The equivalent rail geometry inferred from the MBS wheel trajectory and the MBS
+    rail's own displacement under the wheel (rail_dz_m) is the synthetic track's 0.3 mm
+    irregularity (reference: irregularity(x) - irregularity(x0)); tolerance 2 % of its
+    0.6 mm peak-to-peak (the same wheel and Hertz constant; interpolation to the FE
+    window's samples). The quasi-static fallback (no rail_dz_m: the FE's nodal contact
+    flexibility for the beam's, which varies 9.7e-9 .. 11.3e-9 m/N along this coarse
+    mesh) is within 25 % (measured 18 %).
     Also the calibrated FE wheel then follows the MBS wheel: its displacement RMS error
-    is below a fifth of the rigid/static one."""
+    is below half the rigid/static one (measured 0.34 on this coarse 4-bay mesh; the
+    quasi-static fallback, which folds the FE/beam track difference into the geometry,
+    gave < 0.2 by construction)."""
+    from pipeline.fe.stage import mbs_rail_geometry
     res, _ = run
     v = res.value
     x = np.asarray(v.wheel_input.x_m)
     truth = irregularity(x) - irregularity(x[0])
     err = np.abs(v.rail_geometry_m - truth)
-    assert err.max() < 0.25 * np.ptp(truth), (err.max(), np.ptp(truth))
-    assert res.metrics["headline_wheel_dz_ratio"] < 0.2
+    assert err.max() < 0.02 * np.ptp(truth), (err.max(), np.ptp(truth))
+    fallback = mbs_rail_geometry(v.model, v.wheel_input, v.rail)
+    assert np.abs(fallback - truth).max() < 0.25 * np.ptp(truth)
+    assert res.metrics["headline_wheel_dz_ratio"] < 0.5
 
 
 def test_region_rail_and_window():

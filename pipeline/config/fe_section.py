@@ -57,6 +57,8 @@ class FEConfig:
     seat_calibration: bool = field(True, doc="scale the pad moduli E = k·L/A by one factor so that the "
                                              "assembled FE rail seat (baseplate bending included) has "
                                              "the MBS rail-seat stiffness")
+    switch_rail: bool = field(True, doc="in the switch panel, mesh the planed switch rail (on slide chairs) "
+                                        "beside the stock rail of its side (pipeline.fe.switch_rail)")
     misfit_f_min_hz: float = field(10.0, unit="Hz", gt=0.0, le=1000.0,
                                    doc="lower end of the receptance misfit band")
     misfit_f_max_hz: float = field(3000.0, unit="Hz", gt=10.0, le=20000.0,

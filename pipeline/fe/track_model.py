@@ -58,7 +58,7 @@ from pipeline.fe.mesh import HexMesh, QuadMesh, dofs, graded_spacing, merge_coin
 from pipeline.fe.section_mesh import rail_section_quads
 from pipeline.fe.solve import ModalBasis, StaticSolver, modal
 
-__all__ = ["TrackFEModel", "build_track_fe", "select_sleepers", "grid_block", "QUALITY_LIMITS",
+__all__ = ["TrackFEModel", "build_track_fe", "select_sleepers", "grid_block", "QUALITY_LIMITS", "switch_side_rail",
            "DEFAULT_ETA", "MATERIAL_NAMES", "sliced_modal"]
 
 #: Mesh quality limits checked on build.
@@ -112,6 +112,15 @@ class TrackFEModel:
     reference_tables : dict of DataFrame
         The MBS reference receptances the model was calibrated with: "hysteretic"
         (frequency domain) and "viscous" (the MBS track's time-domain damping).
+    switch_rail : dict or None
+        None outside the switch panel. In it (:func:`build_track_fe`, ``fe.switch_rail``):
+        "rail" (the side r whose stock rail it lies beside), "station_x_m",
+        "station_nodes" (n_stations, n_section_nodes), "section_weights",
+        "head_width_m" and "height_below_stock_m" per station, "stock_shift_m";
+        node sets "switch_rail_running_top", "switch_rail_foot_bottom",
+        "switch_rail_web_neutral_axis", "switch_rail_head_side_gauge",
+        "switch_rail_head_side_field" (the planed face), "switch_rail_end_min/max";
+        element sets "switch_rail", "slide_chair", "slide_chair_s{j}", "chair_pad_s{j}".
     """
 
     mesh: HexMesh
@@ -134,13 +143,15 @@ class TrackFEModel:
     parts: dict = field(repr=False)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
     reference_tables: dict = field(default_factory=dict, repr=False, compare=False)
+    switch_rail: dict | None = field(default=None, repr=False, compare=False)
 
     @property
     def node_sets(self) -> dict:
         """Named node sets: "rail{r}_running_top" (sorted by x), "rail{r}_foot_bottom",
         "rail{r}_web_neutral_axis" (both faces), "rail{r}_head_side_gauge",
         "rail{r}_head_side_field", "rail{r}_end_min", "rail{r}_end_max", "sleeper_top",
-        "sleeper_bottom", "sleeper{j}_bottom"."""
+        "sleeper_bottom", "sleeper{j}_bottom"; in the switch panel also "switch_rail_*"
+        (see :attr:`switch_rail`)."""
         return self.mesh.node_sets
 
     @property
@@ -494,13 +505,20 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
     forced = np.concatenate([xs - rp.length_m / 2, xs, xs + rp.length_m / 2, xs[:-1] + gaps / 2])
     x_st = _rail_stations(x_lo, x_hi, centre_x_m, forced, fe)
     h_sub = fe.substructure_element_size_m
+    # switch panel: the planed switch rail beside the stock rail of its side, the stock
+    # rail moved towards the field by the head width at the centre (switch_station_parts)
+    sw = _switch_plan(config, layout, centre_x_m, x_st, h_sec, section) \
+        if getattr(fe, "switch_rail", False) else None
+    rail_c = rail_y.copy()  # rail centre lines (baseplates stay at rail_y)
+    if sw is not None:
+        rail_c[sw["rail"]] += sw["sign"] * sw["stock_shift_m"]
 
     A = _Assembler()
     station_nodes, weights, seat_y = [], [], []
     for r in (0, 1):
         q = quads[r]
         ns = len(q.nodes_m)
-        off = A.add(_rail_block(q, rail_y[r], x_st), [f"rail{r}"])
+        off = A.add(_rail_block(q, rail_c[r], x_st), [f"rail{r}"])
         ids = off + np.arange(len(x_st))[:, None] * ns + np.arange(ns)[None, :]
         station_nodes.append(ids)
         weights.append(_section_area_weights(q))
@@ -510,7 +528,14 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
         A.add_nodes(f"rail{r}_end_min", ids[0])
         A.add_nodes(f"rail{r}_end_max", ids[-1])
         y_bot = np.sort(q.nodes_m[np.abs(q.nodes_m[:, 1]) < 1e-9, 0])
-        seat_y.append(y_bot + rail_y[r])
+        seat_y.append(y_bot + rail_c[r])
+    if sw is not None:
+        sw_off = A.add(sw["block"], ["switch_rail"])
+        sw_ids = sw_off + sw["local_ids"]
+        for name, k in sw["points"].items():
+            A.add_nodes(f"switch_rail_{name}", sw_ids[:, k].ravel())
+        A.add_nodes("switch_rail_end_min", sw_ids[0])
+        A.add_nodes("switch_rail_end_max", sw_ids[-1])
 
     pad_width = [float(s[-1] - s[0]) for s in seat_y]
     if any(w >= bp.width_m for w in pad_width):
@@ -521,8 +546,10 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
         xb = _grid_with(xp, x0 - bp.length_m / 2, x0 + bp.length_m / 2, h_sub)
         xsl = _grid_with(xb, x0 - sl.width_m / 2, x0 + sl.width_m / 2, h_sub)
         yb = []
+        chair = _add_chair(A, sw, j, x0, xp, z_rp, sw_off) if sw is not None else None
         for r in (0, 1):
-            yb.append(_grid_with(seat_y[r], rail_y[r] - bp.width_m / 2, rail_y[r] + bp.width_m / 2, h_sub))
+            seat = seat_y[r] if chair is None or r != sw["rail"] else np.union1d(seat_y[r], chair)
+            yb.append(_grid_with(seat, rail_y[r] - bp.width_m / 2, rail_y[r] + bp.width_m / 2, h_sub))
             A.add(grid_block(xp, seat_y[r], z_rp, _RAILPAD), ["railpad", f"railpad{r}_s{j}"])
             A.add(grid_block(xb, yb[r], z_bp, _BASEPLATE), ["baseplate", f"baseplate{r}_s{j}"])
             A.add(grid_block(xb, yb[r], z_bpp, _BPAD), ["baseplate_pad", f"baseplate_pad{r}_s{j}"])
@@ -569,12 +596,31 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
     j_c = int(np.argmin(np.abs(xs - centre_x_m)))
     xp_c, xb_c, yb_c = seat_grids[j_c]
     r_c = hotspot_rail
-    seat_args = (quads[r_c], xp_c, seat_y[r_c] - rail_y[r_c], yb_c[r_c] - rail_y[r_c], xb_c, z_rp, z_bp, z_bpp)
+    seat_args = (quads[r_c], xp_c, seat_y[r_c] - rail_c[r_c], yb_c[r_c] - rail_c[r_c], xb_c, z_rp, z_bp, z_bpp)
     def k_of(scale, E0=E_rp[r_c]):
         m4 = [mats[0], dataclasses.replace(mats[1], E_Pa=scale * E0), mats[2],
               dataclasses.replace(mats[3], E_Pa=scale * E_bpp)]
         return seat_stiffness_N_per_m(*seat_args, m4)
+    if sw is not None:
+        # per rail seat of the switch side with a slide chair: stock railpad and chair
+        # pad share k_railpad (E = k L / (A_stock + A_chair)), so the seat as a whole
+        # keeps the MBS railpad stiffness
+        sw_seat_E = {jj: pad_modulus_Pa(rp.stiffness_N_per_m, rp.thickness_m,
+                                        (pad_width[sw["rail"]] + cw) * rp.length_m)
+                     for jj, cw in sw["chair_width_m"].items()}
     pad_scale, seat_hist = _pad_scale(k_seat, k_of) if fe.seat_calibration else (1.0, [])
+    sw_scale, sw_hist, sw_seat = 1.0, [], None
+    if sw is not None and sw_seat_E and fe.seat_calibration:
+        # second stage: the railpad moduli of the seats with a slide chair are scaled so
+        # that such a seat with both rails on it has the MBS rail-seat stiffness (the
+        # baseplate pad keeps the plain calibration; other seats are unchanged)
+        sw_seat = j_c if j_c in sw_seat_E else min(sw_seat_E, key=lambda jj: abs(xs[jj] - centre_x_m))
+        sub = _switch_seat_submesh(mesh, A, sw, sw_seat, seat_grids[sw_seat][0], sw["rail"])
+        def k_sw(scale, E0=sw_seat_E[sw_seat]):
+            m4 = [mats[0], dataclasses.replace(mats[1], E_Pa=scale * pad_scale * E0), mats[2],
+                  dataclasses.replace(mats[3], E_Pa=pad_scale * E_bpp)]
+            return _submesh_seat_stiffness(sub, m4, z_bpp[0])
+        sw_scale, sw_hist = _pad_scale(k_seat, k_sw)
     E_rp = [pad_scale * e for e in E_rp]
     E_bpp = pad_scale * E_bpp
     mats[1] = dataclasses.replace(mats[1], E_Pa=E_rp[0])
@@ -587,6 +633,14 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
         mat_ids[rp1] = len(mats) - 1
         mesh = HexMesh(mesh.nodes_m, mesh.elements, mat_ids, mesh.node_sets)
     pad_mat_ids = [_RAILPAD, _BPAD] + ([len(mats) - 1] if len(mats) > _SLEEPER0 + len(xs) else [])
+    if sw is not None:
+        # own railpad material per switch-side seat with a chair (see sw_seat_E)
+        for jj, e in sw_seat_E.items():
+            mats.append(Material(sw_scale * pad_scale * e, fe.pad_poisson, fe.pad_density_kg_per_m3, beta))
+            el = np.concatenate(A.element_sets[f"railpad{sw['rail']}_s{jj}"] + A.element_sets[f"chair_pad_s{jj}"])
+            mat_ids[el] = len(mats) - 1
+            pad_mat_ids.append(len(mats) - 1)
+        mesh = HexMesh(mesh.nodes_m, mesh.elements, mat_ids, mesh.node_sets)
 
     quality = mesh_quality(mesh)
     qsum = quality.summary()
@@ -652,14 +706,36 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
         "centre_x_m": float(centre_x_m), "hotspot_rail": hotspot_rail,
         "route": config.scenario.route,
     }
+    switch_info = None
+    if sw is not None:
+        sw_nodes = inv[sw_off + sw["local_ids"]]
+        switch_info = {"rail": sw["rail"], "station_x_m": sw["x_m"].copy(), "station_nodes": sw_nodes,
+                       "section_weights": sw["weights"], "head_width_m": sw["w_m"], "height_below_stock_m": sw["dz_m"],
+                       "stock_shift_m": sw["stock_shift_m"]}
+        calibration["switch_rail"] = {
+            "rail": sw["rail"], "stock_shift_m": sw["stock_shift_m"], "x_range_m": [float(sw["x_m"][0]), float(sw["x_m"][-1])],
+            "min_head_width_m": sw["w_min_m"], "section_nodes": int(sw["local_ids"].shape[1]),
+            "chair_seats": sorted(int(k) for k in sw["chair_width_m"]),
+            "chair_seat_railpad_young_kLA_Pa": {str(k): e for k, e in sw_seat_E.items()},
+            "chair_seat_railpad_young_Pa": {str(k): sw_scale * pad_scale * e for k, e in sw_seat_E.items()},
+            "chair_seat_calibration": {"seat": sw_seat, "railpad_modulus_scale": sw_scale, "iterations": sw_hist,
+                                       "target_rail_seat_stiffness_N_per_m": k_seat,
+                                       "method": "railpad and chair pad moduli of the chair seats scaled (after "
+                                                 "the plain seat calibration) so that one such seat, both rails "
+                                                 "loaded by volume, on a rigid sleeper has the MBS rail-seat stiffness"},
+            "body": "pipeline.fe.switch_rail: planed 60E1 head, 60E1 web, 20 mm foot on a steel slide chair "
+                    "with a shelf over the stock rail's foot flange",
+            "seats": "switch rail on a steel slide chair over its own railpad on the stock rail's baseplate; "
+                     "stock railpad and chair pad share the MBS railpad stiffness (E = k L / sum A)"}
     return TrackFEModel(mesh=mesh, materials=mats, K=K, M=M.tocsr(), C=C, n_dof=n_dof,
                         fixed_dofs=np.zeros(0, dtype=np.int64), element_sets=element_sets,
-                        sleeper_x_m=xs, rail_y_m=rail_y, centre_x_m=float(centre_x_m),
+                        sleeper_x_m=xs, rail_y_m=rail_c, centre_x_m=float(centre_x_m),
                         hotspot_rail=hotspot_rail, calibration=calibration,
                         rail_station_x_m=(x_st.copy(), x_st.copy()), rail_station_nodes=station_nodes,
                         rail_section_weights=tuple(weights), ballast=ballast,
                         parts={"K_pad": K_pad.tocsr(), "K_ballast": K_b, "C_ballast": C_b, "C_ends": C_end},
-                        reference_tables={"hysteretic": ref, "viscous": reference_receptance_table(config, "viscous")})
+                        reference_tables={"hysteretic": ref, "viscous": reference_receptance_table(config, "viscous")},
+                        switch_rail=switch_info)
 
 
 def _rail_block(q: QuadMesh, y_m: float, x_m: np.ndarray) -> HexMesh:
@@ -708,6 +784,197 @@ def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, m
     return float(1.0 / (w[rail_nodes] @ u[3 * rail_nodes + 2]))
 
 
+#: Lateral clearance between a slide chair and the stock rail's foot edge, m.
+CHAIR_CLEARANCE_M = 0.005
+#: Bottom of the slide chair's shelf over the stock rail's foot flange, m (that flange's
+#: top is below 16 mm where the shelf reaches, see pipeline.fe.switch_rail).
+SHELF_BOTTOM_Z_M = 0.022
+
+
+def switch_side_rail(layout, route: str) -> int | None:
+    """FE rail index (0 left, +y; 1 right) of the closed switch rail on ``route``.
+
+    The rule of :func:`pipeline.mbs.wheel_rail.build_contact_tables`: the diverging
+    route's switch rail is on the outer side of the turn, the through route's on the
+    other; a right-hand turnout turns right. None for another route name."""
+    if route not in ("through", "diverging"):
+        return None
+    turn = -1 if layout.hand == "right" else 1
+    side = -turn if route == "diverging" else turn  # +1: left of increasing s
+    return 0 if side > 0 else 1
+
+
+def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):
+    """Switch-rail block and its data, or None outside the switch panel.
+
+    In the panel (the layout's switch slices, toe to heel, contain the centre) the
+    switch rail is meshed at the rail stations where its head is at least
+    :func:`pipeline.fe.switch_rail.min_head_width_m` wide. Geometry per station x
+    (f towards the field of the switch side): stock rail centre at f = w_c (the head
+    width at the centre, straight), the planed face at f = w_c + f_g (straight, against
+    the stock rail's gauge face), the switch-rail centre line at f = w_c - w(x) (its
+    gauge face follows the route's gauge line); at the centre this is exactly
+    :func:`pipeline.contact.profiles.switch_station_parts`.
+    """
+    from pipeline.fe import switch_rail as swr
+
+    r = switch_side_rail(layout, config.scenario.route)
+    sl = getattr(layout, "switch_slices", None)
+    if r is None or sl is None or len(sl) < 2:
+        return None
+    xs_sl = sl.x_m.to_numpy(float)
+    if not (xs_sl[0] < centre_x_m < xs_sl[-1]):
+        return None
+    geo = swr.switch_geometry(section)
+    w_min = swr.min_head_width_m(geo)
+    w_max = -geo.f_hb_m - geo.f_gauge_m
+    w_of = lambda x: np.minimum(np.interp(x, xs_sl, sl.head_width_m.to_numpy(float)), w_max)
+    dz_of = lambda x: np.interp(x, xs_sl, sl.height_below_stock_m.to_numpy(float))
+    keep = (x_st >= xs_sl[0] - 1e-9) & (x_st <= xs_sl[-1] + 1e-9) & (w_of(x_st) >= w_min)
+    if np.count_nonzero(keep) < 2 or np.any(np.diff(np.flatnonzero(keep)) != 1):
+        return None
+    x = x_st[keep]
+    w, dz = w_of(x), dz_of(x)
+    w_c = float(w_of(centre_x_m))
+    sign = 1.0 if r == 0 else -1.0  # towards the field of rail r
+    y_nom = (1.0 if r == 0 else -1.0) * (config.track.gauge_m / 2 + section.head_width_m / 2)
+    i_ref = int(np.argmax(w))
+    counts = swr.switch_section_counts(h_sec[r], w[i_ref], dz[i_ref], geo)
+    merge = swr.switch_merge_map(w[i_ref], dz[i_ref], counts, geo)
+    secs = [swr.switch_rail_section_quads(wi, di, counts, geo, _RAIL, merge) for wi, di in zip(w, dz)]
+    ns = len(secs[0].nodes_m)
+    f = np.stack([q.nodes_m[:, 0] for q in secs])  # (n_st, ns)
+    z = np.stack([q.nodes_m[:, 1] for q in secs])
+    y = y_nom + sign * ((w_c - w)[:, None] + f)
+    nodes = np.column_stack([np.repeat(x, ns), y.ravel(), z.ravel()])
+    quads = secs[0].quads if sign > 0 else secs[0].quads[:, ::-1]  # mirrored: keep CCW
+    base = (np.arange(len(x) - 1) * ns)[:, None, None]
+    el = np.concatenate([quads[None] + base, quads[None] + base + ns], axis=2).reshape(-1, 8)
+    block = HexMesh(nodes, el, np.full(len(el), _RAIL))
+    # named section points (the same section node at every station: fixed topology)
+    q0 = secs[i_ref]
+    fy, fz = q0.nodes_m.T
+    b = _boundary_nodes(q0)
+    top_z = geo.height_m - dz[i_ref]
+    top = b[np.argmin(np.abs(fy[b]) + 10.0 * np.abs(fz[b] - top_z))]
+    zg = top_z - 0.014
+    gauge = b[(fy[b] < -geo.tw_m) & (fz[b] > geo.z_hb_m - dz[i_ref] + 1e-6)]
+    field = b[(fy[b] > geo.tw_m) & (fz[b] > geo.z_hb_m - dz[i_ref] + 1e-6)]
+    A0, _, zc, _, _ = _quad_section_props(q0)
+    web = b[(np.abs(np.abs(fy[b]) - geo.tw_m) < 1e-9) & (fz[b] > swr.FOOT_BOTTOM_Z_M + swr.FOOT_THICKNESS_M + 1e-6)
+            & (fz[b] < geo.z_hb_m - dz[i_ref] - 1e-6)]
+    web_l = web[fy[web] < 0][np.argmin(np.abs(fz[web[fy[web] < 0]] - zc))]
+    web_r = web[fy[web] > 0][np.argmin(np.abs(fz[web[fy[web] > 0]] - zc))]
+    points = {"running_top": np.array([top]),
+              "foot_bottom": np.flatnonzero(np.abs(fz - swr.FOOT_BOTTOM_Z_M) < 1e-9),
+              "web_neutral_axis": np.array([web_l, web_r]),
+              "head_side_gauge": np.array([gauge[np.argmin(np.abs(fz[gauge] - zg))]]),
+              "head_side_field": np.array([field[np.argmin(np.abs(fz[field] - zg) + 10 * np.abs(fy[field] - fy[field].max()))]])}
+    # slide chairs: at the seats whose pad stations all carry the switch rail, under
+    # the switch-rail foot nodes gauge-side of the stock rail's foot edge
+    half_foot = float(np.max(np.abs(section.outline_m[:, 0])))
+    fb = points["foot_bottom"]
+    fb = fb[np.argsort(fy[fb])]
+    return {"rail": r, "sign": sign, "stock_shift_m": w_c, "x_m": x, "w_m": w, "dz_m": dz, "w_min_m": float(w_min),
+            "block": block, "local_ids": np.arange(len(x))[:, None] * ns + np.arange(ns)[None, :],
+            "points": points, "weights": _section_area_weights(q0), "foot_f_m": fy[fb], "foot_nodes": fb,
+            "chair_limit": lambda x0: float(w_of(x0)) - half_foot - CHAIR_CLEARANCE_M,
+            "shelf_f_max_m": geo.tw_m, "chair_width_m": {}}
+
+
+def _quad_section_props(q: QuadMesh):
+    """Area, centroid (y, z) and second moments of a quad section mesh (exact for
+    straight-sided quads: each quad is its 4-node polygon), m units."""
+    from pipeline.fe.section_mesh import polygon_second_moments
+    props = np.array([polygon_second_moments(q.nodes_m[k]) for k in q.quads])
+    a, yc, zc, iyy, izz = props.T
+    A = a.sum()
+    Y, Z = (a @ yc) / A, (a @ zc) / A
+    return float(A), float(Y), float(Z), float(np.sum(iyy + a * (zc - Z) ** 2)), float(np.sum(izz + a * (yc - Y) ** 2))
+
+
+def _add_chair(A, sw, j, x0, xp, z_rp, sw_off):
+    """Slide chair (steel, material of the baseplate) and its pad under the switch rail
+    at seat j; returns the chair's lateral node positions (global y, sorted) or None."""
+    x = sw["x_m"]
+    if xp[0] < x[0] - 1e-9 or xp[-1] > x[-1] + 1e-9:
+        return None
+    from pipeline.fe.switch_rail import FOOT_BOTTOM_Z_M
+    f_lim = sw["chair_limit"](x0)
+    low = sw["foot_f_m"] <= f_lim + 1e-9
+    shelf = ~low & (sw["foot_f_m"] <= sw["shelf_f_max_m"] + 1e-9)
+    if np.count_nonzero(low) < 2:
+        return None
+    ist = np.array([int(np.argmin(np.abs(x - xi))) for xi in xp])
+    i0 = int(np.argmin(np.abs(xp - x0)))
+    s = sw["sign"]
+    # lower part (z 0 .. FOOT_BOTTOM_Z_M) gauge-side of the stock rail's foot edge; the
+    # shelf (SHELF_BOTTOM_Z_M .. FOOT_BOTTOM_Z_M) reaches over the stock foot flange to
+    # under the switch-rail web, so the switch rail is not carried eccentrically
+    parts = [(np.flatnonzero(low), [0.0, SHELF_BOTTOM_Z_M, FOOT_BOTTOM_Z_M])]
+    if np.any(shelf):
+        edge = np.flatnonzero(low)[np.argmax(sw["foot_f_m"][low])]
+        parts.append((np.concatenate([[edge], np.flatnonzero(shelf)]), [SHELF_BOTTOM_Z_M, FOOT_BOTTOM_Z_M]))
+    y_pad = None
+    for k, (idx, zz) in enumerate(parts):
+        sel = sw["foot_nodes"][idx]
+        Y = sw["block"].nodes_m[sw["local_ids"][ist][:, sel], 1]  # (n_xp, n_sel) switch foot nodes
+        Y = Y[:, np.argsort(Y[i0])]
+        y_fix = Y[i0]
+        blk = grid_block(xp, y_fix, zz, _BASEPLATE)
+        nodes = blk.nodes_m.copy()
+        nx, ny = len(xp), len(y_fix)
+        # top layer on the switch rail's (slightly x-dependent) foot nodes: conforming
+        top = ((len(zz) - 1) * ny + np.arange(ny)[None, :]) * nx + np.arange(nx)[:, None]
+        nodes[top, 1] = Y
+        A.add(HexMesh(nodes, blk.elements, blk.material_ids), ["slide_chair", f"slide_chair_s{j}"])
+        if k == 0:
+            y_pad = y_fix
+    A.add(grid_block(xp, y_pad, z_rp, _RAILPAD), ["railpad", f"chair_pad_s{j}"])
+    sw["chair_width_m"][j] = float(y_pad[-1] - y_pad[0])
+    return y_pad
+
+
+def _switch_seat_submesh(mesh: HexMesh, A, sw, j, xp, r):
+    """Seat j of the switch side cut out of the assembled mesh: stock rail and switch
+    rail over the pad length, railpad, slide chair, chair pad, baseplate, baseplate pad;
+    local material ids 0 steel rail, 1 pads, 2 baseplate/chair steel, 3 baseplate pad."""
+    es = {k: np.concatenate(v) for k, v in A.element_sets.items()}
+    X = mesh.nodes_m[mesh.elements, 0]
+    over = np.all((X >= xp[0] - 1e-9) & (X <= xp[-1] + 1e-9), axis=1)
+    rail_el = np.concatenate([e[over[e]] for e in (es[f"rail{r}"], es["switch_rail"])])
+    parts = [(rail_el, 0), (es[f"railpad{r}_s{j}"], 1), (es[f"chair_pad_s{j}"], 1),
+             (es[f"slide_chair_s{j}"], 2), (es[f"baseplate{r}_s{j}"], 2), (es[f"baseplate_pad{r}_s{j}"], 3)]
+    el = np.concatenate([p for p, _ in parts])
+    mid = np.concatenate([np.full(len(p), m) for p, m in parts])
+    nodes = np.unique(mesh.elements[el])
+    new = np.full(mesh.n_nodes, -1)
+    new[nodes] = np.arange(len(nodes))
+    return HexMesh(mesh.nodes_m[nodes], new[mesh.elements[el]], mid)
+
+
+def _submesh_seat_stiffness(sub: HexMesh, materials, z_fix_m: float) -> float:
+    """Vertical stiffness (N/m) of a seat sub-mesh on a rigid sleeper: bottom nodes at
+    z_fix_m fixed, a uniform load of 1 N on the rail elements (material 0) distributed
+    by volume, stiffness = 1 / (volume-weighted mean rail displacement); the same
+    definition as :func:`seat_stiffness_N_per_m`, for the rails of the seat together."""
+    from pipeline.fe import hex8
+    K, _, _ = assemble(sub, materials[:4])
+    fixed = dofs(np.flatnonzero(np.abs(sub.nodes_m[:, 2] - z_fix_m) < 1e-9))
+    rail = np.flatnonzero(sub.material_ids == 0)
+    Xe = sub.nodes_m[sub.elements[rail]]
+    xi, wg = hex8.gauss_points(2)
+    vol = np.linalg.det(hex8.jacobian(Xe, hex8.shape_derivatives(xi))) @ wg
+    w = np.zeros(sub.n_nodes)
+    np.add.at(w, sub.elements[rail].ravel(), np.repeat(vol / 8, 8))
+    w /= w.sum()
+    nodes = np.unique(sub.elements[rail])
+    F = np.zeros(sub.n_dof)
+    F[3 * nodes + 2] = w[nodes]
+    u = StaticSolver(K, fixed).solve(F)
+    return float(1.0 / (w[nodes] @ u[3 * nodes + 2]))
+
+
 def _pad_scale(k_target: float, k_of_scale, n_iter: int = 6, rtol: float = 1e-6) -> tuple[float, list]:
     """Scale s of the pad moduli with k_of_scale(s) = k_target (secant on 1/k against 1/s)."""
     s_hist, k_hist = [1.0], [k_of_scale(1.0)]
@@ -738,7 +1005,7 @@ def _merge_map(raw: HexMesh, merged: HexMesh) -> np.ndarray:
 def _sort_running_top(mesh: HexMesh, station_nodes) -> HexMesh:
     sets = dict(mesh.node_sets)
     for k, v in mesh.node_sets.items():
-        if k.startswith("rail") and k.endswith("_running_top"):
+        if k.endswith("_running_top"):
             sets[k] = v[np.argsort(mesh.nodes_m[v, 0], kind="stable")]
     return HexMesh(mesh.nodes_m, mesh.elements, mesh.material_ids, sets)
 
@@ -760,7 +1027,7 @@ def _end_dashpots(mesh: HexMesh, steel):
     C = sp.csr_matrix((mesh.n_dof, mesh.n_dof))
     area_total = 0.0
     for name, ids in mesh.node_sets.items():
-        if not (name.startswith("rail") and ("_end_min" in name or "_end_max" in name)):
+        if not (name.startswith(("rail", "switch_rail")) and ("_end_min" in name or "_end_max" in name)):
             continue
         a = face_load(mesh, ids, (1.0, 0.0, 0.0), 0).reshape(-1, 3)[ids, 0]
         area_total += a.sum()

@@ -25,6 +25,20 @@ Parts, all 8-node hexahedra with incompatible modes (:mod:`pipeline.fe.hex8`):
   x. Dashpots c = η_b·k/ω_b with ω_b the MBS track's time-domain ballast reference
   frequency (the same dashpots as the exudyn track, :mod:`pipeline.fe.calibration`).
 
+Switch panel (``fe.switch_rail``, centre between toe and heel of the layout's switch
+slices on ``config.scenario.route``): the planed switch rail (:mod:`pipeline.fe.switch_rail`)
+beside the stock rail of its side (:func:`switch_side_rail`, the rule of the MBS contact
+tables), which moves towards the field by the head width at the centre
+(:func:`pipeline.contact.profiles.switch_station_parts`); the switch rail is meshed where
+its head is at least :func:`pipeline.fe.switch_rail.min_head_width_m` wide, with the
+section of the rail it belongs to. It stands on a steel slide chair per rail seat (a
+block gauge-side of the stock rail's foot edge and a shelf over the stock foot flange
+to under the switch web) on its own pad on the stock rail's baseplate: real slide
+chairs are steel on the baseplate, without a pad; here the chair pad and the stock
+railpad share the MBS railpad stiffness (E = k·L/ΣA) and a second calibration stage
+scales them so that the seat with both rails has the MBS rail-seat stiffness. Switch
+and stock rail are not tied (no contact at the planed face).
+
 Rail ends: non-reflecting viscous boundary (Lysmer & Kuhlemeyer 1969) on both end
 faces of each rail: dashpots ρ·c_p·a on the normal (x) and ρ·c_s·a on the tangential
 DOFs of each end-face node, a its tributary area. They absorb the axial and shear waves

@@ -60,7 +60,7 @@ def test_section_properties_against_outline_polygon():
     one node count for all); the area falls strictly as the head is planed narrower."""
     geo = switch_geometry()
     widths = np.linspace(0.072, min_head_width_m(geo), 6)
-    dz = np.interp(widths, [0.0617, 0.072], [0.0, 0.0])  # full height here; lowered below
+    dz = np.zeros_like(widths)  # full height here; a lowered head below
     counts = switch_section_counts(0.008, widths[0], 0.0, geo)
     merge = switch_merge_map(widths[0], 0.0, counts, geo)
     areas, n_nodes = [], set()
@@ -87,7 +87,7 @@ def test_cantilever_of_switch_rail_against_beam_theory():
     end face by area: the area-weighted mean vertical tip deflection against
     Timoshenko, unsymmetric bending (lateral deflection free):
     δ = P L³ Izz / (3 E (Iyy Izz - Iyz²)) + P L / (κ G A), κ = 0.4 (I-like section; the
-    shear term is 1.5 % of δ), properties of the same mesh. Tolerance 3 %."""
+    shear term is 1 % of δ, so κ hardly matters), properties of the same mesh. Tolerance 3 %."""
     geo = switch_geometry()
     counts = switch_section_counts(0.012, 0.0592, 0.0007, geo)
     q = switch_rail_section_quads(0.0592, 0.0007, counts, geo)

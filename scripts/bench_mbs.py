@@ -7,10 +7,17 @@ coupling user functions (wheel-rail law = contact evaluation, shape-function gat
 scatter = track interface), the vehicle's own user functions and the recorder. With
 ``--compare`` it first runs a short stretch with full and with modified Newton.
 
-    OMP_NUM_THREADS=1 python scripts/bench_mbs.py [--step 2e-3] [--t-end T] [--compare]
+    OMP_NUM_THREADS=1 python scripts/bench_mbs.py [--step S] [--t-end T] [--compare]
         [--lead-start S]   # leading axle's start, route m from the toe (default: passage start)
 
-Measured (loaded 2-core machine, 2 ms steps, 0.1 s on the approach, 3831 track DOFs):
+Measured 2026-12-13, whole default passage (diverging facing, 4.055 s, 1 ms steps, the
+default; 3831 track DOFs), quiet 2-core machine: integration 167.4 s, total with contact
+tables and set-up 176.2 s, real-time factor 0.024; 6.0 Newton iterations and 0.65
+Jacobians per step; wheel-rail law 45 % of the integration (31 361 calls, 2.4 ms each),
+exudyn 30 %, vehicle user functions 8 %. Same run with another process on the second
+core: 341.9 s.
+
+Earlier (loaded 2-core machine, 2 ms steps, 0.1 s on the approach, 3831 track DOFs):
 full Newton 45 ms/step (2.7 iterations, 2.8 Jacobians per step; exudyn's Jacobian
 assembly + sparse LU ~9 ms each), modified Newton with one Jacobian per step 27 ms/step
 (the default), without per-step update 28 ms/step (5.7 iterations). Contact tables of
@@ -49,13 +56,14 @@ def report(label, res, extra_s=0.0):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--step", type=float, default=2e-3)
+    p.add_argument("--step", type=float, default=None, help="time step, s (default mbs.time_step_s)")
     p.add_argument("--t-end", type=float, default=None, help="shorter run (s)")
     p.add_argument("--compare", action="store_true", help="full vs modified Newton first")
     p.add_argument("--lead-start", type=float, default=None,
                    help="leading axle start (route m from the toe)")
     a = p.parse_args()
     cfg = load_config()
+    a.step = a.step or cfg.mbs.time_step_s
     layout = build_turnout(cfg)
     veh = manchester_passenger()
     t0 = time.perf_counter()

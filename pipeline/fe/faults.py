@@ -4,8 +4,10 @@ Each fault is a local, low-rank change of the stiffness (and damping) matrices,
 stored as the dense blocks dK, dC on the few DOFs it touches (:class:`StiffnessChange`):
 
 - switch-rail crack: E of the rail elements in a region (position, depth below the
-  running surface, length along the rail, optional width) scaled by 1 - severity;
-- railpad deterioration: E of the railpad elements at a rail seat scaled by 1 - severity;
+  running surface, length along the rail, optional width) scaled by 1 - severity; on
+  rail 0, 1 or, in the switch panel, the planed switch rail itself (``rail="switch"``);
+- railpad deterioration: E of the railpad elements at a rail seat scaled by 1 - severity
+  (``rail="switch"``: the pad under the switch rail's slide chair at that sleeper);
 - hanging / voided sleeper: the ballast springs and dashpots of a sleeper scaled by
   1 - severity (1 removes them);
 - loose fastening: the rail-pad coupling reduced, i.e. the transverse shear moduli
@@ -40,7 +42,7 @@ import scipy.sparse as sp
 
 from pipeline.fe import hex8
 from pipeline.fe.assembly import _material_arrays, element_dofs
-from pipeline.fe.passage import LinearStructure, _node_set, rail_seat_nodes
+from pipeline.fe.passage import LinearStructure, _node_set, rail_part, rail_seat_nodes
 from pipeline.fe.solve import ModalBasis, modal
 
 __all__ = ["StiffnessChange", "UpdatedStructure", "crack_fault", "pad_fault",
@@ -109,9 +111,17 @@ def _element_change(model, eids, D_new, kind, params, formulation="incompatible"
 
 
 def _rail_elements(model, rail):
-    """Elements of the rail's material(s): those touching its running-surface nodes' layer,
-    extended to every element with the same material id."""
-    top = _node_set(model, f"rail{rail}_running_top")
+    """Elements of one rail body: its element set ("rail0", "rail1", "switch_rail") when
+    the model names it; else (a model without element sets) the elements of the
+    material(s) touching its running-surface nodes.
+
+    The named set matters: both rails and the switch rail share one steel material, so
+    the material rule alone would also crack the other rails' heads at the same x."""
+    part = rail_part(model, rail)
+    named = (getattr(model, "element_sets", None) or {}).get(part.element_set)
+    if named is not None:
+        return np.asarray(named, dtype=np.int64)
+    top = _node_set(model, part.running_top)
     mesh = model.mesh
     touch = np.isin(mesh.elements, top).any(axis=1)
     mats = np.unique(mesh.material_ids[touch])
@@ -150,12 +160,14 @@ def _pad_elements(model, sleeper, rail, top_layer_only=False):
 
 
 def crack_fault(model, x_m: float, depth_m: float, length_m: float, severity: float,
-                rail: int = 0, width_m: float | None = None, y_m: float | None = None) -> StiffnessChange:
+                rail=0, width_m: float | None = None, y_m: float | None = None) -> StiffnessChange:
     """Switch-rail crack as local stiffness loss: E of rail elements scaled by 1 - severity.
 
-    Elements whose centroid lies within ``length_m / 2`` of ``x_m``, less than
-    ``depth_m`` below the running surface and (if given) within ``width_m / 2`` of the
-    lateral position ``y_m`` (default: the rail's centre line).
+    Elements of rail ``rail`` (0, 1 or "switch": the planed switch rail) whose centroid
+    lies within ``length_m / 2`` of ``x_m``, less than ``depth_m`` below the running
+    surface and (if given) within ``width_m / 2`` of the lateral position ``y_m``
+    (default: the rail's running-surface line; on the switch rail both its height and
+    lateral position are taken at ``x_m``: the head is lowered and narrower near the toe).
     """
     s = _severity(severity)
     for n, v in (("depth_m", depth_m), ("length_m", length_m)):
@@ -163,8 +175,17 @@ def crack_fault(model, x_m: float, depth_m: float, length_m: float, severity: fl
             raise ValueError(f"{n} must be > 0, got {v!r}")
     mesh = model.mesh
     X = mesh.nodes_m
-    top = _node_set(model, f"rail{rail}_running_top")
-    z_top, y_c = X[top, 2].max(), (np.median(X[top, 1]) if y_m is None else y_m)
+    part = rail_part(model, rail)
+    top = _node_set(model, part.running_top)
+    if part.is_switch:
+        top = top[np.argsort(X[top, 0], kind="stable")]
+        if not X[top[0], 0] - 1e-9 <= x_m <= X[top[-1], 0] + 1e-9:
+            raise ValueError(f"x_m = {x_m!r} m is outside the switch rail's meshed range "
+                             f"[{X[top[0], 0]:.4g}, {X[top[-1], 0]:.4g}] m")
+        z_top = float(np.interp(x_m, X[top, 0], X[top, 2]))
+        y_c = float(np.interp(x_m, X[top, 0], X[top, 1])) if y_m is None else y_m
+    else:
+        z_top, y_c = X[top, 2].max(), (np.median(X[top, 1]) if y_m is None else y_m)
     el = _rail_elements(model, rail)
     c = X[mesh.elements[el]].mean(axis=1)
     sel = (np.abs(c[:, 0] - x_m) < length_m / 2) & (c[:, 2] > z_top - depth_m)
@@ -174,18 +195,35 @@ def crack_fault(model, x_m: float, depth_m: float, length_m: float, severity: fl
     return _element_change(model, el[sel], lambda D: (1 - s) * D, "crack", params)
 
 
-def pad_fault(model, sleeper: int, severity: float, rail: int = 0) -> StiffnessChange:
+def pad_fault(model, sleeper: int, severity: float, rail=0) -> StiffnessChange:
     """Railpad deterioration: pad E at one rail seat scaled by 1 - severity."""
     s = _severity(severity)
     params = dict(sleeper=sleeper, severity=s, rail=rail)
+    if rail_part(model, rail).is_switch:
+        # the pad under the slide chair (track_model: "chair_pad_s{j}"); only seats whose
+        # pad length lies wholly under the meshed switch rail carry a chair
+        _seat_x(model, sleeper)
+        el = (getattr(model, "element_sets", None) or {}).get(f"chair_pad_s{sleeper}")
+        if el is None:
+            chairs = sorted(int(k[len("chair_pad_s"):]) for k in (model.element_sets or {})
+                            if k.startswith("chair_pad_s"))
+            raise ValueError(f"pad_deterioration: no slide chair under the switch rail at sleeper {sleeper} "
+                             f"(chair seats: {chairs})")
+        return _element_change(model, el, lambda D: (1 - s) * D, "pad_deterioration", params)
     return _element_change(model, _pad_elements(model, sleeper, rail), lambda D: (1 - s) * D,
                            "pad_deterioration", params)
 
 
-def loose_fastening_fault(model, sleeper: int, severity: float, rail: int = 0) -> StiffnessChange:
+def loose_fastening_fault(model, sleeper: int, severity: float, rail=0) -> StiffnessChange:
     """Loose fastening: transverse shear (xz, yz) of the pad layer under the rail foot
-    scaled by 1 - severity (rail-pad coupling reduced, normal bearing kept)."""
+    scaled by 1 - severity (rail-pad coupling reduced, normal bearing kept).
+
+    Not for ``rail="switch"``: a switch rail is not fastened to its slide chairs (it
+    slides on them), so there is no fastening to loosen (ValueError)."""
     s = _severity(severity)
+    if rail_part(model, rail).is_switch:
+        raise ValueError("loose_fastening: the switch rail slides on its slide chairs, it has no fastening "
+                         "(rail must be 0 or 1)")
 
     def soften(D):
         D = D.copy()

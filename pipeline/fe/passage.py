@@ -51,7 +51,7 @@ from pipeline.fe.solve import (Factor, ModalBasis, StaticSolver, free_dofs, moda
 
 __all__ = ["WheelParams", "WheelInput", "FEPassage", "LinearStructure", "simulate_fe_passage",
            "wheel_input_from_mbs", "unique_times", "synthetic_mbs_tables", "contact_weights",
-           "rail_seat_nodes", "GRAVITY_MPS2"]
+           "rail_seat_nodes", "GRAVITY_MPS2", "RailPart", "rail_part", "rail_parts", "SWITCH_RAIL"]
 
 GRAVITY_MPS2 = 9.81
 SUBSTRUCTURES = ("calibrated", "rigid")
@@ -305,13 +305,131 @@ def _node_set(model, name: str) -> np.ndarray:
     return np.asarray(sets[name], dtype=np.int64)
 
 
-def rail_seat_nodes(model, rail: int = 0) -> np.ndarray:
+#: The ``rail`` selector of the planed switch rail (``TrackFEModel.switch_rail``).
+SWITCH_RAIL = "switch"
+
+
+@dataclass(frozen=True)
+class RailPart:
+    """One rail body of the FE model that a wheel can run on and sensors sit on.
+
+    Attributes
+    ----------
+    key : 0, 1 or "switch"
+        The ``rail`` selector (0: rail at +y, 1: at -y, "switch": the planed switch rail).
+    name : str
+        Prefix of its node sets (``{name}_running_top``, ``{name}_foot_bottom``, ...) and
+        name of its element set: "rail0", "rail1" or "switch_rail".
+    side : int
+        FE rail index of its side (the switch rail lies beside that stock rail).
+    label : str
+        For messages: "rail 0", "rail 1", "the switch rail".
+    station_x_m : ndarray (n_st,) or None
+        x of its cross-section stations, m (None on a model without station data).
+    station_nodes : ndarray (n_st, n_section_nodes) or None
+    section_weights : ndarray (n_section_nodes,) or None
+        Area shares of the section nodes (sum 1).
+    y_m : ndarray (n_st,) or None
+        Lateral position of the section's local origin per station, m: the rail centre
+        line of a stock rail (constant), the web centre line of the switch rail (it
+        moves with the head width, its gauge face follows the route's gauge line).
+    """
+
+    key: object
+    name: str
+    side: int
+    label: str
+    station_x_m: np.ndarray | None = None
+    station_nodes: np.ndarray | None = None
+    section_weights: np.ndarray | None = None
+    y_m: np.ndarray | None = None
+
+    @property
+    def running_top(self) -> str:
+        """Node set of the running-surface line (sorted by x)."""
+        return f"{self.name}_running_top"
+
+    def node_set(self, what: str) -> str:
+        """Node set name ``{name}_{what}`` (e.g. "foot_bottom", "web_neutral_axis")."""
+        return f"{self.name}_{what}"
+
+    @property
+    def element_set(self) -> str:
+        return self.name
+
+    @property
+    def is_switch(self) -> bool:
+        return self.key == SWITCH_RAIL
+
+    def y_at(self, x_m) -> np.ndarray:
+        """Lateral position of the section origin at x (linear between stations, the
+        exact trace of the hexahedra's straight x-edges), m."""
+        x = np.asarray(x_m, dtype=float)
+        if self.y_m is None:
+            raise ValueError(f"{self.label}: the model has no station data")
+        return np.interp(x, self.station_x_m, self.y_m)
+
+
+def _part_key(rail):
+    """0, 1 or "switch" from a rail selector (int-like, "switch", "switch_rail", "rail0")."""
+    if isinstance(rail, str):
+        if rail in (SWITCH_RAIL, "switch_rail"):
+            return SWITCH_RAIL
+        if rail in ("rail0", "rail1"):
+            return int(rail[-1])
+    elif isinstance(rail, (int, np.integer)) and not isinstance(rail, bool) and int(rail) in (0, 1):
+        return int(rail)
+    raise ValueError(f"rail must be 0, 1 or {SWITCH_RAIL!r}, got {rail!r}")
+
+
+def rail_part(model, rail=0) -> RailPart:
+    """The :class:`RailPart` of rail 0, 1 or "switch" of a (TrackFEModel-like) model.
+
+    One place for what the passage, responses, faults and sensors need of a rail body:
+    node/element set names, stations, station nodes, section weights and lateral
+    position (``model.rail_station_x_m[r]`` etc. for r = 0, 1; ``model.switch_rail``
+    for the switch rail). Raises ValueError for another selector, or for "switch" on a
+    model without a switch rail.
+    """
+    key = _part_key(rail)
+    if key == SWITCH_RAIL:
+        sw = getattr(model, "switch_rail", None)
+        if sw is None:
+            raise ValueError("rail='switch': the model has no switch rail (FE region outside the switch panel, "
+                             "or fe.switch_rail = false)")
+        r = int(sw["rail"])
+        sign = 1.0 if r == 0 else -1.0  # towards the field of side r
+        # section origin (web centre) = stock rail centre moved gauge-wards by the head
+        # width (pipeline.fe.track_model._switch_plan: y = y_nom + sign (w_c - w + f))
+        y0 = float(np.asarray(model.rail_y_m)[r]) - sign * np.asarray(sw["head_width_m"], dtype=float)
+        return RailPart(key, "switch_rail", r, "the switch rail", np.asarray(sw["station_x_m"], dtype=float),
+                        np.asarray(sw["station_nodes"]), np.asarray(sw["section_weights"]), y0)
+    xs = getattr(model, "rail_station_x_m", None)
+    sn = getattr(model, "rail_station_nodes", None)
+    sw_ = getattr(model, "rail_section_weights", None)
+    ry = getattr(model, "rail_y_m", None)
+    x = None if xs is None else np.asarray(xs[key], dtype=float)
+    y = None if (ry is None or x is None) else np.full(len(x), float(np.atleast_1d(ry)[key]))
+    return RailPart(key, f"rail{key}", key, f"rail {key}", x, None if sn is None else np.asarray(sn[key]),
+                    None if sw_ is None else np.asarray(sw_[key]), y)
+
+
+def rail_parts(model) -> list:
+    """All rail bodies of the model: rails 0 and 1, and the switch rail if it has one."""
+    parts = [rail_part(model, r) for r in range(len(np.atleast_1d(model.rail_y_m)))]
+    if getattr(model, "switch_rail", None) is not None:
+        parts.append(rail_part(model, SWITCH_RAIL))
+    return parts
+
+
+def rail_seat_nodes(model, rail=0) -> np.ndarray:
     """Rail-foot bottom nodes that touch an element below the rail (the rail seats).
 
     An element lies below the rail when its centroid is below the foot-bottom level;
-    the foot-bottom nodes it shares are those resting on a pad.
+    the foot-bottom nodes it shares are those resting on a pad (for ``rail="switch"``:
+    on the slide chairs).
     """
-    foot = _node_set(model, f"rail{rail}_foot_bottom")
+    foot = _node_set(model, rail_part(model, rail).node_set("foot_bottom"))
     mesh = model.mesh
     z_foot = mesh.nodes_m[foot, 2].min()
     cz = mesh.nodes_m[mesh.elements, 2].mean(axis=1)
@@ -319,9 +437,10 @@ def rail_seat_nodes(model, rail: int = 0) -> np.ndarray:
     return np.intersect1d(foot, below)
 
 
-def structure_of(model, substructure: str = "calibrated", rail: int | None = None,
+def structure_of(model, substructure: str = "calibrated", rail=None,
                  f_max_hz: float = 3000.0, n_modes: int | None = None) -> LinearStructure:
-    """The model's :class:`LinearStructure`; "rigid" also fixes all rail-seat nodes.
+    """The model's :class:`LinearStructure`; "rigid" also fixes all rail-seat nodes
+    (of ``rail`` only if given: 0, 1 or "switch", the slide-chair seats).
 
     Reuses the model's cached modal basis / static factorisation when it exposes them
     (attributes ``basis`` or ``modal_basis``, ``static_solver``) for the calibrated case.
@@ -355,13 +474,23 @@ def _cached(model, names):
 
 
 # --------------------------------------------------------------------------- contact
-def contact_weights(model, x_m, rail: int = 0, y_m=None):
+def contact_weights(model, x_m, rail=0, y_m=None):
     """Nodes and weights interpolating the rail surface at the contact points.
 
     Without ``y_m`` (or all zero): linear interpolation along x between the two
-    neighbouring nodes of ``rail{r}_running_top`` (the exact trace of the trilinear
+    neighbouring nodes of the part's running-top line (``rail{r}_running_top``, or
+    ``switch_rail_running_top`` for ``rail="switch"``; the exact trace of the trilinear
     field on that line). With a lateral offset: the trilinear shape functions of the
-    head element containing (x, y_rail + y, z_top - 2 mm).
+    head element containing (x, y_top(x) + y, z_top(x) - 2 mm).
+
+    Parameters
+    ----------
+    model : TrackFEModel-like
+    x_m : array (n,), m
+        Contact positions; must lie on the part's running surface (the switch rail's is
+        its meshed range, where its head is at least 50.3 mm wide, up to the heel).
+    rail : 0, 1 or "switch"
+    y_m : array (n,), optional, m
 
     Returns
     -------
@@ -371,13 +500,15 @@ def contact_weights(model, x_m, rail: int = 0, y_m=None):
     from pipeline.fe import hex8
     from pipeline.fe.strain import locate
 
+    part = rail_part(model, rail)
     x = np.atleast_1d(np.asarray(x_m, dtype=float))
-    top = _node_set(model, f"rail{rail}_running_top")
+    top = _node_set(model, part.running_top)
     X = model.mesh.nodes_m
     top = top[np.argsort(X[top, 0], kind="stable")]
     xs = X[top, 0]
     if np.any(x < xs[0] - 1e-9) or np.any(x > xs[-1] + 1e-9):
-        raise ValueError(f"x_m must lie on the rail's running surface [{xs[0]:.4g}, {xs[-1]:.4g}] m, "
+        where = "the switch rail's meshed range" if part.is_switch else "the rail's running surface"
+        raise ValueError(f"x_m must lie on {where} [{xs[0]:.4g}, {xs[-1]:.4g}] m ({part.label}), "
                          f"got [{x.min():.4g}, {x.max():.4g}]")
     if y_m is None or not np.any(np.asarray(y_m) != 0):
         i = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
@@ -385,8 +516,16 @@ def contact_weights(model, x_m, rail: int = 0, y_m=None):
         return np.stack([top[i], top[i + 1]], axis=1), np.stack([1 - s, s], axis=1)
     y = np.broadcast_to(np.asarray(y_m, dtype=float), x.shape)
     p = np.column_stack([x, np.interp(x, xs, X[top, 1]) + y, np.interp(x, xs, X[top, 2]) - 2e-3])
-    eid, xi = locate(model.mesh, p)
-    return model.mesh.elements[eid], hex8.shape_functions(xi)
+    mesh = model.mesh
+    if part.is_switch:
+        # locate in the switch rail's own elements: its planed face touches the stock
+        # rail's gauge face, a point near it must not fall into the stock rail
+        from pipeline.fe.mesh import HexMesh
+        el = np.asarray(model.element_sets[part.element_set], dtype=np.int64)
+        eid, xi = locate(HexMesh(mesh.nodes_m, mesh.elements[el], mesh.material_ids[el]), p)
+        return mesh.elements[el[eid]], hex8.shape_functions(xi)
+    eid, xi = locate(mesh, p)
+    return mesh.elements[eid], hex8.shape_functions(xi)
 
 
 # --------------------------------------------------------------------------- result
@@ -501,7 +640,7 @@ def _wheel_force(inp: WheelInput) -> np.ndarray:
 
 def simulate_fe_passage(model, wheel_input: WheelInput, *, substructure: str = "calibrated",
                         load: str = "mbs", method: str = "modal", dt_s: float = 1e-4,
-                        rail: int = 0, observe=None, structure: LinearStructure | None = None,
+                        rail=0, observe=None, structure: LinearStructure | None = None,
                         irregularity=None, lateral: bool = True, use_lateral_position: bool = False,
                         f_max_hz: float = 3000.0, n_modes: int | None = None) -> FEPassage:
     """Wheel passage over the FE track: contact force, wheel and rail displacement.
@@ -522,8 +661,13 @@ def simulate_fe_passage(model, wheel_input: WheelInput, *, substructure: str = "
     method : {"modal", "newmark"}
     dt_s : float
         Time step, s.
-    rail : int
-        Rail index of the node sets.
+    rail : 0, 1 or "switch"
+        Rail body under the wheel (:func:`rail_part`): rail 0 (+y), rail 1 (-y), or the
+        planed switch rail of the switch panel (``model.switch_rail``; its running
+        surface ``switch_rail_running_top``, meshed where its head is >= 50.3 mm wide;
+        ``x_m`` of the input must lie in that range, else ValueError). With
+        ``substructure="rigid"`` only this rail's seats are fixed (the slide chairs for
+        the switch rail).
     observe : sparse or ndarray (n_obs, n_dof), optional
         Rows recorded each step as ``observe @ u`` (and v, a), e.g.
         :attr:`pipeline.fe.response.ResponsePoints.operator`.
@@ -550,9 +694,11 @@ def simulate_fe_passage(model, wheel_input: WheelInput, *, substructure: str = "
     if not dt_s > 0:
         raise ValueError(f"dt_s must be > 0, got {dt_s}")
     inp = wheel_input.resample(dt_s)
-    st = structure if structure is not None else structure_of(model, substructure, rail, f_max_hz, n_modes)
     x = np.asarray(inp.x_m)
+    # contact first: an x outside the rail's (switch rail's meshed) range fails before
+    # any factorisation
     nodes, weights = contact_weights(model, x, rail, inp.y_m if use_lateral_position else None)
+    st = structure if structure is not None else structure_of(model, substructure, rail, f_max_hz, n_modes)
     r = np.zeros_like(x) if irregularity is None else np.asarray(irregularity(x), dtype=float)
     Y = np.asarray(inp.lateral_force_N) if lateral else np.zeros_like(x)
     S = None if observe is None else sp.csr_matrix(observe)

@@ -29,7 +29,7 @@ from pipeline.fe import hex8
 from pipeline.fe.assembly import _material_arrays, element_dofs
 from pipeline.fe.strain import _kinematics_at, locate
 
-__all__ = ["ResponsePoints", "PointResponse", "SubsurfaceProfile", "response_points",
+__all__ = ["ResponsePoints", "PointResponse", "SubsurfaceProfile", "response_points", "rail_response_points",
            "point_responses", "static_point_response", "subsurface_under_wheel",
            "principal_shear"]
 
@@ -66,7 +66,7 @@ class ResponsePoints:
 
 
 def response_points(mesh, materials, points_m, names=None,
-                    formulation: str = "incompatible") -> ResponsePoints:
+                    formulation: str = "incompatible", element_ids=None) -> ResponsePoints:
     """Locate points once and build the displacement/strain operator (vectorised).
 
     Parameters
@@ -78,6 +78,11 @@ def response_points(mesh, materials, points_m, names=None,
         Default "p0", "p1", ...
     formulation : {"incompatible", "full"}
         The element formulation of the model.
+    element_ids : array of int, optional
+        Locate the points in these elements only (e.g. ``model.element_sets["switch_rail"]``:
+        where two bodies touch, as the switch rail's planed face and the stock rail's
+        gauge face, a point on the interface is read in the body it belongs to). The
+        returned element ids are the mesh's.
 
     Returns
     -------
@@ -91,7 +96,13 @@ def response_points(mesh, materials, points_m, names=None,
     names = tuple(f"p{i}" for i in range(len(p))) if names is None else tuple(names)
     if len(names) != len(p):
         raise ValueError(f"names has {len(names)} entries for {len(p)} points")
-    eid, xi = locate(mesh, p)
+    if element_ids is None:
+        eid, xi = locate(mesh, p)
+    else:
+        from pipeline.fe.mesh import HexMesh
+        sub = np.asarray(element_ids, dtype=np.int64)
+        eid, xi = locate(HexMesh(mesh.nodes_m, mesh.elements[sub], mesh.material_ids[sub]), p)
+        eid = sub[eid]
     X = mesh.nodes_m[mesh.elements[eid]]
     E, nu, _, _ = _material_arrays(mesh, materials)
     D = hex8.isotropic_elasticity(E[eid], nu[eid])
@@ -111,6 +122,23 @@ def response_points(mesh, materials, points_m, names=None,
     S = sp.csr_matrix((blk.ravel(), (rows.ravel(), cols.ravel())),
                       shape=(ROWS_PER_POINT * len(p), mesh.n_dof))
     return ResponsePoints(names, p, eid, xi, S, D)
+
+
+def rail_response_points(model, points_m, rail=0, names=None,
+                         formulation: str = "incompatible") -> ResponsePoints:
+    """:func:`response_points` of points on one rail body of a TrackFEModel.
+
+    ``rail`` 0, 1 or "switch" (:func:`pipeline.fe.passage.rail_part`): the points are
+    located in that body's elements only (element set "rail0", "rail1" or
+    "switch_rail"), so a point on the switch rail's foot or web is read in the switch
+    rail even where its section touches or overlaps the stock rail's bounding box.
+    Raises ValueError if a point is outside that body's elements.
+    """
+    from pipeline.fe.passage import rail_part
+
+    part = rail_part(model, rail)
+    el = model.element_sets[part.element_set]
+    return response_points(model.mesh, model.materials, points_m, names, formulation, element_ids=el)
 
 
 @dataclass(frozen=True)
@@ -221,7 +249,7 @@ class SubsurfaceProfile:
 
 def subsurface_under_wheel(mesh, materials, u_m, x_m: float, Q_N: float, wheel, depth_m,
                            y_m: float = 0.0, z_top_m: float | None = None,
-                           formulation: str = "incompatible") -> SubsurfaceProfile:
+                           formulation: str = "incompatible", element_ids=None) -> SubsurfaceProfile:
     """Global FE stress plus local Hertz stress along the depth below the contact point.
 
     Parameters
@@ -233,8 +261,11 @@ def subsurface_under_wheel(mesh, materials, u_m, x_m: float, Q_N: float, wheel, 
     wheel : pipeline.fe.passage.WheelParams
         Radii and material for the Hertz patch.
     depth_m : (n_d,) depths below the running surface, m (inside the rail head)
-    z_top_m : running-surface height, m (default: highest node)
+    z_top_m : running-surface height, m (default: highest node; on the switch rail pass
+        its running-top height at x, the head is lowered near the toe)
     formulation : element formulation
+    element_ids : optional, locate the depth points in these elements only (e.g. the
+        switch rail's, ``model.element_sets["switch_rail"]``)
 
     Returns
     -------
@@ -249,7 +280,7 @@ def subsurface_under_wheel(mesh, materials, u_m, x_m: float, Q_N: float, wheel, 
         raise ValueError(f"Q_N must be > 0, got {Q_N}")
     z_top = mesh.nodes_m[:, 2].max() if z_top_m is None else float(z_top_m)
     pts = np.column_stack([np.full_like(d, x_m), np.full_like(d, y_m), z_top - np.maximum(d, 1e-6)])
-    rp = response_points(mesh, materials, pts, formulation=formulation)
+    rp = response_points(mesh, materials, pts, formulation=formulation, element_ids=element_ids)
     _, _, s_fe = static_point_response(rp, u_m)
     c = wheel.contact(Q_N)
     h = subsurface_stress(float(c.a_m), float(c.b_m), float(c.p0_Pa), d, wheel.poisson)

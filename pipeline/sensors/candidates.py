@@ -25,6 +25,16 @@ neutral axis; the full bridge (arms 1 = +45 at x1, 2 = -45 at x1, 3 = -45 at x2,
 difference, i.e. to the wheel load while the wheel is between the circuits; bending,
 axial and temperature strains cancel in each circuit, torsion between the faces.
 
+Switch rail (FE model with ``model.switch_rail``, :func:`switch_rail_candidates`):
+``rail_label`` "switch", ``rail`` the index of its side (the stock rail it lies
+beside), sensor ids ``SGsw_...``, ``SBsw_...``, ``ACsw_...``; positions from the FE
+switch rail's own section at each x (its web centre line moves with the planed head
+width, its foot bottom is ``pipeline.fe.switch_rail.FOOT_BOTTOM_Z_M`` above the stock
+rail's), so the FE provider reads them in the switch rail. Only the faces one can
+reach are generated: foot bottom (between slide chairs), gauge-side foot top, gauge-side
+web, gauge-side head; the field side faces the stock rail (planed head against its
+gauge face). The web shear bridge uses both web faces (as on the stock rails).
+
 Costs (relative units; installed quarter-bridge gauge = 1): estimates, not quotes.
 """
 
@@ -44,7 +54,7 @@ __all__ = [
     "CANDIDATE_COLUMNS", "CANDIDATE_KINDS", "FACES", "DIRECTIONS", "DEFAULT_COSTS",
     "RailGeometry", "MeasurementTerms", "section_half_width_m", "section_surface_z_m",
     "generate_candidates", "load_candidates_csv", "validate_candidates",
-    "measurement_terms", "spec_kind",
+    "measurement_terms", "spec_kind", "switch_rail_candidates",
 ]
 
 CANDIDATE_KINDS = ("strain_gauge", "shear_bridge", "accelerometer")
@@ -71,6 +81,7 @@ class RailGeometry:
     label: str
     y_m: float
     section: RailSection
+    tag: str = ""  # sensor-id rail tag (default the index; "sw" for the switch rail)
 
     @property
     def gauge_sign(self) -> float:
@@ -127,7 +138,7 @@ def _xcode(x: float) -> str:
 
 def _row(kind, x, rail: RailGeometry, face, y_local, z, direction, gauge_length, cost, spacing=0.0):
     tag = {"strain_gauge": "SG", "shear_bridge": "SB", "accelerometer": "AC"}[kind]
-    sid = f"{tag}{rail.index}_{face}_{direction.replace('+', 'p').replace('-', 'm')}_{_xcode(x)}"
+    sid = f"{tag}{rail.tag or rail.index}_{face}_{direction.replace('+', 'p').replace('-', 'm')}_{_xcode(x)}"
     d = DIRECTIONS[direction]
     return dict(sensor_id=sid, kind=kind, x_m=float(x), rail=rail.index, rail_label=rail.label,
                 face=face, y_m=float(rail.y_m + y_local), z_m=float(z), direction=direction,
@@ -167,6 +178,7 @@ def generate_candidates(
     baseplate_length_m: float = 0.2,
     sleeper_offset_m: float = 0.25,
     costs: dict | None = None,
+    fe_model=None,
 ) -> pd.DataFrame:
     """The standard candidate set around ``centre_x_m``.
 
@@ -198,6 +210,9 @@ def generate_candidates(
         Sleeper accelerometer distance outside the rail centre (m).
     costs : dict, optional
         Cost per kind (default :data:`DEFAULT_COSTS`).
+    fe_model : TrackFEModel, optional
+        With a switch rail (``fe_model.switch_rail``): also its candidates
+        (:func:`switch_rail_candidates`, rail_label "switch").
 
     Returns
     -------
@@ -229,9 +244,88 @@ def generate_candidates(
         for x in in_range:
             rows.append(_row("accelerometer", x, rail, "sleeper_top", -rail.gauge_sign * sleeper_offset_m,
                              SLEEPER_TOP_Z_M, "z", 0.0, costs["accelerometer"]))
+    if fe_model is not None and getattr(fe_model, "switch_rail", None) is not None:
+        rows += switch_rail_candidates(fe_model, centre_x_m, half_length_m, spacing_m, gauge_length_m,
+                                       shear_bridge_spacing_m, baseplate_length_m, costs).to_dict("records")
     frame = pd.DataFrame(rows, columns=list(CANDIDATE_COLUMNS))
     frame = frame.sort_values(["rail", "kind", "x_m", "sensor_id"], kind="stable").reset_index(drop=True)
     return validate_candidates(frame)
+
+
+def switch_rail_candidates(model, centre_x_m: float, half_length_m: float, spacing_m: float = 0.3,
+                           gauge_length_m: float = 0.006, shear_bridge_spacing_m: float = 0.2,
+                           baseplate_length_m: float = 0.2, costs: dict | None = None) -> pd.DataFrame:
+    """Candidates on the FE model's planed switch rail (module docstring), or an empty table.
+
+    Stations ``centre + k * spacing`` (|offset| <= half length) on the switch rail's
+    meshed range (a gauge's length inside it): longitudinal gauges on the gauge-side
+    foot top (15 mm in from the foot edge) and the gauge-side head (at the section node
+    ``switch_rail_head_side_gauge``, 14 mm below the crown), a vertical gauge on the
+    gauge-side web face at the section's neutral axis (node
+    ``switch_rail_web_neutral_axis``); off the slide chairs also a longitudinal gauge
+    under the foot at the web centre and a vertical and a lateral accelerometer on the
+    gauge-side foot top. Per crib (both shear circuits on the meshed range) a web shear
+    bridge at the neutral axis. Geometry: the FE section at x (stations interpolated
+    linearly: the hexahedra's x-edges are straight), SI units, track frame z (0 at the
+    stock rail's foot bottom).
+
+    Parameters as :func:`generate_candidates`; ``model`` a TrackFEModel.
+    """
+    from pipeline.fe.passage import rail_part
+    from pipeline.fe.switch_rail import FOOT_BOTTOM_Z_M, FOOT_GAUGE_M, FOOT_THICKNESS_M
+
+    if getattr(model, "switch_rail", None) is None:
+        return pd.DataFrame(columns=list(CANDIDATE_COLUMNS))
+    costs = dict(DEFAULT_COSTS, **(costs or {}))
+    part = rail_part(model, "switch")
+    X = model.mesh.nodes_m
+    xs_st, sn = part.station_x_m, part.station_nodes
+    sign = 1.0 if part.side == 0 else -1.0          # +local f (field) in track y
+    g = -sign                                       # gauge side in track y
+
+    def column(name, pick):
+        """Track (y, z) per station of one named section node (pick among the set's columns)."""
+        cols = np.flatnonzero(np.isin(sn[0], model.node_sets[f"switch_rail_{name}"]))
+        k = cols[pick(X[sn[0, cols], 1])]
+        return X[sn[:, k], 1], X[sn[:, k], 2]
+
+    y_web, z_web = column("web_neutral_axis", lambda y: int(np.argmax(g * y)))  # gauge-side face
+    y_head, z_head = column("head_side_gauge", lambda y: 0)
+    sleepers = np.sort(np.asarray(model.sleeper_x_m, dtype=float))
+    k = np.arange(-np.floor(half_length_m / spacing_m + 1e-9), np.floor(half_length_m / spacing_m + 1e-9) + 1)
+    stations = centre_x_m + k * spacing_m
+    lo, hi = xs_st[0] + gauge_length_m, xs_st[-1] - gauge_length_m
+    stations = stations[(stations >= lo) & (stations <= hi)]
+    interp = lambda x, v: float(np.interp(x, xs_st, v))
+    z_ft = FOOT_BOTTOM_Z_M + FOOT_THICKNESS_M
+    rows = []
+    for x in stations:
+        rail = RailGeometry(part.side, "switch", float(part.y_at(x)), None, tag="sw")
+        over = np.abs(sleepers - x).min() < baseplate_length_m / 2   # on a slide chair
+        y_foot = g * (FOOT_GAUGE_M - 0.015)
+        c = costs["strain_gauge"]
+        if not over:
+            rows.append(_row("strain_gauge", x, rail, "foot_bottom", 0.0, FOOT_BOTTOM_Z_M, "x", gauge_length_m, c))
+        rows.append(_row("strain_gauge", x, rail, "foot_top_gauge", y_foot, z_ft, "x", gauge_length_m, c))
+        rows.append(_row("strain_gauge", x, rail, "web_gauge", interp(x, y_web) - rail.y_m, interp(x, z_web), "z",
+                         gauge_length_m, c))
+        rows.append(_row("strain_gauge", x, rail, "head_side_gauge", interp(x, y_head) - rail.y_m,
+                         interp(x, z_head), "x", gauge_length_m, c))
+        if not over:
+            for axis in ("z", "y"):
+                rows.append(_row("accelerometer", x, rail, "foot_top_gauge", y_foot, z_ft, axis, 0.0,
+                                 costs["accelerometer"]))
+    cribs = 0.5 * (sleepers[1:] + sleepers[:-1])
+    clear = (np.diff(sleepers) - baseplate_length_m) / 2 >= shear_bridge_spacing_m / 2 + gauge_length_m
+    m = shear_bridge_spacing_m / 2 + gauge_length_m
+    cribs = cribs[clear & (np.abs(cribs - centre_x_m) <= half_length_m) & (cribs >= xs_st[0] + m)
+                  & (cribs <= xs_st[-1] - m)]
+    for x in cribs:
+        rail = RailGeometry(part.side, "switch", float(part.y_at(x)), None, tag="sw")
+        rows.append(_row("shear_bridge", x, rail, "web_both", 0.0, interp(x, z_web), "pm45", gauge_length_m,
+                         costs["shear_bridge"], shear_bridge_spacing_m))
+    frame = pd.DataFrame(rows, columns=list(CANDIDATE_COLUMNS))
+    return frame.sort_values(["rail", "kind", "x_m", "sensor_id"], kind="stable").reset_index(drop=True)
 
 
 # -- validation and CSV ---------------------------------------------------------------

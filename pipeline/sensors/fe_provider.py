@@ -6,6 +6,12 @@ built on the FE stage's :class:`~pipeline.fe.track_model.TrackFEModel`:
 * measurement points (:func:`pipeline.sensors.candidates.measurement_terms`) are located
   in the rail or sleeper elements they belong to (:func:`pipeline.fe.response.response_points`
   on the part's elements only, so a point on the rail-pad interface is read in the rail);
+  the part is a rail body (:func:`pipeline.fe.passage.rail_part`: rail 0, 1 or, in the
+  switch panel, the planed switch rail "switch") or "sleeper", either given per point
+  (``parts=``) or found from the geometry: below the rail foot a sleeper, else the
+  nearer rail centre line, and on the switch side the switch rail where the point is
+  nearer its meshed section (at the point's x) than the stock rail's by more than
+  ``SWITCH_TIE_M`` (1 mm: at the planed face both touch, the stock rail keeps it);
   a point just outside the meshed section (the section mesh approximates the 60E1 outline
   with straight edges) is moved to the nearest point of the meshed section boundary;
 * one sparse row per point combines the response operator's rows into the normal strain
@@ -43,6 +49,9 @@ __all__ = ["FEWheel", "FEResponseProvider", "healthy_structure", "snap_into_sect
            "fe_wheels_from_input", "fe_fault_change", "fe_scenario_provider", "fe_setup"]
 
 _STRAIN_COEF = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (2, 0))  # Voigt xx yy zz xy yz zx
+#: A point goes to the switch rail (by geometry) only if it is this much nearer its
+#: section than the stock rail's, m: the two touch at the planed face.
+SWITCH_TIE_M = 1e-3
 
 
 @dataclass(frozen=True)
@@ -53,8 +62,9 @@ class FEWheel:
     ----------
     label : str
         e.g. "w0_r0" (wheelset 0 on rail 0).
-    rail : int
-        FE rail index (0 at +y).
+    rail : 0, 1 or "switch"
+        FE rail body under the wheel (0 at +y; "switch": the planed switch rail, then
+        the wheel is simulated only while on its meshed range).
     wheel_input : pipeline.fe.passage.WheelInput
         Its excitation on the provider's global time grid (FE model x).
     irregularity : callable x_m -> m, optional
@@ -62,7 +72,7 @@ class FEWheel:
     """
 
     label: str
-    rail: int
+    rail: object
     wheel_input: object
     irregularity: Callable | None = None
 
@@ -85,6 +95,50 @@ def _section_quads(model, rail: int) -> np.ndarray:
     yz = model.mesh.nodes_m[el[first, :4]][:, :, 1:].copy()
     yz[:, :, 0] -= model.rail_y_m[rail]
     return yz
+
+
+def _switch_section_quads(model, x_m: float) -> np.ndarray:
+    """(n_q, 4, 2) (y, z) corners of the switch rail's section quads at x, local y (from
+    its web centre line at x, :meth:`pipeline.fe.passage.RailPart.y_at`).
+
+    The section changes along the switch rail (planed head); between two stations the
+    hexahedra's x-edges are straight, so the section at x is the linear interpolation of
+    the two stations' node positions (exact)."""
+    from pipeline.fe.passage import rail_part
+
+    part = rail_part(model, "switch")
+    sn, xs = part.station_nodes, part.station_x_m
+    i = int(np.clip(np.searchsorted(xs, x_m, side="right") - 1, 0, len(xs) - 2))
+    t = float(np.clip((x_m - xs[i]) / (xs[i + 1] - xs[i]), 0.0, 1.0))
+    el = model.mesh.elements[np.asarray(model.element_sets[part.element_set])]
+    first = np.isin(el[:, :4], sn[0]).all(axis=1)
+    col = np.searchsorted(np.sort(sn[0]), el[first, :4])
+    col = np.argsort(sn[0])[col]                                        # section-node column of each corner
+    X = model.mesh.nodes_m
+    yz = (1 - t) * X[sn[i]][:, 1:] + t * X[sn[i + 1]][:, 1:]            # (ns, 2) at x
+    q = yz[col].copy()
+    q[:, :, 0] -= float(part.y_at(x_m))
+    return q
+
+
+def _snap_switch(model, q: np.ndarray):
+    """Points (n, 3) snapped into the switch rail's section at their x; (points, moved_m)."""
+    from pipeline.fe.passage import rail_part
+
+    part = rail_part(model, "switch")
+    out, moved = q.copy(), np.zeros(len(q))
+    for jj in _by_x(q[:, 0], np.arange(len(q))):
+        x0 = float(q[jj[0], 0])
+        y0 = float(part.y_at(x0))
+        yz, mv = snap_into_section(np.column_stack([q[jj, 1] - y0, q[jj, 2]]), _switch_section_quads(model, x0))
+        out[jj, 1], out[jj, 2], moved[jj] = yz[:, 0] + y0, yz[:, 1], mv
+    return out, moved
+
+
+def _by_x(x, idx):
+    """Index groups of equal x (points of one cross-section share one section)."""
+    u, inv = np.unique(x, return_inverse=True)
+    return [idx[inv == j] for j in range(len(u))]
 
 
 def snap_into_section(points_yz, quads_yz, inset_m: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
@@ -203,21 +257,58 @@ class FEResponseProvider:
                                   n_modes=self.n_modes)
 
     # -- observation operator --------------------------------------------------------
-    def _locate(self, p: np.ndarray):
-        """ResponsePoints-like operator rows (9 per point) with rail / sleeper assignment."""
-        from pipeline.fe.response import ROWS_PER_POINT, response_points
+    def _assign(self, p: np.ndarray, parts=None) -> np.ndarray:
+        """Part key per point: 0, 1, "switch" or "sleeper" (see the module docstring)."""
+        from pipeline.fe.passage import SWITCH_RAIL, _part_key, rail_part
 
         m = self.model
         n = len(p)
         below = p[:, 2] < -1e-9
         rail = np.argmin(np.abs(p[:, 1, None] - np.asarray(m.rail_y_m)[None, :]), axis=1)
-        groups = [(("rail", r), np.flatnonzero(~below & (rail == r))) for r in range(len(m.rail_y_m))]
+        key = np.array([("sleeper" if b else int(r)) for b, r in zip(below, rail)], dtype=object)
+        sw = getattr(m, "switch_rail", None)
+        if sw is not None:
+            # the switch rail lies beside its side's stock rail (their sections nearly
+            # touch at the planed face): a point there belongs to the nearer section
+            part = rail_part(m, SWITCH_RAIL)
+            xs = part.station_x_m
+            c = np.flatnonzero(~below & (rail == part.side) & (p[:, 0] >= xs[0] - 1e-9) & (p[:, 0] <= xs[-1] + 1e-9))
+            if c.size:
+                _, d_sw = _snap_switch(m, p[c])
+                quads = _section_quads(m, part.side)
+                _, d_st = snap_into_section(np.column_stack([p[c, 1] - m.rail_y_m[part.side], p[c, 2]]), quads)
+                # within SWITCH_TIE_M of both (the planed face against the stock rail's
+                # gauge face) the point stays on the stock rail, as without a switch rail
+                key[c[d_sw < d_st - SWITCH_TIE_M]] = SWITCH_RAIL
+        if parts is not None:
+            given = np.broadcast_to(np.asarray(parts, dtype=object), (n,))
+            for i, g in enumerate(given):
+                if g is None:
+                    continue
+                key[i] = "sleeper" if g == "sleeper" else _part_key(g)
+        return key
+
+    def _locate(self, p: np.ndarray, parts=None):
+        """ResponsePoints-like operator rows (9 per point) with rail / sleeper assignment."""
+        from pipeline.fe.passage import SWITCH_RAIL, rail_part
+        from pipeline.fe.response import ROWS_PER_POINT, response_points
+
+        m = self.model
+        n = len(p)
+        key = self._assign(p, parts)
+        below = key == "sleeper"
+        groups = [(("rail", r), np.flatnonzero(np.array([k == r for k in key], dtype=bool)))
+                  for r in range(len(m.rail_y_m))]
+        if getattr(m, "switch_rail", None) is not None:
+            groups.append((("switch", SWITCH_RAIL), np.flatnonzero(np.array([k == SWITCH_RAIL for k in key], dtype=bool))))
+        elif any(k == SWITCH_RAIL for k in key):
+            rail_part(m, SWITCH_RAIL)  # raises: no switch rail in this model
         groups.append((("sleeper", None), np.flatnonzero(below)))
         x_lo = min(xs[0] for xs in m.rail_station_x_m)
         x_hi = max(xs[-1] for xs in m.rail_station_x_m)
         if np.any((p[:, 0] < x_lo) | (p[:, 0] > x_hi)):
             raise ValueError(f"points_m x must lie in the FE region [{x_lo:.3f}, {x_hi:.3f}] m")
-        rows, parts = [], []
+        rows, parts_idx = [], []
         for (part, r), idx in groups:
             if idx.size == 0:
                 continue
@@ -225,13 +316,19 @@ class FEResponseProvider:
             if part == "rail":
                 quads = _section_quads(m, r)
                 yz, moved = snap_into_section(np.column_stack([q[:, 1] - m.rail_y_m[r], q[:, 2]]), quads)
-                if moved.max() > self.max_snap_m:
-                    i = int(idx[np.argmax(moved)])
-                    raise ValueError(f"points_m[{i}] = {p[i].tolist()} lies {moved.max() * 1e3:.1f} mm outside "
-                                     f"rail {r}'s FE section (limit {self.max_snap_m * 1e3:.0f} mm)")
-                self.max_snap_used_m = max(self.max_snap_used_m, float(moved.max()))
+                self._check_snap(p, idx, moved, f"rail {r}'s")
                 q[:, 1], q[:, 2] = yz[:, 0] + m.rail_y_m[r], yz[:, 1]
                 el = m.element_sets[f"rail{r}"]
+            elif part == "switch":
+                xs = rail_part(m, SWITCH_RAIL).station_x_m
+                out = (q[:, 0] < xs[0] - 1e-9) | (q[:, 0] > xs[-1] + 1e-9)
+                if out.any():
+                    i = int(idx[np.argmax(out)])
+                    raise ValueError(f"points_m[{i}] = {p[i].tolist()} is on the switch rail but outside its meshed "
+                                     f"range [{xs[0]:.3f}, {xs[-1]:.3f}] m")
+                q, moved = _snap_switch(m, q)
+                self._check_snap(p, idx, moved, "the switch rail's")
+                el = m.element_sets["switch_rail"]
             else:
                 el = m.element_sets["sleeper"]
                 js = np.argmin(np.abs(q[:, 0, None] - np.asarray(m.sleeper_x_m)[None, :]), axis=1)
@@ -241,9 +338,9 @@ class FEResponseProvider:
                     q[js == j] = np.clip(q[js == j], Xs.min(axis=0), Xs.max(axis=0))
             rp = response_points(_part_mesh(m, el), m.materials, q)
             rows.append(rp.operator)
-            parts.append(idx)
+            parts_idx.append(idx)
         S = sp.vstack(rows).tocsr()
-        perm = np.concatenate(parts)
+        perm = np.concatenate(parts_idx)
         # row block of point perm[j] is j: reorder to the points' order
         inv = np.empty(n, dtype=np.int64)
         inv[perm] = np.arange(n)
@@ -251,12 +348,25 @@ class FEResponseProvider:
         sel = (R * inv[:, None] + np.arange(R)[None, :]).ravel()
         return S[sel], below
 
-    def _operator(self, points, quantity: str, directions) -> sp.csr_matrix:
-        """One row per point: the quantity along the direction."""
+    def _check_snap(self, p, idx, moved, what):
+        if moved.max() > self.max_snap_m:
+            i = int(idx[np.argmax(moved)])
+            raise ValueError(f"points_m[{i}] = {p[i].tolist()} lies {moved.max() * 1e3:.1f} mm outside "
+                             f"{what} FE section (limit {self.max_snap_m * 1e3:.0f} mm)")
+        self.max_snap_used_m = max(self.max_snap_used_m, float(moved.max()))
+
+    def point_parts(self, points_m, parts=None) -> list:
+        """The part each point is read in: 0, 1, "switch" or "sleeper" (``parts`` as in
+        :meth:`response`)."""
+        p = np.atleast_2d(np.asarray(points_m, dtype=float))
+        return list(self._assign(p, parts))
+
+    def _operator(self, points, quantity: str, directions, parts=None) -> sp.csr_matrix:
+        """One row per point: the quantity along the direction (``parts`` as in :meth:`response`)."""
         from pipeline.fe.response import ROWS_PER_POINT
 
         p, d = check_request(points, quantity, directions)
-        S, below = self._locate(p)
+        S, below = self._locate(p, parts)
         n = len(p)
         if quantity == "strain":
             if below.any():
@@ -274,7 +384,9 @@ class FEResponseProvider:
 
     # -- passages ------------------------------------------------------------------------
     def _window(self, w: FEWheel) -> np.ndarray:
-        top = self.model.mesh.node_sets[f"rail{w.rail}_running_top"]
+        from pipeline.fe.passage import rail_part
+
+        top = self.model.mesh.node_sets[rail_part(self.model, w.rail).running_top]
         xs = self.model.mesh.nodes_m[top, 0]
         x = np.asarray(w.wheel_input.x_m)
         on = np.flatnonzero((x >= xs.min() + self.margin_m) & (x <= xs.max() - self.margin_m))
@@ -303,14 +415,16 @@ class FEResponseProvider:
         return out
 
     def prefetch(self, requests) -> None:
-        """Run the passages once for several (points, quantity, directions) requests."""
+        """Run the passages once for several (points, quantity, directions[, parts]) requests."""
         keys, ops = [], []
-        for pts, qty, dirs in requests:
-            key = _key(pts, qty, dirs)
+        for req in requests:
+            pts, qty, dirs = req[:3]
+            parts = req[3] if len(req) > 3 else None
+            key = _key(pts, qty, dirs, parts)
             if key in self._cache:
                 continue
             keys.append((key, qty))
-            ops.append(self._operator(pts, qty, dirs))
+            ops.append(self._operator(pts, qty, dirs, parts))
         if not ops:
             return
         res = self._run(sp.vstack(ops).tocsr())
@@ -321,11 +435,15 @@ class FEResponseProvider:
             self._cache[key] = res[field_][a:b]
             a = b
 
-    def response(self, points_m, quantity: str, directions) -> tuple[np.ndarray, np.ndarray]:
-        """Responses at points along unit directions; see :class:`ResponseProvider`."""
-        key = _key(points_m, quantity, directions)
+    def response(self, points_m, quantity: str, directions, parts=None) -> tuple[np.ndarray, np.ndarray]:
+        """Responses at points along unit directions; see :class:`ResponseProvider`.
+
+        ``parts`` (optional, one per point or one for all): the body each point is read
+        in, 0, 1, "switch" (the switch rail) or "sleeper"; None (or a None entry) finds
+        it from the geometry (module docstring)."""
+        key = _key(points_m, quantity, directions, parts)
         if key not in self._cache:
-            self.prefetch([(points_m, quantity, directions)])
+            self.prefetch([(points_m, quantity, directions, parts)])
         return self.time_s, self._cache[key]
 
 
@@ -340,9 +458,10 @@ def healthy_structure(model, method: str = "newmark", n_modes: int | None = None
     return LinearStructure(model.K, model.M, model.C, model.fixed_dofs, static=model.static_solver())
 
 
-def _key(points, quantity, directions):
-    return (quantity, np.ascontiguousarray(points, dtype=float).tobytes(),
-            np.ascontiguousarray(directions, dtype=float).tobytes())
+def _key(points, quantity, directions, parts=None):
+    k = (quantity, np.ascontiguousarray(points, dtype=float).tobytes(),
+         np.ascontiguousarray(directions, dtype=float).tobytes())
+    return k if parts is None else k + (tuple(np.atleast_1d(np.asarray(parts, dtype=object)).tolist()),)
 
 
 def _crop(inp, i0: int, i1: int):
@@ -435,15 +554,16 @@ def fe_fault_change(model, scenario):
     """The :class:`~pipeline.fe.faults.StiffnessChange` of a structural scenario.
 
     switch_rail_crack -> :func:`~pipeline.fe.faults.crack_fault` (location, depth, size,
-    severity, rail); pad_deterioration / loose_fastening -> the railpad at the sleeper
+    severity, rail: 0, 1 or "switch" for the planed switch rail); pad_deterioration / loose_fastening -> the railpad at the sleeper
     nearest ``location_m``; voided_sleeper -> that sleeper's ballast.
     """
     from pipeline.fe import faults as fl
 
     p = scenario.params
-    x0, s, r = float(p["location_m"]), float(scenario.severity), int(p["rail"])
-    if r not in (0, 1):
-        raise ValueError(f"rail must be 0 or 1 on the FE model, got {r}")
+    x0, s = float(p["location_m"]), float(scenario.severity)
+    r = p["rail"] if isinstance(p["rail"], str) else int(p["rail"])
+    if r not in (0, 1, "switch"):
+        raise ValueError(f"rail must be 0, 1 or 'switch' on the FE model, got {r!r}")
     xs = np.asarray(model.sleeper_x_m)
     j = int(np.argmin(np.abs(xs - x0)))
     kind = scenario.fault_kind

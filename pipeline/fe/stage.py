@@ -51,11 +51,12 @@ import pandas as pd
 from pipeline.fe.passage import (GRAVITY_MPS2, FEPassage, LinearStructure, WheelInput, WheelParams,
                                  simulate_fe_passage, structure_of, unique_times, wheel_input_from_mbs)
 from pipeline.fe.passage import contact_weights as ps_contact_weights
+from pipeline.fe.passage import rail_part as ps_rail_part
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 
 __all__ = ["FEStageResult", "fe_stage", "FE_STAGE", "fe_region", "mbs_wheel_input",
            "passage_window", "wheel_params", "rms_m", "mbs_rail_geometry", "mbs_rail_dz", "contact_flexibility_m_per_N",
-           "leading_wheelset", "RIGID_N_MODES", "SUBSURFACE_DEPTH_M"]
+           "leading_wheelset", "fe_rail_part", "RIGID_N_MODES", "SUBSURFACE_DEPTH_M"]
 
 #: Modes of the rigid-substructure model (its passage is quasi-static under a constant
 #: load; the static correction carries the truncated modes).
@@ -190,6 +191,17 @@ def fe_region(config, layout, mbs) -> tuple[float, dict, int]:
     rec = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in top.to_dict().items()}
     rec.update(source="mbs_hotspot", s_m=s, x_m=x, fe_rail=int(fe_rail))
     return x, rec, int(fe_rail)
+
+
+def fe_rail_part(model, hotspot: dict, rail: int):
+    """The FE rail body the hotspot's wheel passage runs on: the planed switch rail if
+    the MBS hotspot is on the switch rail and the model has one on that side
+    (:attr:`TrackFEModel.switch_rail`), else FE rail ``rail``
+    (:func:`pipeline.fe.passage.rail_part`)."""
+    sw = getattr(model, "switch_rail", None)
+    if hotspot.get("rail") == "switch" and sw is not None and int(sw["rail"]) == int(rail):
+        return ps_rail_part(model, "switch")
+    return ps_rail_part(model, rail)
 
 
 def wheel_params(config) -> WheelParams:
@@ -409,18 +421,26 @@ def _passage_table(passages, layout, route) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
-def _subsurface(model, passage: FEPassage, x_hot_m: float, rail: int, wheel: WheelParams):
-    """Subsurface profile at the step the wheel is nearest the hotspot: FE field of the
-    quasi-static solve under that step's contact loads, plus the Hertz field."""
+def _subsurface(model, passage: FEPassage, x_hot_m: float, rail, wheel: WheelParams):
+    """Subsurface profile at the step the wheel is nearest the hotspot among the steps
+    with the wheel in contact (Q above a tenth of its median): FE field of the
+    quasi-static solve under that step's contact loads, plus the Hertz field. ``rail``:
+    0, 1 or "switch" (:func:`pipeline.fe.passage.rail_part`)."""
     from pipeline.fe.response import subsurface_under_wheel
-    n = int(np.argmin(np.abs(passage.x_m - x_hot_m)))
+    q = np.asarray(passage.contact_force_N, dtype=float)
+    loaded = np.flatnonzero(q > 0.1 * np.median(q))
+    if len(loaded) == 0:
+        raise ValueError("the FE wheel passage has no step with the wheel in contact")
+    n = int(loaded[np.argmin(np.abs(passage.x_m[loaded] - x_hot_m))])
     F = np.asarray(passage.loads[:, n].toarray()).ravel()
     u = model.static_solver().solve(F)
-    top = model.node_sets[f"rail{rail}_running_top"]
+    part = ps_rail_part(model, rail)
+    top = model.node_sets[part.node_set("running_top")]
     z_top = float(model.mesh.nodes_m[top, 2].max())
     prof = subsurface_under_wheel(model.mesh, model.materials, u, float(passage.x_m[n]),
                                   float(passage.contact_force_N[n]), wheel, SUBSURFACE_DEPTH_M,
-                                  y_m=float(model.rail_y_m[rail]), z_top_m=z_top)
+                                  y_m=float(part.y_at(float(passage.x_m[n]))), z_top_m=z_top,
+                                  element_ids=model.element_sets[part.name])
     comp = ("xx", "yy", "zz", "xy", "yz", "zx")
     cols = {"depth_m": prof.depth_m}
     for name, s in (("fe", prof.fe_stress_Pa), ("hertz", prof.hertz_stress_Pa), ("total", prof.total_stress_Pa)):
@@ -473,25 +493,31 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     side = rail if direction == 1 else 1 - rail          # vehicle side of the FE rail
     wheel = wheel_params(config)
     ws_id = leading_wheelset(mbs.wheelsets, direction)
-    xs = model.rail_station_x_m[rail]
+    part = fe_rail_part(model, hotspot, rail)
     bay = float(np.mean(np.diff(model.sleeper_x_m)))
+    xs = model.rail_station_x_m[rail]
+    x_lo, x_hi = xs[0] + bay, xs[-1] - bay          # one bay inside the region's ends
+    if part.key == "switch":                         # and half a bay inside the switch rail's
+        x_lo = max(x_lo, part.station_x_m[0] + 0.5 * bay)
+        x_hi = min(x_hi, part.station_x_m[-1] - 0.5 * bay)
     inp, inp_primary = (passage_window(mbs_wheel_input(mbs, layout, side, wheelset=ws_id, wheel=wheel,
-                                                       suspension=susp), xs[0] + bay, xs[-1] - bay)
+                                                       suspension=susp), x_lo, x_hi)
                         for susp in ("equilibrium", "primary"))
+    rail_sel = part.key
     q_static = float(np.asarray(mbs.static_wheel_loads_N).reshape(-1, 2)[ws_id, side])
     static_inp = dataclasses.replace(inp, suspension_force_N=np.full_like(
         inp.suspension_force_N, wheel.mass_kg * GRAVITY_MPS2 - q_static))
     dt = fe.passage_time_step_s
-    geometry = mbs_rail_geometry(model, inp, rail, mbs_rail_dz(mbs, side, ws_id, inp.time_s))
+    geometry = mbs_rail_geometry(model, inp, rail_sel, mbs_rail_dz(mbs, side, ws_id, inp.time_s))
     cal = simulate_fe_passage(model, inp, substructure="calibrated", load="mbs", method="modal",
-                              dt_s=dt, rail=rail, irregularity=_along(inp.x_m, geometry))
+                              dt_s=dt, rail=rail_sel, irregularity=_along(inp.x_m, geometry))
     cal_primary = simulate_fe_passage(model, inp_primary, substructure="calibrated", load="mbs",
-                                      method="modal", dt_s=dt, rail=rail, structure=cal.structure,
+                                      method="modal", dt_s=dt, rail=rail_sel, structure=cal.structure,
                                       irregularity=_along(inp.x_m, geometry))
     timings["passage_calibrated_s"] = time.perf_counter() - t
     t = time.perf_counter()
     rig = simulate_fe_passage(model, static_inp, substructure="rigid", load="static", method="modal",
-                              dt_s=dt, rail=rail, n_modes=RIGID_N_MODES)
+                              dt_s=dt, rail=rail_sel, n_modes=RIGID_N_MODES)
     timings["passage_rigid_s"] = time.perf_counter() - t
     summary = _passage_summary(cal, rig)
     summary.update(rms_force_error_calibrated_primary_N=cal_primary.rms_force_error_N(),
@@ -500,6 +526,7 @@ def fe_stage(inputs: StageInputs) -> StageResult:
                    static_load_fe_N=inp.static_load_N, static_load_mbs_N=q_static,
                    mbs_Q_at_window_start_N=float(inp.contact_force_N[0]),
                    wheelset=ws_id, side=["left", "right"][side], fe_rail=rail,
+                   fe_rail_part=part.name,
                    window_x_m=[float(inp.x_m[0]), float(inp.x_m[-1])],
                    window_time_s=[float(inp.time_s[0]), float(inp.time_s[-1])], time_step_s=dt)
     passage_tab = _passage_table([cal, rig, cal_primary], layout, mbs.route)
@@ -509,7 +536,7 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     t = time.perf_counter()
     x_hot = float(hotspot["x_m"])
     x_hot = float(np.clip(x_hot, cal.x_m.min(), cal.x_m.max()))
-    subsurface, sub_info = _subsurface(model, cal, x_hot, rail, wheel)
+    subsurface, sub_info = _subsurface(model, cal, x_hot, rail_sel, wheel)
     timings["subsurface_s"] = time.perf_counter() - t
 
     t = time.perf_counter()

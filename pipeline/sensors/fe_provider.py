@@ -69,12 +69,16 @@ class FEWheel:
         Its excitation on the provider's global time grid (FE model x).
     irregularity : callable x_m -> m, optional
         Rail-surface geometry seen by this wheel (up positive), e.g. a wheel flat.
+    x_range_m : (x_min, x_max), optional
+        Simulate the wheel only while its x lies in this range (with the rail's own
+        range): how a wheel hands over from the stock rail to the switch rail.
     """
 
     label: str
     rail: object
     wheel_input: object
     irregularity: Callable | None = None
+    x_range_m: tuple | None = None
 
 
 # --------------------------------------------------------------------------- geometry
@@ -389,8 +393,10 @@ class FEResponseProvider:
         top = self.model.mesh.node_sets[rail_part(self.model, w.rail).running_top]
         xs = self.model.mesh.nodes_m[top, 0]
         x = np.asarray(w.wheel_input.x_m)
-        on = np.flatnonzero((x >= xs.min() + self.margin_m) & (x <= xs.max() - self.margin_m))
-        return on
+        keep = (x >= xs.min() + self.margin_m) & (x <= xs.max() - self.margin_m)
+        if w.x_range_m is not None:
+            keep &= (x >= w.x_range_m[0]) & (x < w.x_range_m[1])
+        return np.flatnonzero(keep)
 
     def _run(self, S: sp.csr_matrix) -> dict:
         """Superposed u, v, a (n_rows, n_t) of all wheels for the observation rows S."""
@@ -528,7 +534,17 @@ def fe_wheels_from_mbs(model, mbs, layout, dt_s: float, n_wheelsets: int = 2, ma
             inp = _on_grid(inputs[k, side], t)
             rail = side if direction == 1 else 1 - side
             lab = f"w{k}_{'left' if side == 0 else 'right'}"
-            wheels.append(FEWheel(lab, rail, inp))
+            sw = getattr(model, "switch_rail", None)
+            if sw is not None and int(sw["rail"]) == rail:
+                # the wheel runs on the stock rail up to where the FE switch rail begins
+                # (its narrowest meshed head), then on the switch rail: two passages, each
+                # cut where the other starts (the step in load position is a modelling
+                # simplification of the gradual transfer the MBS resolves)
+                x_sw = float(np.asarray(sw["station_x_m"])[0]) + margin_m
+                wheels.append(FEWheel(lab, rail, inp, x_range_m=(-np.inf, x_sw)))
+                wheels.append(FEWheel(lab + "_switch", "switch", inp, x_range_m=(x_sw, np.inf)))
+            else:
+                wheels.append(FEWheel(lab, rail, inp))
             labels.append(lab)
             rails.append(rail)
             Q.append(np.asarray(inp.contact_force_N))
@@ -609,8 +625,9 @@ def fe_scenario_provider(provider: FEResponseProvider, speed_mps: float | None =
             R = w.wheel_input.wheel.rolling_radius_m
             sgn = 1.0 if x[-1] >= x[0] else -1.0
             fn = _flat_irregularity(float(x[0]), sgn, float(scenario.params["flat_length_m"]), R, 0.5 * np.pi * R)
-            wheels = list(provider.wheels)
-            wheels[c] = replace(w, irregularity=fn)
+            # the same physical wheel on the switch rail (fe_wheels_from_mbs) gets the flat too
+            wheels = [replace(v, irregularity=fn) if (i == c or v.label == w.label + "_switch") else v
+                      for i, v in enumerate(provider.wheels)]
             return provider.modified(wheels=wheels)
         return provider
     return make

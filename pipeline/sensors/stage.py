@@ -55,11 +55,13 @@ def _rails(config) -> list:
 
 
 def stage_candidates(config, section, sleeper_x_m, centre_x_m: float, half_length_m: float | None = None,
-                     x_range_m: tuple[float, float] | None = None) -> pd.DataFrame:
+                     x_range_m: tuple[float, float] | None = None, fe_model=None) -> pd.DataFrame:
     """Generated and/or user candidates of the ``[sensors]`` section, validated.
 
     ``half_length_m`` (default ``section.candidate_half_length_m``) bounds the generated
-    set; ``x_range_m`` (the FE region) bounds user candidates.
+    set; ``x_range_m`` (the FE region) bounds user candidates. With an FE model that has
+    the planed switch rail, candidates on the switch rail are generated too
+    (:func:`pipeline.sensors.candidates.switch_rail_candidates`, rail_label "switch").
     """
     from pipeline.sensors.candidates import generate_candidates, load_candidates_csv
 
@@ -69,7 +71,8 @@ def stage_candidates(config, section, sleeper_x_m, centre_x_m: float, half_lengt
         frames.append(generate_candidates(_rails(config), sleeper_x_m, centre_x_m, half,
                                           section.candidate_spacing_m, section.gauge_length_m,
                                           section.shear_bridge_spacing_m,
-                                          baseplate_length_m=config.track.baseplate.length_m))
+                                          baseplate_length_m=config.track.baseplate.length_m,
+                                          fe_model=fe_model))
     if section.candidates_csv is not None:
         frames.append(load_candidates_csv(section.candidates_csv, n_rails=2, x_range_m=x_range_m))
     frame = pd.concat(frames, ignore_index=True)
@@ -129,7 +132,8 @@ def sensors_stage(inputs):
         make = scenario_provider(provider, supports, cfg.scenario.speed_mps)
         sleeper_x, half, x_range, wheels_for = track.sleeper_x_m, None, None, None
         response_model = "beam_track"
-    candidates = stage_candidates(cfg, section, sleeper_x, centre, half, x_range)
+    candidates = stage_candidates(cfg, section, sleeper_x, centre, half, x_range,
+                                  fe_model=None if fe is None else fe.model)
     examples = example_ids(candidates, centre)
     scenarios = build_scenarios(section, centre, candidates.sensor_id.tolist(),
                                 default_sensor_id=examples[0] if examples else None)

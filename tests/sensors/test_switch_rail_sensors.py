@@ -130,3 +130,23 @@ def test_explicit_parts_and_errors():
     assert pv.point_parts(p_stock) == [0]
     with pytest.raises(ValueError, match="meshed range"):
         pv._operator([[3.5, float(ps.rail_part(m, "switch").y_m[0]), 0.05]], "strain", [[1.0, 0, 0]], parts="switch")
+
+
+def test_wheel_hands_over_from_stock_to_switch_rail():
+    """Reference: the x_range contract of FEWheel (a wheel split into a stock-rail and a
+    switch-rail passage at x_sw, pipeline.sensors.fe_provider.fe_wheels_from_mbs): the
+    two windows are disjoint, adjacent and together cover the wheel's path on the
+    region; each lies on its own rail's meshed range."""
+    m, _ = case()
+    x_sw = float(m.switch_rail["station_x_m"][0]) + 0.15
+    inp = wheel(x_sw - 0.3, 25.0, 0.024)
+    side = int(m.switch_rail["rail"])
+    stock = FEWheel("w0_left", side, inp, x_range_m=(-np.inf, x_sw))
+    sw = FEWheel("w0_left_switch", "switch", inp, x_range_m=(x_sw, np.inf))
+    p = FEResponseProvider(m, [stock, sw], inp.time_s, method="newmark")
+    a, b = p._window(stock), p._window(sw)
+    x = np.asarray(inp.x_m)
+    assert a.size > 2 and b.size > 2
+    assert np.intersect1d(a, b).size == 0
+    assert x[a].max() < x_sw <= x[b].min()
+    assert b[0] == a[-1] + 1                       # adjacent: no step of the path is lost

@@ -436,10 +436,15 @@ def _subsurface(model, passage: FEPassage, x_hot_m: float, rail, wheel: WheelPar
     u = model.static_solver().solve(F)
     part = ps_rail_part(model, rail)
     top = model.node_sets[part.node_set("running_top")]
-    z_top = float(model.mesh.nodes_m[top, 2].max())
-    prof = subsurface_under_wheel(model.mesh, model.materials, u, float(passage.x_m[n]),
+    x_n = float(passage.x_m[n])
+    # the crown at the station nearest the wheel: the highest running-top node there
+    # (the rail centre of a stock rail; on the planed switch rail the head is off its web)
+    xyz = model.mesh.nodes_m[top]
+    near = np.abs(xyz[:, 0] - xyz[np.argmin(np.abs(xyz[:, 0] - x_n)), 0]) < 1e-9
+    crown = xyz[near][np.argmax(xyz[near, 2])]
+    prof = subsurface_under_wheel(model.mesh, model.materials, u, x_n,
                                   float(passage.contact_force_N[n]), wheel, SUBSURFACE_DEPTH_M,
-                                  y_m=float(part.y_at(float(passage.x_m[n]))), z_top_m=z_top,
+                                  y_m=float(crown[1]), z_top_m=float(crown[2]),
                                   element_ids=model.element_sets[part.name])
     comp = ("xx", "yy", "zz", "xy", "yz", "zx")
     cols = {"depth_m": prof.depth_m}

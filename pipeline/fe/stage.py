@@ -437,11 +437,19 @@ def _subsurface(model, passage: FEPassage, x_hot_m: float, rail, wheel: WheelPar
     part = ps_rail_part(model, rail)
     top = model.node_sets[part.node_set("running_top")]
     x_n = float(passage.x_m[n])
-    # the crown at the station nearest the wheel: the highest running-top node there
-    # (the rail centre of a stock rail; on the planed switch rail the head is off its web)
+    # the crown under the wheel: the running-top line (one node per station on the rail's
+    # centre, the crown line) interpolated to the wheel's x, on the hexahedra's straight
+    # x-edges (on the planed switch rail the head is off its web and is lowered)
     xyz = model.mesh.nodes_m[top]
-    near = np.abs(xyz[:, 0] - xyz[np.argmin(np.abs(xyz[:, 0] - x_n)), 0]) < 1e-9
-    crown = xyz[near][np.argmax(xyz[near, 2])]
+    xyz = xyz[np.argsort(xyz[:, 0], kind="stable")]
+    if len(np.unique(xyz[:, 0])) != len(xyz):      # several nodes per station: take the highest
+        keep = np.ones(len(xyz), bool)
+        for xv in np.unique(xyz[:, 0]):
+            at = np.flatnonzero(xyz[:, 0] == xv)
+            keep[at] = False
+            keep[at[np.argmax(xyz[at, 2])]] = True
+        xyz = xyz[keep]
+    crown = np.array([x_n, np.interp(x_n, xyz[:, 0], xyz[:, 1]), np.interp(x_n, xyz[:, 0], xyz[:, 2])])
     prof = subsurface_under_wheel(model.mesh, model.materials, u, x_n,
                                   float(passage.contact_force_N[n]), wheel, SUBSURFACE_DEPTH_M,
                                   y_m=float(crown[1]), z_top_m=float(crown[2]),

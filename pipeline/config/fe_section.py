@@ -47,6 +47,11 @@ class FEConfig:
         0.15, unit="m", gt=0.005, le=0.5,
         doc="largest element size of baseplates and sleepers away from the rail seats")
     sleeper_layers: int = field(1, ge=1, le=8, doc="elements through the sleeper depth")
+    sleeper_model: str = field("rigid", choices=("rigid", "concrete"),
+                               doc="FE sleeper blocks: 'rigid' (Young's modulus x10, mass unchanged) "
+                                   "behaves as the MBS track's rigid sleeper masses; 'concrete' uses "
+                                   "track.sleeper.young_Pa, whose bending modes split the rail-on-pad "
+                                   "resonance (plain line: 421 and 520 Hz against the MBS's 482 Hz)")
     length_growth: float = field(1.25, ge=1.0, le=2.0,
                                  doc="ratio of neighbouring element lengths along the rail")
     pad_poisson: float = field(0.0, ge=0.0, lt=0.5,

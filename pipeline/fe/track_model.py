@@ -80,6 +80,9 @@ QUALITY_LIMITS = {"min_detJ_gauss": 0.0, "min_scaled_jacobian": 0.5, "max_aspect
 #: Pad loss factor used when neither ``eta`` nor ``fe.eta`` is given and no study is run
 #: (the value the paper's sensitivity study found best).
 DEFAULT_ETA = 0.5
+#: Young's modulus multiplier of the FE sleeper blocks with ``fe.sleeper_model = "rigid"``.
+RIGID_SLEEPER_YOUNG_SCALE = 10.0
+
 #: Material ids 0..3; sleeper j has material id 4 + j.
 MATERIAL_NAMES = ("rail", "railpad", "baseplate", "baseplate_pad")
 _RAIL, _RAILPAD, _BASEPLATE, _BPAD, _SLEEPER0 = 0, 1, 2, 3, 4
@@ -603,7 +606,11 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
             Material(E_rp[0], fe.pad_poisson, fe.pad_density_kg_per_m3, beta),
             Material(bp.young_Pa, bp.poisson, bp.density_kg_per_m3),
             Material(E_bpp, fe.pad_poisson, fe.pad_density_kg_per_m3, beta)]
-    mats += [Material(sl.young_Pa, sl.poisson, float(rho)) for rho in rho_sl]
+    # the MBS sleeper is a rigid mass: stiffening the block tenfold moves its bending
+    # modes above the rail-on-pad resonance (plain line: one peak at 475.5 Hz, MBS
+    # 482 Hz; with concrete, 421 and 520 Hz) and leaves the static stiffness unchanged
+    E_sl = sl.young_Pa * (RIGID_SLEEPER_YOUNG_SCALE if fe.sleeper_model == "rigid" else 1.0)
+    mats += [Material(E_sl, sl.poisson, float(rho)) for rho in rho_sl]
     # seat calibration: scale both pad moduli so the assembled FE rail seat (rail foot,
     # railpad, baseplate, baseplate pad on a rigid sleeper) has the MBS rail-seat stiffness
     k_seat = track.rail_seat_stiffness_N_per_m()
@@ -717,6 +724,7 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
                  "n_rail_stations": len(x_st), "x_range_m": [float(x_lo), float(x_hi)],
                  "quality": qsum, "quality_limits": QUALITY_LIMITS},
         "modes_max_frequency_hz": fe.modes_max_frequency_hz,
+        "sleeper_model": fe.sleeper_model, "sleeper_young_Pa": float(E_sl),
         "centre_x_m": float(centre_x_m), "hotspot_rail": hotspot_rail,
         "route": config.scenario.route,
     }

@@ -65,10 +65,10 @@ def test_time_domain_reference_is_the_damping_gap():
 def test_fe_against_mbs_full_size():
     """Default mesh, 12 bays, η chosen by the study, against the MBS track as simulated
     (time-domain damping): vertical over a sleeper within 10 % at 10 Hz (measured 0.95)
-    and the full-track resonance within 5 % (measured 47.5 vs 47.9 Hz). The rail-on-pad
-    resonance (MBS 482 Hz) is split in the FE into peaks near 420 and 520 Hz by the
-    flexible sleeper's bending (the MBS sleeper is a rigid mass): checked within 10 %
-    of the nearest FE peak, NOT the issue's 5 %."""
+    and the full-track and rail-on-pad resonances within 5 % (measured with η = 0.2,
+    modes to 1.5 kHz: 47.5 vs 47.9 Hz and 475.5 vs 482 Hz). The FE sleepers are rigid
+    like the MBS sleeper masses (fe.sleeper_model = "rigid"); with concrete sleepers
+    their bending splits the rail-on-pad resonance into 421 and 520 Hz."""
     from pipeline.config import load_config
     from pipeline.fe.calibration import calibrated_track_fe
     from pipeline.track import build_turnout
@@ -82,7 +82,8 @@ def test_fe_against_mbs_full_size():
     pr = peak_frequencies_hz(f, rv.receptance_abs_m_per_N.to_numpy())
     p = peak_frequencies_hz(f, np.abs(h[:, 0]))
     assert p[np.argmin(abs(p - pr[0]))] == pytest.approx(pr[0], rel=0.05)
-    assert p[np.argmin(abs(p - pr[1]))] == pytest.approx(pr[1], rel=0.10)
+    assert p[np.argmin(abs(p - pr[1]))] == pytest.approx(pr[1], rel=0.05)
+    assert np.sum((p > 0.8 * pr[1]) & (p < 1.2 * pr[1])) == 1      # one rail-on-pad peak
     assert rec["eta_chosen"] == study.eta[study.misfit_db.idxmin()]
 
 

@@ -59,7 +59,10 @@ def plot_passage(table: pd.DataFrame, summary: dict | None = None):
         a.legend(fontsize=8)
     title = "Wheel passage over the FE region"
     if summary and "headline_rms_ratio" in summary:
-        title += f" (calibrated / rigid-static force RMS error = {summary['headline_rms_ratio']:.2f})"
+        title += f" (calibrated / rigid-static force RMS error = {summary['headline_rms_ratio']:.2f}"
+        if summary.get("run_in_m"):
+            title += f" after a {summary['run_in_m']:.2f} m run-in"
+        title += ")"
     a1.set_title(title)
     fig.tight_layout()
     return fig

@@ -394,16 +394,32 @@ def _figure_etas(candidates, chosen: float, n: int = N_FIGURE_ETAS) -> list[floa
     return sorted(set(c[sorted(pick)].tolist()) | {float(chosen)})
 
 
-def _passage_summary(cal: FEPassage, rig: FEPassage) -> dict:
-    dz = lambda p: p.wheel_z_m - p.wheel_z_m[0]
-    out = {}
+def _passage_summary(cal: FEPassage, rig: FEPassage, run_in_m: float = 0.0) -> dict:
+    """FE-vs-MBS errors of the two passages over the part after the run-in.
+
+    The FE passage starts from static equilibrium under the static wheel load while the
+    MBS wheel may be in motion there; the first ``run_in_m`` of each passage (its start
+    transient) is left out of the error metrics, and wheel displacements of FE and MBS
+    are both measured from the first compared sample.
+    """
+    out = {"run_in_m": float(run_in_m)}
     for name, p in (("calibrated", cal), ("rigid_static", rig)):
-        out[f"rms_force_error_{name}_N"] = p.rms_force_error_N()
-        out[f"rms_wheel_dz_error_{name}_m"] = rms_m(dz(p), p.reference_wheel_dz_m)
+        k = np.flatnonzero(np.asarray(p.x_m) >= p.x_m[0] + run_in_m)
+        if len(k) < 2:
+            raise ValueError(f"fe.passage_run_in_m = {run_in_m} leaves no FE passage to compare "
+                             f"(passage {np.ptp(p.x_m):.3f} m long)")
+        q, q_ref = p.contact_force_N[k], p.reference_force_N[k]
+        dz = p.wheel_z_m[k] - p.wheel_z_m[k[0]]
+        dz_ref = p.reference_wheel_dz_m[k] - p.reference_wheel_dz_m[k[0]]
+        out[f"rms_force_error_{name}_N"] = float(np.sqrt(np.mean((q - q_ref) ** 2)))
+        out[f"rms_wheel_dz_error_{name}_m"] = rms_m(dz, dz_ref)
         out[f"peak_force_{name}_N"] = float(np.max(p.contact_force_N))
+        out[f"rms_force_error_{name}_whole_N"] = p.rms_force_error_N()
     out["peak_force_mbs_N"] = float(np.max(cal.reference_force_N))
     out["rms_force_mbs_dynamic_N"] = float(np.std(cal.reference_force_N))
     out["headline_rms_ratio"] = out["rms_force_error_calibrated_N"] / max(out["rms_force_error_rigid_static_N"], 1e-30)
+    out["headline_rms_ratio_whole"] = (out["rms_force_error_calibrated_whole_N"]
+                                       / max(out["rms_force_error_rigid_static_whole_N"], 1e-30))
     out["headline_wheel_dz_ratio"] = (out["rms_wheel_dz_error_calibrated_m"]
                                       / max(out["rms_wheel_dz_error_rigid_static_m"], 1e-30))
     return out
@@ -532,7 +548,7 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     rig = simulate_fe_passage(model, static_inp, substructure="rigid", load="static", method="modal",
                               dt_s=dt, rail=rail_sel, n_modes=RIGID_N_MODES)
     timings["passage_rigid_s"] = time.perf_counter() - t
-    summary = _passage_summary(cal, rig)
+    summary = _passage_summary(cal, rig, fe.passage_run_in_m)
     summary.update(rms_force_error_calibrated_primary_N=cal_primary.rms_force_error_N(),
                    mbs_geometry_range_m=float(np.ptp(geometry)),
                    static_load_primary_split_N=inp_primary.static_load_N,

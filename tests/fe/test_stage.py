@@ -106,8 +106,13 @@ def test_outputs_columns_units_and_headline(run):
     assert {"time_s", "x_m", "s_m", "Q_N", "Q_mbs_N", "wheel_dz_m", "wheel_dz_mbs_m", "rail_z_m",
             "variant", "method"} <= set(p.columns)
     assert set(p.variant) == {"calibrated/mbs", "rigid/static", "calibrated/mbs_primary_split"}
-    rms = {v: float(np.sqrt(np.mean((g.Q_N - g.Q_mbs_N) ** 2))) for v, g in p.groupby("variant")}
     m = res.metrics
+    run_in = m["run_in_m"]
+    assert run_in == load_config().fe.passage_run_in_m > 0
+    whole = {v: float(np.sqrt(np.mean((g.Q_N - g.Q_mbs_N) ** 2))) for v, g in p.groupby("variant")}
+    rms = {v: float(np.sqrt(np.mean(((g.Q_N - g.Q_mbs_N)[g.x_m >= g.x_m.iloc[0] + run_in]) ** 2)))
+           for v, g in p.groupby("variant")}
+    assert m["rms_force_error_calibrated_whole_N"] == pytest.approx(whole["calibrated/mbs"], rel=1e-9)
     assert m["rms_force_error_calibrated_N"] == pytest.approx(rms["calibrated/mbs"], rel=1e-9)
     assert m["rms_force_error_rigid_static_N"] == pytest.approx(rms["rigid/static"], rel=1e-9)
     assert m["headline_rms_ratio"] == pytest.approx(rms["calibrated/mbs"] / rms["rigid/static"], rel=1e-9)

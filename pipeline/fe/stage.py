@@ -527,6 +527,10 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     xs = model.rail_station_x_m[rail]
     x_lo, x_hi = xs[0] + bay, xs[-1] - bay          # one bay inside the region's ends
     if part.key == "switch":                         # and half a bay inside the switch rail's
+        # NB the switch rail's toe-side end is a free cut where its head is 50.3 mm wide
+        # (the blade is not meshed): in the first metre after it the FE rail is up to
+        # ~3x softer than the MBS rail (default passage: -3.8 mm at 4.23 m, -1.0 mm past
+        # 5.2 m under ~60-75 kN), which the FE wheel displacement shows as a ~3 mm offset
         x_lo = max(x_lo, part.station_x_m[0] + 0.5 * bay)
         x_hi = min(x_hi, part.station_x_m[-1] - 0.5 * bay)
     inp, inp_primary = (passage_window(mbs_wheel_input(mbs, layout, side, wheelset=ws_id, wheel=wheel,

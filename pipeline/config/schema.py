@@ -223,6 +223,9 @@ class ScenarioConfig:
     friction: float = field(0.3, gt=0.0, le=1.0, doc="wheel-rail friction coefficient")
     irregularity: str = field("none", choices=("none", "german_low", "german_high"),
                               doc="track irregularity spectrum (seeded)")
+    irregularity_seed: int | None = field(None, ge=0, le=2 ** 32 - 1,
+                                          doc="seed of the irregularity realisation; none = the MBS "
+                                              "stage's own seed (derived from run.seed and the scenario)")
 
 
 @dataclass(frozen=True)

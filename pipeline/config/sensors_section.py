@@ -104,6 +104,9 @@ class SensorsConfig:
     accel_full_scale_mps2: float | None = field(None, unit="m/s^2", gt=0.0, le=1e5,
                                                 doc="acceleration ADC range; none = default")
     adc_bits: int | None = field(None, ge=8, le=32, doc="ADC resolution of every channel; none = default")
+    noise_seed: int | None = field(None, ge=0, le=2 ** 32 - 1,
+                                   doc="seed of the sensor noise; none = the sensors stage's own seed "
+                                       "(derived from run.seed and the scenario)")
     gauge_length_m: float = field(0.006, unit="m", gt=0.0005, le=0.2,
                                   doc="active grid length of the strain gauges")
     candidate_spacing_m: float = field(0.3, unit="m", gt=0.01, le=5.0,

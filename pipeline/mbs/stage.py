@@ -75,8 +75,10 @@ def mbs_stage(inputs: StageInputs) -> StageResult:
     from pipeline.track.model import reference_receptance
 
     config = inputs.config
-    # Irregularities are drawn from this stage's own seed (scenario- and stage-specific).
-    seeded = dataclasses.replace(config, run=dataclasses.replace(config.run, seed=inputs.seed))
+    # Irregularities are drawn from this stage's own seed (scenario- and stage-specific),
+    # unless the scenario fixes the realisation (a sweep factor holding the track fixed).
+    seed = inputs.seed if config.scenario.irregularity_seed is None else config.scenario.irregularity_seed
+    seeded = dataclasses.replace(config, run=dataclasses.replace(config.run, seed=seed))
     layout = inputs.upstream["track"]
     vehicle = vehicle_data(config)
     sc, mc = config.scenario, config.mbs

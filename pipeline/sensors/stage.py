@@ -137,7 +137,8 @@ def sensors_stage(inputs):
     examples = example_ids(candidates, centre)
     scenarios = build_scenarios(section, centre, candidates.sensor_id.tolist(),
                                 default_sensor_id=examples[0] if examples else None)
-    res = write_sensor_dataset(out_dir, candidates, scenarios, make, section=section, seed=inputs.seed,
+    noise_seed = inputs.seed if section.noise_seed is None else section.noise_seed
+    res = write_sensor_dataset(out_dir, candidates, scenarios, make, section=section, seed=noise_seed,
                                wheels_for=wheels_for, x_ref_m=centre, config=to_dict(cfg),
                                run={"scenario_id": inputs.scenario_id, "response_model": response_model})
     labels = labels_table(scenarios)

@@ -231,3 +231,22 @@ def test_stage_function_beam_fallback_streams_into_output_dir(tmp_path):
     assert len(parts) == 3 and len(list((tmp_path / "logs").glob("*.mcap"))) == 3
     assert set(res.figures) == {"figures/sensor_candidates.png", "figures/sensor_signals.png"}
     assert res.metrics["n_scenarios"] == 3 and res.metrics["response_model"] == "beam_track"
+
+
+def test_noise_seed_fixes_the_noise_across_stage_seeds(tmp_path):
+    """Reference: the seeding contract of sensors.noise_seed (a sweep factor). With it set,
+    two stage seeds give byte-identical signal partitions; without it they differ (the
+    stage's own seed drives the noise)."""
+    def run(stage_seed, noise_seed, sub):
+        @dataclasses.dataclass(frozen=True)
+        class WithSensors(Config):
+            sensors: SensorsConfig = dataclasses.field(
+                default_factory=lambda: dataclasses.replace(_small_section(), noise_seed=noise_seed))
+        sensors_stage(StageInputs(config=WithSensors(), upstream={}, seed=stage_seed,
+                                  output_dir=tmp_path / sub))
+        parts = sorted((tmp_path / sub / "sensors" / "signals").rglob("part-0.parquet"))
+        return [p.read_bytes() for p in parts]
+    a, b = run(3, 11, "a"), run(4, 11, "b")
+    assert len(a) == 3 and a == b
+    c, d = run(3, None, "c"), run(4, None, "d")
+    assert c != d

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pipeline.config import ConfigError
-from pipeline.sweep import expand, load_sweep, scenario_id, sweep_from_dict
+from pipeline.sweep import DEFAULT_KEYS, expand, load_sweep, scenario_id, sweep_from_dict
 from tests.sweep import SynthConfig, sweep_table
 
 
@@ -179,3 +179,13 @@ def test_example_sweep_file_is_valid():
 
     design = load_sweep(Path(__file__).resolve().parents[2] / "configs" / "sweep_example.toml")
     assert len(expand(design)) >= 2
+
+
+def test_seed_factor_keys_exist_in_the_config():
+    """Reference: pipeline.sweep.design.DEFAULT_KEYS. The seed factors' default keys are
+    config fields: a sweep over irregularity_seed and noise_seed validates and sets them."""
+    from pipeline.config import load_config
+    cfg = load_config(overrides={"scenario.irregularity_seed": 5, "sensors.noise_seed": 9})
+    assert cfg.scenario.irregularity_seed == 5 and cfg.sensors.noise_seed == 9
+    assert DEFAULT_KEYS["irregularity_seed"] == "scenario.irregularity_seed"
+    assert DEFAULT_KEYS["noise_seed"] == "sensors.noise_seed"

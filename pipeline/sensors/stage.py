@@ -45,13 +45,16 @@ __all__ = [
 FE_END_CLEARANCE_M = 0.4
 
 
-def _rails(config) -> list:
+def _rails(config, fe_model=None) -> list:
+    """The two instrumented rails: nominal centre lines, or the FE model's (in the switch
+    panel the FE stock rail lies towards the field by the switch rail's head width)."""
     from pipeline.sensors.candidates import RailGeometry
     from pipeline.track.section import rail_section
 
     sec = rail_section(config.track.rail)
     half = config.track.gauge_m / 2 + sec.head_width_m / 2
-    return [RailGeometry(0, "stock", half, sec), RailGeometry(1, "stock", -half, sec)]
+    y = (half, -half) if fe_model is None else tuple(float(v) for v in np.asarray(fe_model.rail_y_m)[:2])
+    return [RailGeometry(0, "stock", y[0], sec), RailGeometry(1, "stock", y[1], sec)]
 
 
 def stage_candidates(config, section, sleeper_x_m, centre_x_m: float, half_length_m: float | None = None,
@@ -68,7 +71,7 @@ def stage_candidates(config, section, sleeper_x_m, centre_x_m: float, half_lengt
     half = section.candidate_half_length_m if half_length_m is None else half_length_m
     frames = []
     if section.generate_candidates:
-        frames.append(generate_candidates(_rails(config), sleeper_x_m, centre_x_m, half,
+        frames.append(generate_candidates(_rails(config, fe_model), sleeper_x_m, centre_x_m, half,
                                           section.candidate_spacing_m, section.gauge_length_m,
                                           section.shear_bridge_spacing_m,
                                           baseplate_length_m=config.track.baseplate.length_m,

@@ -150,3 +150,26 @@ def test_wheel_hands_over_from_stock_to_switch_rail():
     assert np.intersect1d(a, b).size == 0
     assert x[a].max() < x_sw <= x[b].min()
     assert b[0] == a[-1] + 1                       # adjacent: no step of the path is lost
+
+
+def test_stage_candidates_lie_in_the_switch_panel_fe_sections():
+    """Reference: the FE sections themselves (the provider's snap limit, 10 mm). In the
+    switch panel the FE stock rail lies towards the field by the switch rail's head width;
+    the sensors stage's candidates (both stock rails and the switch rail) must be placed
+    on the FE model's rails, so every measurement point gets an operator row (the
+    default run failed with a point 60 mm outside rail 0 before this)."""
+    from pipeline.sensors.candidates import measurement_terms
+    from pipeline.sensors.stage import stage_candidates
+    m, cfg = case()
+    section = cfg.sensors
+    xs = m.rail_station_x_m[0]
+    c = stage_candidates(cfg, section, np.asarray(m.sleeper_x_m), CENTRE_X_M, 0.6,
+                         (float(xs[0] + 0.3), float(xs[-1] - 0.3)), fe_model=m)
+    assert (c.rail_label == "switch").any() and (c.rail == 1).any()
+    terms = measurement_terms(c)
+    p = provider()
+    for q in ("strain", "acceleration"):
+        sel = terms.quantity == q
+        S = p._operator(terms.points_m[sel], q, terms.directions[sel])
+        assert S.shape[0] > 0
+    assert p.max_snap_used_m <= p.max_snap_m

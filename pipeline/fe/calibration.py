@@ -151,13 +151,13 @@ def _local_cached(config_json: str, route: str, s_points: tuple, rail: int, damp
     from pipeline.track.model import RECEPTANCE_FREQUENCIES_HZ, route_track_model
     from pipeline.track.receptance import receptance_table
     config = config_from_dict(json.loads(config_json))
-    track = route_track_model(config, build_turnout(config), route,
-                              elements_per_bay=max(4, config.mbs.elements_per_bay))
+    layout = build_turnout(config)
+    track = route_track_model(config, layout, route, elements_per_bay=max(4, config.mbs.elements_per_bay))
     omegas = None
     if damping == "viscous":
         # the MBS passage's own reference frequencies (its track, its elements per bay)
         omegas = {k: float(v) for k, v in reference_omegas(route_track_model(
-            config, build_turnout(config), route, elements_per_bay=config.mbs.elements_per_bay)).items()}
+            config, layout, route, elements_per_bay=config.mbs.elements_per_bay)).items()}
     return receptance_table(track, RECEPTANCE_FREQUENCIES_HZ, s_points[0], s_points[1], rail=rail,
                             damping=damping, omega_ref_rad_per_s=omegas)
 

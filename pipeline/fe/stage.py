@@ -162,6 +162,12 @@ def _side_index(side) -> int:
     return names[key]
 
 
+def _side_indices(sides) -> np.ndarray:
+    """:func:`_side_index` of every entry of a column (checked once per distinct value)."""
+    values, inverse = np.unique(np.asarray(sides), return_inverse=True)
+    return np.array([_side_index(v) for v in values], dtype=np.int64)[inverse.ravel()]
+
+
 def fe_region(config, layout, mbs) -> tuple[float, dict, int]:
     """Centre (layout x, m), hotspot record and FE rail of the FE region.
 
@@ -267,7 +273,7 @@ def mbs_wheel_input(mbs, layout, side, *, wheelset: int | None = None,
     si = _side_index(side)
     ws_id = leading_wheelset(mbs.wheelsets, direction) if wheelset is None else int(wheelset)
     wr = mbs.wheel_rail.copy()
-    wr["side"] = [_side_index(s) for s in wr.side.to_numpy()]
+    wr["side"] = _side_indices(wr.side.to_numpy())
     side_sign = np.where(wr.side.to_numpy() == 0, 1.0, -1.0)
     # wheel_input_from_mbs returns -Y_N as the force on the rail (+y): give it
     # Y' = -(force on the rail, layout +y) = -direction * side_sign * Y
@@ -366,7 +372,7 @@ def mbs_rail_dz(mbs, side, wheelset: int, time_s) -> np.ndarray | None:
     if "rail_dz_m" not in wr.columns:
         return None
     si = _side_index(side)
-    sides = np.array([_side_index(v) for v in wr.side.to_numpy()])
+    sides = _side_indices(wr.side.to_numpy())
     one = wr[(wr.wheelset.to_numpy() == wheelset) & (sides == si)]
     g = one.groupby("time_s").rail_dz_m.mean()
     return np.interp(np.asarray(time_s, dtype=float), g.index.to_numpy(float), g.to_numpy(float))
@@ -411,7 +417,7 @@ def _passage_summary(cal: FEPassage, rig: FEPassage, run_in_m: float = 0.0) -> d
         q, q_ref = p.contact_force_N[k], p.reference_force_N[k]
         dz = p.wheel_z_m[k] - p.wheel_z_m[k[0]]
         dz_ref = p.reference_wheel_dz_m[k] - p.reference_wheel_dz_m[k[0]]
-        out[f"rms_force_error_{name}_N"] = float(np.sqrt(np.mean((q - q_ref) ** 2)))
+        out[f"rms_force_error_{name}_N"] = rms_m(q, q_ref)
         out[f"rms_wheel_dz_error_{name}_m"] = rms_m(dz, dz_ref)
         out[f"peak_force_{name}_N"] = float(np.max(p.contact_force_N))
         out[f"rms_force_error_{name}_whole_N"] = p.rms_force_error_N()
@@ -457,14 +463,8 @@ def _subsurface(model, passage: FEPassage, x_hot_m: float, rail, wheel: WheelPar
     # centre, the crown line) interpolated to the wheel's x, on the hexahedra's straight
     # x-edges (on the planed switch rail the head is off its web and is lowered)
     xyz = model.mesh.nodes_m[top]
-    xyz = xyz[np.argsort(xyz[:, 0], kind="stable")]
-    if len(np.unique(xyz[:, 0])) != len(xyz):      # several nodes per station: take the highest
-        keep = np.ones(len(xyz), bool)
-        for xv in np.unique(xyz[:, 0]):
-            at = np.flatnonzero(xyz[:, 0] == xv)
-            keep[at] = False
-            keep[at[np.argmax(xyz[at, 2])]] = True
-        xyz = xyz[keep]
+    xyz = xyz[np.lexsort((-xyz[:, 2], xyz[:, 0]))]            # by x, the highest node first
+    xyz = xyz[np.append(True, np.diff(xyz[:, 0]) != 0)]       # one (the highest) per station
     crown = np.array([x_n, np.interp(x_n, xyz[:, 0], xyz[:, 1]), np.interp(x_n, xyz[:, 0], xyz[:, 2])])
     prof = subsurface_under_wheel(model.mesh, model.materials, u, x_n,
                                   float(passage.contact_force_N[n]), wheel, SUBSURFACE_DEPTH_M,

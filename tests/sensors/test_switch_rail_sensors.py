@@ -22,11 +22,8 @@ from pipeline.sensors.candidates import RailGeometry, generate_candidates, measu
 from pipeline.sensors.fe_provider import FEResponseProvider, FEWheel
 from pipeline.track import build_turnout
 
-COARSE = {"fe.section_element_size_m": 0.03, "fe.length_element_min_m": 0.1,
-          "fe.length_element_max_m": 0.15, "fe.far_rail_section_element_size_m": 0.04,
-          "fe.n_bays": 4, "fe.substructure_element_size_m": 0.15, "fe.sleeper_layers": 1}
-CENTRE_X_M = 4.82
-Q0 = 75e3
+from tests.fe.test_switch_rail_passage import COARSE, Q0  # noqa: E402  (the same coarse model)
+from tests.fe.test_switch_rail_passage import SWITCH_X_M as CENTRE_X_M  # noqa: E402
 
 
 @lru_cache

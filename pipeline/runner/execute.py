@@ -35,7 +35,7 @@ from pipeline import __version__
 from pipeline.config.fields import to_dict
 from pipeline.config.schema import Config
 from pipeline.io.atomic import atomic_dir, atomic_path
-from pipeline.runner.hashing import derive_seed, file_sha256, stage_hash
+from pipeline.runner.hashing import derive_seed, file_sha256, stage_code_fingerprint, stage_hash
 from pipeline.runner.outputs import publish_file, write_document, write_figure, write_table
 from pipeline.runner.stage import Stage, StageError, StageInputs, StageResult
 
@@ -266,7 +266,8 @@ def _run_locked(config, stages, run_dir, order, force, cache_dir, scenario_id, c
         stage = stages[name]
         stage_seed = derive_seed(seed, scenario_id, name) if stage.uses_seed else None
         h = stage_hash(name, config, stage.config_sections,
-                       {u: hashes[u] for u in stage.upstream}, stage_seed)
+                       {u: hashes[u] for u in stage.upstream}, stage_seed,
+                       code=stage_code_fingerprint(stage))
         hashes[name] = h
         entry_dir = cache_dir / name / h
         t0 = time.perf_counter()

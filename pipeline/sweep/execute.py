@@ -53,7 +53,7 @@ from pipeline.config.loader import canonical_json
 from pipeline.io.atomic import atomic_dir, atomic_write_text
 from pipeline.runner import (Stage, StageError, derive_seed, pipeline_stages, resolve_order,
                              run_stages, stage_hash, versions)
-from pipeline.runner.hashing import code_fingerprint
+from pipeline.runner.hashing import code_fingerprint, stage_code_fingerprint
 from pipeline.sweep.design import Scenario, SweepDesign, config_hash, expand
 
 __all__ = ["SweepReport", "run_sweep", "run_scenario", "plan_stage_hashes", "scenario_done",
@@ -86,15 +86,27 @@ def plan_stage_hashes(config: Any, stages: dict[str, Stage], order: list[str],
     """The runner's cache hash of every stage in ``order`` for one scenario.
 
     Same chain as :func:`pipeline.runner.run_stages`: config sections, upstream hashes,
-    and the stage seed ``derive_seed(run.seed, scenario_id, stage)`` for seeded stages.
+    the stage seed ``derive_seed(run.seed, scenario_id, stage)`` for seeded stages, and
+    the stage's code fingerprint (:func:`pipeline.runner.hashing.stage_code_fingerprint`).
     """
     hashes: dict[str, str] = {}
     for name in order:
         stage = stages[name]
         seed = derive_seed(config.run.seed, scenario_id, name) if stage.uses_seed else None
         hashes[name] = stage_hash(name, config, stage.config_sections,
-                                  {u: hashes[u] for u in stage.upstream}, seed)
+                                  {u: hashes[u] for u in stage.upstream}, seed,
+                                  code=stage_code_fingerprint(stage))
     return hashes
+
+
+def stage_code_fingerprints(stages: dict[str, Stage]) -> dict[str, str]:
+    """Stage name -> its code fingerprint in this process (computed once, then memoised).
+
+    Run on every worker before the first task (``client.run``): it fixes the worker's
+    snapshot of the sources, so an edit of the source tree during the sweep cannot make
+    later tasks hash differently.
+    """
+    return {name: stage_code_fingerprint(stage) for name, stage in stages.items()}
 
 
 def _shared_entries(plans: dict[str, dict[str, str]], order: list[str]) -> dict[tuple, str]:
@@ -446,6 +458,7 @@ def run_sweep(design: SweepDesign, out_dir: str | Path, *, workers: int = 1,
             say(f"removed {stale} temporary folder(s) of an interrupted sweep; resuming")
         manifest = {"package": "snc-pipeline", "sweep": design.to_dict(), "targets": targets,
                     "stages": order, "versions": versions(), "code": code_fingerprint(),
+                    "stage_code": stage_code_fingerprints({n: stages[n] for n in order}),
                     "shared_entries": sorted(f"{s}/{h}" for s, h in shared),
                     "scenarios": [{"scenario_id": s.scenario_id, "factors": s.factors,
                                    "overrides": s.overrides, "config_hash": hashes[s.scenario_id],
@@ -492,9 +505,16 @@ def _execute(todo, configs, hashes, plans, shared, stages, targets, out, cache, 
 
     client, cluster = _client(workers, scheduler)
     try:
-        # fix each worker's code fingerprint (part of every stage hash) now, so that
-        # all workers hash alike even if the source tree is edited during the sweep
-        client.run(code_fingerprint)
+        # fix each worker's stage code fingerprints (part of every stage hash) now, so
+        # that all workers hash alike even if the source tree is edited during the sweep
+        used = {n: stages[n] for n in resolve_order(stages, targets)}
+        mine = stage_code_fingerprints(used)
+        for worker, theirs in client.run(stage_code_fingerprints, used).items():
+            changed = sorted(n for n in mine if theirs.get(n) != mine[n])
+            if changed:
+                say(f"worker {worker}: the code of stage(s) {', '.join(changed)} differs "
+                    f"from the client's (sources edited, or another checkout); its cache "
+                    f"entries will not have the hashes in the sweep manifest")
         needed = {(st, plans[s.scenario_id][st]) for s in todo for st in plans[s.scenario_id]}
         warm: dict[tuple, Any] = {}
         for key in sorted((k for k in shared if k in needed), key=lambda k: (

@@ -333,6 +333,11 @@ class RailPart:
         Lateral position of the section's local origin per station, m: the rail centre
         line of a stock rail (constant), the web centre line of the switch rail (it
         moves with the head width, its gauge face follows the route's gauge line).
+    running_x_min_m : float or None
+        Smallest x a wheel may load, m: the first station of a plain rail; on the switch
+        rail ``model.switch_rail["running_x_min_m"]``, where its head reaches the
+        minimum meshed head width (toe-side of it the blade's body is meshed, with a
+        clamped head, but not run on). None without station data.
     """
 
     key: object
@@ -343,6 +348,7 @@ class RailPart:
     station_nodes: np.ndarray | None = None
     section_weights: np.ndarray | None = None
     y_m: np.ndarray | None = None
+    running_x_min_m: float | None = None
 
     @property
     def running_top(self) -> str:
@@ -402,8 +408,11 @@ def rail_part(model, rail=0) -> RailPart:
         # section origin (web centre) = stock rail centre moved gauge-wards by the head
         # width (pipeline.fe.track_model._switch_plan: y = y_nom + sign (w_c - w + f))
         y0 = float(np.asarray(model.rail_y_m)[r]) - sign * np.asarray(sw["head_width_m"], dtype=float)
-        return RailPart(key, "switch_rail", r, "the switch rail", np.asarray(sw["station_x_m"], dtype=float),
-                        np.asarray(sw["station_nodes"]), np.asarray(sw["section_weights"]), y0)
+        xs_sw = np.asarray(sw["station_x_m"], dtype=float)
+        # a model built before the stub (no "running_x_min_m") runs from its first station
+        x_run = float(sw.get("running_x_min_m", xs_sw[0]))
+        return RailPart(key, "switch_rail", r, "the switch rail", xs_sw,
+                        np.asarray(sw["station_nodes"]), np.asarray(sw["section_weights"]), y0, x_run)
     xs = getattr(model, "rail_station_x_m", None)
     sn = getattr(model, "rail_station_nodes", None)
     sw_ = getattr(model, "rail_section_weights", None)
@@ -411,7 +420,7 @@ def rail_part(model, rail=0) -> RailPart:
     x = None if xs is None else np.asarray(xs[key], dtype=float)
     y = None if (ry is None or x is None) else np.full(len(x), float(np.atleast_1d(ry)[key]))
     return RailPart(key, f"rail{key}", key, f"rail {key}", x, None if sn is None else np.asarray(sn[key]),
-                    None if sw_ is None else np.asarray(sw_[key]), y)
+                    None if sw_ is None else np.asarray(sw_[key]), y, None if x is None else float(x[0]))
 
 
 def rail_parts(model) -> list:
@@ -488,7 +497,8 @@ def contact_weights(model, x_m, rail=0, y_m=None):
     model : TrackFEModel-like
     x_m : array (n,), m
         Contact positions; must lie on the part's running surface (the switch rail's is
-        its meshed range, where its head is at least 50.3 mm wide, up to the heel).
+        from ``running_x_min_m``, where its head is at least 50.3 mm wide, to its last
+        station; toe-side of that its meshed body has a clamped head and is not run on).
     rail : 0, 1 or "switch"
     y_m : array (n,), optional, m
 
@@ -506,9 +516,12 @@ def contact_weights(model, x_m, rail=0, y_m=None):
     X = model.mesh.nodes_m
     top = top[np.argsort(X[top, 0], kind="stable")]
     xs = X[top, 0]
-    if np.any(x < xs[0] - 1e-9) or np.any(x > xs[-1] + 1e-9):
-        where = "the switch rail's meshed range" if part.is_switch else "the rail's running surface"
-        raise ValueError(f"x_m must lie on {where} [{xs[0]:.4g}, {xs[-1]:.4g}] m ({part.label}), "
+    # the switch rail's stub (toe-side of running_x_min_m) is meshed with the head clamped
+    # to the minimum width: its crown is not the real blade's, a wheel must not load it
+    x_lo = xs[0] if part.running_x_min_m is None else max(xs[0], part.running_x_min_m)
+    if np.any(x < x_lo - 1e-9) or np.any(x > xs[-1] + 1e-9):
+        where = "the switch rail's running range" if part.is_switch else "the rail's running surface"
+        raise ValueError(f"x_m must lie on {where} [{x_lo:.4g}, {xs[-1]:.4g}] m ({part.label}), "
                          f"got [{x.min():.4g}, {x.max():.4g}]")
     if y_m is None or not np.any(np.asarray(y_m) != 0):
         i = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
@@ -664,8 +677,8 @@ def simulate_fe_passage(model, wheel_input: WheelInput, *, substructure: str = "
     rail : 0, 1 or "switch"
         Rail body under the wheel (:func:`rail_part`): rail 0 (+y), rail 1 (-y), or the
         planed switch rail of the switch panel (``model.switch_rail``; its running
-        surface ``switch_rail_running_top``, meshed where its head is >= 50.3 mm wide;
-        ``x_m`` of the input must lie in that range, else ValueError). With
+        surface ``switch_rail_running_top`` from ``running_x_min_m``, where its head is
+        >= 50.3 mm wide; ``x_m`` of the input must lie in that range, else ValueError). With
         ``substructure="rigid"`` only this rail's seats are fixed (the slide chairs for
         the switch rail).
     observe : sparse or ndarray (n_obs, n_dof), optional

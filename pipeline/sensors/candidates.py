@@ -258,13 +258,15 @@ def switch_rail_candidates(model, centre_x_m: float, half_length_m: float, spaci
     """Candidates on the FE model's planed switch rail (module docstring), or an empty table.
 
     Stations ``centre + k * spacing`` (|offset| <= half length) on the switch rail's
-    meshed range (a gauge's length inside it): longitudinal gauges on the gauge-side
-    foot top (15 mm in from the foot edge) and the gauge-side head (at the section node
-    ``switch_rail_head_side_gauge``, 14 mm below the crown), a vertical gauge on the
-    gauge-side web face at the section's neutral axis (node
+    running range, from ``model.switch_rail["running_x_min_m"]`` to its last station (a
+    gauge's length inside it; toe-side of it the FE body has a head clamped to the
+    minimum meshed width, not the real blade's geometry): longitudinal gauges on the
+    gauge-side foot top (15 mm in from the foot edge) and the gauge-side head (at the
+    section node ``switch_rail_head_side_gauge``, 14 mm below the crown), a vertical
+    gauge on the gauge-side web face at the section's neutral axis (node
     ``switch_rail_web_neutral_axis``); off the slide chairs also a longitudinal gauge
     under the foot at the web centre and a vertical and a lateral accelerometer on the
-    gauge-side foot top. Per crib (both shear circuits on the meshed range) a web shear
+    gauge-side foot top. Per crib (both shear circuits on the running range) a web shear
     bridge at the neutral axis. Geometry: the FE section at x (stations interpolated
     linearly: the hexahedra's x-edges are straight), SI units, track frame z (0 at the
     stock rail's foot bottom).
@@ -294,7 +296,9 @@ def switch_rail_candidates(model, centre_x_m: float, half_length_m: float, spaci
     sleepers = np.sort(np.asarray(model.sleeper_x_m, dtype=float))
     k = np.arange(-np.floor(half_length_m / spacing_m + 1e-9), np.floor(half_length_m / spacing_m + 1e-9) + 1)
     stations = centre_x_m + k * spacing_m
-    lo, hi = xs_st[0] + gauge_length_m, xs_st[-1] - gauge_length_m
+    # on the running range only: the section there is the real planed switch rail's
+    x_run = max(float(xs_st[0]), float(part.running_x_min_m))
+    lo, hi = x_run + gauge_length_m, xs_st[-1] - gauge_length_m
     stations = stations[(stations >= lo) & (stations <= hi)]
     interp = lambda x, v: float(np.interp(x, xs_st, v))
     z_ft = FOOT_BOTTOM_Z_M + FOOT_THICKNESS_M
@@ -318,7 +322,7 @@ def switch_rail_candidates(model, centre_x_m: float, half_length_m: float, spaci
     cribs = 0.5 * (sleepers[1:] + sleepers[:-1])
     clear = (np.diff(sleepers) - baseplate_length_m) / 2 >= shear_bridge_spacing_m / 2 + gauge_length_m
     m = shear_bridge_spacing_m / 2 + gauge_length_m
-    cribs = cribs[clear & (np.abs(cribs - centre_x_m) <= half_length_m) & (cribs >= xs_st[0] + m)
+    cribs = cribs[clear & (np.abs(cribs - centre_x_m) <= half_length_m) & (cribs >= x_run + m)
                   & (cribs <= xs_st[-1] - m)]
     for x in cribs:
         rail = RailGeometry(part.side, "switch", float(part.y_at(x)), None, tag="sw")

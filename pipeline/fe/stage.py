@@ -527,11 +527,17 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     xs = model.rail_station_x_m[rail]
     x_lo, x_hi = xs[0] + bay, xs[-1] - bay          # one bay inside the region's ends
     if part.key == "switch":                         # and half a bay inside the switch rail's
-        # NB the switch rail's toe-side end is a free cut where its head is 50.3 mm wide
-        # (the blade is not meshed): in the first metre after it the FE rail is up to
-        # ~3x softer than the MBS rail (default passage: -3.8 mm at 4.23 m, -1.0 mm past
-        # 5.2 m under ~60-75 kN), which the FE wheel displacement shows as a ~3 mm offset
-        x_lo = max(x_lo, part.station_x_m[0] + 0.5 * bay)
+        # NB the switch rail's running surface starts where its head is 50.3 mm wide
+        # (running_x_min_m, 3.925 m by default); toe-side of it the blade's body is
+        # meshed with the head clamped to that width (not loaded), so the FE switch rail
+        # is continuous there. With the free cut the stub replaced, the FE rail under the
+        # wheel was ~3x softer than the MBS rail in the first metre (default passage at
+        # 4.23 m: -3.8 mm under 61 kN, 63 um/kN; the FE wheel ~3 mm off the MBS wheel);
+        # with it -1.4 mm, 23 um/kN, against the MBS's -0.42 mm under 23 kN, 18 um/kN
+        # (there the MBS wheel still shares its load with the stock rail, the FE wheel
+        # runs on the switch rail alone), and the FE wheel follows the MBS wheel within
+        # ~1 mm (headline_wheel_dz_ratio 0.71 -> 0.21)
+        x_lo = max(x_lo, part.running_x_min_m + 0.5 * bay)
         x_hi = min(x_hi, part.station_x_m[-1] - 0.5 * bay)
     inp, inp_primary = (passage_window(mbs_wheel_input(mbs, layout, side, wheelset=ws_id, wheel=wheel,
                                                        suspension=susp), x_lo, x_hi)

@@ -41,8 +41,15 @@ Minimum head width: the web stays under the head centre, so the planed face must
 on the field side of the web with a head flange of at least ``MIN_FIELD_FLANGE_M``
 (6 mm: element aspect ratio <= 33 at the 0.2 m element length): head_width >=
 :func:`min_head_width_m` (50.3 mm for 60E1; x >= 3.9 m from the toe with the default
-planing). Nearer the toe the real blade's web leaves the head centre; that part is not
-meshed (the FE region's switch rail starts there).
+planing). Nearer the toe the real blade's web leaves the head centre and its head is
+narrower still; there the FE model (:func:`pipeline.fe.track_model.build_track_fe`)
+continues the body with the head clamped to this minimum width (the "stub", to the FE
+region's end or the toe), so that the switch rail carries bending across the start of
+its running surface as the real blade does; the wheel does not run on the stub. Web and
+foot carry most of the bending, so the stub errs slightly stiff: I_yy 911 cm⁴ at the
+minimum width against 849 cm⁴ with the head's field flange planed off entirely (+7 %,
+head lowered 10.4 mm as 1.3 m from the toe); the real switch sections' thicker web and
+foot make the real blade stiffer than this body anyway.
 
 Mesh: seven mapped blocks (foot gauge / centre / field, web, head gauge flange / column /
 field flange, as :mod:`pipeline.fe.section_mesh`) with node counts fixed once per model

@@ -29,11 +29,15 @@ Switch panel (``fe.switch_rail``, centre between toe and heel of the layout's sw
 slices on ``config.scenario.route``): the planed switch rail (:mod:`pipeline.fe.switch_rail`)
 beside the stock rail of its side (:func:`switch_side_rail`, the rule of the MBS contact
 tables), which moves towards the field by the head width at the centre
-(:func:`pipeline.contact.profiles.switch_station_parts`); the switch rail is meshed where
-its head is at least :func:`pipeline.fe.switch_rail.min_head_width_m` wide, with the
-section of the rail it belongs to. It stands on a steel slide chair per rail seat (a
-block gauge-side of the stock rail's foot edge and a shelf over the stock foot flange
-to under the switch web) on its own pad on the stock rail's baseplate: real slide
+(:func:`pipeline.contact.profiles.switch_station_parts`), with the section of the rail
+it belongs to. Its running surface is where its head is at least
+:func:`pipeline.fe.switch_rail.min_head_width_m` wide; toe-side of that its body
+continues to the region's end (or the toe) with the head clamped to that width (not
+loaded by the wheel; it carries the bending moment the real blade carries there, where
+a free cut would make the rail under the wheel ~3x too soft). It stands on a steel
+slide chair per rail seat (a block gauge-side of the stock rail's foot edge and a shelf
+over the stock foot flange to under the switch web) on its own pad on the stock rail's
+baseplate: real slide
 chairs are steel on the baseplate, without a pad; here the chair pad and the stock
 railpad share the MBS railpad stiffness (E = k·L/ΣA) and a second calibration stage
 scales them so that the seat with both rails has the MBS rail-seat stiffness. Switch
@@ -87,6 +91,9 @@ RIGID_SLEEPER_YOUNG_SCALE = 10.0
 MATERIAL_NAMES = ("rail", "railpad", "baseplate", "baseplate_pad")
 _RAIL, _RAILPAD, _BASEPLATE, _BPAD, _SLEEPER0 = 0, 1, 2, 3, 4
 _QUALITY_OFF = False
+#: Mesh the switch rail's body toe-side of its running surface (the "stub", see
+#: _switch_plan). False only to measure the free cut it replaces (tests, studies).
+_SWITCH_STUB = True
 
 
 @dataclass(frozen=True)
@@ -131,10 +138,14 @@ class TrackFEModel:
         (frequency domain) and "viscous" (the MBS track's time-domain damping).
     switch_rail : dict or None
         None outside the switch panel. In it (:func:`build_track_fe`, ``fe.switch_rail``):
-        "rail" (the side r whose stock rail it lies beside), "station_x_m",
+        "rail" (the side r whose stock rail it lies beside), "station_x_m" (m; every
+        station of the region toe to heel inside the switch slices, the stub included),
         "station_nodes" (n_stations, n_section_nodes), "section_weights",
-        "head_width_m" and "height_below_stock_m" per station, "stock_shift_m";
-        node sets "switch_rail_running_top", "switch_rail_foot_bottom",
+        "head_width_m" (as meshed: clamped to the minimum head width on the stub) and
+        "height_below_stock_m" per station (m), "stock_shift_m", "running_x_min_m" (m:
+        the first station where the layout's head is at least the minimum head width;
+        the wheel runs on the switch rail from there, the stub toe-side of it is body
+        only); node sets "switch_rail_running_top", "switch_rail_foot_bottom",
         "switch_rail_web_neutral_axis", "switch_rail_head_side_gauge",
         "switch_rail_head_side_field" (the planed face), "switch_rail_end_min/max";
         element sets "switch_rail", "slide_chair", "slide_chair_s{j}", "chair_pad_s{j}".
@@ -683,7 +694,10 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
     ballast["c_N_s_per_m"] = track.ballast.loss_factor * ballast.k_N_per_m / omega_b
     K_b = spring_matrix(n_dof, ballast.dof.to_numpy(), ballast.k_N_per_m.to_numpy())
     C_b = spring_matrix(n_dof, ballast.dof.to_numpy(), ballast.c_N_s_per_m.to_numpy())
-    C_end, end_info = _end_dashpots(mesh, steel)
+    # the switch rail's toe-side end face: a cut through the blade at the region's end
+    # (viscous boundary like the rails') unless the toe itself lies in the region (a free end)
+    free_ends = ("switch_rail_end_min",) if sw is not None and sw["toe_in_region"] else ()
+    C_end, end_info = _end_dashpots(mesh, steel, free_ends)
     K = (K_solid + K_b).tocsr()
     C = (beta * K_pad + C_b + C_end).tocsr()
 
@@ -733,9 +747,10 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
         sw_nodes = inv[sw_off + sw["local_ids"]]
         switch_info = {"rail": sw["rail"], "station_x_m": sw["x_m"].copy(), "station_nodes": sw_nodes,
                        "section_weights": sw["weights"], "head_width_m": sw["w_m"], "height_below_stock_m": sw["dz_m"],
-                       "stock_shift_m": sw["stock_shift_m"]}
+                       "stock_shift_m": sw["stock_shift_m"], "running_x_min_m": sw["running_x_min_m"]}
         calibration["switch_rail"] = {
             "rail": sw["rail"], "stock_shift_m": sw["stock_shift_m"], "x_range_m": [float(sw["x_m"][0]), float(sw["x_m"][-1])],
+            "running_x_min_m": sw["running_x_min_m"],
             "min_head_width_m": sw["w_min_m"], "section_nodes": int(sw["local_ids"].shape[1]),
             "chair_seats": sorted(int(k) for k in sw["chair_width_m"]),
             "chair_seat_railpad_young_kLA_Pa": {str(k): e for k, e in sw_seat_E.items()},
@@ -746,7 +761,9 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
                                                  "the plain seat calibration) so that one such seat, both rails "
                                                  "loaded by volume, on a rigid sleeper has the MBS rail-seat stiffness"},
             "body": "pipeline.fe.switch_rail: planed 60E1 head, 60E1 web, 20 mm foot on a steel slide chair "
-                    "with a shelf over the stock rail's foot flange",
+                    "with a shelf over the stock rail's foot flange; toe-side of running_x_min_m (head narrower "
+                    "than min_head_width_m) the body continues with the head clamped to min_head_width_m, "
+                    "not loaded by the wheel",
             "seats": "switch rail on a steel slide chair over its own railpad on the stock rail's baseplate; "
                      "stock railpad and chair pad share the MBS railpad stiffness (E = k L / sum A)"}
     return TrackFEModel(mesh=mesh, materials=mats, K=K, M=M.tocsr(), C=C, n_dof=n_dof,
@@ -830,12 +847,25 @@ def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):
     """Switch-rail block and its data, or None outside the switch panel.
 
     In the panel (the layout's switch slices, toe to heel, contain the centre) the
-    switch rail is meshed at the rail stations where its head is at least
-    :func:`pipeline.fe.switch_rail.min_head_width_m` wide. Geometry per station x
-    (f towards the field of the switch side): stock rail centre at f = w_c (the head
-    width at the centre, straight), the planed face at f = w_c + f_g (straight, against
-    the stock rail's gauge face), the switch-rail centre line at f = w_c - w(x) (its
-    gauge face follows the route's gauge line); at the centre this is exactly
+    switch rail's running surface is the rail stations where its head is at least
+    :func:`pipeline.fe.switch_rail.min_head_width_m` (w_min) wide, from
+    ``running_x_min_m`` on; toe-side of it, down to the FE region's first station or the
+    toe, whichever is nearer the heel, the blade's body is meshed too (the "stub"), with
+    the head clamped to w_min and lowered as the layout gives it, so that the switch rail
+    carries bending moment across the running start as the real blade does instead of
+    ending in a free cut there. The real head there is narrower than w_min; web and
+    foot carry most of the bending, so the stub errs slightly stiff (on this body, with
+    the head lowered 10.4 mm as 1.3 m from the toe, I_yy is 911 cm⁴ at w_min against
+    849 cm⁴ with the head's field flange planed off entirely, +7 %; the real switch
+    sections are stiffer than this body, :mod:`pipeline.fe.switch_rail`). The wheel does
+    not run on the stub (:func:`pipeline.fe.passage.contact_weights`).
+    Geometry per station x (f towards the field of the switch side; w(x) the meshed head
+    width): stock rail centre at f = w_c (the layout's head width at the centre,
+    straight), the planed face at f = w_c + f_g (straight, against the stock rail's
+    gauge face), the switch-rail centre line at f = w_c - w(x) (on the running range its
+    gauge face follows the route's gauge line; on the stub, whose clamped head is wider
+    than the real one, it lies w_min - w_layout(x) gauge-side of it); at the centre
+    this is exactly
     :func:`pipeline.contact.profiles.switch_station_parts`.
     """
     from pipeline.fe import switch_rail as swr
@@ -850,14 +880,27 @@ def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):
     geo = swr.switch_geometry(section)
     w_min = swr.min_head_width_m(geo)
     w_max = -geo.f_hb_m - geo.f_gauge_m
-    w_of = lambda x: np.minimum(np.interp(x, xs_sl, sl.head_width_m.to_numpy(float)), w_max)
+    w_layout = lambda x: np.minimum(np.interp(x, xs_sl, sl.head_width_m.to_numpy(float)), w_max)
+    # the meshed head width: the stub's head clamped to w_min (the section mesh's limit);
+    # the chair limit uses this one too, as the stock rail lies w(x) field-side of the
+    # switch section's origin
+    w_of = lambda x: np.maximum(w_layout(x), w_min)
     dz_of = lambda x: np.interp(x, xs_sl, sl.height_below_stock_m.to_numpy(float))
-    keep = (x_st >= xs_sl[0] - 1e-9) & (x_st <= xs_sl[-1] + 1e-9) & (w_of(x_st) >= w_min)
-    if np.count_nonzero(keep) < 2 or np.any(np.diff(np.flatnonzero(keep)) != 1):
+    inside = (x_st >= xs_sl[0] - 1e-9) & (x_st <= xs_sl[-1] + 1e-9)
+    running = inside & (w_layout(x_st) >= w_min)
+    if np.count_nonzero(running) < 2 or np.any(np.diff(np.flatnonzero(running)) != 1):
         return None
+    i_run = np.flatnonzero(running)
+    x_run = float(x_st[i_run[0]])
+    # stub: the region's stations toe-side of the running range (inside the slices)
+    keep = (inside & (x_st <= x_st[i_run[-1]] + 1e-9)) if _SWITCH_STUB else running
     x = x_st[keep]
     w, dz = w_of(x), dz_of(x)
-    w_c = float(w_of(centre_x_m))
+    stub = x < x_run - 1e-9
+    # near the toe the blade is lowered most (14 mm at the toe by default): on the stub
+    # clamp it into the section mesh's range (a running station outside it still raises)
+    dz[stub] = np.clip(dz[stub], 0.0, 0.5 * swr.HEAD_DEPTH_M - 1e-4)
+    w_c = float(w_layout(centre_x_m))
     sign = 1.0 if r == 0 else -1.0  # towards the field of rail r
     y_nom = (1.0 if r == 0 else -1.0) * (config.track.gauge_m / 2 + section.head_width_m / 2)
     i_ref = int(np.argmax(w))
@@ -898,6 +941,7 @@ def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):
     fb = points["foot_bottom"]
     fb = fb[np.argsort(fy[fb])]
     return {"rail": r, "sign": sign, "stock_shift_m": w_c, "x_m": x, "w_m": w, "dz_m": dz, "w_min_m": float(w_min),
+            "running_x_min_m": x_run, "toe_in_region": bool(_SWITCH_STUB and xs_sl[0] > x_st[0] + 1e-9),
             "block": block, "local_ids": np.arange(len(x))[:, None] * ns + np.arange(ns)[None, :],
             "points": points, "weights": _section_area_weights(q0), "foot_f_m": fy[fb], "foot_nodes": fb,
             "chair_limit": lambda x0: float(w_of(x0)) - half_foot - CHAIR_CLEARANCE_M,
@@ -1040,8 +1084,10 @@ def _check_quality(q: dict) -> None:
                          f"or fe.section_element_size_m")
 
 
-def _end_dashpots(mesh: HexMesh, steel):
-    """Lysmer-Kuhlemeyer viscous boundary on the rail end faces."""
+def _end_dashpots(mesh: HexMesh, steel, free_ends=()):
+    """Lysmer-Kuhlemeyer viscous boundary on the rail end faces (node sets
+    ``rail{r}_end_min/max``, ``switch_rail_end_min/max``), except the sets named in
+    ``free_ends`` (real free ends inside the region: the switch rail's toe)."""
     E, nu, rho = steel.young_Pa, steel.poisson, steel.density_kg_per_m3
     G = E / (2 * (1 + nu))
     cp = np.sqrt(E * (1 - nu) / ((1 + nu) * (1 - 2 * nu)) / rho)
@@ -1049,7 +1095,8 @@ def _end_dashpots(mesh: HexMesh, steel):
     C = sp.csr_matrix((mesh.n_dof, mesh.n_dof))
     area_total = 0.0
     for name, ids in mesh.node_sets.items():
-        if not (name.startswith(("rail", "switch_rail")) and ("_end_min" in name or "_end_max" in name)):
+        if not (name.startswith(("rail", "switch_rail")) and ("_end_min" in name or "_end_max" in name)) \
+                or name in free_ends:
             continue
         a = face_load(mesh, ids, (1.0, 0.0, 0.0), 0).reshape(-1, 3)[ids, 0]
         area_total += a.sum()

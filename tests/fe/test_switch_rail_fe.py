@@ -4,7 +4,9 @@ References: section properties of the same outline by Green's theorem
 (pipeline.fe.section_mesh.polygon_second_moments); Timoshenko cantilever with
 unsymmetric bending; static equilibrium; the contact model's switch-rail head
 (pipeline.contact.profiles.switch_rail_profile); the plain model's DOF count before the
-switch rail was added (12 276 with the coarse mesh, measured at commit 299c200).
+switch rail was added (12 276 with the coarse mesh, measured at commit 299c200); the
+MBS stage's discretely supported Timoshenko track (pipeline.track.dynamics) with the
+switch rail's section; the 60E1 outline for the clearances of switch rail and chairs.
 """
 
 from functools import lru_cache
@@ -125,9 +127,11 @@ def test_switch_panel_model_quality_equilibrium_and_head_height():
     centre: switch rail and stock rail both deflect down, the railpads (stock pads and
     slide-chair pads) pass on the load (sum of their bottom-node forces = P to 1e-6
     relative, statics) and so do the ballast springs. Crown of the FE switch rail at
-    every station = the contact model's switch-rail head (switch_rail_profile of the
-    upright 60E1, lowered by height_below_stock_m) within 0.1 mm; its planed face at the
-    stock rail's gauge point (switch_station_parts) within 0.1 mm."""
+    every station of its running range = the contact model's switch-rail head
+    (switch_rail_profile of the upright 60E1 with the layout's head width, lowered by
+    height_below_stock_m) within 0.1 mm, on the stub toe-side of it that of the
+    minimum head width; its planed face at the stock rail's gauge point
+    (switch_station_parts) within 0.1 mm at every station."""
     m, cfg, layout = switch_model()
     q = m.calibration["mesh"]["quality"]
     assert q["min_detJ_gauss"] > QUALITY_LIMITS["min_detJ_gauss"]
@@ -140,8 +144,11 @@ def test_switch_panel_model_quality_equilibrium_and_head_height():
     assert np.all(np.diff(X[top, 0]) > 0)
     # head height and planed face against the contact model's geometry
     stock = rail_profile("60E1", 0.0)
-    crown = np.array([switch_rail_profile(w, d, stock).z_m.max() for w, d in
-                      zip(sw["head_width_m"], sw["height_below_stock_m"])])
+    sl = layout.switch_slices
+    w_head = np.maximum(np.interp(sw["station_x_m"], sl.x_m, sl.head_width_m), min_head_width_m())
+    run = sw["station_x_m"] >= sw["running_x_min_m"] - 1e-9
+    np.testing.assert_allclose(w_head[run], np.interp(sw["station_x_m"][run], sl.x_m, sl.head_width_m), atol=1e-12)
+    crown = np.array([switch_rail_profile(w, d, stock).z_m.max() for w, d in zip(w_head, sw["height_below_stock_m"])])
     np.testing.assert_allclose(X[top, 2], 0.172 + crown, atol=1e-4)
     planed = X[m.node_sets["switch_rail_head_side_field"], 1]
     from pipeline.fe.switch_rail import switch_geometry as sg
@@ -187,3 +194,172 @@ def test_plain_line_and_switch_off_models_unchanged():
     assert not any(k.startswith("switch_rail") for k in m.node_sets)
     off = switch_model(switch_rail=False)[0]
     assert off.n_dof == PLAIN_COARSE_N_DOF and off.switch_rail is None
+
+
+def _beam_deflection_m(cfg, layout, sleeper_ids, I_m4, A_m2, x_m, P_N):
+    """Static deflection (m, up) of the MBS two-layer track under a point load P_N (down)
+    at x_m on rail 0: the exudyn stage's discretely supported Timoshenko beam
+    (pipeline.track.dynamics.assemble_track, two rails on the route supports of the
+    given bearers), with the rail's vertical I and area replaced."""
+    import dataclasses
+    import scipy.sparse.linalg as spla
+    from pipeline.track.dynamics import assemble_track
+    from pipeline.track.model import rail_beam, route_supports
+    sl = layout.sleepers.iloc[sleeper_ids].reset_index(drop=True)
+    beam = dataclasses.replace(rail_beam(cfg.track), I_vertical_m4=I_m4, area_m2=A_m2)
+    tr = assemble_track(beam, sl.x_m.to_numpy(), route_supports(cfg.track, sl), n_rails=2,
+                        rail_spacing_m=cfg.track.gauge_m + 0.072, elements_per_bay=8)
+    idx, w = tr.load_vector_indices_weights([x_m], "vertical", 0)
+    F = np.zeros(tr.n_dof)
+    np.add.at(F, idx[0], -P_N * w[0])
+    u = spla.spsolve(tr.K.tocsc(), F)
+    return float(w[0] @ u[idx[0]])
+
+
+def _fe_deflection_m(m, x_m, rail, P_N):
+    """Static FE deflection (m, up) of the running surface under P_N (down) at x_m."""
+    from pipeline.fe.passage import contact_weights
+    nodes, w = contact_weights(m, [x_m], rail)
+    F = np.zeros(m.n_dof)
+    F[3 * nodes[0] + 2] = -P_N * w[0]
+    u = m.static_solver().solve(F)
+    return float(w[0] @ u[3 * nodes[0] + 2])
+
+
+def test_switch_rail_near_its_running_start_against_discretely_supported_beam(monkeypatch):
+    """60 kN static on the switch rail 0.3 m past running_x_min_m (x = 4.225 m, mid-span),
+    coarse model with 8 bays (region 1.825..7.225 m: 2.1 m of stub toe-side of 3.925 m).
+
+    Reference: the MBS track's discretely supported Timoshenko beam on the FE region's
+    bearers (route supports: the MBS rail-seat spring, half the bearer's ballast per
+    seat, pipeline.track.dynamics) with I and A of the FE switch-rail section at x
+    (Green's theorem on its outline: 1119 cm⁴, 51.6 cm²); no FE data enter it.
+    Tolerance 30 %: the same comparison for the plain 60E1 (FE rail 1 against the beam
+    with 60E1's I and A, same x) is checked to 15 % (measured -0.627 against -0.586 mm,
+    +7 %: the FE seat's 3-D pads and bearer rocking); the switch rail's I varies by
+    -7 %..+9 % within a bay of the load (1045 cm⁴ on the stub 0.6 m toe-side, 1221 cm⁴
+    0.6 m heel-side: about ±2 % on the deflection, w ~ I^-1/4) and its slide-chair seat
+    (chair pad beside the stock railpad on one baseplate) is not the plain rail seat.
+    Measured: FE -0.832 mm, beam -0.758 mm (+9.8 %). With the stub off (the free cut at
+    running_x_min_m it replaced, track_model._SWITCH_STUB = False) the FE gives
+    -2.333 mm (3.1x the beam): that model must fail the 30 % criterion."""
+    from pipeline.fe import track_model as tm
+    from pipeline.fe.switch_rail import switch_rail_outline
+    cfg = load_config(overrides={**COARSE, "fe.n_bays": 8})
+    layout = build_turnout(cfg)
+    P = 60e3
+
+    def case():
+        m = build_track_fe(cfg, layout, SWITCH_X_M)
+        sw = m.switch_rail
+        x = sw["running_x_min_m"] + 0.3
+        ids = tm.select_sleepers(layout.sleepers.x_m.to_numpy(), SWITCH_X_M, cfg.fe.n_bays)
+        w, dz = (float(np.interp(x, sw["station_x_m"], sw[k])) for k in ("head_width_m", "height_below_stock_m"))
+        A, _, _, I, _ = polygon_second_moments(switch_rail_outline(w, dz))
+        return m, x, ids, A, I
+
+    m, x, ids, A, I = case()
+    assert m.switch_rail["running_x_min_m"] == pytest.approx(3.925)
+    assert m.switch_rail["station_x_m"][0] == pytest.approx(m.rail_station_x_m[0][0])  # the stub reaches the end
+    from pipeline.track.section import rail_section
+    sec = rail_section(cfg.track.rail)
+    plain_fe, plain_beam = _fe_deflection_m(m, x, 1, P), _beam_deflection_m(cfg, layout, ids, sec.iy_m4, sec.area_m2, x, P)
+    sw_fe, sw_beam = _fe_deflection_m(m, x, "switch", P), _beam_deflection_m(cfg, layout, ids, I, A, x, P)
+    print(f"x {x:.3f} m: I {I * 1e8:.0f} cm4; plain FE {plain_fe * 1e3:.3f} mm, beam {plain_beam * 1e3:.3f} mm; "
+          f"switch FE {sw_fe * 1e3:.3f} mm, beam {sw_beam * 1e3:.3f} mm")
+    assert plain_fe == pytest.approx(plain_beam, rel=0.15)
+    assert sw_fe == pytest.approx(sw_beam, rel=0.30)
+    # the free cut (no stub): the criterion catches it
+    monkeypatch.setattr(tm, "_SWITCH_STUB", False)
+    m0, x0, _, _, _ = case()
+    assert m0.switch_rail["station_x_m"][0] == pytest.approx(3.925) and x0 == pytest.approx(x)
+    cut_fe = _fe_deflection_m(m0, x, "switch", P)
+    print(f"free cut: switch FE {cut_fe * 1e3:.3f} mm")
+    assert not cut_fe == pytest.approx(sw_beam, rel=0.30)
+    assert cut_fe < 2 * sw_beam                         # 2x softer or more (deflections are negative)
+
+
+def _penetration_m(outline, y, z):
+    """Depth (m) of (y, z) inside the closed outline, 0 outside: the smaller of the
+    vertical and the lateral distance to the outline along the lines through the point
+    (the vertical line at y cuts it at z_1 < z_2 < ..., inside between z_1 and z_2, ...)."""
+    from pipeline.sensors.candidates import _crossings
+
+    def depth(c, v):
+        c = np.sort(c)
+        return max([min(v - a, b - v) for a, b in zip(c[::2], c[1::2]) if a < v < b], default=0.0)
+    return min(depth(_crossings(outline, 0, y), z), depth(_crossings(outline, 1, z), y))
+
+
+def test_switch_rail_stub_geometry_chairs_and_clearances():
+    """The stub (default coarse model, region 3.025..6.025 m): the switch rail is meshed
+    at every rail station of the region (toe to heel inside the switch slices, which hold
+    the whole region), with one section node count; running_x_min_m (3.925 m) is the
+    first station where the layout's head (switch_slices) is >= min_head_width_m, the
+    station before it narrower; head width = max(layout, w_min) and the lowering = the
+    layout's at every station (1e-12 m). Every seat of the region carries a slide chair.
+    Clearances against the 60E1 outline of the stock rail (0.1 mm): no node of the
+    switch rail's foot and web at any station and no chair node at any seat inside the
+    stock rail; the chairs' lower parts (below the shelf) gauge-side of the stock rail's
+    foot edge by the chair clearance (5 mm). The planed head overlaps the stock head by
+    at most 0.7 mm (its vertical face lies on the gauge point, 14 mm below the crown;
+    the 60E1 head is 0.6 mm wider at its under-head corner, the unlowered head of the
+    running range; the lowered stub head meets the narrower under-head slope)."""
+    from pipeline.fe.switch_rail import min_head_width_m
+    from pipeline.fe.track_model import CHAIR_CLEARANCE_M, SHELF_BOTTOM_Z_M
+    from pipeline.track.section import rail_section
+    m, cfg, layout = switch_model()
+    sw = m.switch_rail
+    xs, x_st = sw["station_x_m"], m.rail_station_x_m[0]
+    sl = layout.switch_slices
+    np.testing.assert_array_equal(xs, x_st[(x_st >= sl.x_m.iloc[0]) & (x_st <= sl.x_m.iloc[-1])])
+    assert xs[0] == x_st[0] and sw["running_x_min_m"] == pytest.approx(3.925)
+    w_lay = np.interp(xs, sl.x_m, sl.head_width_m)
+    w_min = min_head_width_m()
+    run = xs >= sw["running_x_min_m"] - 1e-9
+    assert np.all(w_lay[run] >= w_min) and np.all(w_lay[~run] < w_min) and np.count_nonzero(~run) >= 5
+    np.testing.assert_allclose(sw["head_width_m"], np.maximum(w_lay, w_min), atol=1e-12)
+    np.testing.assert_allclose(sw["height_below_stock_m"], np.interp(xs, sl.x_m, sl.height_below_stock_m), atol=1e-12)
+    ns = sw["station_nodes"].shape[1]
+    assert sw["station_nodes"].shape == (len(xs), ns) and len(np.unique(sw["station_nodes"])) == len(xs) * ns
+    assert m.calibration["switch_rail"]["chair_seats"] == list(range(len(m.sleeper_x_m)))
+    sec = rail_section(cfg.track.rail)
+    r = sw["rail"]
+    s = 1.0 if r == 0 else -1.0                      # towards the field of rail r
+    y_st = m.rail_y_m[r]
+    outline = sec.outline_m * np.array([s, 1.0])     # stock-rail outline in s * (y - y_stock), z
+    X = m.mesh.nodes_m
+    from pipeline.fe.switch_rail import switch_geometry
+    z_head = switch_geometry().z_hb_m                # under-head corner of the unlowered head
+    for i in range(len(xs)):
+        nodes = X[sw["station_nodes"][i]]
+        d = np.array([_penetration_m(outline, s * (y - y_st), z) for _, y, z in nodes])
+        body = nodes[:, 2] < z_head - sw["height_below_stock_m"][i] - 1e-9
+        assert d[body].max() <= 1e-4 and d.max() <= 7e-4, (xs[i], d[body].max(), d.max())
+    half_foot = float(np.max(np.abs(sec.outline_m[:, 0])))
+    for j in m.calibration["switch_rail"]["chair_seats"]:
+        chair = X[np.unique(m.mesh.elements[m.element_sets[f"slide_chair_s{j}"]])]
+        f = s * (chair[:, 1] - y_st)                 # stock-rail local, towards the field
+        assert max(_penetration_m(outline, fi, z) for fi, z in zip(f, chair[:, 2])) <= 1e-4, j
+        low = chair[:, 2] < SHELF_BOTTOM_Z_M - 1e-9
+        assert f[low].max() <= -half_foot - CHAIR_CLEARANCE_M + 1e-9, j
+
+
+def test_toe_inside_the_region_is_a_free_end():
+    """A region holding the switch toe (coarse, 8 bays at x = 2.0 m: region -0.4..4.4 m):
+    the stub starts at the first station at or past the toe (x = 0), its end face there
+    is a real free end (no viscous boundary: no end-dashpot entry on its DOFs), the
+    heel-side end face has one; the running surface starts at 3.925 m as elsewhere."""
+    from pipeline.fe.mesh import dofs as node_dofs
+    cfg = load_config(overrides={**COARSE, "fe.n_bays": 8})
+    layout = build_turnout(cfg)
+    m = build_track_fe(cfg, layout, 2.0)
+    sw = m.switch_rail
+    x_st = m.rail_station_x_m[0]
+    x0 = float(layout.switch_slices.x_m.iloc[0])
+    assert x_st[0] < x0 and sw["station_x_m"][0] == x_st[x_st >= x0 - 1e-9][0]
+    assert sw["running_x_min_m"] == pytest.approx(3.925)
+    C = m.parts["C_ends"].tocsr()
+    toe, heel = (node_dofs(m.node_sets[f"switch_rail_end_{k}"]) for k in ("min", "max"))
+    assert C[toe].nnz == 0 and C[heel].nnz > 0
+    assert m.calibration["mesh"]["quality"]["max_aspect_ratio"] <= QUALITY_LIMITS["max_aspect_ratio"]

@@ -154,14 +154,23 @@ def test_rails_0_and_1_unchanged(rail):
 
 
 def test_switch_rail_range_and_selector_errors():
-    """x before the switch rail's meshed start (its head < 50.3 mm wide there) raises a
-    ValueError naming the range; an unknown selector and "switch" on a model without a
-    switch rail raise too."""
+    """x on the switch rail's stub (meshed toe-side of running_x_min_m = 3.925 m, where
+    the layout's head is < 50.3 mm wide, with the head clamped to that width) raises a
+    ValueError naming the running range [3.925, 6.025] m, as outside the model; an
+    unknown selector and "switch" on a model without a switch rail raise too. The
+    switch rail's RailPart carries the model's running start, a plain rail's is its
+    first station."""
     m, st = case()
-    x0 = float(m.switch_rail["station_x_m"][0])
-    inp = wheel_input(x0 - 0.3, 10.0, 0.01)
-    with pytest.raises(ValueError, match=r"switch rail's meshed range \[3\.925, 6\.025\]"):
+    x_run = float(m.switch_rail["running_x_min_m"])
+    assert float(m.switch_rail["station_x_m"][0]) < x_run - 0.3      # the stub is meshed
+    assert ps.rail_part(m, "switch").running_x_min_m == x_run
+    assert ps.rail_part(m, 1).running_x_min_m == float(m.rail_station_x_m[1][0])
+    inp = wheel_input(x_run - 0.3, 10.0, 0.01)                         # on the stub
+    with pytest.raises(ValueError, match=r"switch rail's running range \[3\.925, 6\.025\]"):
         ps.simulate_fe_passage(m, inp, rail="switch", structure=st)
+    with pytest.raises(ValueError, match=r"running range"):
+        ps.contact_weights(m, [x_run - 0.01], "switch")
+    assert ps.contact_weights(m, [x_run], "switch")[1][0] == pytest.approx([1.0, 0.0])
     with pytest.raises(ValueError, match="rail must be"):
         ps.simulate_fe_passage(m, inp, rail="stock", structure=st)
     from types import SimpleNamespace

@@ -118,24 +118,43 @@ def test_switch_foot_gauge_reads_the_fe_strain_at_its_points():
 
 
 def test_explicit_parts_and_errors():
-    """parts= selects the body: "switch" for a point outside the switch rail's meshed
-    range raises a ValueError naming the range; a point on the stock rail's foot read
-    as rail 0 by the geometry."""
+    """parts= selects the body: "switch" for a point on the switch rail's stub (its body
+    meshed toe-side of running_x_min_m, not run on) reads the switch rail's elements:
+    eps_xx of strain_at there under a static state (75 kN on the switch rail's crown
+    0.1 m past running_x_min_m), 1e-9 relative; a point outside the FE region raises a
+    ValueError naming the region; a point on the stock rail's foot read as rail 0 by
+    the geometry."""
     m, _ = case()
     pv = provider()
     p_stock = np.array([[CENTRE_X_M, m.rail_y_m[0], 1e-4]])
     assert pv.point_parts(p_stock) == [0]
-    with pytest.raises(ValueError, match="meshed range"):
-        pv._operator([[3.5, float(ps.rail_part(m, "switch").y_m[0]), 0.05]], "strain", [[1.0, 0, 0]], parts="switch")
+    sw, part = m.switch_rail, ps.rail_part(m, "switch")
+    x_stub = 3.8                                                       # 0.125 m toe-side
+    assert sw["station_x_m"][0] < x_stub < sw["running_x_min_m"]
+    pt = np.array([[x_stub, float(part.y_at(x_stub)), 0.05]])          # in the switch-rail foot
+    op = pv._operator(pt, "strain", [[1.0, 0, 0]], parts="switch")
+    nodes, w = ps.contact_weights(m, [sw["running_x_min_m"] + 0.1], "switch")
+    F = np.zeros(m.n_dof)
+    F[3 * nodes[0] + 2] = -Q0 * w[0]
+    u = m.static_solver().solve(F)
+    el = np.asarray(m.element_sets["switch_rail"])
+    eid, xi = locate(HexMesh(m.mesh.nodes_m, m.mesh.elements[el], m.mesh.material_ids[el]), pt)
+    ref = strain_at(m.mesh, m.materials, u, el[eid], xi)[:, 0]
+    assert ref[0] > 1e-5                                # the stub bends: its foot in tension near the load
+    np.testing.assert_allclose(op @ u, ref, rtol=1e-9, atol=0)
+    with pytest.raises(ValueError, match="FE region"):
+        pv._operator([[float(sw["station_x_m"][0]) - 0.1, float(part.y_m[0]), 0.05]], "strain", [[1.0, 0, 0]],
+                     parts="switch")
 
 
 def test_wheel_hands_over_from_stock_to_switch_rail():
     """Reference: the x_range contract of FEWheel (a wheel split into a stock-rail and a
     switch-rail passage at x_sw, pipeline.sensors.fe_provider.fe_wheels_from_mbs): the
     two windows are disjoint, adjacent and together cover the wheel's path on the
-    region; each lies on its own rail's meshed range."""
+    region; each lies on its own rail's running range (the switch rail's from
+    running_x_min_m)."""
     m, _ = case()
-    x_sw = float(m.switch_rail["station_x_m"][0]) + 0.15
+    x_sw = float(m.switch_rail["running_x_min_m"]) + 0.15
     inp = wheel(x_sw - 0.3, 25.0, 0.024)
     side = int(m.switch_rail["rail"])
     stock = FEWheel("w0_left", side, inp, x_range_m=(-np.inf, x_sw))

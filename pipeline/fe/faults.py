@@ -165,7 +165,11 @@ def crack_fault(model, x_m: float, depth_m: float, length_m: float, severity: fl
 
     Elements of rail ``rail`` (0, 1 or "switch": the planed switch rail) whose centroid
     lies within ``length_m / 2`` of ``x_m``, less than ``depth_m`` below the running
-    surface and (if given) within ``width_m / 2`` of the lateral position ``y_m``
+    surface and (if given) within ``width_m / 2`` of the lateral position ``y_m`` get
+    E (1 - s). A crack that contains no element centroid (smaller than the elements) is
+    smeared into the elements it overlaps: E / (1 + f_x (1 / (1 - s f_z) - 1)), f_x and
+    f_z the element's length and depth fractions inside the cracked box (the cracked
+    layer in parallel with the sound one, the cracked length in series with the rest)
     (default: the rail's running-surface line; on the switch rail both its height and
     lateral position are taken at ``x_m``: the head is lowered and narrower near the toe).
     """
@@ -186,13 +190,25 @@ def crack_fault(model, x_m: float, depth_m: float, length_m: float, severity: fl
         y_c = float(np.interp(x_m, X[top, 0], X[top, 1])) if y_m is None else y_m
     else:
         z_top, y_c = X[top, 2].max(), (np.median(X[top, 1]) if y_m is None else y_m)
-    el = _rail_elements(model, rail)
-    c = X[mesh.elements[el]].mean(axis=1)
-    sel = (np.abs(c[:, 0] - x_m) < length_m / 2) & (c[:, 2] > z_top - depth_m)
-    if width_m is not None:
-        sel &= np.abs(c[:, 1] - y_c) < width_m / 2
+    el = np.sort(_rail_elements(model, rail))
+    Xe = X[mesh.elements[el]]
+    c = Xe.mean(axis=1)
+    lateral = np.ones(len(el), bool) if width_m is None else np.abs(c[:, 1] - y_c) < width_m / 2
+    sel = (np.abs(c[:, 0] - x_m) < length_m / 2) & (c[:, 2] > z_top - depth_m) & lateral
+    factor = np.full(int(sel.sum()), 1.0 - s)
+    if not sel.any():
+        # a crack smaller than the elements (default: 50 mm x 10 mm against 75 mm x
+        # 25 mm at the hotspot) contains no centroid: smear it into the elements it
+        # overlaps, the cracked depth fraction f_z in parallel with the sound one and
+        # the cracked length fraction f_x in series with the rest of the element
+        lo, hi = Xe.min(axis=1), Xe.max(axis=1)
+        fx = np.clip((np.minimum(hi[:, 0], x_m + length_m / 2) - np.maximum(lo[:, 0], x_m - length_m / 2))
+                     / (hi[:, 0] - lo[:, 0]), 0.0, 1.0)
+        fz = np.clip((hi[:, 2] - np.maximum(lo[:, 2], z_top - depth_m)) / (hi[:, 2] - lo[:, 2]), 0.0, 1.0)
+        sel = (fx > 0) & (fz > 0) & lateral
+        factor = 1.0 / (1.0 + fx[sel] * (1.0 / np.maximum(1.0 - s * fz[sel], 1e-12) - 1.0))
     params = dict(x_m=x_m, depth_m=depth_m, length_m=length_m, severity=s, rail=rail, width_m=width_m)
-    return _element_change(model, el[sel], lambda D: (1 - s) * D, "crack", params)
+    return _element_change(model, el[sel], lambda D: factor[:, None, None] * D, "crack", params)
 
 
 def pad_fault(model, sleeper: int, severity: float, rail=0) -> StiffnessChange:
@@ -293,6 +309,10 @@ class WoodburySolver:
         Eigenvalues of dA below rtol * max|eig| are dropped (its null space).
     """
 
+    #: right-hand sides per healthy solve (SuperLU's multi-column solve slows down
+    #: with very wide blocks; scripts/bench_sensors.py)
+    CHUNK = 64
+
     def __init__(self, factor, local_dofs, dA, rtol: float = 1e-10):
         self.factor = factor
         lam, V = np.linalg.eigh(0.5 * (dA + dA.T))
@@ -302,16 +322,23 @@ class WoodburySolver:
         self._dofs = np.asarray(local_dofs)
         self._U = V[:, keep]                       # (m, r) in the change's local DOFs
         lam = lam[keep]
-        E = np.zeros((n, self.rank))
-        E[self._dofs] = self._U
-        self.Z = factor.solve(E) if self.rank else np.zeros((n, 0))   # A^-1 U, (n, r)
+        self._lam = lam
+        self.Z = np.zeros((n, self.rank))          # A^-1 U, (n, r), in column chunks
+        for s0 in range(0, self.rank, self.CHUNK):
+            j = slice(s0, min(s0 + self.CHUNK, self.rank))
+            E = np.zeros((n, j.stop - j.start), order="F")
+            E[self._dofs] = self._U[:, j]
+            self.Z[:, j] = factor.solve(E)
         cap = np.diag(1.0 / lam) + self._U.T @ self.Z[self._dofs]
         self._cap = sla.lu_factor(cap) if self.rank else None
         self.shape = (n, n)
 
     def solve(self, b):
         """x for b (n,) or (n, k)."""
-        y = self.factor.solve(b)
+        return self.correct(self.factor.solve(b))
+
+    def correct(self, y):
+        """(A + dA)^-1 b from y = A^-1 b (the healthy solution): y - Z (L^-1 + U^T Z)^-1 U^T y."""
         if not self.rank:
             return y
         t = sla.lu_solve(self._cap, self._U.T @ y[self._dofs])
@@ -365,6 +392,14 @@ class UpdatedStructure(LinearStructure):
     def static_solve(self, F):
         return self.static.solve(F)
 
+    def _solve_columns(self, d: np.ndarray, chunk: int = 64) -> np.ndarray:
+        # the healthy structure's cached columns, Woodbury-corrected: no new solves when
+        # the healthy passages of the same wheels ran first
+        G = self.healthy.static_columns(d)
+        out = np.zeros_like(G)
+        out[self.free] = self.static.solver.correct(G[self.free])
+        return out
+
     def newmark_solver(self, dt_s: float, beta: float = 0.25, gamma: float = 0.5):
         key = (float(dt_s), float(beta), float(gamma))
         if key not in self._newmark:
@@ -380,29 +415,47 @@ class UpdatedStructure(LinearStructure):
 
 
 def _ritz_basis(st: LinearStructure, healthy: ModalBasis, wb: WoodburySolver) -> ModalBasis:
-    """Rayleigh-Ritz on [healthy modes, faulted static response to the fault's DOF
-    patterns] with the faulted K and M."""
+    """Rayleigh-Ritz on V = [healthy modes Phi, healthy static responses Z = K^-1 U to
+    the fault's DOF patterns U] with the faulted K = K_h + U L U^T and M.
+
+    Z spans the faulted static responses too ((K_h + dK)^-1 U = Z (I + L U^T Z)^-1), so
+    no further solve is needed. The reduced matrices use what is known: Phi^T M Phi = I,
+    Phi^T K_h Phi = diag(w^2) (mass-normalised modes), K_h Z = U (so Phi^T K_h Z and
+    Z^T K_h Z are local products on the fault's DOFs); only Phi^T M Z and Z^T M Z need
+    full-length products. Ritz modes above the healthy basis's highest frequency are
+    dropped: like the healthy truncated modes they act quasi-statically, which the
+    passage's static correction (with the faulted flexibility) carries.
+    """
     free = st.free
-    Kf, Mf, _ = st.submatrices()
-    V = np.concatenate([healthy.modes[free], wb.solve(_patterns(wb, len(free)))], axis=1)
-    # M-orthonormalise (Cholesky of the Gram matrix after dropping dependent columns)
-    G = V.T @ (Mf @ V)
-    lam_g, W = np.linalg.eigh(G)
+    Phi = healthy.modes[free]
+    lam_h = np.asarray(healthy.eigenvalues_rad2_per_s2, dtype=float)
+    m = Phi.shape[1]
+    if not wb.rank:
+        return healthy
+    Mf = st.submatrices()[1]
+    Z = wb.Z
+    MZ = Mf @ Z
+    nz = np.sqrt(np.einsum("ij,ij->j", Z, MZ))
+    Z, MZ = Z / nz, MZ / nz                                    # unit M-norm columns
+    U = wb._U / nz                                             # K_h Z = U on the fault DOFs
+    d = wb._dofs
+    P = Phi.T @ MZ
+    Mr = np.block([[np.eye(m), P], [P.T, Z.T @ MZ]])
+    UPhi, UZ = U.T @ Phi[d], U.T @ Z[d]                        # (r, m), (r, r)
+    Kr = np.block([[np.diag(lam_h), UPhi.T], [UPhi, 0.5 * (UZ + UZ.T)]])
+    VU = np.concatenate([UPhi.T, UZ.T], axis=0) * nz[None, :]  # V^T (U unscaled) (m+r, r)
+    Kr += (VU * wb._lam[None, :]) @ VU.T                       # + V^T dK V, dK = U L U^T
+    lam_g, W = np.linalg.eigh(0.5 * (Mr + Mr.T))
     keep = lam_g > 1e-12 * lam_g.max()
     T = W[:, keep] / np.sqrt(lam_g[keep])
-    Vo = V @ T
-    Kr = Vo.T @ (Kf @ Vo)
-    lam, Y = np.linalg.eigh(0.5 * (Kr + Kr.T))
-    phi = np.zeros((st.n_dof, len(lam)))
-    phi[free] = Vo @ Y
+    lam, Y = np.linalg.eigh(0.5 * (T.T @ Kr @ T + (T.T @ Kr @ T).T))
+    cut = lam <= lam_h.max() * (1 + 1e-9)
+    Q = T @ Y[:, cut]
+    phi = np.zeros((st.n_dof, int(cut.sum())))
+    phi[free] = Phi @ Q[:m] + Z @ Q[m:]
+    lam = lam[cut]
     freqs = np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * np.pi)
     return ModalBasis(freqs, lam, phi, st.fixed)
-
-
-def _patterns(wb: WoodburySolver, n):
-    E = np.zeros((n, wb.rank))
-    E[wb._dofs] = wb._U
-    return E
 
 
 def reanalysis(healthy: LinearStructure, change: StiffnessChange) -> UpdatedStructure:

@@ -252,6 +252,8 @@ class LinearStructure:
         self._zeta = None
         self._newmark = {}
         self._sub = None
+        self._columns: dict = {}
+        self._foh: dict = {}
 
     def submatrices(self):
         """(K_ff, M_ff, C_ff) on the free DOFs."""
@@ -287,6 +289,32 @@ class LinearStructure:
         if self._zeta is None:
             self._zeta = modal_damping_ratios(self.basis, self.C)
         return self._zeta
+
+    def static_columns(self, dofs) -> np.ndarray:
+        """K^-1 E_dofs (n_dof, len(dofs)): the static response to a unit force at each
+        of the sorted DOFs ``dofs``, m/N; cached per DOF set (a sensors-stage scenario
+        runs the same wheel paths, so the same contact DOFs, on every structure)."""
+        d = np.ascontiguousarray(dofs, dtype=np.int64)
+        key = d.tobytes()
+        if key not in self._columns:
+            self._columns[key] = self._solve_columns(d)
+        return self._columns[key]
+
+    def _solve_columns(self, d: np.ndarray, chunk: int = 64) -> np.ndarray:
+        G = np.empty((self.n_dof, len(d)))
+        for s0 in range(0, len(d), chunk):
+            j = np.arange(s0, min(s0 + chunk, len(d)))
+            E = sp.csc_matrix((np.ones(len(j)), (d[j], np.arange(len(j)))), shape=(self.n_dof, len(j)))
+            G[:, j] = self.static_solve(E)
+        return G
+
+    def foh_coefficients(self, dt_s: float):
+        """The modal basis's one-step propagators (:func:`pipeline.fe.solve.sdof_foh_coefficients`
+        with :attr:`zeta`) at step ``dt_s`` s, cached."""
+        key = float(dt_s)
+        if key not in self._foh:
+            self._foh[key] = sdof_foh_coefficients(self.basis.omega_rad_per_s, self.zeta, key)
+        return self._foh[key]
 
     def newmark_solver(self, dt_s: float, beta: float = 0.25, gamma: float = 0.5):
         """Factorised K + gamma/(beta dt) C + 1/(beta dt^2) M on the free DOFs (cached)."""
@@ -681,9 +709,11 @@ def simulate_fe_passage(model, wheel_input: WheelInput, *, substructure: str = "
         >= 50.3 mm wide; ``x_m`` of the input must lie in that range, else ValueError). With
         ``substructure="rigid"`` only this rail's seats are fixed (the slide chairs for
         the switch rail).
-    observe : sparse or ndarray (n_obs, n_dof), optional
+    observe : sparse or ndarray (n_obs, n_dof), or dict, optional
         Rows recorded each step as ``observe @ u`` (and v, a), e.g.
-        :attr:`pipeline.fe.response.ResponsePoints.operator`.
+        :attr:`pipeline.fe.response.ResponsePoints.operator`. A dict {"u": S_u, "v": S_v,
+        "a": S_a} records only those fields, each for its own rows (the others are
+        None): the modal method's output products cost in proportion to the rows.
     structure : LinearStructure, optional
         Solvers to reuse (e.g. from a previous passage, or a fault re-analysis from
         :mod:`pipeline.fe.faults`); default built from the model.
@@ -714,11 +744,11 @@ def simulate_fe_passage(model, wheel_input: WheelInput, *, substructure: str = "
     st = structure if structure is not None else structure_of(model, substructure, rail, f_max_hz, n_modes)
     r = np.zeros_like(x) if irregularity is None else np.asarray(irregularity(x), dtype=float)
     Y = np.asarray(inp.lateral_force_N) if lateral else np.zeros_like(x)
-    S = None if observe is None else sp.csr_matrix(observe)
+    S = _observers(observe)
     c = _Contact(3 * nodes + 2, weights, 3 * nodes + 1 if np.any(Y != 0) else None, Y, r)
     res = (_run_modal if method == "modal" else _run_newmark)(st, c, inp, dt_s, S, load == "static")
     loads = c.load_matrix(st.n_dof, res["Q"])
-    obs = res.get("observed", (None, None, None))
+    obs = tuple(res.get("observed", {}).get(k) for k in ("u", "v", "a"))
     return FEPassage(time_s=inp.time_s, x_m=x, contact_force_N=res["Q"], wheel_z_m=res["z"],
                      rail_z_m=res["w"],
                      reference_force_N=np.asarray(inp.contact_force_N),
@@ -784,6 +814,7 @@ def _initial(st: LinearStructure, c: _Contact, inp: WheelInput):
 
 def _run_newmark(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S, static: bool,
                  beta: float = 0.25, gamma: float = 0.5) -> dict:
+    S = _observers(S) if not isinstance(S, dict) else S
     Kf, Mf, Cf = st.submatrices()
     fac = st.newmark_solver(dt, beta, gamma)
     zl = _local(st, c.zdofs)
@@ -802,10 +833,10 @@ def _run_newmark(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S
     z, zv, za = W[0] + c.r[0] - d_static, 0.0, 0.0
     f_w = _wheel_force(inp) + wp.primary_stiffness_N_per_m * z
     Q[0], Z[0], Zv[0] = Q0, z, 0.0
-    Sf = None if S is None else S[:, st.free].tocsr()
-    obs = None if Sf is None else [np.empty((n_t, Sf.shape[0])) for _ in range(3)]
-    if obs is not None:
-        obs[0][0], obs[1][0], obs[2][0] = Sf @ u, 0.0, 0.0
+    Sf = {k: A[:, st.free].tocsr() for k, A in S.items()}
+    obs = {k: np.empty((n_t, A.shape[0])) for k, A in Sf.items()}
+    for k, A in Sf.items():
+        obs[k][0] = A @ u if k == "u" else 0.0
     c1, c2, c3 = 1 / (beta * dt ** 2), 1 / (beta * dt), 1 / (2 * beta) - 1
     d1, d2, d3 = gamma / (beta * dt), gamma / beta - 1, dt * (gamma / (2 * beta) - 1)
     B = np.zeros((len(u), 2))
@@ -831,30 +862,36 @@ def _run_newmark(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S
         u, a = un, an
         z, zv, za = wheel.update(z, zv, za, z_new) if not static else (z_new, 0.0, 0.0)
         Q[n], Z[n], Zv[n], W[n] = q, z, zv, w_free - q * g
-        if obs is not None:
-            obs[0][n], obs[1][n], obs[2][n] = Sf @ u, Sf @ v, Sf @ a
+        for k, A in Sf.items():
+            obs[k][n] = A @ (u if k == "u" else v if k == "v" else a)
     out = {"Q": Q, "z": Z, "vz": Zv, "w": W}
-    if obs is not None:
-        out["observed"] = tuple(obs)
+    if obs:
+        out["observed"] = obs
     return out
 
 
-def _static_columns(st: LinearStructure, dofs, S, chunk: int = 64):
-    """K^-1 restricted: G[dofs] (n_c, n_c) and S K^-1 E_dofs (n_obs, n_c), in column chunks."""
-    n_c = len(dofs)
-    Gcc = np.empty((n_c, n_c))
-    SG = None if S is None else np.empty((S.shape[0], n_c))
-    for s0 in range(0, n_c, chunk):
-        j = np.arange(s0, min(s0 + chunk, n_c))
-        E = sp.csc_matrix((np.ones(len(j)), (dofs[j], np.arange(len(j)))), shape=(st.n_dof, len(j)))
-        G = st.static_solve(E)
-        Gcc[:, j] = G[dofs]
-        if SG is not None:
-            SG[:, j] = S @ G
-    return Gcc, SG
+def _observers(observe) -> dict:
+    """``observe`` of :func:`simulate_fe_passage` as {field: csr} ({} for None)."""
+    if observe is None:
+        return {}
+    if isinstance(observe, dict):
+        bad = set(observe) - {"u", "v", "a"}
+        if bad:
+            raise ValueError(f"observe fields must be 'u', 'v' or 'a', got {sorted(bad)}")
+        return {k: sp.csr_matrix(A) for k, A in observe.items() if A is not None}
+    A = sp.csr_matrix(observe)
+    return {"u": A, "v": A, "a": A}
+
+
+def _static_columns(st: LinearStructure, dofs, S):
+    """K^-1 restricted: G[dofs] (n_c, n_c) and S K^-1 E_dofs (n_obs, n_c)
+    (:meth:`LinearStructure.static_columns`, cached on the structure)."""
+    G = st.static_columns(dofs)
+    return G[dofs], (None if S is None else np.asarray(S @ G))
 
 
 def _run_modal(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S, static: bool) -> dict:
+    S = _observers(S) if not isinstance(S, dict) else S
     basis = st.basis
     wn = basis.omega_rad_per_s
     if np.any(wn <= 0):
@@ -863,7 +900,7 @@ def _run_modal(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S, 
     Phi = basis.modes
     cd = c.dofs()
     _local(st, cd)
-    Gcc, SG = _static_columns(st, cd, S)
+    Gcc, SG = _static_columns(st, cd, S.get("u"))
     Pc = Phi[cd]
     R = Gcc - (Pc / wn ** 2) @ Pc.T                          # residual flexibility at contact DOFs
     lz = np.searchsorted(cd, c.zdofs)
@@ -876,7 +913,7 @@ def _run_modal(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S, 
     else:
         phy = np.zeros_like(phz)
         rzy = np.zeros(len(c.r))
-    A, G0, G1 = sdof_foh_coefficients(wn, zeta, dt)
+    A, G0, G1 = st.foh_coefficients(dt)
     Q0, _ = _initial(st, c, inp)
     wp = inp.wheel
     C_h = wp.hertz_constant_N_per_m1p5()
@@ -908,14 +945,19 @@ def _run_modal(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S, 
         z, zv, za = wheel.update(z, zv, za, z_new) if not static else (z_new, 0.0, 0.0)
         Q[n], Z[n], Zv[n], W[n] = q, z, zv, w_free - q * g
     out = {"Q": Q, "z": Z, "vz": Zv, "w": W, "q": X[..., 0]}
-    if S is not None:
+    if S:
         q, qd = X[..., 0], X[..., 1]
-        P = -Q[:, None] * phz + phy
-        qdd = P - 2 * zeta * wn * qd - wn ** 2 * q
-        SP = np.asarray(S @ Phi)
-        Fc = c.forces(Q, cd)
-        U = q @ SP.T + Fc @ (SG - (SP / wn ** 2) @ Pc.T).T
-        out["observed"] = (U, qd @ SP.T, qdd @ SP.T)
+        obs = {}
+        if "u" in S:                                 # with the static correction
+            SP = np.asarray(S["u"] @ Phi)
+            obs["u"] = q @ SP.T + c.forces(Q, cd) @ (SG - (SP / wn ** 2) @ Pc.T).T
+        if "v" in S:
+            obs["v"] = qd @ np.asarray(S["v"] @ Phi).T
+        if "a" in S:
+            P = -Q[:, None] * phz + phy
+            qdd = P - 2 * zeta * wn * qd - wn ** 2 * q
+            obs["a"] = qdd @ np.asarray(S["a"] @ Phi).T
+        out["observed"] = obs
     return out
 
 

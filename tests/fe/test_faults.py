@@ -96,9 +96,11 @@ def _passages():
 def test_passage_reuse_reanalysis_agrees_with_full_within_2_percent(method):
     """Voided sleeper, passage over it: the reuse re-analysis (Newmark: Woodbury on the
     healthy effective factorisation; modal: Ritz basis = healthy 100 modes + fault static
-    vectors, Woodbury static correction) against the full re-analysis (refactorised,
-    new eigensolution). Tolerance 2 % (issue 6) on peak foot strain, peak rail
-    deflection and RMS sleeper acceleration. Measured: Newmark ~1e-12, modal < 1.5 %."""
+    vectors, Ritz modes up to the healthy basis's highest frequency, Woodbury static
+    correction) against the full re-analysis (refactorised, new eigensolution of 100
+    modes). Tolerance 2 % (issue 6) on peak foot strain, peak rail deflection and RMS
+    sleeper acceleration. Measured: Newmark ~1e-12, modal ~1e-6 (1.5 % before the Ritz
+    modes were cut at the healthy basis's frequency, 2026-12-13)."""
     res, _, _ = _passages()
     a, b = res[("reuse", method)], res[("full", method)]
     assert a.strain[:, 0, 0].max() == pytest.approx(b.strain[:, 0, 0].max(), rel=0.02)
@@ -137,3 +139,25 @@ def test_fault_input_validation():
         fl.voided_sleeper_fault(m, 99, 0.5)
     with pytest.raises(ValueError, match="no elements"):
         fl.crack_fault(m, 100.0, 0.01, 0.05, 0.5)
+
+
+def test_crack_smaller_than_the_elements_is_smeared():
+    """A crack that contains no element centroid (10 mm deep, 20 mm long against the
+    small model's elements) is smeared into the elements it overlaps instead of being
+    refused. Reference: the bounds of the smeared modulus: a partly cracked element is
+    softer than a sound one and stiffer than one cracked through (the same elements at
+    E (1 - s)), so the static head deflection under a wheel load on the crack lies
+    between the healthy one and that of the through-cracked elements, and grows with
+    the severity."""
+    m, st, _ = small_case()
+    x0 = m.sleeper_x_m[J] + 0.3
+    F, nodes, w = _load(m, x0)
+    small = {s: fl.crack_fault(m, x0, depth_m=0.01, length_m=0.02, severity=s) for s in (0.3, 0.9)}
+    el = small[0.9].element_ids
+    assert el.size > 0
+    through = fl._element_change(m, el, lambda D: 0.1 * D, "crack", {})
+    wz = {k: w @ fl.reanalysis(st, ch).static_solve(F)[3 * nodes + 2] for k, ch in small.items()}
+    wz["healthy"] = w @ st.static_solve(F)[3 * nodes + 2]
+    wz["through"] = w @ fl.reanalysis(st, through).static_solve(F)[3 * nodes + 2]
+    print({k: f"{v * 1e3:.5f} mm" for k, v in wz.items()})
+    assert wz["through"] < wz[0.9] < wz[0.3] < wz["healthy"] < 0

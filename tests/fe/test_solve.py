@@ -295,3 +295,31 @@ def test_moving_load_newmark_vs_modal_vs_fryba():
     w = (2 * P * L ** 3 / (np.pi ** 4 * EI)) * np.sum(
         (np.sin(j * Om * tt) - al / j * np.sin(j ** 2 * w1 * tt)) * np.sin(j * np.pi / 2) / (j ** 2 * (j ** 2 - al ** 2)), axis=0)
     assert -peak_nm == pytest.approx(w.max(), rel=0.03)
+
+
+def _foh_by_expm(w, z, h):
+    """Reference: the augmented-system matrix exponential [q, q', p, p'] (Franklin,
+    Powell & Workman sec. 6.3), one mode at a time."""
+    out = []
+    for wi, zi in zip(w, z):
+        A = np.zeros((4, 4))
+        A[0, 1], A[1, 0], A[1, 1], A[1, 2], A[2, 3] = 1.0, -wi ** 2, -2 * zi * wi, 1.0, 1.0
+        E = sla.expm(A * h)
+        out.append((E[:2, :2], E[:2, 2] - E[:2, 3] / h, E[:2, 3] / h))
+    return [np.array(v) for v in zip(*out)]
+
+
+def test_foh_closed_form_matches_matrix_exponential():
+    """The closed-form underdamped FOH propagators (sdof_foh_coefficients) equal the
+    augmented matrix exponential to 1e-10 relative, over 0.5 Hz..20 kHz, zeta 0..0.99,
+    rigid-body (w = 0), critically and over-damped modes (those take the expm branch),
+    at the FE passage step 1e-4 s and a coarse 1e-2 s."""
+    from pipeline.fe.solve import sdof_foh_coefficients
+    f = np.array([0.0, 0.5, 10.0, 1e2, 1e3, 3e3, 2e4, 1e3, 1e3, 50.0])
+    z = np.array([0.0, 0.02, 0.3, 0.05, 0.0, 0.99, 0.2, 1.0, 2.5, 0.999])
+    for h in (1e-4, 1e-2):
+        got = sdof_foh_coefficients(2 * np.pi * f, z, h)
+        ref = _foh_by_expm(2 * np.pi * f, z, h)
+        for g, r in zip(got, ref):
+            scale = np.max(np.abs(r), axis=tuple(range(1, r.ndim)), keepdims=True)
+            np.testing.assert_allclose(g / scale, r / scale, rtol=0, atol=1e-10)

@@ -132,8 +132,11 @@ class SensorsConfig:
     fe_wheelsets: int = field(2, ge=1, le=16,
                               doc="wheelsets (both wheels each) of the MBS passage run over the FE "
                                   "model, the first to reach it")
-    fe_method: str = field("newmark", choices=("newmark", "modal"),
-                           doc="FE passage integrator of the sensor responses")
+    fe_method: str = field("modal", choices=("newmark", "modal"),
+                           doc="FE passage integrator of the sensor responses: 'modal' (the FE "
+                               "stage's modes to 3 kHz with static correction; faults by Ritz "
+                               "enrichment, ~25x faster on the default model, scripts/bench_sensors.py) "
+                               "or 'newmark' (direct, on the factorised effective matrix)")
     beam_time_step_s: float = field(2e-4, unit="s", gt=1e-6, le=1e-2,
                                     doc="time step of the beam-track stand-in (only without the FE stage)")
     beam_elements_per_bay: int = field(8, ge=2, le=48,

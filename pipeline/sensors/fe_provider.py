@@ -46,7 +46,7 @@ import scipy.sparse as sp
 from pipeline.sensors.provider import WheelRailInput, check_request
 
 __all__ = ["FEWheel", "FEResponseProvider", "healthy_structure", "snap_into_section", "fe_wheels_from_mbs",
-           "fe_wheels_from_input", "fe_fault_change", "fe_scenario_provider", "fe_setup"]
+           "fe_wheels_from_input", "fe_fault_change", "crack_rail", "fe_scenario_provider", "fe_setup"]
 
 _STRAIN_COEF = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (2, 0))  # Voigt xx yy zz xy yz zx
 #: A point goes to the switch rail (by geometry) only if it is this much nearer its
@@ -398,12 +398,15 @@ class FEResponseProvider:
             keep &= (x >= w.x_range_m[0]) & (x < w.x_range_m[1])
         return np.flatnonzero(keep)
 
-    def _run(self, S: sp.csr_matrix) -> dict:
-        """Superposed u, v, a (n_rows, n_t) of all wheels for the observation rows S."""
+    def _run(self, S) -> dict:
+        """Superposed responses (n_rows, n_t) of all wheels: for observation rows S (all
+        of u, v, a) or a dict {field: rows} (only those fields, ``simulate_fe_passage``)."""
         from pipeline.fe.passage import simulate_fe_passage
 
         n_t = self.time_s.size
-        out = {k: np.zeros((S.shape[0], n_t)) for k in ("u", "v", "a")}
+        if not isinstance(S, dict):
+            S = {k: S for k in ("u", "v", "a")}
+        out = {k: np.zeros((A.shape[0], n_t)) for k, A in S.items()}
         self.passage_results = []
         for w in self.wheels:
             on = self._window(w)
@@ -414,32 +417,35 @@ class FEResponseProvider:
             res = simulate_fe_passage(self.model, inp, method=self.method, dt_s=self.dt_s, rail=w.rail,
                                       observe=S, structure=self.structure, irregularity=w.irregularity,
                                       lateral=self.lateral, use_lateral_position=True, n_modes=self.n_modes)
-            m = min(i1 - i0, res.observed_u.shape[0])
-            for k, arr in (("u", res.observed_u), ("v", res.observed_v), ("a", res.observed_a)):
+            for k in out:
+                arr = getattr(res, f"observed_{k}")
+                m = min(i1 - i0, arr.shape[0])
                 out[k][:, i0:i0 + m] += arr[:m].T
             self.passage_results.append((w.label, i0, res))
         return out
 
     def prefetch(self, requests) -> None:
         """Run the passages once for several (points, quantity, directions[, parts]) requests."""
-        keys, ops = [], []
+        # strain and displacement rows need u only, acceleration rows a only: one
+        # passage per wheel records each field for its own rows
+        field_of = {"strain": "u", "displacement": "u", "acceleration": "a"}
+        todo: dict = {}
         for req in requests:
             pts, qty, dirs = req[:3]
             parts = req[3] if len(req) > 3 else None
             key = _key(pts, qty, dirs, parts)
-            if key in self._cache:
+            if key in self._cache or any(key == k for k, _ in todo.get(field_of[qty], [])):
                 continue
-            keys.append((key, qty))
-            ops.append(self._operator(pts, qty, dirs, parts))
-        if not ops:
+            todo.setdefault(field_of[qty], []).append((key, self._operator(pts, qty, dirs, parts)))
+        if not todo:
             return
-        res = self._run(sp.vstack(ops).tocsr())
-        a = 0
-        for (key, qty), op in zip(keys, ops):
-            b = a + op.shape[0]
-            field_ = {"strain": "u", "displacement": "u", "acceleration": "a"}[qty]
-            self._cache[key] = res[field_][a:b]
-            a = b
+        res = self._run({f: sp.vstack([op for _, op in items]).tocsr() for f, items in todo.items()})
+        for f, items in todo.items():
+            a = 0
+            for key, op in items:
+                b = a + op.shape[0]
+                self._cache[key] = res[f][a:b]
+                a = b
 
     def response(self, points_m, quantity: str, directions, parts=None) -> tuple[np.ndarray, np.ndarray]:
         """Responses at points along unit directions; see :class:`ResponseProvider`.
@@ -536,11 +542,13 @@ def fe_wheels_from_mbs(model, mbs, layout, dt_s: float, n_wheelsets: int = 2, ma
             lab = f"w{k}_{'left' if side == 0 else 'right'}"
             sw = getattr(model, "switch_rail", None)
             if sw is not None and int(sw["rail"]) == rail:
-                # the wheel runs on the stock rail up to where the FE switch rail begins
-                # (its narrowest meshed head), then on the switch rail: two passages, each
-                # cut where the other starts (the step in load position is a modelling
-                # simplification of the gradual transfer the MBS resolves)
-                x_sw = float(np.asarray(sw["station_x_m"])[0]) + margin_m
+                # the wheel runs on the stock rail up to where the FE switch rail's
+                # running surface begins (its head >= the narrowest meshed width; toward
+                # the toe the blade's body may be meshed unloaded), then on the switch
+                # rail: two passages, each cut where the other starts (the step in load
+                # position simplifies the gradual transfer the MBS resolves)
+                x_run = sw.get("running_x_min_m", np.asarray(sw["station_x_m"])[0])
+                x_sw = float(x_run) + margin_m
                 wheels.append(FEWheel(lab, rail, inp, x_range_m=(-np.inf, x_sw)))
                 wheels.append(FEWheel(lab + "_switch", "switch", inp, x_range_m=(x_sw, np.inf)))
             else:
@@ -566,11 +574,24 @@ def fe_wheels_from_input(model, wheel_input, rail: int, dt_s: float, label: str 
 
 
 # --------------------------------------------------------------------------- faults
+def crack_rail(model, rail, x_m: float):
+    """The FE rail body a switch-rail crack on ``rail`` at ``x_m`` goes in: the planed
+    switch rail where the model has one on that side and its running surface covers
+    x_m (the crack is in the switch rail's head), else ``rail`` itself."""
+    sw = getattr(model, "switch_rail", None)
+    if rail == "switch" or sw is None or int(sw["rail"]) != rail:
+        return rail
+    xs = np.asarray(sw["station_x_m"], dtype=float)
+    x_run = float(sw.get("running_x_min_m", xs[0]))
+    return "switch" if x_run <= x_m <= xs[-1] else rail
+
+
 def fe_fault_change(model, scenario):
     """The :class:`~pipeline.fe.faults.StiffnessChange` of a structural scenario.
 
     switch_rail_crack -> :func:`~pipeline.fe.faults.crack_fault` (location, depth, size,
-    severity, rail: 0, 1 or "switch" for the planed switch rail); pad_deterioration / loose_fastening -> the railpad at the sleeper
+    severity, rail: 0, 1 or "switch" for the planed switch rail; on the switch rail's
+    side within its running range the switch rail, :func:`crack_rail`); pad_deterioration / loose_fastening -> the railpad at the sleeper
     nearest ``location_m``; voided_sleeper -> that sleeper's ballast.
     """
     from pipeline.fe import faults as fl
@@ -585,7 +606,7 @@ def fe_fault_change(model, scenario):
     kind = scenario.fault_kind
     if kind == "switch_rail_crack":
         return fl.crack_fault(model, x0, depth_m=float(p["depth_m"]), length_m=float(p["size_m"]),
-                              severity=s, rail=r)
+                              severity=s, rail=crack_rail(model, r, x0))
     if kind == "pad_deterioration":
         return fl.pad_fault(model, j, s, rail=r)
     if kind == "loose_fastening":

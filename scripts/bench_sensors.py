@@ -1,0 +1,139 @@
+"""Benchmark of the sensors stage on a run's cached track, MBS and FE results.
+
+Loads the upstream stage values of RUN_DIR (``snc run --only fe`` first) from the runner
+cache named in its manifest, then times the steps of the sensors stage on the full-size
+FE model: provider set-up, candidates, observation operator, the wheel passages of one
+scenario with the modal and the Newmark integrator (Newmark on a few hundred steps,
+extrapolated), and the candidate responses of both methods compared.
+
+    python scripts/bench_sensors.py [RUN_DIR] [--newmark-steps N] [--scenarios]
+
+Prints figures; asserts nothing (tests check correctness).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pickle
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def load_values(run_dir: Path) -> dict:
+    """Stage values (track, mbs, fe) of a run from its cache, by the manifest's hashes."""
+    man = json.loads((run_dir / "manifest.json").read_text())
+    out = {}
+    for name in ("track", "mbs", "fe"):
+        st = man["stages"].get(name)
+        if st is None:
+            sys.exit(f"{run_dir}: stage {name} not in the manifest (run `snc run --only fe` first)")
+        out[name] = pickle.loads((run_dir / ".cache" / name / st["hash"] / "value.pkl").read_bytes())
+    return out
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run_dir", nargs="?", default="datasets/default")
+    ap.add_argument("--newmark-steps", type=int, default=200)
+    ap.add_argument("--scenarios", action="store_true", help="also time every configured scenario (modal)")
+    a = ap.parse_args(argv)
+
+    from pipeline.config import load_config
+    from pipeline.sensors.dataset import candidate_measurands
+    from pipeline.sensors.fe_provider import fe_scenario_provider, fe_setup
+    from pipeline.sensors.scenarios import build_scenarios
+    from pipeline.sensors.stage import _fe_context, stage_candidates
+
+    cfg = load_config()
+    sec = cfg.sensors
+    t0 = time.perf_counter()
+    v = load_values(Path(a.run_dir))
+    print(f"load cached values          {time.perf_counter() - t0:8.2f} s")
+    fe, mbs, layout = v["fe"], v["mbs"], v["track"]
+    model = fe.model
+    print(f"FE model: {model.K.shape[0]} DOF, basis cached: "
+          f"{getattr(model, 'basis', None) is not None or getattr(model, 'modal_basis', None) is not None}")
+
+    t0 = time.perf_counter()
+    prov_m = fe_setup(cfg, fe, mbs, layout, n_wheelsets=sec.fe_wheelsets, method="modal")
+    print(f"provider set-up (modal)     {time.perf_counter() - t0:8.2f} s   "
+          f"{len(prov_m.wheels)} wheels, {prov_m.time_s.size} steps of {prov_m.dt_s * 1e3:.2f} ms")
+    _, _, centre, sleeper_x, half, x_range, _ = _fe_context(cfg, sec, fe, mbs, layout)
+    t0 = time.perf_counter()
+    cands = stage_candidates(cfg, sec, sleeper_x, centre, half, x_range, fe_model=model)
+    print(f"candidates                  {time.perf_counter() - t0:8.2f} s   {len(cands)} candidates")
+
+    from pipeline.sensors.candidates import measurement_terms
+    terms = measurement_terms(cands, 5)
+    t0 = time.perf_counter()
+    ops = [prov_m._operator(terms.points_m[terms.quantity == q], q, terms.directions[terms.quantity == q])
+           for q in ("strain", "acceleration")]
+    print(f"observation operator        {time.perf_counter() - t0:8.2f} s   "
+          f"{sum(o.shape[0] for o in ops)} rows")
+
+    import scipy.sparse as sp
+    S = sp.vstack(ops).tocsr()
+    S_fields = {"u": ops[0], "a": ops[1]}                 # what the stage records
+    t0 = time.perf_counter()
+    _ = prov_m.structure.basis
+    print(f"modal basis                 {time.perf_counter() - t0:8.2f} s   {prov_m.structure.basis.modes.shape[1]} modes")
+    t0 = time.perf_counter()
+    res_m = prov_m._run(S_fields)
+    t_modal = time.perf_counter() - t0
+    n_pass = len(prov_m.passage_results)
+    steps = sum(r.contact_force_N.size for _, _, r in prov_m.passage_results)
+    print(f"modal passages              {t_modal:8.2f} s   {n_pass} passages, {steps} steps "
+          f"({1e6 * t_modal / max(steps, 1):.0f} us/step)")
+
+    # Newmark: the first wheel on a few steps, extrapolated to all steps
+    from pipeline.fe.passage import simulate_fe_passage
+    from pipeline.sensors.fe_provider import _crop, healthy_structure
+    st_n = healthy_structure(model, "newmark")
+    w = prov_m.wheels[0]
+    on = prov_m._window(w)
+    k = min(a.newmark_steps, on.size)
+    t0 = time.perf_counter()
+    st_n.newmark_solver(prov_m.dt_s)
+    t_fac = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    simulate_fe_passage(model, _crop(w.wheel_input, int(on[0]), int(on[0]) + k), method="newmark",
+                        dt_s=prov_m.dt_s, rail=w.rail, observe=S, structure=st_n, use_lateral_position=True)
+    t_nm = time.perf_counter() - t0
+    print(f"Newmark factorisation       {t_fac:8.2f} s")
+    print(f"Newmark {k} steps            {t_nm:8.2f} s   ({1e3 * t_nm / k:.1f} ms/step; all {steps} steps "
+          f"~{t_nm / k * steps:.0f} s per scenario)")
+
+    # modal against Newmark on the same short window (first wheel only)
+    prov_1 = prov_m.modified(wheels=[w])
+    t_all, _ = prov_1.time_s, None
+    sub = _crop(w.wheel_input, int(on[0]), int(on[0]) + k)
+    rm = simulate_fe_passage(model, sub, method="modal", dt_s=prov_m.dt_s, rail=w.rail, observe=S,
+                             structure=prov_m.structure, use_lateral_position=True)
+    rn = simulate_fe_passage(model, sub, method="newmark", dt_s=prov_m.dt_s, rail=w.rail, observe=S,
+                             structure=st_n, use_lateral_position=True)
+    dq = np.max(np.abs(rm.contact_force_N - rn.contact_force_N)) / np.max(np.abs(rn.contact_force_N))
+    du = np.max(np.abs(rm.observed_u - rn.observed_u)) / np.max(np.abs(rn.observed_u))
+    print(f"modal vs Newmark ({k} steps): max |dQ|/max Q = {dq:.3%}, max |du|/max u (all rows) = {du:.3%}")
+
+    t0 = time.perf_counter()
+    tt, meas = candidate_measurands(prov_m, cands)
+    print(f"candidate measurands (cached passages) {time.perf_counter() - t0:8.2f} s")
+    if a.scenarios:
+        scenarios = build_scenarios(sec, centre, cands.sensor_id.tolist())
+        make = fe_scenario_provider(prov_m)
+        for sc in scenarios:
+            t0 = time.perf_counter()
+            p = make(sc)
+            t1 = time.perf_counter()
+            candidate_measurands(p, cands)
+            print(f"scenario {sc.scenario_id:34s} re-analysis {t1 - t0:6.2f} s, passages "
+                  f"{time.perf_counter() - t1:6.2f} s")
+    _ = (res_m, tt, meas, t_all)
+
+
+if __name__ == "__main__":
+    main()

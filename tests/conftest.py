@@ -31,8 +31,10 @@ def run_default_stage(default_run, target: str):
 
 
 # Validation studies CI runs first when its time budget may not cover them all: the
-# whole-passage MBS checks, then the FE stage on that passage (which reuses it).
-_FIRST = ("tests/mbs/test_stage_validation.py", "tests/fe/test_stage_validation.py")
+# whole-passage MBS checks, then the FE stage on that passage (which reuses it), then
+# the sensors stage on both.
+_FIRST = ("tests/mbs/test_stage_validation.py", "tests/fe/test_stage_validation.py",
+          "tests/sensors/test_stage_validation.py")
 
 
 def pytest_collection_modifyitems(session, config, items):

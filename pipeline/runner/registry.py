@@ -6,11 +6,10 @@ from pipeline.runner.stage import Stage
 
 __all__ = ["pipeline_stages", "DEFAULT_TARGETS"]
 
-#: Stages `snc run` computes without --only/--all: the turnout and the MBS passage with its
-#: damage hotspots (about 8 min on 2 cores). The FE, sensors and placement stages are not
-#: yet shown to run end to end on the default config in reasonable time (see the issue
-#: notes); `snc run --all` or `--only STAGE` runs them.
-DEFAULT_TARGETS = ("track", "mbs")
+#: Stages `snc run` computes without --only/--all: the whole pipeline, from the turnout
+#: and the MBS passage to the sensor ranking (about 10-12 min cold on 2 cores: MBS ~3,
+#: FE ~4-5, sensors ~2-3 min; cached afterwards).
+DEFAULT_TARGETS = ("track", "mbs", "fe", "sensors", "placement")
 
 
 def pipeline_stages() -> dict[str, Stage]:

@@ -9,7 +9,14 @@ healthy population with operating variability and every fault condition at every
 speed/load. Cross-validation is grouped by run (operating condition): a test fold
 holds speeds/loads the classifier has not seen.
 
-Usage: python scripts/placement_pipeline_check.py OUT_DIR [--quick]
+With ``--fe RUN_DIR`` the data come from the full pipeline instead: the cached track,
+MBS (exudyn passage) and FE stage results of RUN_DIR (``snc run --only fe`` first), the
+sensors stage's FE provider (modal passages, structural faults re-analysed from the
+healthy model once and reused) and operating variability from the load the primary
+suspension carries (x 0.92, 1.0, 1.08: vehicle loading; the speed is the MBS passage's)
+and the sensor-noise seed (two per load), six runs in all.
+
+Usage: python scripts/placement_pipeline_check.py OUT_DIR [--quick] [--fe RUN_DIR]
 """
 
 from __future__ import annotations
@@ -67,6 +74,77 @@ def write_run(run_dir: Path, speed_mps: float, wheel_load_N: float, seed: int, q
     write_table(candidates, run_dir / "sensors" / "candidates.parquet")
     write_table(labels_table(scenarios), run_dir / "sensors" / "labels.parquet")
     return time.perf_counter() - t0
+
+
+#: (primary-suspension load factor, sensor-noise seed) of the FE runs.
+FE_CONDITIONS = [(f, seed) for f in (0.92, 1.0, 1.08) for seed in (11, 12)]
+
+
+def fe_sensors_section(fe_wheelsets: int = 2):
+    from pipeline.config.sensors_section import FaultScenarioConfig, SensorsConfig
+
+    faults = (
+        FaultScenarioConfig(kind="pad_deterioration", location_m=0.0, severities=(0.7,)),
+        FaultScenarioConfig(kind="voided_sleeper", location_m=-0.6, rail=1, severities=(0.9,)),
+        FaultScenarioConfig(kind="loose_fastening", location_m=0.6, severities=(0.8,)),
+        FaultScenarioConfig(kind="switch_rail_crack", location_m=0.3, severities=(0.3,)),
+        FaultScenarioConfig(kind="wheel_flat", severities=(0.05,)),
+    )
+    return SensorsConfig(write_mcap=False, faults=faults, fe_wheelsets=fe_wheelsets)
+
+
+def _scaled(wheel, factor: float):
+    """The FE wheel with its primary-suspension force (and the MBS reference forces) x factor."""
+    from dataclasses import replace as rp
+    w = wheel.wheel_input
+    return rp(wheel, wheel_input=rp(w, suspension_force_N=factor * np.asarray(w.suspension_force_N),
+                                    contact_force_N=factor * np.asarray(w.contact_force_N),
+                                    lateral_force_N=factor * np.asarray(w.lateral_force_N)))
+
+
+def fe_pipeline_runs(out: Path, run_dir: Path, conditions=None, fe_wheelsets: int = 2) -> list:
+    """Write (or reuse) the FE runs of ``conditions`` ((load factor, noise seed) pairs,
+    default :data:`FE_CONDITIONS`) under ``out``, with the first ``fe_wheelsets``
+    wheelsets over the FE region; their directories."""
+    conditions = list(FE_CONDITIONS if conditions is None else conditions)
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from bench_sensors import load_values
+
+    from pipeline.config import load_config
+    from pipeline.runner.outputs import write_table
+    from pipeline.sensors.fe_provider import fe_scenario_provider
+    from pipeline.sensors.scenarios import build_scenarios, labels_table
+    from pipeline.sensors.stage import _fe_context, stage_candidates, write_sensor_dataset
+
+    todo = [(i, c) for i, c in enumerate(conditions)
+            if not (out / _fe_name(*c) / "sensors" / "labels.parquet").is_file()]
+    if todo:
+        cfg = load_config()
+        section = fe_sensors_section(fe_wheelsets)
+        v = load_values(run_dir)
+        provider, make, centre, sleeper_x, half, x_range, _ = _fe_context(cfg, section, v["fe"], v["mbs"],
+                                                                          v["track"])
+        candidates = stage_candidates(cfg, section, sleeper_x, centre, half, x_range, fe_model=v["fe"].model)
+        scenarios = build_scenarios(section, centre, candidates.sensor_id.tolist())
+        t0 = time.perf_counter()
+        faulted = {sc.scenario_id: make(sc) for sc in scenarios}     # re-analyses once
+        print(f"{len(scenarios)} scenarios, {len(candidates)} candidates; providers {time.perf_counter() - t0:.1f} s",
+              flush=True)
+        for i, (f, seed) in todo:
+            t0 = time.perf_counter()
+            d = out / _fe_name(f, seed)
+            by_id = {sid: p.modified(wheels=[_scaled(w, f) for w in p.wheels]) for sid, p in faulted.items()}
+            write_sensor_dataset(d, candidates, scenarios, lambda sc: by_id[sc.scenario_id], section=section,
+                                 seed=seed, wheels_for=lambda sc: provider.wheels_loads, x_ref_m=centre)
+            write_table(candidates, d / "sensors" / "candidates.parquet")
+            write_table(labels_table(scenarios), d / "sensors" / "labels.parquet")
+            print(f"{d.name}: {time.perf_counter() - t0:.1f} s", flush=True)
+    return [out / _fe_name(*c) for c in conditions]
+
+
+def _fe_name(factor: float, seed: int) -> str:
+    return f"fe_load{factor:g}_noise{seed}"
 
 
 def classifiers() -> dict:
@@ -128,10 +206,12 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", type=Path)
     ap.add_argument("--quick", action="store_true", help="fewer candidates, coarser time step")
+    ap.add_argument("--fe", type=Path, default=None, metavar="RUN_DIR",
+                    help="FE + MBS data from RUN_DIR's cached stages instead of the beam stand-in")
     args = ap.parse_args(argv)
     from pipeline.placement.stage import rank_run
 
-    dirs = pipeline_runs(args.out, args.quick)
+    dirs = fe_pipeline_runs(args.out, args.fe) if args.fe else pipeline_runs(args.out, args.quick)
     t0 = time.perf_counter()
     res = rank_run(dirs, criterion="detection", k=8)
     print(f"rank_run over {len(dirs)} runs: {time.perf_counter() - t0:.1f} s, "

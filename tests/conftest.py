@@ -35,11 +35,16 @@ def run_default_stage(default_run, target: str):
 # the sensors stage on both.
 _FIRST = ("tests/mbs/test_stage_validation.py", "tests/fe/test_stage_validation.py",
           "tests/sensors/test_stage_validation.py")
+# ... and last, the longest (several sensors-stage runs on the FE model, ~5 min).
+_LAST = ("tests/placement/test_stage.py::test_fe_pipeline_data_top_k_beats_random",)
 
 
 def pytest_collection_modifyitems(session, config, items):
-    """Order the collected tests: the modules in ``_FIRST`` before the rest (stable)."""
+    """Order the collected tests: the modules in ``_FIRST`` first, the tests in ``_LAST``
+    last, the rest between (stable)."""
     def rank(item):
         path = item.nodeid.split("::", 1)[0]
+        if item.nodeid.split("[", 1)[0] in _LAST:
+            return len(_FIRST) + 1
         return _FIRST.index(path) if path in _FIRST else len(_FIRST)
     items.sort(key=rank)

@@ -391,3 +391,43 @@ def test_pipeline_data_top_k_beats_random(pipeline_ranked, name, k):
     top, rand = out[k]
     print(f"{name} k={k}: top {top:.3f}, random mean {rand:.3f}")
     assert top > rand, (top, rand)
+
+
+#: FE runs of the validation check: three vehicle loadings, two noise seeds each (grouped
+#: 3-fold CV holds one loading out per fold; with one seed per loading, two training
+#: samples per class, the margins over random sets were a few per cent).
+_FE_CONDITIONS = [(f, seed) for f in (0.92, 1.0, 1.08) for seed in (11, 12)]
+
+
+@pytest.fixture(scope="module")
+def fe_pipeline_ranked(default_run, tmp_path_factory):
+    from tests.conftest import run_default_stage
+    mod = _pipeline_check_module()
+    report = run_default_stage(default_run, "fe")
+    # the leading wheelset only (half the passages of the script's runs)
+    dirs = mod.fe_pipeline_runs(tmp_path_factory.mktemp("fe_pipeline"), report.run_dir, _FE_CONDITIONS,
+                                fe_wheelsets=1)
+    return mod, rank_run(dirs, criterion="detection", k=8)
+
+
+@pytest.mark.validation
+@pytest.mark.parametrize("name", ["rf", "gnb"])
+def test_fe_pipeline_data_top_k_beats_random(fe_pipeline_ranked, name):
+    """On data from the whole pipeline: the sensors stage's FE provider on the default
+    run's calibrated FE model driven by the exudyn MBS passage (healthy, pad, void, loose
+    fastening, switch-rail crack, wheel flat; 272 candidates; the leading wheelset),
+    three vehicle loadings (primary-suspension force x 0.92, 1.0, 1.08) and two noise
+    seeds each as the operating variability: a
+    classifier on the top-k ranked sensors beats the mean of 20 random k-sensor sets for
+    k = 2, 4, 8, folds grouped by loading. Reference: the random-set mean, same
+    classifier and folds. Measured with six runs (scripts/placement_pipeline_check.py
+    --fe, 2026-12-13): rf 1.00 vs 0.57 / 0.65 / 0.78, gnb 0.56 / 0.72 / 0.72 vs 0.29 /
+    0.38 / 0.48; ridge also wins at every k, lda loses at k = 8 (0.83 vs 0.89: the
+    detection objective saturates after two picks, Pd = 1 for every fault, and the
+    later picks are ties)."""
+    mod, res = fe_pipeline_ranked
+    out = mod.classifier_check(res.X, res.features.labels, res.estimator.ranking_,
+                               res.features.samples["run"].to_numpy(), mod.classifiers()[name], seed=0)
+    print(name, {k: (round(t, 3), round(r, 3)) for k, (t, r) in out.items()})
+    for k, (top, rand) in out.items():
+        assert top > rand, (k, top, rand)

@@ -269,12 +269,16 @@ def receptance_misfit_db(frequency_hz, h_fe, h_ref, f_min_hz: float = 10.0,
 
 
 def eta_study(model, reference: pd.DataFrame, eta_candidates, rail: int | None = None,
-              basis=None, f_min_hz: float = 10.0, f_max_hz: float = 3000.0) -> pd.DataFrame:
+              basis=None, f_min_hz: float = 10.0, f_max_hz: float = 3000.0, cache=None) -> pd.DataFrame:
     """Receptance misfit of the FE model for each candidate pad loss factor η.
 
     One modal basis serves every η (K and M do not depend on it); for each η the pad
     β = η/ω_i is applied and the vertical receptances over a sleeper and at mid-span
     are compared with the reference by :func:`receptance_misfit_db`.
+
+    ``cache`` (:class:`pipeline.fe.receptance.ModalReceptanceCache`, optional) keeps each
+    η's modal eigen-decomposition for later receptances (the stage's receptance table);
+    the results do not depend on it.
 
     Returns
     -------
@@ -294,7 +298,7 @@ def eta_study(model, reference: pd.DataFrame, eta_candidates, rail: int | None =
     rows = []
     for eta in etas:
         m = model.with_eta(float(eta))
-        h = point_receptance(m, f, x, "vertical", rail=rail, basis=basis)
+        h = point_receptance(m, f, x, "vertical", rail=rail, basis=basis, cache=cache)
         rows.append(dict(eta=float(eta), beta_s=m.calibration["pad_beta_s"],
                          misfit_db=receptance_misfit_db(f, h, h_ref, f_min_hz, f_max_hz),
                          misfit_sleeper_db=receptance_misfit_db(f, h[:, 0], h_ref[:, 0], f_min_hz, f_max_hz),
@@ -336,10 +340,14 @@ def _jsonable(v):
     raise TypeError(f"not JSON-serialisable: {type(v)}")
 
 
-def calibrated_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0):
+def calibrated_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0,
+                        receptance_cache=None):
     """Build the FE track model and calibrate η: (model with the chosen η, record, study).
 
     If ``config.fe.eta`` is set it is used and no study is run (study is None).
+    ``receptance_cache`` (:class:`pipeline.fe.receptance.ModalReceptanceCache`, optional)
+    is handed to :func:`eta_study`, so later receptances at the studied η values reuse
+    its decompositions.
 
     Returns
     -------
@@ -356,6 +364,7 @@ def calibrated_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int 
     reference = local_reference_receptance(config, layout, model.receptance_points_m(), hotspot_rail,
                                            "viscous")
     study = eta_study(model, reference, config.fe.eta_candidates, rail=hotspot_rail,
-                      f_min_hz=config.fe.misfit_f_min_hz, f_max_hz=config.fe.misfit_f_max_hz)
+                      f_min_hz=config.fe.misfit_f_min_hz, f_max_hz=config.fe.misfit_f_max_hz,
+                      cache=receptance_cache)
     chosen = model.with_eta(choose_eta(study))
     return chosen, calibration_record(chosen, study), study

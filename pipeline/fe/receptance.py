@@ -21,6 +21,8 @@ Two methods:
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 import pandas as pd
 import scipy.linalg as sla
@@ -29,7 +31,7 @@ import scipy.sparse as sp
 from pipeline.fe.solve import Factor
 
 __all__ = ["load_weights", "point_receptance", "receptance_frame", "receptance_comparison",
-           "plot_receptance", "DIRECTIONS"]
+           "plot_receptance", "ModalReceptanceCache", "DIRECTIONS"]
 
 DIRECTIONS = {"vertical": 2, "lateral": 1}
 
@@ -68,21 +70,93 @@ def load_weights(model, x_m, direction: str, rail: int | None = None) -> sp.csc_
     return sp.csc_matrix((np.tile(w, len(x)), (rows, cols)), shape=(model.n_dof, len(x)))
 
 
-def _modal_receptance(model, basis, f_hz, W):
+class ModalReceptanceCache:
+    """Per-(modal basis, damping) work of the ``"modal"`` receptance, computed once.
+
+    The first-order eigen-decomposition of the reduced system depends only on the basis
+    and on Φᵀ C Φ (so on η), not on the load direction or the points; the residual
+    flexibility depends only on the basis and the load weights W, not on η. This cache
+    keeps (λ, V[:n], V⁻¹[:, n:]) per (basis, Φᵀ C Φ) and W^T K⁻¹ W − P Ω⁻² Pᵀ per
+    (basis, W), so an η study over the vertical receptance and the receptance table
+    (vertical and lateral, for η values the study already evaluated) share them. The
+    cached arrays are the ones the uncached path computes, so results are bit-identical.
+
+    Entries are keyed by the basis object (held by the cache) and by the exact bytes of
+    Φᵀ C Φ (a changed C, e.g. a fault, gives a new entry). One entry holds ~2·n·2n complex
+    numbers (n modes: 34 MB at n = 730); drop the cache when the receptances are done.
+    """
+
+    def __init__(self):
+        self._eig = {}
+        self._residual = {}
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def _digest(*arrays) -> str:
+        h = hashlib.blake2b(digest_size=20)
+        for a in arrays:
+            a = np.ascontiguousarray(a)
+            h.update(str((a.dtype.str, a.shape)).encode())
+            h.update(a.tobytes())
+        return h.hexdigest()
+
+    def _check(self, store, key, basis):
+        entry = store.get(key)
+        return entry if entry is not None and entry[0] is basis else None
+
+    def decomposition(self, basis, Cr):
+        """(λ, V[:n, :], V⁻¹[:, n:]) of the first-order form with modal damping Cr."""
+        key = (id(basis), self._digest(Cr))
+        entry = self._check(self._eig, key, basis)
+        if entry is None:
+            self.misses += 1
+            entry = (basis,) + _decomposition(basis, Cr)
+            self._eig[key] = entry
+        else:
+            self.hits += 1
+        return entry[1:]
+
+    def residual(self, model, basis, W, Pw):
+        """W^T (K⁻¹ − Φ Ω⁻² Φᵀ) W for the load weights W (sparse)."""
+        W = W.tocsc()
+        key = (id(basis), id(model.K), self._digest(W.indptr, W.indices, W.data, np.asarray(W.shape)))
+        entry = self._check(self._residual, key, basis)
+        if entry is None or entry[1] is not model.K:
+            entry = (basis, model.K, _residual(model, basis, W, Pw))
+            self._residual[key] = entry
+        return entry[2]
+
+    def clear(self):
+        self._eig.clear()
+        self._residual.clear()
+
+
+def _decomposition(basis, Cr):
     n = len(basis.freqs_hz)
-    if np.any(basis.freqs_hz <= 0):
-        raise ValueError("basis: rigid-body modes are not allowed (the ballast holds the model)")
-    Cr = model.modal_damping_matrix(basis)
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(basis.eigenvalues_rad2_per_s2), -Cr]])
     lam, V = sla.eig(A)
     Vinv = np.linalg.inv(V)
+    # copies of the parts used (the full V, V⁻¹ are 4x larger), same values
+    return lam, np.array(V[:n, :], order="F"), np.array(Vinv[:, n:], order="F")
+
+
+def _residual(model, basis, W, Pw):
+    G = np.asarray(W.T @ model.static_solver().solve(W.toarray()))
+    return G - (Pw / basis.eigenvalues_rad2_per_s2) @ Pw.T
+
+
+def _modal_receptance(model, basis, f_hz, W, cache: ModalReceptanceCache | None = None):
+    if np.any(basis.freqs_hz <= 0):
+        raise ValueError("basis: rigid-body modes are not allowed (the ballast holds the model)")
+    Cr = model.modal_damping_matrix(basis)
+    lam, Vt, Vib = _decomposition(basis, Cr) if cache is None else cache.decomposition(basis, Cr)
     Pw = np.asarray((W.T @ basis.modes))  # (n_p, n_m)
-    a = Pw @ V[:n, :]  # (n_p, 2n)
-    b = Vinv[:, n:] @ Pw.T  # (2n, n_p)
+    a = Pw @ Vt  # (n_p, 2n)
+    b = Vib @ Pw.T  # (2n, n_p)
     w = 2 * np.pi * f_hz
     H = np.einsum("ok,fk,ki->foi", a, 1.0 / (1j * w[:, None] - lam[None, :]), b)
-    G = np.asarray(W.T @ model.static_solver().solve(W.toarray()))
-    R = G - (Pw / basis.eigenvalues_rad2_per_s2) @ Pw.T
+    R = _residual(model, basis, W, Pw) if cache is None else cache.residual(model, basis, W, Pw)
     return H + R[None]
 
 
@@ -96,7 +170,8 @@ def _direct_receptance(model, f_hz, W):
 
 
 def point_receptance(model, frequency_hz, x_m, direction: str = "vertical", rail: int | None = None,
-                     method: str = "modal", basis=None) -> np.ndarray:
+                     method: str = "modal", basis=None,
+                     cache: ModalReceptanceCache | None = None) -> np.ndarray:
     """Section-averaged point receptance of the FE track at positions x_m (m/N, complex).
 
     Parameters
@@ -111,6 +186,9 @@ def point_receptance(model, frequency_hz, x_m, direction: str = "vertical", rail
         See the module docstring.
     basis : ModalBasis, optional
         For ``"modal"``; default ``model.modal_basis()`` (cached).
+    cache : ModalReceptanceCache, optional
+        For ``"modal"``: reuse the eigen-decomposition per (basis, η) and the residual
+        flexibility per (basis, load) across calls (same results); default none.
 
     Returns
     -------
@@ -125,7 +203,7 @@ def point_receptance(model, frequency_hz, x_m, direction: str = "vertical", rail
     if method == "direct":
         H = _direct_receptance(model, f, W)
     else:
-        H = _modal_receptance(model, basis if basis is not None else model.modal_basis(), f, W)
+        H = _modal_receptance(model, basis if basis is not None else model.modal_basis(), f, W, cache)
     return np.einsum("fjj->fj", H)
 
 
@@ -152,7 +230,8 @@ def _complex_columns(ref: pd.DataFrame, direction: str) -> np.ndarray:
 
 
 def receptance_comparison(model, reference: pd.DataFrame, etas=None, basis=None,
-                          time_domain_reference: pd.DataFrame | None = None) -> pd.DataFrame:
+                          time_domain_reference: pd.DataFrame | None = None,
+                          cache: ModalReceptanceCache | None | bool = None) -> pd.DataFrame:
     """FE (for each η) and MBS receptances side by side, for fe/receptance.parquet.
 
     Parameters
@@ -181,6 +260,10 @@ def receptance_comparison(model, reference: pd.DataFrame, etas=None, basis=None,
     f = np.sort(reference.frequency_hz.unique())
     x = model.receptance_points_m()
     basis = basis if basis is not None else model.modal_basis()
+    if cache is None or cache is True:
+        cache = ModalReceptanceCache()
+    elif cache is False:
+        cache = None
     out = []
     for direction in ("vertical", "lateral"):
         out.append(receptance_frame(f, _complex_columns(reference, direction), direction,
@@ -192,7 +275,7 @@ def receptance_comparison(model, reference: pd.DataFrame, etas=None, basis=None,
             out.append(receptance_frame(f, _complex_columns(td, direction), direction,
                                         ("sleeper", "midspan"), x, "mbs_time_domain"))
         for eta in etas:
-            h = point_receptance(model.with_eta(eta), f, x, direction, basis=basis)
+            h = point_receptance(model.with_eta(eta), f, x, direction, basis=basis, cache=cache)
             out.append(receptance_frame(f, h, direction, ("sleeper", "midspan"), x, "fe", eta))
     return pd.concat(out, ignore_index=True)
 

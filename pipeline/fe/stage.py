@@ -495,14 +495,17 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     from pipeline.fe.calibration import calibrated_track_fe, local_reference_receptance
     from pipeline.fe.figures import plot_eta_study, plot_passage, plot_subsurface
     from pipeline.fe.modes import mode_table
-    from pipeline.fe.receptance import plot_receptance, receptance_comparison
+    from pipeline.fe.receptance import ModalReceptanceCache, plot_receptance, receptance_comparison
 
     config, fe = inputs.config, inputs.config.fe
     layout, mbs = inputs.upstream["track"], inputs.upstream["mbs"]
     timings = {}
     t0 = time.perf_counter()
     centre_x, hotspot, rail = fe_region(config, layout, mbs)
-    model, record, study = calibrated_track_fe(config, layout, centre_x, hotspot_rail=rail)
+    # the η study's modal decompositions serve the receptance table (same η, both directions)
+    receptance_cache = ModalReceptanceCache()
+    model, record, study = calibrated_track_fe(config, layout, centre_x, hotspot_rail=rail,
+                                               receptance_cache=receptance_cache)
     basis = model.modal_basis()
     timings["calibration_s"] = time.perf_counter() - t0
 
@@ -512,7 +515,9 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     points = model.receptance_points_m()
     receptance = receptance_comparison(
         model, local_reference_receptance(config, layout, points, rail, "hysteretic"), etas=etas,
-        basis=basis, time_domain_reference=local_reference_receptance(config, layout, points, rail, "viscous"))
+        basis=basis, time_domain_reference=local_reference_receptance(config, layout, points, rail, "viscous"),
+        cache=receptance_cache)
+    del receptance_cache  # ~34 MB per η
     timings["receptance_s"] = time.perf_counter() - t
 
     # wheel passage: the hotspot-side wheel of the leading wheelset over the region,

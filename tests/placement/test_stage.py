@@ -420,9 +420,10 @@ def test_fe_pipeline_data_top_k_beats_random(fe_pipeline_ranked, name):
     seeds each as the operating variability: a
     classifier on the top-k ranked sensors beats the mean of 20 random k-sensor sets for
     k = 2, 4, 8, folds grouped by loading. Reference: the random-set mean, same
-    classifier and folds. Measured with six runs (scripts/placement_pipeline_check.py
-    --fe, 2026-12-13): rf 1.00 vs 0.57 / 0.65 / 0.78, gnb 0.56 / 0.72 / 0.72 vs 0.29 /
-    0.38 / 0.48; ridge also wins at every k, lda loses at k = 8 (0.83 vs 0.89: the
+    classifier and folds. Measured in this test (2026-12-13): rf 1.00 vs 0.56 / 0.67 /
+    0.79, gnb 0.67 / 0.67 / 0.72 vs 0.30 / 0.38 / 0.50 for k = 2 / 4 / 8; with both
+    wheelsets (scripts/placement_pipeline_check.py --fe) rf 1.00 vs 0.57 / 0.65 / 0.78,
+    gnb 0.56 / 0.72 / 0.72 vs 0.29 / 0.38 / 0.48, ridge also wins at every k, lda loses at k = 8 (0.83 vs 0.89: the
     detection objective saturates after two picks, Pd = 1 for every fault, and the
     later picks are ties)."""
     mod, res = fe_pipeline_ranked

@@ -122,6 +122,14 @@ def _sweep(sweep: dict) -> str:
     return _table(["", ""], rows) + _table(["factor", "config key", "values"], factors)
 
 
+def _in_pipeline_order(stages: dict) -> dict:
+    """The manifest's stages (stored by name) in the pipeline's order, others after."""
+    from pipeline.runner.registry import DEFAULT_TARGETS
+
+    rank = {n: i for i, n in enumerate(DEFAULT_TARGETS)}
+    return dict(sorted(stages.items(), key=lambda kv: (rank.get(kv[0], len(rank)), kv[0])))
+
+
 def render_report(run_dir: str | Path) -> str:
     """The report page of ``run_dir`` as HTML text (see the module docstring)."""
     run = Path(run_dir)
@@ -133,7 +141,7 @@ def render_report(run_dir: str | Path) -> str:
     if not (manifest or sweep or detection):
         raise ValueError(f"run_dir has no manifest.json, sweep_manifest.json or "
                          f"ml/detection.json: {str(run)!r}")
-    stages = manifest.get("stages", {})
+    stages = _in_pipeline_order(manifest.get("stages", {}))
     figures = sorted((run / "figures").glob("*.png"))
     owner: dict[str, str] = {}
     for name, s in stages.items():

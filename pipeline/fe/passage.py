@@ -297,7 +297,9 @@ class LinearStructure:
         d = np.ascontiguousarray(dofs, dtype=np.int64)
         key = d.tobytes()
         if key not in self._columns:
-            self._columns[key] = self._solve_columns(d)
+            G = self._solve_columns(d)
+            G.flags.writeable = False          # shared by every passage on these DOFs
+            self._columns[key] = G
         return self._columns[key]
 
     def _solve_columns(self, d: np.ndarray, chunk: int = 64) -> np.ndarray:

@@ -189,8 +189,9 @@ def point_responses(passage, points: ResponsePoints) -> PointResponse:
     method the displacement (and strain) include the static correction, velocity and
     acceleration are modal (mode-acceleration method).
     """
-    if passage.observed_u is None or passage.observed_u.shape[1] != points.operator.shape[0]:
-        raise ValueError("passage was not run with observe=points.operator")
+    if any(getattr(passage, f"observed_{k}") is None or getattr(passage, f"observed_{k}").shape[1]
+           != points.operator.shape[0] for k in "uva"):
+        raise ValueError("passage was not run with observe=points.operator (all of u, v, a)")
     u, eps = _split(points, passage.observed_u)
     v, _ = _split(points, passage.observed_v)
     a, _ = _split(points, passage.observed_a)

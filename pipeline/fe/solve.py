@@ -446,7 +446,7 @@ def sdof_foh_coefficients(omega_rad_per_s, zeta, dt_s):
     impulse response e^(-a s) [sin(wd s)/wd, cos(wd s) - a sin(wd s)/wd] (a = zeta w,
     wd = w sqrt(1 - zeta^2)), the imaginary / real parts of e^(lam s), lam = -a + i wd,
     whose integrals are I0 = (e^(lam h) - 1)/lam and I1 = (I0 - h)/lam. All other modes
-    (rigid-body w = 0, critically or over-damped, |lam h| < 1e-3 where I1 cancels) by
+    (rigid-body w = 0, critically or over-damped, w h < 0.05 where I1 cancels) by
     the matrix exponential of the augmented system [q, q', p, p'] (scipy.linalg.expm).
     The two agree to 1e-10 (tests/fe/test_solve.py).
 
@@ -461,13 +461,15 @@ def sdof_foh_coefficients(omega_rad_per_s, zeta, dt_s):
     h = float(dt_s)
     n = len(w)
     Phi, Ga, Gd = np.empty((n, 2, 2)), np.empty((n, 2)), np.empty((n, 2))
-    closed = (z >= 0) & (z < 0.999) & (w * h >= 1e-3)
+    # below w h = 0.05 the (I0 - h) / lam of the closed form loses digits to cancellation
+    # (8e-9 relative at w h = 1e-3); those few low modes take the matrix exponential
+    closed = (z >= 0) & (z < 0.999) & (w * h >= 0.05)
     c = np.flatnonzero(closed)
     if c.size:
         a, wd = z[c] * w[c], w[c] * np.sqrt(1.0 - z[c] ** 2)
         lam = -a + 1j * wd
         e = np.exp(lam * h)
-        I0 = (e - 1.0) / lam
+        I0 = np.expm1(lam * h) / lam
         I1 = (I0 - h) / lam
         s_, c_ = e.imag, e.real
         Phi[c, 0, 0] = c_ + a / wd * s_

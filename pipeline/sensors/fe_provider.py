@@ -432,6 +432,7 @@ class FEResponseProvider:
         todo: dict = {}
         for req in requests:
             pts, qty, dirs = req[:3]
+            check_request(pts, qty, dirs)           # ValueError naming a bad quantity
             parts = req[3] if len(req) > 3 else None
             key = _key(pts, qty, dirs, parts)
             if key in self._cache or any(key == k for k, _ in todo.get(field_of[qty], [])):

@@ -311,15 +311,20 @@ def _foh_by_expm(w, z, h):
 
 def test_foh_closed_form_matches_matrix_exponential():
     """The closed-form underdamped FOH propagators (sdof_foh_coefficients) equal the
-    augmented matrix exponential to 1e-10 relative, over 0.5 Hz..20 kHz, zeta 0..0.99,
+    augmented matrix exponential to 1e-10 relative entry by entry, over 0.5 Hz..20 kHz
+    (80 Hz, w h = 0.05 at 1e-4 s, is the branch edge), zeta 0..0.99,
     rigid-body (w = 0), critically and over-damped modes (those take the expm branch),
     at the FE passage step 1e-4 s and a coarse 1e-2 s."""
     from pipeline.fe.solve import sdof_foh_coefficients
-    f = np.array([0.0, 0.5, 10.0, 1e2, 1e3, 3e3, 2e4, 1e3, 1e3, 50.0])
-    z = np.array([0.0, 0.02, 0.3, 0.05, 0.0, 0.99, 0.2, 1.0, 2.5, 0.999])
+    # undamped 1.07 kHz: not a whole or half number of cycles in 1e-2 s, where sin(w h)
+    # entries are round-off zeros that no relative tolerance can compare
+    f = np.array([0.0, 0.5, 10.0, 1e2, 1.07e3, 3e3, 2e4, 1e3, 1e3, 50.0, 80.0, 81.0])
+    z = np.array([0.0, 0.02, 0.3, 0.05, 0.0, 0.99, 0.2, 1.0, 2.5, 0.999, 0.3, 0.3])
     for h in (1e-4, 1e-2):
         got = sdof_foh_coefficients(2 * np.pi * f, z, h)
         ref = _foh_by_expm(2 * np.pi * f, z, h)
         for g, r in zip(got, ref):
+            # entry by entry (the q row of Gd/h is ~h/3 of the q' row); round-off zeros
+            # (sin of whole cycles) are compared against 1e-14 of the mode's largest entry
             scale = np.max(np.abs(r), axis=tuple(range(1, r.ndim)), keepdims=True)
-            np.testing.assert_allclose(g / scale, r / scale, rtol=0, atol=1e-10)
+            np.testing.assert_array_less(np.abs(g - r), 1e-10 * np.abs(r) + 1e-14 * scale)

@@ -816,7 +816,7 @@ def _initial(st: LinearStructure, c: _Contact, inp: WheelInput):
 
 def _run_newmark(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S, static: bool,
                  beta: float = 0.25, gamma: float = 0.5) -> dict:
-    S = _observers(S) if not isinstance(S, dict) else S
+    S = _observers(S)
     Kf, Mf, Cf = st.submatrices()
     fac = st.newmark_solver(dt, beta, gamma)
     zl = _local(st, c.zdofs)
@@ -835,7 +835,7 @@ def _run_newmark(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S
     z, zv, za = W[0] + c.r[0] - d_static, 0.0, 0.0
     f_w = _wheel_force(inp) + wp.primary_stiffness_N_per_m * z
     Q[0], Z[0], Zv[0] = Q0, z, 0.0
-    Sf = {k: A[:, st.free].tocsr() for k, A in S.items()}
+    Sf = _per_matrix(S, lambda A: A[:, st.free].tocsr())
     obs = {k: np.empty((n_t, A.shape[0])) for k, A in Sf.items()}
     for k, A in Sf.items():
         obs[k][0] = A @ u if k == "u" else 0.0
@@ -880,9 +880,22 @@ def _observers(observe) -> dict:
         bad = set(observe) - {"u", "v", "a"}
         if bad:
             raise ValueError(f"observe fields must be 'u', 'v' or 'a', got {sorted(bad)}")
-        return {k: sp.csr_matrix(A) for k, A in observe.items() if A is not None}
-    A = sp.csr_matrix(observe)
+        return {k: _csr(A) for k, A in observe.items() if A is not None}
+    A = _csr(observe)
     return {"u": A, "v": A, "a": A}
+
+
+def _csr(A):
+    # a csr matrix is kept as the same object (normalising twice keeps a plain
+    # observe's one matrix for u, v and a, which _per_matrix relies on)
+    return A if sp.issparse(A) and A.format == "csr" else sp.csr_matrix(A)
+
+
+def _per_matrix(S: dict, f) -> dict:
+    """{field: f(matrix)} with f evaluated once per distinct matrix (a plain ``observe``
+    is the same matrix for u, v and a)."""
+    done: dict = {}
+    return {k: done[id(A)] if id(A) in done else done.setdefault(id(A), f(A)) for k, A in S.items()}
 
 
 def _static_columns(st: LinearStructure, dofs, S):
@@ -893,7 +906,7 @@ def _static_columns(st: LinearStructure, dofs, S):
 
 
 def _run_modal(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S, static: bool) -> dict:
-    S = _observers(S) if not isinstance(S, dict) else S
+    S = _observers(S)
     basis = st.basis
     wn = basis.omega_rad_per_s
     if np.any(wn <= 0):
@@ -950,15 +963,15 @@ def _run_modal(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S, 
     if S:
         q, qd = X[..., 0], X[..., 1]
         obs = {}
+        SP = _per_matrix(S, lambda A: np.asarray(A @ Phi))
         if "u" in S:                                 # with the static correction
-            SP = np.asarray(S["u"] @ Phi)
-            obs["u"] = q @ SP.T + c.forces(Q, cd) @ (SG - (SP / wn ** 2) @ Pc.T).T
+            obs["u"] = q @ SP["u"].T + c.forces(Q, cd) @ (SG - (SP["u"] / wn ** 2) @ Pc.T).T
         if "v" in S:
-            obs["v"] = qd @ np.asarray(S["v"] @ Phi).T
+            obs["v"] = qd @ SP["v"].T
         if "a" in S:
             P = -Q[:, None] * phz + phy
             qdd = P - 2 * zeta * wn * qd - wn ** 2 * q
-            obs["a"] = qdd @ np.asarray(S["a"] @ Phi).T
+            obs["a"] = qdd @ SP["a"].T
         out["observed"] = obs
     return out
 

@@ -892,7 +892,8 @@ def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):
         return None
     i_run = np.flatnonzero(running)
     x_run = float(x_st[i_run[0]])
-    # stub: the region's stations toe-side of the running range (inside the slices)
+    # the blade body toe-side of the running range: the region's stations there (inside
+    # the slices) are meshed too, unloaded, with the head clamped to w_min
     keep = (inside & (x_st <= x_st[i_run[-1]] + 1e-9)) if _SWITCH_STUB else running
     x = x_st[keep]
     w, dz = w_of(x), dz_of(x)

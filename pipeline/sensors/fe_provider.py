@@ -398,14 +398,12 @@ class FEResponseProvider:
             keep &= (x >= w.x_range_m[0]) & (x < w.x_range_m[1])
         return np.flatnonzero(keep)
 
-    def _run(self, S) -> dict:
-        """Superposed responses (n_rows, n_t) of all wheels: for observation rows S (all
-        of u, v, a) or a dict {field: rows} (only those fields, ``simulate_fe_passage``)."""
+    def _run(self, S: dict) -> dict:
+        """Superposed responses (n_rows, n_t) of all wheels for the observation rows
+        {field: rows} (fields "u", "v", "a"; ``simulate_fe_passage``'s ``observe``)."""
         from pipeline.fe.passage import simulate_fe_passage
 
         n_t = self.time_s.size
-        if not isinstance(S, dict):
-            S = {k: S for k in ("u", "v", "a")}
         out = {k: np.zeros((A.shape[0], n_t)) for k, A in S.items()}
         self.passage_results = []
         for w in self.wheels:
@@ -514,6 +512,7 @@ def fe_wheels_from_mbs(model, mbs, layout, dt_s: float, n_wheelsets: int = 2, ma
         ``loads`` holds the MBS Q and Y of the same wheels (x in the FE frame, Q
         downwards positive on the rail, Y on the rail, +y) for the MCAP /wheel_rail topics.
     """
+    from pipeline.fe.passage import rail_part
     from pipeline.fe.stage import _direction, mbs_wheel_input
 
     if not n_wheelsets >= 1:
@@ -548,8 +547,7 @@ def fe_wheels_from_mbs(model, mbs, layout, dt_s: float, n_wheelsets: int = 2, ma
                 # the toe the blade's body may be meshed unloaded), then on the switch
                 # rail: two passages, each cut where the other starts (the step in load
                 # position simplifies the gradual transfer the MBS resolves)
-                x_run = sw.get("running_x_min_m", np.asarray(sw["station_x_m"])[0])
-                x_sw = float(x_run) + margin_m
+                x_sw = rail_part(model, "switch").running_x_min_m + margin_m
                 wheels.append(FEWheel(lab, rail, inp, x_range_m=(-np.inf, x_sw)))
                 wheels.append(FEWheel(lab + "_switch", "switch", inp, x_range_m=(x_sw, np.inf)))
             else:
@@ -579,12 +577,13 @@ def crack_rail(model, rail, x_m: float):
     """The FE rail body a switch-rail crack on ``rail`` at ``x_m`` goes in: the planed
     switch rail where the model has one on that side and its running surface covers
     x_m (the crack is in the switch rail's head), else ``rail`` itself."""
+    from pipeline.fe.passage import rail_part
+
     sw = getattr(model, "switch_rail", None)
     if rail == "switch" or sw is None or int(sw["rail"]) != rail:
         return rail
-    xs = np.asarray(sw["station_x_m"], dtype=float)
-    x_run = float(sw.get("running_x_min_m", xs[0]))
-    return "switch" if x_run <= x_m <= xs[-1] else rail
+    part = rail_part(model, "switch")
+    return "switch" if part.running_x_min_m <= x_m <= part.station_x_m[-1] else rail
 
 
 def fe_fault_change(model, scenario):

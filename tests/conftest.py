@@ -30,6 +30,16 @@ def run_default_stage(default_run, target: str):
     return run_stages(load_config(), pipeline_stages(), run_dir, [target])
 
 
+def default_stage_record(default_run, target: str):
+    """:func:`run_default_stage`, timed and printed; (RunReport, the target's stage record)."""
+    import time
+    t0 = time.perf_counter()
+    report = run_default_stage(default_run, target)
+    st = next(s for s in report.stages if s.name == target)
+    print(f"{target} stage {st.status} in {st.seconds:.1f} s (run {time.perf_counter() - t0:.1f} s)")
+    return report, st
+
+
 # Validation studies CI runs first when its time budget may not cover them all: the
 # whole-passage MBS checks, then the FE stage on that passage (which reuses it), then
 # the sensors stage on both.

@@ -12,12 +12,11 @@ validation tier.
 from __future__ import annotations
 
 import json
-import time
 
 import pytest
 
 
-from tests.conftest import run_default_stage
+from tests.conftest import default_stage_record
 
 pytestmark = pytest.mark.validation
 
@@ -25,10 +24,7 @@ pytestmark = pytest.mark.validation
 @pytest.fixture(scope="module")
 def fe_run(default_run):
     """The fe stage in the session's shared default run (track and mbs are cache hits)."""
-    t0 = time.perf_counter()
-    report = run_default_stage(default_run, "fe")
-    fe = next(s for s in report.stages if s.name == "fe")
-    print(f"fe stage {fe.status} in {fe.seconds:.1f} s (run {time.perf_counter() - t0:.1f} s)")
+    report, fe = default_stage_record(default_run, "fe")
     return report.run_dir, fe
 
 

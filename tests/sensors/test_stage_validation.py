@@ -8,14 +8,13 @@ FE study ran first): validation tier.
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from tests.conftest import run_default_stage
+from tests.conftest import default_stage_record
 
 pytestmark = pytest.mark.validation
 
@@ -23,10 +22,7 @@ pytestmark = pytest.mark.validation
 @pytest.fixture(scope="module")
 def sensors_run(default_run):
     """(run_dir, sensors StageRecord, RunReport) of the sensors stage in the shared run."""
-    t0 = time.perf_counter()
-    report = run_default_stage(default_run, "sensors")
-    st = next(s for s in report.stages if s.name == "sensors")
-    print(f"sensors stage {st.status} in {st.seconds:.1f} s (run {time.perf_counter() - t0:.1f} s)")
+    report, st = default_stage_record(default_run, "sensors")
     return report.run_dir, st, report
 
 

@@ -120,11 +120,19 @@ def mbs_stage(inputs: StageInputs) -> StageResult:
     )
 
 
+def draws_irregularity(config) -> bool:
+    """Whether the MBS passage draws its track irregularity from the stage seed: only with
+    an irregularity spectrum and no ``scenario.irregularity_seed`` (smooth track: nothing
+    is random, and every scenario id shares the same passage)."""
+    sc = config.scenario
+    return sc.irregularity != "none" and sc.irregularity_seed is None
+
+
 MBS_STAGE = Stage(
     name="mbs",
     func=mbs_stage,
     config_sections=("track", "turnout", "vehicle", "scenario", "mbs"),
     upstream=("track",),
-    uses_seed=True,
+    uses_seed=draws_irregularity,
     description="vehicle passage in exudyn: contact forces, Tγ, RCF damage hotspots",
 )

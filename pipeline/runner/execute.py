@@ -264,7 +264,7 @@ def _run_locked(config, stages, run_dir, order, force, cache_dir, scenario_id, c
     reports: list[StageReport] = []
     for i, name in enumerate(order, 1):
         stage = stages[name]
-        stage_seed = derive_seed(seed, scenario_id, name) if stage.uses_seed else None
+        stage_seed = derive_seed(seed, scenario_id, name) if stage.seeded(config) else None
         h = stage_hash(name, config, stage.config_sections,
                        {u: hashes[u] for u in stage.upstream}, stage_seed,
                        code=stage_code_fingerprint(stage))

@@ -74,5 +74,15 @@ class Stage:
     func: Callable[[StageInputs], StageResult]
     config_sections: tuple[str, ...]
     upstream: tuple[str, ...] = ()
-    uses_seed: bool = False
+    uses_seed: bool | Callable[[Any], bool] = False
     description: str = ""
+
+    def seeded(self, config: Any) -> bool:
+        """Whether this stage draws from its own seed for ``config``.
+
+        ``uses_seed`` is a bool, or a predicate of the config for a stage whose draws can
+        all be pinned by config keys (the MBS irregularity, the sensor noise): only a
+        seed the stage uses enters its cache hash, so scenarios that differ in their id
+        alone share the entry (a sweep computes such a stage once).
+        """
+        return bool(self.uses_seed(config) if callable(self.uses_seed) else self.uses_seed)

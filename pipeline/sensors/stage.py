@@ -162,12 +162,18 @@ def sensors_stage(inputs):
     return StageResult(tables=tables, figures=figures, value=value, metrics=metrics)
 
 
+def draws_noise(config) -> bool:
+    """Whether the sensors stage draws its noise (and every other random sensor effect)
+    from the stage seed: unless ``sensors.noise_seed`` pins it."""
+    return config.sensors.noise_seed is None
+
+
 def _sensors_stage_def():
     from pipeline.runner.stage import Stage
 
     return Stage(name="sensors", func=sensors_stage,
                  config_sections=("track", "turnout", "scenario", "fe", "sensors"),
-                 upstream=("track", "mbs", "fe"), uses_seed=True,
+                 upstream=("track", "mbs", "fe"), uses_seed=draws_noise,
                  description="virtual sensors on the FE model driven by the MBS passage: candidates, "
                              "fault scenarios, signals (Parquet, MCAP)")
 

@@ -86,13 +86,14 @@ def plan_stage_hashes(config: Any, stages: dict[str, Stage], order: list[str],
     """The runner's cache hash of every stage in ``order`` for one scenario.
 
     Same chain as :func:`pipeline.runner.run_stages`: config sections, upstream hashes,
-    the stage seed ``derive_seed(run.seed, scenario_id, stage)`` for seeded stages, and
+    the stage seed ``derive_seed(run.seed, scenario_id, stage)`` for stages seeded for
+    this config (:meth:`pipeline.runner.Stage.seeded`), and
     the stage's code fingerprint (:func:`pipeline.runner.hashing.stage_code_fingerprint`).
     """
     hashes: dict[str, str] = {}
     for name in order:
         stage = stages[name]
-        seed = derive_seed(config.run.seed, scenario_id, name) if stage.uses_seed else None
+        seed = derive_seed(config.run.seed, scenario_id, name) if stage.seeded(config) else None
         hashes[name] = stage_hash(name, config, stage.config_sections,
                                   {u: hashes[u] for u in stage.upstream}, seed,
                                   code=stage_code_fingerprint(stage))

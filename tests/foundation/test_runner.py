@@ -194,3 +194,50 @@ def test_streaming_writer_output_is_published_and_cached(tmp_path, monkeypatch, 
         "part-0.bin", "part-1.bin", "part-2.bin"]
     assert main(["run", "--out", str(out)]) == 0
     assert len(calls) == 1 and "stream: cached" in capsys.readouterr().err
+
+
+def test_seed_enters_the_hash_only_when_the_stage_draws_from_it(tmp_path):
+    """A stage whose random draws are pinned by config (``uses_seed`` a predicate that is
+    false) gets the same cache entry for every scenario id; seeded, each id its own.
+
+    Reference: the runner contract (same inputs -> same entry) and the predicates of the
+    MBS stage (irregularity "none" or a pinned irregularity_seed draws nothing) and the
+    sensors stage (a pinned ``sensors.noise_seed``); a predicate that always returned
+    False or True would fail one half.
+    """
+    import dataclasses
+
+    from pipeline.mbs.stage import MBS_STAGE
+    from pipeline.runner.stage import Stage, StageResult
+    from pipeline.sensors.stage import SENSORS_STAGE
+
+    seeds = []
+
+    def draw(inputs):
+        seeds.append(inputs.seed)
+        return StageResult(value=inputs.seed)
+
+    pinned = {"value": True}
+    stages = {"draw": Stage("draw", draw, ("run",), uses_seed=lambda cfg: not pinned["value"])}
+    cfg = load_config()
+    cache = tmp_path / "cache"
+    hashes = {}
+    for pin in (True, False):
+        pinned["value"] = pin
+        for sid in ("a", "b"):
+            rep = run_stages(cfg, stages, tmp_path / f"{pin}-{sid}", ["draw"], cache_dir=cache,
+                             scenario_id=sid)
+            hashes[pin, sid] = rep.stages[0].hash
+    assert hashes[True, "a"] == hashes[True, "b"]
+    assert len({hashes[True, "a"], hashes[False, "a"], hashes[False, "b"]}) == 3
+    assert seeds[0] == 0 and len(seeds) == 3  # pinned: computed once, seed unused (0)
+
+    sc = cfg.scenario
+    assert not MBS_STAGE.seeded(cfg) and sc.irregularity == "none"
+    rough = dataclasses.replace(cfg, scenario=dataclasses.replace(sc, irregularity="german_low"))
+    assert MBS_STAGE.seeded(rough)
+    assert not MBS_STAGE.seeded(dataclasses.replace(
+        rough, scenario=dataclasses.replace(rough.scenario, irregularity_seed=3)))
+    assert SENSORS_STAGE.seeded(cfg) and cfg.sensors.noise_seed is None
+    assert not SENSORS_STAGE.seeded(dataclasses.replace(
+        cfg, sensors=dataclasses.replace(cfg.sensors, noise_seed=5)))

@@ -311,7 +311,7 @@ def apply_overrides(table: dict, overrides: dict) -> dict:
             _check_index(node, last, dotted, where)
         elif not isinstance(node, dict):
             raise ConfigError(dotted, f"{where}: is a value, not a table")
-        node[last] = value
+        node[last] = _deep_copy(value)  # a later override into it must not mutate the caller's
     return table
 
 

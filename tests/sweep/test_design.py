@@ -4,6 +4,7 @@ content-derived scenario ids."""
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -84,6 +85,35 @@ def test_fixed_overrides_apply_to_every_scenario():
     for s in expand(design):
         config = design.config_for(s)
         assert config.scenario.route == "through" and config.synth.noise_rms == 0.1
+
+
+def test_factor_into_a_fixed_list_of_tables_leaves_the_fixed_value_alone():
+    """A [fixed] list of tables (one ``sensors.faults`` entry) with factors indexing into
+    it: every scenario's config gets its own values, and neither the design's fixed
+    value nor any scenario's recorded overrides are mutated by expanding or building.
+
+    Reference: the fixed entry as written in the file; a shared (not copied) list would
+    carry the last-built scenario's values into every record (the defect this guards).
+    """
+    from pipeline.sweep import load_sweep
+
+    design = load_sweep(Path(__file__).resolve().parents[2] / "configs" / "sweep_faults.toml")
+    fixed = [{"kind": "pad_deterioration", "location_m": 0.0, "severities": [0.5]}]
+    assert design.fixed["sensors.faults"] == fixed
+    scenarios = expand(design)
+    seen = set()
+    for s in scenarios[:20]:
+        config = design.config_for(s)
+        fault = config.sensors.faults[0]
+        assert len(config.sensors.faults) == 1 and config.sensors.include_healthy
+        assert (fault.kind, fault.location_m, fault.severities[0], fault.rail) == (
+            s.factors["fault_kind"], s.factors["fault_location"], s.factors["fault_severity"],
+            s.factors["fault_rail"])
+        assert config.sensors.noise_seed == s.factors["noise_seed"]
+        assert s.overrides["sensors.faults"] == fixed
+        seen.add(fault.kind)
+    assert design.fixed["sensors.faults"] == fixed and len(seen) == 4
+    assert [s.scenario_id for s in expand(design)] == [s.scenario_id for s in scenarios]
 
 
 @pytest.mark.parametrize("mutate, key_path, text", [

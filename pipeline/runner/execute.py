@@ -35,6 +35,7 @@ from pipeline import __version__
 from pipeline.config.fields import to_dict
 from pipeline.config.schema import Config
 from pipeline.io.atomic import atomic_dir, atomic_path
+from pipeline.runner import memo
 from pipeline.runner.hashing import derive_seed, file_sha256, stage_code_fingerprint, stage_hash
 from pipeline.runner.outputs import publish_file, write_document, write_figure, write_table
 from pipeline.runner.stage import Stage, StageError, StageInputs, StageResult
@@ -289,7 +290,7 @@ def _run_locked(config, stages, run_dir, order, force, cache_dir, scenario_id, c
                 raise
         entry = json.loads((entry_dir / "entry.json").read_text())
         _publish(entry_dir, run_dir, entry["outputs"])
-        values[name] = pickle.loads((entry_dir / "value.pkl").read_bytes())
+        values[name] = memo.load_pickle(entry_dir / "value.pkl")  # plain load unless a sweep worker
         seconds = time.perf_counter() - t0
         reports.append(StageReport(name, h, status, seconds, entry["outputs"], entry["metrics"]))
         size = sum(o["bytes"] for o in entry["outputs"])

@@ -91,7 +91,15 @@ def _fe_context(cfg, section, fe, mbs, layout):
 
     model = fe.model
     centre = float(getattr(fe, "centre_x_m", model.centre_x_m))
-    provider = fe_setup(cfg, fe, mbs, layout, n_wheelsets=section.fe_wheelsets, method=section.fe_method)
+    from pipeline.runner import memo
+
+    # a sweep worker (memo enabled) builds the provider and its healthy passages once per
+    # upstream objects (themselves memoised by cache entry); the memo holds the objects
+    # in the key's tuple alive, so their ids cannot be reused while the entry lives
+    dt = float(cfg.fe.passage_time_step_s)
+    key = ("sensors.fe_provider", id(fe), id(mbs), id(layout), section.fe_wheelsets, section.fe_method, dt)
+    _, provider = memo.get_or_make(key, lambda: ((fe, mbs, layout), fe_setup(
+        cfg, fe, mbs, layout, n_wheelsets=section.fe_wheelsets, method=section.fe_method)))
     xs = model.rail_station_x_m[0]
     room = min(centre - xs[0], xs[-1] - centre) - FE_END_CLEARANCE_M
     if not room > 0:

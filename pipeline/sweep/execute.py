@@ -7,8 +7,12 @@ Layout under the sweep's output folder::
     <out>/cache/<stage>/<hash>/               shared runner cache entries (computed once)
     <out>/scenarios/<scenario_id>/            one scenario's run directory (runner layout)
     <out>/scenarios/<scenario_id>/scenario.json   its overrides, hashes, timings
-    <out>/sensors/signals/scenario=<id>/      all scenarios' signals (hard links)
-    <out>/sensors/labels.parquet              all scenarios' labels
+    <out>/sensors/signals*/scenario=<id>/     all scenarios' signals, per sample rate (hard links)
+    <out>/sensors/labels.parquet              all scenarios' labels (and features.parquet)
+    <out>/logs/<id>.mcap                      all scenarios' MCAP logs (hard links)
+
+``<id>`` there is the sweep scenario's id, or ``<sweep id>.<run scenario id>`` for the
+several labelled scenarios one sweep scenario's sensors stage writes (healthy and fault).
 
 How work is shared: the stage hashes of every scenario are computed up front with the
 runner's own hash (:func:`pipeline.runner.stage_hash`); a stage whose hash is the same
@@ -156,6 +160,21 @@ def _memoise_runner_versions() -> None:
     runner_execute.versions = versions
 
 
+#: Objects a sweep worker keeps between scenarios (pipeline.runner.memo): the shared
+#: upstream values (track, MBS, FE), the sensors stage's response provider and a few
+#: per-scenario values that push nothing shared out.
+WORKER_MEMO_ITEMS = 8
+
+
+def _worker_setup() -> None:
+    """Per-process set-up of a worker task: memoised versions and the object memo."""
+    from pipeline.runner import memo
+
+    _memoise_runner_versions()
+    if memo.capacity() < WORKER_MEMO_ITEMS:
+        memo.enable(WORKER_MEMO_ITEMS)
+
+
 def _links_from(after: list | None) -> dict[str, str]:
     """Shared entries (stage -> hash) that the warm tasks in ``after`` made available."""
     return {w["stage"]: w["hash"] for w in (after or [])
@@ -172,7 +191,7 @@ def warm_entry(cache_dir: str, stage_name: str, config: Any, scenario_id: str,
     the runner's on this worker (it includes the code fingerprint). Never raises:
     returns ``{"stage", "hash", "status", "seconds"[, "error"]}``.
     """
-    _memoise_runner_versions()
+    _worker_setup()
     cache = Path(cache_dir)
     h = plan_stage_hashes(config, stages, resolve_order(stages, [stage_name]),
                           scenario_id)[stage_name]
@@ -225,7 +244,7 @@ def run_scenario(out_dir: str, cache_dir: str, scenario: Scenario, config: Any,
     finished. A stage failure is returned as a record with status ``failed`` (nothing
     is written); other outcomes: ``done``, ``skipped``.
     """
-    _memoise_runner_versions()
+    _worker_setup()
     final = Path(out_dir) / "scenarios" / scenario.scenario_id
     record = scenario_done(final, cfg_hash)
     if record is not None:
@@ -324,7 +343,8 @@ def _sweep_lock(out: Path):
 def _remove_temporaries(out: Path, cache: Path) -> int:
     """Temporaries of interrupted scenarios and warm tasks (names ``.<...>.tmp``)."""
     paths = list((out / "scenarios").glob(".*.tmp")) + list(cache.glob(".warm-*.tmp"))
-    paths += list(cache.glob("*/.*.tmp")) + list(out.glob("sensors/signals/.*.tmp"))
+    paths += list(cache.glob("*/.*.tmp")) + list(out.glob("sensors/signals*/.*.tmp"))
+    paths += list(out.glob("sensors/.*.tmp")) + list(out.glob("logs/.*.tmp"))
     for p in paths:
         shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
     return len(paths)
@@ -349,41 +369,87 @@ def dataset_sha256(records: list[dict]) -> str:
     return hashlib.sha256(canonical_json(pairs).encode()).hexdigest()
 
 
-def consolidate(out_dir: str | Path, scenario_ids: list[str]) -> dict:
-    """Gather finished scenarios' signals and labels at ``<out>/sensors/``.
+def _passage_id(sweep_id: str, run_id: str) -> str:
+    """Consolidated id of a run's scenario (partition ``scenario=<run_id>``) in sweep
+    scenario ``sweep_id``: the sweep id itself when the stage named the partition after
+    it, else ``<sweep_id>.<run_id>`` (the sensors stage's healthy and fault scenarios)."""
+    return sweep_id if run_id == sweep_id else f"{sweep_id}.{run_id}"
 
-    Signal partitions are hard-linked (copied across devices) into
-    ``<out>/sensors/signals/scenario=<id>/``; labels of all scenarios are concatenated
-    (sorted by scenario id) into ``<out>/sensors/labels.parquet``. The sweep folder then
-    reads like one run directory (:class:`pipeline.ml.SensorWindows`, ``snc train``).
+
+def _link_partition(src: Path, dst: Path) -> int:
+    parts = sorted(src.glob("part-*.parquet"))
+    same = dst.is_dir() and sorted(p.name for p in dst.glob("part-*.parquet")) == [
+        p.name for p in parts] and all(os.path.samefile(p, dst / p.name) for p in parts)
+    if not same:
+        with atomic_dir(dst) as tmp:
+            for p in parts:
+                try:
+                    os.link(p, tmp / p.name)
+                except OSError:
+                    shutil.copyfile(p, tmp / p.name)
+    return len(parts)
+
+
+def _write_table_atomic(table: pa.Table, path: Path) -> None:
+    hidden = path.parent / f".{path.stem}"
+    with atomic_dir(hidden) as tmp:
+        pq.write_table(table, tmp / path.name, compression="zstd")
+    os.replace(hidden / path.name, path)
+    shutil.rmtree(hidden, ignore_errors=True)
+
+
+def consolidate(out_dir: str | Path, scenario_ids: list[str]) -> dict:
+    """Gather finished scenarios' signals, labels, features and logs at ``<out>/``.
+
+    Every signal table of a scenario (``sensors/signals*/scenario=<run id>/``, one per
+    sample rate) is hard-linked (copied across devices) into
+    ``<out>/sensors/<table>/scenario=<passage id>/``, the passage id being
+    :func:`_passage_id` of the sweep scenario and the run's scenario; MCAP logs go to
+    ``<out>/logs/<passage id>.mcap``. Labels and features of all scenarios are
+    concatenated (sorted by sweep scenario id) into ``<out>/sensors/labels.parquet`` and
+    ``features.parquet``, their ``scenario_id`` the passage id, with the sweep scenario
+    id and the run's own scenario id as columns (``sweep_scenario_id``,
+    ``run_scenario_id``). The sweep folder then reads like one run directory
+    (:class:`pipeline.ml.SensorWindows`, ``snc train``).
     """
     out = Path(out_dir)
-    n_parts, frames = 0, []
+    n_parts, frames = 0, {"labels": [], "features": []}
     for sid in sorted(scenario_ids):
-        src = out / "scenarios" / sid / "sensors" / "signals" / f"scenario={sid}"
-        if src.is_dir():
-            dst = out / "sensors" / "signals" / f"scenario={sid}"
-            parts = sorted(src.glob("part-*.parquet"))
-            same = dst.is_dir() and sorted(p.name for p in dst.glob("part-*.parquet")) == [
-                p.name for p in parts] and all(os.path.samefile(p, dst / p.name) for p in parts)
-            if not same:
-                with atomic_dir(dst) as tmp:
-                    for p in parts:
-                        try:
-                            os.link(p, tmp / p.name)
-                        except OSError:
-                            shutil.copyfile(p, tmp / p.name)
-            n_parts += len(parts)
-        labels = out / "scenarios" / sid / "sensors" / "labels.parquet"
-        if labels.is_file():
-            frames.append(pq.read_table(labels))
-    if frames:
-        table = pa.concat_tables(frames, promote_options="default")
-        with atomic_dir(out / "sensors" / ".labels") as tmp:
-            pq.write_table(table, tmp / "labels.parquet", compression="zstd")
-        os.replace(out / "sensors" / ".labels" / "labels.parquet", out / "sensors" / "labels.parquet")
-        shutil.rmtree(out / "sensors" / ".labels", ignore_errors=True)
-    return {"signal_parts": n_parts, "label_rows": sum(len(f) for f in frames)}
+        sensors = out / "scenarios" / sid / "sensors"
+        for table in sorted(sensors.glob("signals*")) if sensors.is_dir() else []:
+            for src in sorted(table.glob("scenario=*")):
+                run_id = src.name.split("=", 1)[1]
+                n_parts += _link_partition(src, out / "sensors" / table.name
+                                           / f"scenario={_passage_id(sid, run_id)}")
+        logs = out / "scenarios" / sid / "logs"
+        for log in sorted(logs.glob("*.mcap")) if logs.is_dir() else []:
+            dst = out / "logs" / f"{_passage_id(sid, log.stem)}.mcap"
+            if not (dst.is_file() and os.path.samefile(log, dst)):
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                tmp = dst.with_name(f".{dst.name}.tmp")
+                tmp.unlink(missing_ok=True)
+                try:
+                    os.link(log, tmp)
+                except OSError:
+                    shutil.copyfile(log, tmp)
+                os.replace(tmp, dst)
+        for name in frames:
+            path = sensors / f"{name}.parquet"
+            if path.is_file():
+                table = pq.read_table(path)  # in Arrow: the fields' unit metadata stay
+                if "scenario_id" in table.column_names:
+                    i = table.column_names.index("scenario_id")
+                    run_ids = [str(v) for v in table.column(i).to_pylist()]
+                    table = table.set_column(i, table.field(i).with_type(pa.string()),
+                                             pa.array([_passage_id(sid, r) for r in run_ids]))
+                    table = table.append_column("run_scenario_id", pa.array(run_ids))
+                table = table.append_column("sweep_scenario_id", pa.array([sid] * len(table)))
+                frames[name].append(table)
+    for name, tables in frames.items():
+        if tables:
+            _write_table_atomic(pa.concat_tables(tables, promote_options="default"),
+                                out / "sensors" / f"{name}.parquet")
+    return {"signal_parts": n_parts, "label_rows": sum(len(f) for f in frames["labels"])}
 
 
 # -- the sweep ----------------------------------------------------------------

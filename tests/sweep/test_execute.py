@@ -230,3 +230,51 @@ def test_bad_workers_argument():
     with pytest.raises(ValueError, match="workers must be an integer >= 1, got 0"):
         run_sweep(synthetic_design(3), session_root() / "never", workers=0,
                   stages=synth_stages())
+
+
+def test_consolidate_names_the_sensors_stage_scenarios_after_their_sweep_scenario(tmp_path):
+    """A sweep scenario whose sensors stage wrote several labelled scenarios (healthy and
+    a fault, two sample rates, MCAP logs) is gathered as ``<sweep id>.<run id>``.
+
+    Reference: the layout the real sensors stage writes (sensors/signals*/scenario=<id>/,
+    logs/<id>.mcap, labels and features with scenario_id and unit metadata); expected:
+    every partition and log present once under its passage id (hard links of the same
+    files), label rows renamed with both ids as columns, the unit metadata kept; a
+    second consolidation changes nothing.
+    """
+    import pyarrow as pa
+
+    from pipeline.sweep.execute import consolidate
+
+    unit = {b"unit": b"m"}
+    for sid in ("sa", "sb"):
+        root = tmp_path / "scenarios" / sid
+        for table in ("signals", "signals_5000hz"):
+            for run_id in ("healthy", "pad-1"):
+                part = root / "sensors" / table / f"scenario={run_id}" / "part-0.parquet"
+                part.parent.mkdir(parents=True)
+                pq.write_table(pa.table({"time_s": [0.0, 0.001], "sg0": [1.0, 2.0]}), part)
+        (root / "logs").mkdir()
+        for run_id in ("healthy", "pad-1"):
+            (root / "logs" / f"{run_id}.mcap").write_bytes(f"{sid}{run_id}".encode())
+        schema = pa.schema([pa.field("scenario_id", pa.string()),
+                            pa.field("location_m", pa.float64(), metadata=unit)])
+        pq.write_table(pa.table({"scenario_id": ["healthy", "pad-1"], "location_m": [None, 3.0]},
+                                schema=schema), root / "sensors" / "labels.parquet")
+    info = consolidate(tmp_path, ["sb", "sa"])
+    assert info == {"signal_parts": 8, "label_rows": 4}
+    for table in ("signals", "signals_5000hz"):
+        names = sorted(p.name for p in (tmp_path / "sensors" / table).iterdir())
+        assert names == ["scenario=sa.healthy", "scenario=sa.pad-1", "scenario=sb.healthy",
+                         "scenario=sb.pad-1"]
+    src = tmp_path / "scenarios/sb/sensors/signals_5000hz/scenario=pad-1/part-0.parquet"
+    assert os.path.samefile(src, tmp_path / "sensors/signals_5000hz/scenario=sb.pad-1/part-0.parquet")
+    assert (tmp_path / "logs" / "sa.pad-1.mcap").read_bytes() == b"sapad-1"
+    labels = pq.read_table(tmp_path / "sensors" / "labels.parquet")
+    assert labels.column("scenario_id").to_pylist() == ["sa.healthy", "sa.pad-1", "sb.healthy", "sb.pad-1"]
+    assert labels.column("run_scenario_id").to_pylist() == ["healthy", "pad-1"] * 2
+    assert labels.column("sweep_scenario_id").to_pylist() == ["sa", "sa", "sb", "sb"]
+    assert labels.schema.field("location_m").metadata == unit
+    before = {p: p.stat().st_ino for p in (tmp_path / "sensors").rglob("part-0.parquet")}
+    consolidate(tmp_path, ["sa", "sb"])
+    assert {p: p.stat().st_ino for p in (tmp_path / "sensors").rglob("part-0.parquet")} == before

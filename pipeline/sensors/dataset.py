@@ -141,10 +141,10 @@ def table_root(spec_kind: str, sample_rate_hz: float) -> str:
 
 
 def _sensor_meta(candidates: pd.DataFrame, ids, unit: str) -> dict:
-    c = candidates.set_index("sensor_id")
-    keys = ("kind", "x_m", "rail", "face", "y_m", "z_m", "direction", "gauge_length_m")
-    return {s: dict({"unit": unit}, **{k: (c.at[s, k].item() if hasattr(c.at[s, k], "item") else c.at[s, k])
-                                       for k in keys}) for s in ids}
+    keys = ["kind", "x_m", "rail", "face", "y_m", "z_m", "direction", "gauge_length_m"]
+    rows = candidates.set_index("sensor_id").loc[list(ids), keys]
+    # one conversion of the rows to Python scalars (per-cell .at costs ~0.4 s a scenario)
+    return {s: dict({"unit": unit}, **rec) for s, rec in zip(rows.index, rows.to_dict("records"))}
 
 
 def write_scenario(run_dir, scenario, groups: Sequence[SignalGroup], candidates: pd.DataFrame, *,

@@ -249,7 +249,7 @@ def run_scenario(out_dir: str, cache_dir: str, scenario: Scenario, config: Any,
     record = scenario_done(final, cfg_hash)
     if record is not None:
         return {**record, "status": "skipped"}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     base = {"scenario_id": scenario.scenario_id, "factors": scenario.factors,
             "overrides": scenario.overrides, "config_hash": cfg_hash}
     try:
@@ -264,7 +264,9 @@ def run_scenario(out_dir: str, cache_dir: str, scenario: Scenario, config: Any,
                       "stages": {s.name: {"hash": s.hash, "status": s.status,
                                           "seconds": round(s.seconds, 6)}
                                  for s in report.stages},
-                      "seconds": time.perf_counter() - t0}
+                      "seconds": time.perf_counter() - t0,
+                      # the worker process's CPU time (all its threads: BLAS and dask's own)
+                      "cpu_seconds": time.process_time() - c0}
             (tmp / _RECORD).write_text(json.dumps(record, indent=2, sort_keys=True,
                                                   default=str) + "\n")
         return record

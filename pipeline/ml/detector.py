@@ -264,7 +264,7 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run_train(args: argparse.Namespace, stderr=None) -> int:
-    """``snc train``: exit 0 on success, 2 on bad input."""
+    """``snc train``: exit 0 on success, 2 on bad input; rewrites ``<run>/report.html``."""
     stderr = stderr or sys.stderr
     try:
         if args.top < 1:
@@ -284,5 +284,8 @@ def run_train(args: argparse.Namespace, stderr=None) -> int:
         print(f"{r.name}: balanced accuracy {r.balanced_accuracy:.3f} (chance "
               f"{r.chance_balanced_accuracy:.3f}) on {r.n_test_scenarios} held-out scenarios",
               file=stderr)
-    print(f"wrote {paths['metrics']} and {paths['figure']}", file=stderr)
+    from pipeline.report.html import write_report
+
+    report = write_report(args.run_dir)  # the run's page now shows the detection too
+    print(f"wrote {paths['metrics']}, {paths['figure']} and {report}", file=stderr)
     return 0

@@ -70,6 +70,8 @@ class SensorWindows:
     window_samples, hop_samples : int
     labels : ndarray (n_windows,)      label of every window
     groups : ndarray (n_windows,)      scenario id of every window
+    split_units : ndarray (n_windows,) what a split keeps together: the sweep scenario id
+                                       (labels column ``sweep_scenario_id``) or the scenario
     starts : ndarray (n_windows,)      first sample of every window in its scenario
     classes : ndarray                  sorted distinct labels
     codes : ndarray (n_windows,)       index of each label in ``classes``
@@ -175,6 +177,14 @@ class SensorWindows:
         values[best["w"].to_numpy()] = best["value"].to_numpy()
         self.labels = values.astype(float) if numeric else values.astype(str)
         self.classes, self.codes = np.unique(self.labels, return_inverse=True)
+        self._default_label = default
+        # split unit of each record: its sweep scenario when the labels name one (the
+        # healthy and faulted passages of one sweep scenario share its vehicle passage
+        # and must sit on the same side of a split), else the record itself
+        owner = {} if "sweep_scenario_id" not in table.columns else dict(zip(
+            table["scenario_id"].astype(str), table["sweep_scenario_id"].astype(str)))
+        unit = np.array([owner.get(str(s), str(s)) for s in self._scenarios], dtype=object)
+        self.split_units = unit[self._scenario_of]
 
     # -- reading -----------------------------------------------------------------
     def __len__(self) -> int:
@@ -239,20 +249,29 @@ class SensorWindows:
     def group_split(self, test_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
         """Train and test window indices, split by scenario (a passage is on one side).
 
-        Scenarios are stratified by their most frequent window label: within each label
-        a seeded shuffle puts ``round(test_fraction * n)`` scenarios in the test set
-        (at least one when the label has two or more scenarios, never all of them).
+        The split unit is the scenario, or the sweep scenario when the labels have a
+        ``sweep_scenario_id`` column (:attr:`split_units`: its healthy and faulted
+        passages go to the same side). Units are stratified by their most frequent
+        window label other than the healthy one (the healthy label if it is all they
+        have): within each label a seeded shuffle puts ``round(test_fraction * n)`` units
+        in the test set (at least one when the label has two or more, never all).
         """
         if not isinstance(test_fraction, (int, float)) or not 0 < test_fraction < 1:
             raise ValueError(f"test_fraction must be in (0, 1), got {test_fraction!r}")
         rng = np.random.default_rng(seed)
-        frame = pd.DataFrame({"s": self._scenario_of, "y": self.labels})
-        major = frame.groupby("s")["y"].agg(lambda v: v.value_counts().index[0])
-        test_scn = []
+        frame = pd.DataFrame({"u": self.split_units, "y": self.labels})
+        default = self._default_label
+
+        def stratum(v: pd.Series):
+            faulty = v[v != default]
+            return (faulty if faulty.size else v).value_counts().index[0]
+
+        major = frame.groupby("u", sort=True)["y"].agg(stratum)
+        test_units = []
         for _, members in major.groupby(major, sort=True):
             ids = rng.permutation(members.index.to_numpy())
             n_test = min(max(int(round(test_fraction * ids.size)), 1 if ids.size > 1 else 0),
                          ids.size - 1)
-            test_scn.extend(ids[:n_test])
-        is_test = np.isin(self._scenario_of, np.asarray(test_scn, dtype=np.int64))
+            test_units.extend(ids[:n_test])
+        is_test = np.isin(self.split_units, np.asarray(test_units, dtype=object))
         return np.flatnonzero(~is_test), np.flatnonzero(is_test)

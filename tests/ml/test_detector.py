@@ -74,6 +74,8 @@ def test_detector_beats_chance_on_held_out_scenarios():
     assert ranked["sensors"] == ["sg02", "sg03"]
     assert ranked["balanced_accuracy"] > ranked["chance_balanced_accuracy"]
     assert (out / "figures" / "detection_confusion.png").stat().st_size > 10_000
+    page = (out / "report.html").read_text()  # `snc train` rewrote the run's report
+    assert "Fault detection (baseline)" in page and f"{full['balanced_accuracy']:.3g}"[:4] in page
 
 
 def test_train_command_bad_input(tmp_path, capsys):

@@ -130,3 +130,37 @@ def test_dataloader_style_loop():
         np.testing.assert_array_equal(yb, w.labels[idx])
         seen += len(idx)
     assert seen == 128 and len(w) == 200 * 7
+
+
+def test_group_split_keeps_a_sweep_scenarios_passages_together(tmp_path):
+    """Labels with ``sweep_scenario_id`` (a sweep's consolidated labels): the healthy and
+    faulted passages of one sweep scenario land on the same side, and units are
+    stratified by their fault (not by the healthy passage every unit has).
+
+    Reference: the split contract; 12 sweep scenarios x (healthy + one of 3 faults),
+    test fraction 0.25 -> 1 unit per fault kind in the test set (round(0.25 x 4) = 1).
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from pipeline.ml import SensorWindows
+
+    rows = []
+    for i in range(12):
+        sid, kind = f"s{i:02d}", ("pad", "void", "crack")[i % 3]
+        for run_id, label in (("healthy", "healthy"), (f"{kind}-x", kind)):
+            pid = f"{sid}.{run_id}"
+            part = tmp_path / "sensors" / "signals" / f"scenario={pid}" / "part-0.parquet"
+            part.parent.mkdir(parents=True)
+            t = np.arange(400) / 1000.0
+            pq.write_table(pa.table({"time_s": t, "sg0": np.sin(t).astype(np.float32)}), part)
+            rows.append({"scenario_id": pid, "fault_kind": label, "severity": 0.5,
+                         "onset_s": 0.0, "end_s": np.inf, "sweep_scenario_id": sid})
+    pq.write_table(pa.Table.from_pylist(rows), tmp_path / "sensors" / "labels.parquet")
+    w = SensorWindows(tmp_path, 0.1, 0.1)
+    train, test = w.group_split(0.25, seed=3)
+    assert not set(w.split_units[train]) & set(w.split_units[test])
+    test_units = sorted(set(w.split_units[test]))
+    assert len(test_units) == 3
+    assert sorted({lab for lab in w.labels[test] if lab != "healthy"}) == ["crack", "pad", "void"]
+    assert "healthy" in set(w.labels[test]) and "healthy" in set(w.labels[train])

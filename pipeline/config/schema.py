@@ -210,6 +210,11 @@ class VehicleConfig:
                         doc="vehicle parameter set (Manchester Benchmarks passenger vehicle)")
     wheel_profile: str = field("S1002", choices=("S1002",), doc="wheel profile (EN 13715)")
     flange_back_m: float = field(1.360, unit="m", gt=1.0, lt=2.0, doc="flange-back distance")
+    axle_load_N: float | None = field(None, unit="N", ge=40e3, le=300e3,
+                                      doc="static axle load (vehicle weight / 4): the carbody "
+                                          "mass and inertias are scaled to give it (payload "
+                                          "spread like the body); none = the preset's "
+                                          "(109.1 kN for the Manchester vehicle)")
 
 
 @dataclass(frozen=True)

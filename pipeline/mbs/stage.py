@@ -39,11 +39,31 @@ class MBSResult:
 
 
 def vehicle_data(config):
-    """The vehicle of ``config.vehicle`` as typed data (pipeline.vehicle)."""
+    """The vehicle of ``config.vehicle`` as typed data (pipeline.vehicle).
+
+    With ``vehicle.axle_load_N`` set, the carbody's mass is the one that makes the
+    vehicle's weight four times that axle load (g = 9.81 m/s^2, the MBS model's), and its moments of
+    inertia scale with its mass (the payload spread like the body); bogies, wheelsets
+    and suspensions stay the preset's.
+    """
+    import dataclasses
+
     from pipeline.vehicle import manchester_passenger
 
     presets = {"manchester_passenger": manchester_passenger}
-    return presets[config.vehicle.preset]()
+    vehicle = presets[config.vehicle.preset]()
+    load = config.vehicle.axle_load_N
+    if load is None:
+        return vehicle
+    body = vehicle.carbody
+    mass = 4.0 * load / 9.81 - (vehicle.total_mass_kg - body.mass_kg)
+    if not mass > 0:
+        raise ValueError(f"vehicle.axle_load_N: {load:g} N is less than the bogies and wheelsets "
+                         f"alone put on an axle")
+    scale = mass / body.mass_kg
+    carbody = dataclasses.replace(body, mass_kg=mass,
+                                  inertia_kgm2=tuple(scale * i for i in body.inertia_kgm2))
+    return dataclasses.replace(vehicle, carbody=carbody)
 
 
 def _zone(layout, route: str, s_m: np.ndarray) -> np.ndarray:

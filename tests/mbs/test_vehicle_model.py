@@ -215,3 +215,26 @@ def test_simple_contact_rejects_bad_input():
         LinearWheelRail(k_vertical_N_per_m=0.0)
     with pytest.raises(ValueError, match="^conicity:"):
         klingel_wavelength_m(0.46, 0.75, 0.0)
+
+
+@pytest.mark.parametrize("axle_load_N", [80e3, 150e3])
+def test_configured_axle_load_reaches_the_wheels(axle_load_N):
+    """``vehicle.axle_load_N``: the exudyn vehicle of the stage's vehicle_data in static
+    equilibrium. Reference: vertical equilibrium, every wheelset's two wheel loads sum to
+    the configured axle load within 0.5 % (fore-aft symmetric vehicle); bogies and
+    wheelsets are the preset's, the carbody inertias scale with its mass (exact)."""
+    from pipeline.config import load_config
+    from pipeline.mbs.stage import vehicle_data
+
+    cfg = load_config()
+    cfg = dataclasses.replace(cfg, vehicle=dataclasses.replace(cfg.vehicle, axle_load_N=axle_load_N))
+    v, base = vehicle_data(cfg), manchester_passenger()
+    assert v.total_mass_kg * G_MPS2 / 4 == pytest.approx(axle_load_N, rel=1e-12)
+    assert v.bogie == base.bogie and v.wheelset == base.wheelset and v.primary == base.primary
+    scale = v.carbody.mass_kg / base.carbody.mass_kg
+    assert np.allclose(v.carbody.inertia_kgm2, np.multiply(base.carbody.inertia_kgm2, scale), rtol=1e-12)
+    law = LinearWheelRail()
+    model = build_vehicle_model(v, law)
+    model.solve_static()
+    Q = law.wheel_forces(model.wheelset_state())["Q_N"]
+    assert np.allclose(Q.sum(axis=1), axle_load_N, rtol=5e-3), Q.sum(axis=1)

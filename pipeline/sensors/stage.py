@@ -158,7 +158,7 @@ def sensors_stage(inputs):
               "sensors/features.parquet": features}
     shown = {s.scenario_id: res["groups"][s.scenario_id] for s in scenarios[:4]}
     figures = {"figures/sensor_candidates.png": plot_candidates(candidates, sleeper_x),
-               "figures/sensor_signals.png": plot_example_signals(shown, examples)}
+               "figures/sensor_signals.png": plot_example_signals(shown, examples)} if section.write_figures else {}
     value = {"candidates": candidates, "labels": labels, "features": features,
              "noise_std": noise_std(candidates, sensor_specs(section), section.accelerometer_kind),
              "centre_x_m": centre, "response_model": response_model}

@@ -231,6 +231,11 @@ def test_stage_function_beam_fallback_streams_into_output_dir(tmp_path):
     assert len(parts) == 3 and len(list((tmp_path / "logs").glob("*.mcap"))) == 3
     assert set(res.figures) == {"figures/sensor_candidates.png", "figures/sensor_signals.png"}
     assert res.metrics["n_scenarios"] == 3 and res.metrics["response_model"] == "beam_track"
+    # sensors.write_figures = false (sweeps): the same data, no figures
+    quiet = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, write_figures=False))
+    res2 = sensors_stage(StageInputs(config=quiet, upstream={}, seed=3, output_dir=tmp_path / "quiet"))
+    assert res2.figures == {} and set(res2.tables) == set(res.tables)
+    assert res2.tables["sensors/features.parquet"].equals(res.tables["sensors/features.parquet"])
 
 
 def test_noise_seed_fixes_the_noise_across_stage_seeds(tmp_path):

@@ -309,8 +309,8 @@ class WoodburySolver:
         Eigenvalues of dA below rtol * max|eig| are dropped (its null space).
     """
 
-    #: right-hand sides per healthy solve (SuperLU's multi-column solve slows down
-    #: with very wide blocks; scripts/bench_sensors.py)
+    #: right-hand sides per healthy solve for a factor without ``solve_columns``
+    #: (SuperLU's multi-column solve slows down with very wide blocks)
     CHUNK = 64
 
     def __init__(self, factor, local_dofs, dA, rtol: float = 1e-10):
@@ -323,12 +323,18 @@ class WoodburySolver:
         self._U = V[:, keep]                       # (m, r) in the change's local DOFs
         lam = lam[keep]
         self._lam = lam
-        self.Z = np.zeros((n, self.rank))          # A^-1 U, (n, r), in column chunks
-        for s0 in range(0, self.rank, self.CHUNK):
-            j = slice(s0, min(s0 + self.CHUNK, self.rank))
-            E = np.zeros((n, j.stop - j.start), order="F")
-            E[self._dofs] = self._U[:, j]
-            self.Z[:, j] = factor.solve(E)
+        if hasattr(factor, "solve_columns") and self.rank > 1:
+            # one blocked substitution for all r columns (Factor.solve_columns)
+            E = np.zeros((n, self.rank), order="F")
+            E[self._dofs] = self._U
+            self.Z = factor.solve_columns(E)       # A^-1 U, (n, r)
+        else:
+            self.Z = np.zeros((n, self.rank))      # A^-1 U, (n, r), in column chunks
+            for s0 in range(0, self.rank, self.CHUNK):
+                j = slice(s0, min(s0 + self.CHUNK, self.rank))
+                E = np.zeros((n, j.stop - j.start), order="F")
+                E[self._dofs] = self._U[:, j]
+                self.Z[:, j] = factor.solve(E)
         cap = np.diag(1.0 / lam) + self._U.T @ self.Z[self._dofs]
         self._cap = sla.lu_factor(cap) if self.rank else None
         self.shape = (n, n)

@@ -303,6 +303,18 @@ class LinearStructure:
         return self._columns[key]
 
     def _solve_columns(self, d: np.ndarray, chunk: int = 64) -> np.ndarray:
+        static = self.static
+        if isinstance(static, StaticSolver) and len(d) > 1:
+            # all columns in one blocked substitution (Factor.solve_columns: BLAS-3 per
+            # supernode, ~5x SuperLU's column-by-column solve for ~100+ columns)
+            loc = np.full(self.n_dof, -1)
+            loc[static.free] = np.arange(len(static.free))
+            j = np.flatnonzero(loc[d] >= 0)         # a unit force on a fixed DOF moves nothing
+            E = np.zeros((len(static.free), len(d)), order="F")
+            E[loc[d[j]], j] = 1.0
+            G = np.zeros((self.n_dof, len(d)))
+            G[static.free] = static.factor.solve_columns(E)
+            return G
         G = np.empty((self.n_dof, len(d)))
         for s0 in range(0, len(d), chunk):
             j = np.arange(s0, min(s0 + chunk, len(d)))

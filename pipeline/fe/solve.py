@@ -85,6 +85,163 @@ class Factor:
         return spla.LinearOperator(self.shape, matvec=self.solve, matmat=self.solve,
                                    dtype=self.dtype)
 
+    def solve_columns(self, b: np.ndarray) -> np.ndarray:
+        """Solve A X = B for many right-hand sides B (n, k) at once; same result as
+        :meth:`solve` to round-off (about 1e-14 relative, tests/fe/test_solve.py).
+
+        SuperLU substitutes one right-hand side at a time (about 26 ms per column on
+        the default 42 594-DOF track model, whatever the block width); this runs the
+        same L and U factors supernode by supernode on the whole block with BLAS-3
+        products (:class:`SupernodalSubstitution`; 4-6 ms per column for 80-450
+        columns). Complex factors and a single column use :meth:`solve`."""
+        b = np.asarray(b)
+        if b.ndim != 2 or b.shape[1] < 2 or np.iscomplexobj(b) or self.dtype.kind == "c":
+            return self.solve(b)
+        if b.shape[0] != self.shape[0]:
+            raise ValueError(f"b has {b.shape[0]} rows, matrix has {self.shape[0]}")
+        if getattr(self, "_blocked", None) is None:
+            self._blocked = SupernodalSubstitution(self._lu)
+        if self.perm is None:
+            return self._blocked.solve(b)
+        x = np.empty(b.shape)
+        x[self.perm] = self._blocked.solve(b[self.perm])
+        return x
+
+
+class SupernodalSubstitution:
+    """Forward and back substitution with a SuperLU factorisation Pr A Pc = L U, many
+    right-hand sides at once, supernode by supernode.
+
+    A supernode is a run of consecutive columns of L with the same row pattern below
+    the diagonal block (found from ``lu.L``'s pattern: column j + 1 has column j's rows
+    but j). Per supernode the diagonal blocks of L and U are inverted once (LAPACK
+    trtri) and the off-diagonal parts stored dense, so that a substitution is two small
+    dense products per supernode on the whole block of right-hand sides instead of
+    SuperLU's scalar loop over U's entries for each column. Supernodes that hold only
+    zeros in the forward pass (right-hand sides local to a few DOFs, as unit loads and
+    Woodbury vectors are) are skipped; that changes nothing (their products are zeros).
+
+    Parameters
+    ----------
+    lu : scipy.sparse.linalg.SuperLU (real)
+    """
+
+    def __init__(self, lu):
+        from scipy.linalg.lapack import dtrtri
+
+        L = sp.csc_matrix(lu.L)
+        U = sp.csr_matrix(lu.U)
+        for A in (L, U):
+            if not A.has_sorted_indices:
+                A.sort_indices()
+        n = L.shape[0]
+        ip, ix = L.indptr.astype(np.int64), L.indices.astype(np.int64)
+        up, ux = U.indptr.astype(np.int64), U.indices.astype(np.int64)
+        cnt, ucnt = np.diff(ip), np.diff(up)
+        if np.any(cnt < 1) or not np.array_equal(ix[ip[:-1]], np.arange(n)):
+            raise ValueError("L must hold its unit diagonal as each column's first entry")
+        lcol = np.repeat(np.arange(n), cnt)
+        urow = np.repeat(np.arange(n), ucnt)
+        ar = np.arange(max(ix.size, ux.size))
+        # supernode link c - 1 -> c: column c's rows are column c - 1's without c - 1,
+        # i.e. entry k of column c equals entry k - (cnt[c - 1] - 1) of column c - 1
+        shift = np.r_[0, cnt[:-1] - 1]
+        differs = np.logical_or.reduceat(ix != ix[ar[:ix.size] - np.repeat(shift, cnt)], ip[:-1])
+        link = np.r_[False, (cnt[1:] == cnt[:-1] - 1) & ~differs[1:]]
+        starts = np.flatnonzero(~link)
+        n_s = starts.size
+        ns = np.diff(np.r_[starts, n])
+        sid = np.repeat(np.arange(n_s), ns)                  # supernode of each row / column
+        f_of = starts[sid]                                   # first column of each one's supernode
+        # supernode patterns: L's first column, plus columns of U's rows that L lacks (a
+        # handful: converting the two factors drops numerical zeros independently). A U
+        # row i of supernode s normally holds the pattern's suffix from i: entry k of it
+        # sits at (i - f_s) + (k - up[i]) in the pattern
+        fl = cnt[starts]
+        pstart = np.r_[0, np.cumsum(fl)]
+        prow = ix[np.repeat(ip[starts], fl) + (np.arange(pstart[-1]) - np.repeat(pstart[:-1], fl))]
+        ubase = pstart[sid] + (np.arange(n) - f_of) - up[:-1]   # per U row
+        at = np.repeat(ubase, ucnt) + ar[:ux.size]
+        ok = (at < np.repeat(pstart[sid + 1], ucnt)) & (prow[np.minimum(at, prow.size - 1)] == ux)
+        odd = np.flatnonzero(~ok)                             # U entries off the naive place
+        redo = np.zeros(n_s, bool)
+        if odd.size:
+            key = np.repeat(np.arange(n_s, dtype=np.int64), fl) * n + prow
+            ukey = sid[urow[odd]].astype(np.int64) * n + ux[odd]
+            redo[sid[urow[odd]]] = True
+            ukey = np.unique(ukey)
+            at = np.searchsorted(key, ukey)
+            new = key[np.minimum(at, key.size - 1)] != ukey   # (some are there, off the suffix)
+            key = np.insert(key, at[new], ukey[new])
+            pstart = np.searchsorted(key, np.arange(n_s + 1, dtype=np.int64) * n)
+            prow = key - np.repeat(np.arange(n_s, dtype=np.int64), np.diff(pstart)) * n
+        npat = np.diff(pstart)
+        # dense blocks, one flat array each: L (npat, ns) and U (ns, npat), row-major
+        offb = np.r_[0, np.cumsum(npat * ns)]
+        col = np.arange(n) - f_of                             # column within its supernode
+        lbase = offb[sid] + col * ns[sid] + col - ip[:-1] * ns[sid]
+        lidx = np.repeat(lbase, cnt) + ar[:ix.size] * np.repeat(ns[sid], cnt)
+        ubase = offb[sid] + col * npat[sid] + col - up[:-1]
+        uidx = np.repeat(ubase, ucnt) + ar[:ux.size]
+        if redo.any():
+            # supernodes whose pattern grew, and U entries off the suffix: by lookup
+            key = np.repeat(np.arange(n_s, dtype=np.int64), npat) * n + prow
+            for line, idx, dest, is_l in ((lcol, ix, lidx, True), (urow, ux, uidx, False)):
+                e = np.flatnonzero(redo[sid[line]]) if is_l else np.union1d(np.flatnonzero(redo[sid[line]]), odd)
+                s_e = sid[line[e]]
+                pos = np.searchsorted(key, s_e.astype(np.int64) * n + idx[e]) - pstart[s_e]
+                c_e = line[e] - starts[s_e]
+                dest[e] = offb[s_e] + (pos * ns[s_e] + c_e if is_l else c_e * npat[s_e] + pos)
+        elif odd.size:
+            raise ValueError("a U entry outside its supernode's pattern")
+        Lf = np.zeros(offb[-1])
+        Lf[lidx] = L.data
+        Uf = np.zeros(offb[-1])
+        Uf[uidx] = U.data
+        blocks = []
+        for k in range(n_s):
+            f, m, q = int(starts[k]), int(ns[k]), int(npat[k])
+            Lb = Lf[offb[k]:offb[k + 1]].reshape(q, m)
+            Ub = Uf[offb[k]:offb[k + 1]].reshape(m, q)
+            below = prow[pstart[k] + m:pstart[k + 1]]
+            if m > 1:
+                # the other triangle of each diagonal block is zero as filled, so trtri's
+                # output (the input outside the referenced triangle) is the inverse
+                Li, i1 = dtrtri(Lb[:m], lower=1, unitdiag=1)
+                Ui, i2 = dtrtri(Ub[:, :m], lower=0)
+                if i1 or i2:
+                    raise ValueError("singular diagonal block in the factorisation")
+            else:
+                Li, Ui = None, float(Ub[0, 0])
+            blocks.append((f, f + m, Li, Lb[m:], below, Ui, Ub[:, m:]))
+        self.n = n
+        self.blocks = blocks
+        self.perm_r, self.perm_c = np.asarray(lu.perm_r), np.asarray(lu.perm_c)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """X (n, k) with A X = b for b (n, k)."""
+        b = np.asarray(b, dtype=float)
+        Y = np.empty(b.shape)
+        Y[self.perm_r] = b
+        live = np.zeros(self.n + 1, bool)                 # rows that may be nonzero
+        live[:-1] = np.any(Y != 0, axis=1)
+        for f, l, Li, Lb, below, _, _ in self.blocks:     # L Y = Pr b
+            if not live[f:l].any():
+                continue
+            if Li is not None:
+                Y[f:l] = Li @ Y[f:l]
+            if below.size:
+                Y[below] -= Lb @ Y[f:l]
+                live[below] = True
+        for f, l, _, _, below, Ui, Ub in reversed(self.blocks):   # U X' = Y
+            if below.size:
+                Y[f:l] -= Ub @ Y[below]
+            if isinstance(Ui, float):
+                Y[f] /= Ui
+            else:
+                Y[f:l] = Ui @ Y[f:l]
+        return Y[self.perm_c]
+
 
 def factorize(A, ordering: str = "mmd") -> Factor:
     """Factorise a sparse matrix once for repeated solves; see :class:`Factor`."""

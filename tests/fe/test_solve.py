@@ -328,3 +328,75 @@ def test_foh_closed_form_matches_matrix_exponential():
             # (sin of whole cycles) are compared against 1e-14 of the mode's largest entry
             scale = np.max(np.abs(r), axis=tuple(range(1, r.ndim)), keepdims=True)
             np.testing.assert_array_less(np.abs(g - r), 1e-10 * np.abs(r) + 1e-14 * scale)
+
+
+# ---------------------------------------------------------------- blocked substitution
+def _two_material_block():
+    """A 3-D solid of steel on a soft layer (a rail-on-pad-like stiffness contrast),
+    clamped at its base: an SPD K whose LU has supernodes of many sizes."""
+    m = fe.box_mesh((0.4, 0.1, 0.1), (8, 3, 4))
+    c = m.nodes_m[m.elements].mean(axis=1)
+    m = fe.HexMesh(m.nodes_m, m.elements, (c[:, 2] < 0.03).astype(np.int64), m.node_sets)
+    K, _, _ = fe.assemble(m, [STEEL, fe.Material(2e8, 0.3, 1000.0)])
+    return K, fe.dofs(m.node_sets["z_min"])
+
+
+@pytest.mark.parametrize("ordering", ["mmd", "rcm"])
+def test_solve_columns_equals_superlu_solve(ordering):
+    """Factor.solve_columns (blocked supernodal substitution on SuperLU's L and U)
+    against Factor.solve (SuperLU's own substitution) on the same factorisation, for a
+    dense random block and for unit vectors (static columns, Woodbury vectors).
+    Reference: Factor.solve; tolerance 1e-12 relative to each column's largest entry
+    (measured ~1e-15 here, ~1e-14 on the 42 594-DOF default model)."""
+    K, fixed = _two_material_block()
+    free = fe.free_dofs(K.shape[0], fixed)
+    Kf = K.tocsr()[free][:, free]
+    f = fe.factorize(Kf, ordering)
+    rng = np.random.default_rng(3)
+    n = Kf.shape[0]
+    E = np.zeros((n, 40))
+    E[rng.choice(n, 40, replace=False), np.arange(40)] = 1.0
+    for B in (rng.standard_normal((n, 13)), E):
+        X, X0 = f.solve_columns(B), f.solve(B)
+        err = np.abs(X - X0).max(axis=0) / np.abs(X0).max(axis=0)
+        assert err.max() < 1e-12
+    assert np.abs(Kf @ X - E).max() < 1e-9        # and it solves K X = E
+    # a single column and complex factors take solve() unchanged
+    np.testing.assert_array_equal(f.solve_columns(E[:, :1]), f.solve(E[:, :1]))
+
+
+def test_supernodal_substitution_with_uneven_factor_patterns():
+    """The conversion of SuperLU's factors drops numerical zeros of L and U
+    independently, so U^T's pattern can differ from L's by a few entries (7 of 7.1
+    million on the default model). Here: the factors of a real matrix with entries
+    deleted from L (so U has entries outside L's pattern) and from U (so U rows lack
+    entries of the pattern). Reference: dense triangular solves with the same
+    modified L and U (scipy.linalg.solve_triangular); tolerance 1e-12 relative."""
+    from types import SimpleNamespace
+    from pipeline.fe.solve import SupernodalSubstitution
+
+    K, fixed = _two_material_block()
+    free = fe.free_dofs(K.shape[0], fixed)
+    lu = fe.factorize(K.tocsr()[free][:, free])._lu
+    L, U = sp.csc_matrix(lu.L).tolil(), sp.csc_matrix(lu.U).tolil()
+    rng = np.random.default_rng(5)
+    n = L.shape[0]
+    Lc, Uc = sp.coo_matrix(L), sp.coo_matrix(U)
+    offl = np.flatnonzero(Lc.row > Lc.col)
+    offu = np.flatnonzero(Uc.row < Uc.col)
+    for k in rng.choice(offl, 25, replace=False):
+        L[Lc.row[k], Lc.col[k]] = 0.0
+    for k in rng.choice(offu, 25, replace=False):
+        U[Uc.row[k], Uc.col[k]] = 0.0
+    L, U = sp.csc_matrix(L), sp.csc_matrix(U)
+    L.eliminate_zeros()
+    U.eliminate_zeros()
+    fake = SimpleNamespace(L=L, U=U, perm_r=lu.perm_r, perm_c=lu.perm_c)
+    B = rng.standard_normal((n, 7))
+    X = SupernodalSubstitution(fake).solve(B)
+    Y = np.empty_like(B)
+    Y[lu.perm_r] = B
+    Y = sla.solve_triangular(L.toarray(), Y, lower=True, unit_diagonal=True)
+    Y = sla.solve_triangular(U.toarray(), Y, lower=False)
+    ref = Y[lu.perm_c]
+    assert np.abs(X - ref).max() < 1e-12 * np.abs(ref).max()

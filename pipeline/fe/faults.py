@@ -45,7 +45,7 @@ from pipeline.fe.assembly import _material_arrays, element_dofs
 from pipeline.fe.passage import LinearStructure, _node_set, rail_part, rail_seat_nodes
 from pipeline.fe.solve import ModalBasis, modal
 
-__all__ = ["StiffnessChange", "UpdatedStructure", "crack_fault", "pad_fault",
+__all__ = ["StiffnessChange", "UpdatedStructure", "RitzSolution", "ritz_solution", "crack_fault", "pad_fault",
            "voided_sleeper_fault", "loose_fastening_fault", "apply_change", "reanalysis",
            "full_reanalysis", "WoodburySolver", "FAULT_KINDS"]
 
@@ -383,6 +383,7 @@ class UpdatedStructure(LinearStructure):
         self._loc = loc[change.dofs[mask]]
         self._mask = mask
         self._static_wb = None
+        self._ritz = None
 
     def _block(self, A):
         return A[np.ix_(self._mask, self._mask)]
@@ -413,14 +414,170 @@ class UpdatedStructure(LinearStructure):
             self._newmark[key] = WoodburySolver(self.healthy.newmark_solver(dt_s, beta, gamma), self._loc, dA)
         return self._newmark[key]
 
+    # -- modal: Rayleigh-Ritz, kept in reduced form ---------------------------------
+    # The passage needs the Ritz modes only at a few hundred DOFs (contact, observed),
+    # their frequencies and damping ratios: all follow from the reduced solution
+    # (coefficients Q of V = [Phi_h, Z]) without forming the n_dof x n_modes modes,
+    # which took most of a scenario's re-analysis (~4 s on the default model).
+    def ritz(self) -> "RitzSolution":
+        """The Rayleigh-Ritz solution (:func:`ritz_solution`), computed once."""
+        if self._ritz is None:
+            self._ritz = ritz_solution(self, self.healthy, self.static.solver)
+        return self._ritz
+
     @property
     def basis(self) -> ModalBasis:
+        """The Ritz modes on every DOF as a ModalBasis (formed on first use; the passage
+        reads :meth:`modal_rows` instead)."""
         if self._basis is None:
-            self._basis = _ritz_basis(self, self.healthy.basis, self.static.solver)
+            self._basis = self.ritz().basis()
         return self._basis
 
+    def modal_omega(self) -> np.ndarray:
+        return self.ritz().omega_rad_per_s
 
-def _ritz_basis(st: LinearStructure, healthy: ModalBasis, wb: WoodburySolver) -> ModalBasis:
+    def modal_rows(self, dofs) -> np.ndarray:
+        return self.ritz().rows(dofs)
+
+    def modal_projection(self, A) -> np.ndarray:
+        # (A Phi_h) Q1 + (A Z) Q2: the coefficients after the (few) observation rows,
+        # not after the (many) observed DOFs
+        R = self.ritz()
+        P = self.healthy.modal_projection(A)
+        if R.Q1 is None:
+            return P
+        A = sp.csr_matrix(A)
+        Af = A if len(self.free) == self.n_dof else A[:, self.free]
+        return P @ R.Q1 + np.asarray(Af @ R.Z) @ R.Q2
+
+    @property
+    def zeta(self) -> np.ndarray:
+        """Modal damping ratios phi^T C phi / (2 omega) of the Ritz modes, from the
+        reduced damping matrix V^T C V (C = C_h + dC; V^T C_h V from the healthy
+        structure's Phi^T C_h Phi and the fault vectors' products)."""
+        if self._zeta is None:
+            self._zeta = self.ritz().damping_ratios(self.healthy, self._loc, self._block(self.change.dC_N_s_per_m))
+        return self._zeta
+
+    # -- static: Woodbury on the healthy columns, only the entries asked for ------------
+    def _woodbury_t(self, dofs):
+        """(L^-1 + U^T Z)^-1 U^T G_h[fault DOFs, dofs] (r, len(dofs)), or None for rank 0:
+        G_f = G_h - Z t on the free DOFs (:meth:`WoodburySolver.correct`)."""
+        wb = self.static.solver
+        if not wb.rank:
+            return None
+        return sla.lu_solve(wb._cap, wb._U.T @ self.healthy.static_block(dofs, self.free[wb._dofs]))
+
+    def static_block(self, dofs, rows) -> np.ndarray:
+        rows = np.asarray(rows, dtype=np.int64)
+        G = self.healthy.static_block(dofs, rows)
+        t = self._woodbury_t(dofs)
+        if t is None:
+            return G
+        loc = np.full(self.n_dof, -1)
+        loc[self.free] = np.arange(len(self.free))
+        lr = loc[rows]
+        ok = lr >= 0
+        out = np.zeros_like(G)
+        out[ok] = G[ok] - self.static.solver.Z[lr[ok]] @ t
+        return out
+
+    def static_observed(self, dofs, S) -> np.ndarray:
+        SG = self.healthy.static_observed(dofs, S)
+        t = self._woodbury_t(dofs)
+        if t is None:
+            return SG
+        S = sp.csr_matrix(S)
+        Sf = S if len(self.free) == self.n_dof else S[:, self.free]
+        return SG - np.asarray(Sf @ self.static.solver.Z) @ t
+
+
+@dataclass(frozen=True)
+class RitzSolution:
+    """Rayleigh-Ritz modes phi = Phi_h Q1 + Z Q2 on the free DOFs, in reduced form.
+
+    Attributes
+    ----------
+    eigenvalues_rad2_per_s2 : ndarray (n,)
+    Q1 : ndarray (m, n) or None
+        Coefficients of the healthy modes (None: the healthy modes themselves, rank 0).
+    Q2 : ndarray (r, n)
+        Coefficients of the fault vectors.
+    Z : ndarray (n_free, r)
+        Fault vectors K_h^-1 U, scaled to unit M-norm.
+    healthy_modes : ndarray (n_dof, m)
+    free : ndarray of int
+    fixed_dofs : ndarray of int
+    n_dof : int
+    """
+
+    eigenvalues_rad2_per_s2: np.ndarray
+    Q1: np.ndarray | None
+    Q2: np.ndarray
+    Z: np.ndarray
+    healthy_modes: np.ndarray
+    free: np.ndarray
+    fixed_dofs: np.ndarray
+    n_dof: int
+
+    @property
+    def omega_rad_per_s(self) -> np.ndarray:
+        return np.sqrt(np.maximum(self.eigenvalues_rad2_per_s2, 0.0))
+
+    def _free_modes(self):
+        # the healthy modes on the free DOFs (no copy when nothing is fixed)
+        P = self.healthy_modes
+        return P if len(self.free) == self.n_dof else P[self.free]
+
+    def rows(self, dofs) -> np.ndarray:
+        """The Ritz modes at the given DOFs (len(dofs), n), m per sqrt(kg); zero at fixed DOFs."""
+        d = np.asarray(dofs, dtype=np.int64)
+        if self.Q1 is None:
+            return self.healthy_modes[d]
+        out = self.healthy_modes[d] @ self.Q1
+        loc = np.full(self.n_dof, -1)
+        loc[self.free] = np.arange(len(self.free))
+        ld = loc[d]
+        ok = ld >= 0
+        out[ok] += self.Z[ld[ok]] @ self.Q2
+        return out
+
+    def basis(self) -> ModalBasis:
+        """The Ritz modes on every DOF (n_dof x n products)."""
+        lam = self.eigenvalues_rad2_per_s2
+        freqs = np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * np.pi)
+        if self.Q1 is None:
+            return ModalBasis(freqs, lam, self.healthy_modes, self.fixed_dofs)
+        phi = np.zeros((self.n_dof, len(lam)))
+        phi[self.free] = self._free_modes() @ self.Q1 + self.Z @ self.Q2
+        return ModalBasis(freqs, lam, phi, self.fixed_dofs)
+
+    def damping_ratios(self, healthy: LinearStructure, change_loc: np.ndarray, dC: np.ndarray) -> np.ndarray:
+        """zeta_j = phi_j^T (C_h + dC) phi_j / (2 omega_j) (0 for omega = 0), with
+        phi = V q_j: q_j^T V^T C V q_j, V^T C_h V from Phi_h^T C_h Phi_h (the healthy
+        structure's, cached), Phi_h^T C_h Z and Z^T C_h Z on the DOFs C_h touches, and
+        V^T dC V on the change's free DOFs ``change_loc`` (block ``dC``)."""
+        Ch = healthy.modal_damping_matrix()
+        if self.Q1 is None:
+            Q, B = np.eye(Ch.shape[0]), Ch.copy()
+            Vl = self.healthy_modes[self.free[change_loc]]
+        else:
+            D, CD = healthy.damping_support()
+            Zd = np.zeros((self.n_dof, self.Z.shape[1]))
+            Zd[self.free] = self.Z
+            CZ = CD @ Zd[D]                                   # (C_h Z) on D, the rest is 0
+            PCZ = healthy.damping_modes().T @ CZ
+            B = np.block([[Ch, PCZ], [PCZ.T, Zd[D].T @ CZ]])
+            Q = np.concatenate([self.Q1, self.Q2], axis=0)
+            Vl = np.concatenate([self.healthy_modes[self.free[change_loc]], self.Z[change_loc]], axis=1)
+        if change_loc.size:
+            B = B + Vl.T @ (dC @ Vl)
+        c = np.einsum("ij,ij->j", Q, B @ Q)
+        w = self.omega_rad_per_s
+        return np.where(w > 0, c / (2 * np.where(w > 0, w, 1.0)), 0.0)
+
+
+def ritz_solution(st: LinearStructure, healthy: LinearStructure, wb: WoodburySolver) -> RitzSolution:
     """Rayleigh-Ritz on V = [healthy modes Phi, healthy static responses Z = K^-1 U to
     the fault's DOF patterns U] with the faulted K = K_h + U L U^T and M.
 
@@ -431,14 +588,19 @@ def _ritz_basis(st: LinearStructure, healthy: ModalBasis, wb: WoodburySolver) ->
     full-length products. Ritz modes above the healthy basis's highest frequency are
     dropped: like the healthy truncated modes they act quasi-statically, which the
     passage's static correction (with the faulted flexibility) carries.
+
+    Returns the solution in reduced form (:class:`RitzSolution`; its ``basis()`` is the
+    full ModalBasis).
     """
+    hb = healthy.basis
     free = st.free
-    Phi = healthy.modes[free]
-    lam_h = np.asarray(healthy.eigenvalues_rad2_per_s2, dtype=float)
-    m = Phi.shape[1]
+    lam_h = np.asarray(hb.eigenvalues_rad2_per_s2, dtype=float)
+    m = hb.modes.shape[1]
     if not wb.rank:
-        return healthy
-    Mf = st.submatrices()[1]
+        return RitzSolution(lam_h, None, np.zeros((0, m)), np.zeros((len(free), 0)), hb.modes, free,
+                            st.fixed, st.n_dof)
+    Phi = hb.modes if len(free) == st.n_dof else hb.modes[free]
+    Mf = healthy.submatrices()[1]
     Z = wb.Z
     MZ = Mf @ Z
     nz = np.sqrt(np.einsum("ij,ij->j", Z, MZ))
@@ -454,14 +616,11 @@ def _ritz_basis(st: LinearStructure, healthy: ModalBasis, wb: WoodburySolver) ->
     lam_g, W = np.linalg.eigh(0.5 * (Mr + Mr.T))
     keep = lam_g > 1e-12 * lam_g.max()
     T = W[:, keep] / np.sqrt(lam_g[keep])
-    lam, Y = np.linalg.eigh(0.5 * (T.T @ Kr @ T + (T.T @ Kr @ T).T))
+    Kt = T.T @ Kr @ T
+    lam, Y = np.linalg.eigh(0.5 * (Kt + Kt.T))
     cut = lam <= lam_h.max() * (1 + 1e-9)
     Q = T @ Y[:, cut]
-    phi = np.zeros((st.n_dof, int(cut.sum())))
-    phi[free] = Phi @ Q[:m] + Z @ Q[m:]
-    lam = lam[cut]
-    freqs = np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * np.pi)
-    return ModalBasis(freqs, lam, phi, st.fixed)
+    return RitzSolution(lam[cut], Q[:m], Q[m:], Z, hb.modes, free, st.fixed, st.n_dof)
 
 
 def reanalysis(healthy: LinearStructure, change: StiffnessChange) -> UpdatedStructure:

@@ -39,6 +39,7 @@ of :mod:`pipeline.track.dynamics`, for use until / besides the exudyn passage.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -46,10 +47,10 @@ import pandas as pd
 import scipy.sparse as sp
 
 from pipeline.contact.hertz import hertz_contact, hertz_stiffness
-from pipeline.fe.solve import (Factor, ModalBasis, StaticSolver, free_dofs, modal,
-                               modal_damping_ratios, sdof_foh_coefficients)
+from pipeline.fe.solve import Factor, ModalBasis, StaticSolver, free_dofs, modal, sdof_foh_coefficients
 
 __all__ = ["WheelParams", "WheelInput", "FEPassage", "LinearStructure", "simulate_fe_passage",
+           "PassageJob", "superposed_modal_passages",
            "wheel_input_from_mbs", "unique_times", "synthetic_mbs_tables", "contact_weights",
            "rail_seat_nodes", "GRAVITY_MPS2", "RailPart", "rail_part", "rail_parts", "SWITCH_RAIL"]
 
@@ -250,6 +251,7 @@ class LinearStructure:
         self.n_modes = n_modes
         self._basis, self._static = basis, static
         self._zeta = None
+        self._damping = None
         self._newmark = {}
         self._sub = None
         self._columns: dict = {}
@@ -259,7 +261,10 @@ class LinearStructure:
         """(K_ff, M_ff, C_ff) on the free DOFs."""
         if self._sub is None:
             f = self.free
-            self._sub = tuple(A[f][:, f].tocsr() for A in (self.K, self.M, self.C))
+            if len(f) == self.n_dof:        # nothing fixed: no copies (~0.3 s on 42 594 DOFs)
+                self._sub = (self.K, self.M, self.C)
+            else:
+                self._sub = tuple(A[f][:, f].tocsr() for A in (self.K, self.M, self.C))
         return self._sub
 
     @property
@@ -285,22 +290,98 @@ class LinearStructure:
 
     @property
     def zeta(self) -> np.ndarray:
-        """Modal damping ratios phi^T C phi / (2 omega) (diagonal approximation)."""
+        """Modal damping ratios phi^T C phi / (2 omega) (diagonal approximation;
+        :func:`pipeline.fe.solve.modal_damping_ratios` on the DOFs C touches)."""
         if self._zeta is None:
-            self._zeta = modal_damping_ratios(self.basis, self.C)
+            D, CD = self.damping_support()
+            PD = self.damping_modes()
+            c = np.einsum("ij,ij->j", PD, CD @ PD)
+            w = self.modal_omega()
+            self._zeta = np.where(w > 0, c / (2 * np.where(w > 0, w, 1.0)), 0.0)
         return self._zeta
+
+    def damping_support(self):
+        """(D, C[D][:, D]): the DOFs C has entries on (pads, ballast, ends: under half of
+        the default model's) and C restricted to them (csr); C phi is zero elsewhere."""
+        if self._damping is None:
+            C = self.C
+            D = np.union1d(np.flatnonzero(np.diff(C.indptr)), C.indices).astype(np.int64)
+            self._damping = (D, C[D][:, D].tocsr(), None, None)
+        return self._damping[:2]
+
+    def damping_modes(self) -> np.ndarray:
+        """The modes on :meth:`damping_support`'s DOFs, (len(D), n_modes) (cached)."""
+        D, CD = self.damping_support()
+        if self._damping[2] is None:
+            self._damping = (D, CD, self.modal_rows(D), None)
+        return self._damping[2]
+
+    def modal_damping_matrix(self) -> np.ndarray:
+        """Phi^T C Phi (n_modes, n_modes), 1/s, from the modes on the DOFs C touches
+        (cached; a fault re-analysis needs it for its Ritz modes' damping)."""
+        self.damping_modes()
+        if self._damping[3] is None:
+            D, CD, PD, _ = self._damping
+            self._damping = (D, CD, PD, PD.T @ (CD @ PD))
+        return self._damping[3]
+
+    def modal_omega(self) -> np.ndarray:
+        """Natural circular frequencies of the modal basis, rad/s (n_modes,)."""
+        return self.basis.omega_rad_per_s
+
+    def modal_rows(self, dofs) -> np.ndarray:
+        """Mode shapes at the given DOFs, (len(dofs), n_modes), m per sqrt(kg): all a
+        modal passage needs of the modes (contact DOFs, the observed DOFs)."""
+        return self.basis.modes[np.asarray(dofs, dtype=np.int64)]
+
+    def modal_projection(self, A) -> np.ndarray:
+        """A Phi (n_obs, n_modes) for a sparse observation matrix A (n_obs, n_dof), from
+        the modes at the DOFs A reads only."""
+        A = _csr(A)
+        cols = np.unique(A.indices)
+        return np.asarray(A[:, cols] @ self.modal_rows(cols))
 
     def static_columns(self, dofs) -> np.ndarray:
         """K^-1 E_dofs (n_dof, len(dofs)): the static response to a unit force at each
         of the sorted DOFs ``dofs``, m/N; cached per DOF set (a sensors-stage scenario
-        runs the same wheel paths, so the same contact DOFs, on every structure)."""
+        runs the same wheel paths, so the same contact DOFs, on every structure). A set
+        inside a cached one is cut from it (no solve)."""
         d = np.ascontiguousarray(dofs, dtype=np.int64)
         key = d.tobytes()
         if key not in self._columns:
-            G = self._solve_columns(d)
+            hit = self._cached_superset(d)
+            G = self._solve_columns(d) if hit is None else hit[0][:, hit[1]]
             G.flags.writeable = False          # shared by every passage on these DOFs
             self._columns[key] = G
         return self._columns[key]
+
+    def _cached_superset(self, d: np.ndarray):
+        """(G, column indices of d in G) of a cached column set holding all of d, or None."""
+        for k, G in self._columns.items():
+            have = np.frombuffer(k, dtype=np.int64)
+            j = np.searchsorted(have, d)
+            if np.all(j < len(have)) and np.array_equal(have[np.minimum(j, len(have) - 1)], d):
+                return G, j
+        return None
+
+    def static_block(self, dofs, rows) -> np.ndarray:
+        """K^-1 at (rows, dofs), (len(rows), len(dofs)), m/N: rows of
+        :meth:`static_columns` without copying the whole columns."""
+        d = np.ascontiguousarray(dofs, dtype=np.int64)
+        hit = self._cached_superset(d)
+        if hit is None:
+            return self.static_columns(d)[np.asarray(rows, dtype=np.int64)]
+        G, j = hit
+        return G[np.ix_(np.asarray(rows, dtype=np.int64), j)]
+
+    def static_observed(self, dofs, S) -> np.ndarray:
+        """S K^-1 E_dofs (n_obs, len(dofs)) for an observation matrix S (n_obs, n_dof)."""
+        d = np.ascontiguousarray(dofs, dtype=np.int64)
+        hit = self._cached_superset(d)
+        if hit is None:
+            return np.asarray(S @ self.static_columns(d))
+        G, j = hit
+        return np.asarray(S @ G)[:, j]
 
     def _solve_columns(self, d: np.ndarray, chunk: int = 64) -> np.ndarray:
         static = self.static
@@ -327,7 +408,7 @@ class LinearStructure:
         with :attr:`zeta`) at step ``dt_s`` s, cached."""
         key = float(dt_s)
         if key not in self._foh:
-            self._foh[key] = sdof_foh_coefficients(self.basis.omega_rad_per_s, self.zeta, key)
+            self._foh[key] = sdof_foh_coefficients(self.modal_omega(), self.zeta, key)
         return self._foh[key]
 
     def newmark_solver(self, dt_s: float, beta: float = 0.25, gamma: float = 0.5):
@@ -663,7 +744,10 @@ class _Wheel:
 
 
 def _hertz_solve(delta0: float, c: float, C_h: float, Q_guess: float) -> float:
-    """Q >= 0 with Q = C_h max(delta0 - c Q, 0)^1.5 (c > 0): safeguarded Newton."""
+    """Q >= 0 with Q = C_h max(delta0 - c Q, 0)^1.5 (c > 0): safeguarded Newton.
+
+    Plain float arithmetic (math.sqrt: the same correctly rounded values as np.sqrt,
+    without numpy's per-call cost; one call per wheel and step)."""
     if delta0 <= 0:
         return 0.0
     lo, hi = 0.0, delta0 / c
@@ -675,7 +759,7 @@ def _hertz_solve(delta0: float, c: float, C_h: float, Q_guess: float) -> float:
             hi = Q
         else:
             lo = Q
-        df = 1 + 1.5 * C_h * c * np.sqrt(max(d, 0.0))
+        df = 1 + 1.5 * C_h * c * math.sqrt(max(d, 0.0))
         Qn = Q - f / df
         if not lo <= Qn <= hi:
             Qn = 0.5 * (lo + hi)
@@ -912,80 +996,325 @@ def _per_matrix(S: dict, f) -> dict:
 
 def _static_columns(st: LinearStructure, dofs, S):
     """K^-1 restricted: G[dofs] (n_c, n_c) and S K^-1 E_dofs (n_obs, n_c)
-    (:meth:`LinearStructure.static_columns`, cached on the structure)."""
-    G = st.static_columns(dofs)
-    return G[dofs], (None if S is None else np.asarray(S @ G))
+    (:meth:`LinearStructure.static_block` / ``static_observed``, cached on the structure)."""
+    return st.static_block(dofs, dofs), (None if S is None else st.static_observed(dofs, S))
 
 
-def _run_modal(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S, static: bool) -> dict:
-    S = _observers(S)
-    basis = st.basis
-    wn = basis.omega_rad_per_s
+def _static_load(inp: WheelInput) -> float:
+    """The static wheel load Q0 = m g - F_s at the start, N (> 0)."""
+    Q0 = inp.static_load_N
+    if not Q0 > 0:
+        raise ValueError(f"static wheel load must be > 0 (m g - F_s), got {Q0:.6g} N")
+    return Q0
+
+
+@dataclass(frozen=True)
+class _ModalPath:
+    """A contact path on a modal basis: its DOFs and their mode shapes, the per-step
+    residual flexibilities, and the per-step modal loads on demand (block by block: a
+    wheel's full (n_t, n_m) loads would be ~45 MB each on the default model)."""
+
+    cd: np.ndarray              # (n_c,) sorted contact DOFs
+    Pc: np.ndarray              # (n_c, n_m) modes at cd
+    w: np.ndarray               # (n_t, k) contact weights
+    lz: np.ndarray              # (n_t, k) rows of cd of the vertical contact DOFs
+    ly: np.ndarray | None       # (n_t, k) rows of cd of the lateral DOFs (or None)
+    Y: np.ndarray               # (n_t,) lateral force, N
+    rzz: np.ndarray             # (n_t,) residual flexibility at the contact, m/N
+    rzy: np.ndarray             # (n_t,) residual rail-surface displacement under Y, m
+
+    def __len__(self) -> int:
+        return len(self.w)
+
+    def phz(self, lo: int = 0, hi: int | None = None) -> np.ndarray:
+        """Modal participation of the vertical contact at steps lo..hi-1, (n, n_m)."""
+        return _weighted_rows(self.w[lo:hi], self.Pc, self.lz[lo:hi])
+
+    def phy(self, lo: int = 0, hi: int | None = None) -> np.ndarray:
+        """Modal load of the lateral force at steps lo..hi-1, (n, n_m), N per sqrt(kg)."""
+        if self.ly is None:
+            return np.zeros((len(self.w[lo:hi]), self.Pc.shape[1]))
+        out = _weighted_rows(self.w[lo:hi], self.Pc, self.ly[lo:hi])
+        out *= self.Y[lo:hi, None]
+        return out
+
+
+def _modal_path(st: LinearStructure, c: _Contact) -> _ModalPath:
+    wn = st.modal_omega()
     if np.any(wn <= 0):
         raise ValueError("modal passage needs a basis without rigid-body modes (constrain the model)")
-    zeta = st.zeta
-    Phi = basis.modes
     cd = c.dofs()
     _local(st, cd)
-    Gcc, SG = _static_columns(st, cd, S.get("u"))
-    Pc = Phi[cd]
-    R = Gcc - (Pc / wn ** 2) @ Pc.T                          # residual flexibility at contact DOFs
+    Pc = st.modal_rows(cd)
+    R = st.static_block(cd, cd) - (Pc / wn ** 2) @ Pc.T      # residual flexibility at contact DOFs
     lz = np.searchsorted(cd, c.zdofs)
-    phz = np.einsum("tk,tkm->tm", c.w, Phi[c.zdofs])        # (n_t, n_m) modal participation
     rzz = np.einsum("ti,tij,tj->t", c.w, R[lz[:, :, None], lz[:, None, :]], c.w)
     if c.ydofs is not None:
         ly = np.searchsorted(cd, c.ydofs)
-        phy = np.einsum("tk,tkm->tm", c.w, Phi[c.ydofs]) * c.Y[:, None]
         rzy = np.einsum("ti,tij,tj->t", c.w, R[lz[:, :, None], ly[:, None, :]], c.w) * c.Y
     else:
-        phy = np.zeros_like(phz)
-        rzy = np.zeros(len(c.r))
+        ly, rzy = None, np.zeros(len(c.r))
+    return _ModalPath(cd, Pc, np.asarray(c.w, dtype=float), lz, ly, np.asarray(c.Y, dtype=float), rzz, rzy)
+
+
+def _weighted_rows(w: np.ndarray, P: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """sum_k w[t, k] P[idx[t, k]] (n_t, n_m), one node column at a time (no (n_t, k,
+    n_m) gather)."""
+    out = w[:, :1] * P[idx[:, 0]]
+    for k in range(1, w.shape[1]):
+        out += w[:, k:k + 1] * P[idx[:, k]]
+    return out
+
+
+#: steps per block of precomputed modal loads in :func:`_modal_wheel` (memory:
+#: ~5 x block x 2 x n_modes doubles)
+_MODAL_BLOCK = 512
+
+
+def _modal_wheel(st: LinearStructure, path: _ModalPath, c: _Contact, inp: WheelInput, dt: float,
+                 static: bool, on_block) -> dict:
+    """The wheel on the modal track, one step at a time: Q, z, vz, w per step (dict of
+    arrays); the modal states x = [q, q'] per mode (each mode exact for loads linear in
+    a step, :func:`pipeline.fe.solve.sdof_foh_coefficients`) go block by block to
+    ``on_block(k0, X, Q, phz, phy)``: X (n_k, 2, n_m) the states of steps k0..k0+n_k-1,
+    Q (n_k,) their contact forces, phz, phy (n_k, n_m) their modal loads.
+
+    With p_k = -Q_k phz_k + phy_k and the FOH step x_{k+1} = A x_k + G0 p_k + G1 p_{k+1},
+    the state without the new contact force, xf_k = x_k + Q_k G1 phz_k, obeys
+
+        xf_{k+1} = A xf_k + (G0 phy_k + G1 phy_{k+1}) - Q_k (A G1 + G0) phz_k,
+
+    whose load terms are known before the step (computed for a block of steps at a
+    time), so a step is six numpy products on (2, n_m) arrays, one dot product and the
+    scalar Hertz solve: the same equations as the per-step update it replaces
+    (tests/fe/test_modal_reference.py), regrouped. Numpy calls on small arrays cost a
+    few microseconds each whatever their size, so neither running several wheels in
+    lockstep nor vectorising the Newton solve over them paid off (measured slower)."""
+    wn = st.modal_omega()
     A, G0, G1 = st.foh_coefficients(dt)
-    Q0, _ = _initial(st, c, inp)
+    n_m = len(wn)
+    n_t = len(path)
+    aq, av = np.ascontiguousarray(A[:, :, 0].T), np.ascontiguousarray(A[:, :, 1].T)   # (2, n_m)
+    g0, g1 = np.ascontiguousarray(G0.T), np.ascontiguousarray(G1.T)
+    dv = np.einsum("mij,mj->im", A, G1) + g0                  # A G1 + G0 per mode, (2, n_m)
+    Q0 = _static_load(inp)
     wp = inp.wheel
     C_h = wp.hertz_constant_N_per_m1p5()
     d_static = (Q0 / C_h) ** (2 / 3)
     wheel = _Wheel(wp.mass_kg, wp.primary_stiffness_N_per_m, wp.primary_damping_N_s_per_m, dt)
-    n_t, n_m = phz.shape
-    X = np.zeros((n_t, n_m, 2))
-    p = -Q0 * phz[0] + phy[0]
-    X[0, :, 0] = p / wn ** 2
-    Q, Z, Zv, W = (np.empty(n_t) for _ in range(4))
-    W[0] = phz[0] @ X[0, :, 0] - Q0 * rzz[0] + rzy[0]
-    z, zv, za = W[0] + c.r[0] - d_static, 0.0, 0.0
+    ph0, py0 = path.phz(0, 1)[0], path.phy(0, 1)[0]
+    x0 = (-Q0 * ph0 + py0) / wn ** 2                           # static start, q' = 0
+    W0 = ph0 @ x0 - Q0 * path.rzz[0] + path.rzy[0]
+    z, zv, za = W0 + c.r[0] - d_static, 0.0, 0.0
     f_w = _wheel_force(inp) + wp.primary_stiffness_N_per_m * z
-    Q[0], Z[0], Zv[0] = Q0, z, 0.0
-    g1q = G1[:, 0]
-    for n in range(1, n_t):
-        Xf = np.einsum("mij,mj->mi", A, X[n - 1]) + G0 * p[:, None] + G1 * phy[n][:, None]
-        w_free = phz[n] @ Xf[:, 0] + rzy[n]
-        g = phz[n] @ (g1q * phz[n]) + rzz[n]
-        if static:
-            q = Q0
-            z_new = w_free - q * g + c.r[n] - d_static
+    rl, rzyl, fl = np.asarray(c.r, dtype=float).tolist(), path.rzy.tolist(), f_w.tolist()
+    Q, Z, Zv, W = (np.empty(n_t) for _ in range(4))
+    Q[0], Z[0], Zv[0], W[0] = Q0, z, 0.0, W0
+    # the wheel's Newmark step inlined (_Wheel.predict / update, same arithmetic): a
+    # method call per step is a measurable share of a ~30 us step
+    mw, cw, c1, c2, c3 = wheel.m, wheel.c, wheel.c1, wheel.c2, wheel.c3
+    d1, d2, d3, k_eff, gam, dtw = wheel.d1, wheel.d2, wheel.d3, wheel.k_eff, wheel.gamma, wheel.dt
+    h = 1.0 / k_eff
+    q = q_old = Q0
+    T = np.empty((2, n_m))
+    xp = np.empty((2, n_m))
+    xp[0] = x0 + Q0 * g1[0] * ph0                             # xf_0
+    xp[1] = Q0 * g1[1] * ph0
+    for a in range(0, n_t, _MODAL_BLOCK):
+        b = min(a + _MODAL_BLOCK, n_t)
+        lo = max(a - 1, 0)
+        PH, PY = path.phz(lo, b), path.phy(lo, b)             # steps lo..b-1
+        s = a - lo                                            # row of step a
+        Xb = np.empty((b - a, 2, n_m))
+        # contact flexibility of each step: the modal G1 part + the residual
+        gl = (np.einsum("tm,tm->t", PH[s:] * g1[0], PH[s:]) + path.rzz[a:b]).tolist()
+        if a == 0:
+            Xb[0] = xp
+            k0 = 1
         else:
-            z_free, h = wheel.predict(z, zv, za, f_w[n])
-            q = _hertz_solve(w_free + c.r[n] - z_free, g + h, C_h, Q[n - 1])
-            z_new = z_free + h * q
-        X[n] = Xf - q * G1 * phz[n][:, None]
-        p = -q * phz[n] + phy[n]
-        z, zv, za = wheel.update(z, zv, za, z_new) if not static else (z_new, 0.0, 0.0)
-        Q[n], Z[n], Zv[n], W[n] = q, z, zv, w_free - q * g
-    out = {"Q": Q, "z": Z, "vz": Zv, "w": W, "q": X[..., 0]}
+            k0 = a
+        Fb = g0 * PY[k0 - 1 - lo:b - 1 - lo, None, :] + g1 * PY[k0 - lo:b - lo, None, :]
+        Db = dv * PH[k0 - 1 - lo:b - 1 - lo, None, :]
+        for n, xn, F, D, ph in zip(range(k0, b), Xb[k0 - a:], Fb, Db, PH[k0 - lo:]):
+            np.multiply(aq, xp[0], out=xn)
+            np.multiply(av, xp[1], out=T)
+            xn += T
+            xn += F
+            np.multiply(D, q, out=T)
+            xn -= T
+            w_free = float(ph @ xn[0]) + rzyl[n]
+            g = gl[n - a]
+            if static:
+                q = Q0
+                z, zv, za = w_free - q * g + rl[n] - d_static, 0.0, 0.0
+            else:
+                z_free = (fl[n] + mw * (c1 * z + c2 * zv + c3 * za) + cw * (d1 * z + d2 * zv + d3 * za)) / k_eff
+                # Newton from the linear extrapolation of the last two forces (converges
+                # to the same root as from the last force)
+                q, q_old = _hertz_solve(w_free + rl[n] - z_free, g + h, C_h, 2.0 * q - q_old), q
+                z_new = z_free + h * q
+                a_new = c1 * (z_new - z) - c2 * zv - c3 * za
+                zv = zv + dtw * ((1 - gam) * za + gam * a_new)
+                z, za = z_new, a_new
+            Q[n], Z[n], Zv[n], W[n] = q, z, zv, w_free - q * g
+            xp = xn
+        xp = Xb[-1].copy()
+        # the states with each step's own contact force: x_k = xf_k - Q_k G1 phz_k
+        Xb -= g1 * (Q[a:b, None] * PH[s:])[:, None, :]
+        if a == 0:
+            Xb[0, 0], Xb[0, 1] = x0, 0.0
+        on_block(a, Xb, Q[a:b], PH[s:], PY[s:])
+    return {"Q": Q, "z": Z, "vz": Zv, "w": W}
+
+
+def _modal_states(st: LinearStructure, path: _ModalPath, c: _Contact, inp: WheelInput, dt: float,
+                  static: bool) -> dict:
+    """:func:`_modal_wheel` keeping all states: Q, z, vz, w and X (n_t, 2, n_m) = [q, q']."""
+    X = np.empty((len(path), 2, len(st.modal_omega())))
+
+    def keep(k0, Xb, *_):
+        X[k0:k0 + len(Xb)] = Xb
+    out = _modal_wheel(st, path, c, inp, dt, static, keep)
+    out["X"] = X
+    return out
+
+
+def _run_modal(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S, static: bool) -> dict:
+    S = _observers(S)
+    path = _modal_path(st, c)
+    out = _modal_states(st, path, c, inp, dt, static)
+    X = out.pop("X")
+    out["q"] = X[:, 0]
     if S:
-        q, qd = X[..., 0], X[..., 1]
+        wn, zeta = st.modal_omega(), st.zeta
+        q, qd = X[:, 0], X[:, 1]
         obs = {}
-        SP = _per_matrix(S, lambda A: np.asarray(A @ Phi))
+        SP = _per_matrix(S, st.modal_projection)
         if "u" in S:                                 # with the static correction
-            obs["u"] = q @ SP["u"].T + c.forces(Q, cd) @ (SG - (SP["u"] / wn ** 2) @ Pc.T).T
+            SG = st.static_observed(path.cd, S["u"])
+            obs["u"] = q @ SP["u"].T + c.forces(out["Q"], path.cd) @ (SG - (SP["u"] / wn ** 2) @ path.Pc.T).T
         if "v" in S:
             obs["v"] = qd @ SP["v"].T
         if "a" in S:
-            P = -Q[:, None] * phz + phy
+            P = -out["Q"][:, None] * path.phz() + path.phy()
             qdd = P - 2 * zeta * wn * qd - wn ** 2 * q
             obs["a"] = qdd @ SP["a"].T
         out["observed"] = obs
     return out
+
+
+@dataclass(frozen=True)
+class PassageJob:
+    """One wheel of :func:`superposed_modal_passages`: its input (already on the step),
+    rail body, optional rail-surface geometry, and the index of its first step on the
+    common time grid."""
+
+    offset: int
+    wheel_input: WheelInput
+    rail: object = 0
+    irregularity: object = None
+
+
+def superposed_modal_passages(model, jobs, n_t: int, *, dt_s: float, observe, structure: LinearStructure,
+                              lateral: bool = True, use_lateral_position: bool = False):
+    """Several wheels' modal passages on one linear structure, their observations
+    superposed on a common time grid of ``n_t`` steps of ``dt_s`` s.
+
+    Each wheel runs its own passage (the same integrator as
+    :func:`simulate_fe_passage` with ``method="modal"``); the track is linear, so the
+    observed rows of all wheels are the observation of the summed modal states, contact
+    forces and modal loads: one product with the observation rows for the whole record
+    instead of one per wheel (what the sensors stage's provider needs; the wheels
+    interact only through the rail under the other wheel, which this neglects as the
+    provider does).
+
+    Parameters
+    ----------
+    model : TrackFEModel-like
+    jobs : sequence of PassageJob
+    n_t : int
+        Steps of the common grid; a wheel's steps beyond it are dropped.
+    dt_s : float
+        Time step, s.
+    observe : dict {"u"|"v"|"a": sparse (n_obs, n_dof)} or matrix
+        As :func:`simulate_fe_passage`.
+    structure : LinearStructure
+    lateral, use_lateral_position : bool
+        As :func:`simulate_fe_passage`.
+
+    Returns
+    -------
+    passages : list of FEPassage (``observed_*`` None), one per job
+    observed : dict {field: ndarray (n_obs, n_t)}
+        The superposed rows (displacement m / strain, velocity m/s, acceleration
+        m/s^2 per the rows' own units); zero where no wheel is on the track.
+    """
+    S = _observers(observe)
+    st = structure
+    prepared = []
+    for job in jobs:
+        inp = job.wheel_input.resample(dt_s)
+        x = np.asarray(inp.x_m)
+        nodes, weights = contact_weights(model, x, job.rail, inp.y_m if use_lateral_position else None)
+        r = np.zeros_like(x) if job.irregularity is None else np.asarray(job.irregularity(x), dtype=float)
+        Y = np.asarray(inp.lateral_force_N) if lateral else np.zeros_like(x)
+        c = _Contact(3 * nodes + 2, weights, 3 * nodes + 1 if np.any(Y != 0) else None, Y, r)
+        prepared.append((job, inp, c))
+    if not prepared:
+        return [], {k: np.zeros((A.shape[0], n_t)) for k, A in S.items()}
+    cu = np.unique(np.concatenate([c.dofs() for _, _, c in prepared]))
+    _local(st, cu)
+    # the union's static columns first (one blocked solve): every wheel's set is cut from it
+    st.static_block(cu, cu[:1])
+    wn, zeta = st.modal_omega(), st.zeta
+    n_m = len(wn)
+    need_q, need_v = "u" in S or "a" in S, "v" in S or "a" in S
+    acc_q = np.zeros((n_t, n_m)) if need_q else None
+    acc_v = np.zeros((n_t, n_m)) if need_v else None
+    acc_p = np.zeros((n_t, n_m)) if "a" in S else None
+    acc_f = np.zeros((n_t, len(cu))) if "u" in S else None
+    paths = [_modal_path(st, c) for _, _, c in prepared]
+    offs = [int(job.offset) for job, _, _ in prepared]
+    # steps of each wheel that fall on the grid
+    used = [max(0, min(len(p), n_t - i0)) for p, i0 in zip(paths, offs)]
+
+    def adder(i0, m):
+        def add(k0, Xb, Qb, PH, PY):
+            k1 = min(k0 + len(Xb), m)
+            if k1 > k0:
+                t, j = slice(i0 + k0, i0 + k1), k1 - k0
+                if need_q:
+                    acc_q[t] += Xb[:j, 0]
+                if need_v:
+                    acc_v[t] += Xb[:j, 1]
+                if acc_p is not None:
+                    acc_p[t] += -Qb[:j, None] * PH[:j] + PY[:j]
+        return add
+    results = [_modal_wheel(st, p, c, inp, dt_s, False, adder(i0, m))
+               for p, (_, inp, c), i0, m in zip(paths, prepared, offs, used)]
+    passages = []
+    for (job, inp, c), path, res, i0, m in zip(prepared, paths, results, offs, used):
+        sl = slice(i0, i0 + m)
+        if acc_f is not None:
+            acc_f[sl, np.searchsorted(cu, path.cd)] += c.forces(res["Q"], path.cd)[:m]
+        passages.append(FEPassage(time_s=inp.time_s, x_m=np.asarray(inp.x_m), contact_force_N=res["Q"],
+                                  wheel_z_m=res["z"], rail_z_m=res["w"],
+                                  reference_force_N=np.asarray(inp.contact_force_N),
+                                  reference_wheel_dz_m=np.asarray(inp.wheel_dz_m), method="modal",
+                                  substructure="calibrated", load="mbs",
+                                  loads=c.load_matrix(st.n_dof, res["Q"]), structure=st))
+    SP = _per_matrix(S, st.modal_projection)
+    obs = {}
+    if "u" in S:                                     # with the static correction
+        SG = st.static_observed(cu, S["u"])
+        H = SG - (SP["u"] / wn ** 2) @ st.modal_rows(cu).T
+        obs["u"] = SP["u"] @ acc_q.T + H @ acc_f.T
+    if "v" in S:
+        obs["v"] = SP["v"] @ acc_v.T
+    if "a" in S:
+        acc_p -= 2 * zeta * wn * acc_v + wn ** 2 * acc_q      # modal accelerations
+        obs["a"] = SP["a"] @ acc_p.T
+    return passages, obs
 
 
 # --------------------------------------------------------------------------- synthetic MBS

@@ -117,9 +117,53 @@ def _sweep(sweep: dict) -> str:
             ["dataset SHA-256", _e(sweep.get("dataset_sha256"))],
             ["shared cache entries", _e(", ".join(sweep.get("shared_entries", [])))]]
     factors = [[_e(f["name"]), _e(f["key"]),
-                _e(f["values"] if f.get("values") is not None else f"{f['min']} .. {f['max']}")]
+                _e(", ".join(map(str, f["values"])) if f.get("values") is not None
+                   else f"{f['min']} .. {f['max']}")]
                for f in design.get("factors", [])]
     return _table(["", ""], rows) + _table(["factor", "config key", "values"], factors)
+
+
+def _sweep_scenarios(run: Path) -> str:
+    """Per-scenario cost (stage by stage), passages per label and failures of a sweep."""
+    records = []
+    for path in sorted((run / "scenarios").glob("*/scenario.json")):
+        try:
+            records.append(json.loads(path.read_text()))
+        except (OSError, json.JSONDecodeError):
+            continue
+    parts = []
+    if records:
+        n = len(records)
+        wall = sorted(float(r.get("seconds", 0.0)) for r in records)
+        cpu = [float(r["cpu_seconds"]) for r in records if "cpu_seconds" in r]
+        stages: dict[str, dict] = {}
+        for r in records:
+            for name, st in r.get("stages", {}).items():
+                d = stages.setdefault(name, {"seconds": 0.0, "computed": 0, "cached": 0})
+                d["seconds"] += float(st.get("seconds", 0.0))
+                d["computed" if st.get("status") == "computed" else "cached"] += 1
+        rows = [["finished scenarios", n],
+                ["wall seconds per scenario (mean / median / max)",
+                 f"{sum(wall) / n:.2f} / {wall[n // 2]:.2f} / {wall[-1]:.2f}"]]
+        if cpu:
+            rows.append(["CPU seconds per scenario (mean)", f"{sum(cpu) / len(cpu):.2f}"])
+        parts.append(_table(["", ""], rows))
+        parts.append(_table(["stage", "computed", "cached", "mean seconds per scenario"],
+                            [[_e(k), v["computed"], v["cached"], f"{v['seconds'] / n:.3f}"]
+                             for k, v in _in_pipeline_order(stages).items()], {1, 2, 3}))
+    labels = run / "sensors" / "labels.parquet"
+    if labels.is_file():
+        import pyarrow.parquet as pq
+
+        kinds = pq.read_table(labels, columns=["fault_kind"]).column("fault_kind").to_pylist()
+        counts = {k: kinds.count(k) for k in sorted(set(kinds))}
+        parts.append(_table(["label", "passages"], [[_e(k), v] for k, v in counts.items()], {1}))
+    failures = _load_json(run / "failures.json")
+    if isinstance(failures, list) and failures:
+        parts.append(_table(["failed scenario", "stage", "error"],
+                            [[_e(f.get("scenario_id")), _e(f.get("stage")), _e(f.get("error"))]
+                             for f in failures[:20]]))
+    return "".join(parts)
 
 
 def _in_pipeline_order(stages: dict) -> dict:
@@ -164,7 +208,7 @@ def render_report(run_dir: str | Path) -> str:
     if stages:
         out.append("<h2>Timings</h2>" + _timings(stages))
     if sweep:
-        out.append("<h2>Sweep</h2>" + _sweep(sweep))
+        out.append("<h2>Sweep</h2>" + _sweep(sweep) + _sweep_scenarios(run))
     placed: set[Path] = set()
     for name, s in stages.items():
         out.append(f"<h2>Stage: {_e(name)}</h2>")

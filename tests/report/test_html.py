@@ -69,6 +69,15 @@ def test_report_of_a_trained_sweep_shows_detection():
     text = _check(write_report(out), out / "figures")
     assert "Fault detection (baseline)" in text and "balanced accuracy" in text
     assert "top 2 ranked" in text and "Sweep" in text and "wheel_flat" in text
+    # per-scenario cost and passages per label, from the reference sweep's scenario
+    # records (the trained copy holds the dataset only)
+    from pipeline.report.html import render_report
+    from tests.sweep import reference_sweep
+    text = render_report(reference_sweep())
+    assert "CPU seconds per scenario" in text and "mean seconds per scenario" in text
+    import re
+    row = re.search(r"<td>synth_signals</td><td class=\"num\">(\d+)</td><td class=\"num\">(\d+)</td>", text)
+    assert row and int(row.group(1)) == 200 and int(row.group(2)) == 0, row
 
 
 def test_report_command(tmp_path, capsys):

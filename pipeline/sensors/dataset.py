@@ -65,6 +65,8 @@ def candidate_measurands(provider: ResponseProvider, candidates: pd.DataFrame, *
 
     terms = measurement_terms(candidates, n_gauge_points)
     n_c = len(candidates)
+    if hasattr(provider, "combined_response"):
+        return _combined_measurands(provider, candidates, terms, gauge_factor)
     if hasattr(provider, "prefetch"):   # one passage for all quantities (FE provider)
         provider.prefetch([(terms.points_m[terms.quantity == q], q, terms.directions[terms.quantity == q])
                            for q in ("strain", "acceleration") if np.any(terms.quantity == q)])
@@ -83,6 +85,48 @@ def candidate_measurands(provider: ResponseProvider, candidates: pd.DataFrame, *
             np.add.at(arms, (terms.candidate[sel], terms.arm[sel]), contrib)
         else:
             np.add.at(out, terms.candidate[sel], contrib)
+    if arms is not None:
+        strain = np.flatnonzero(candidates["kind"].isin(("strain_gauge", "shear_bridge")).to_numpy())
+        out[strain] = indicated_strain(bridge_output(np.moveaxis(arms[strain], 1, -1), gauge_factor), gauge_factor)
+    return time_s, out
+
+
+def _combined_measurands(provider, candidates: pd.DataFrame, terms, gauge_factor: float):
+    """:func:`candidate_measurands` with the linear sums (gauge points into bridge arms,
+    accelerometer terms into candidates) done on the provider's observation rows
+    (``combined_response``): one passage for both quantities, one recorded row per arm
+    instead of per gauge point (the FE passage's output product is ~6x smaller on the
+    default candidates); the bridge equation is applied to the arms as before."""
+    import scipy.sparse as sp
+
+    from pipeline.sensors.models import bridge_output, indicated_strain
+
+    n_c = len(candidates)
+    reqs = {}
+    for quantity in ("strain", "acceleration"):
+        sel = np.flatnonzero(terms.quantity == quantity)
+        if sel.size == 0:
+            continue
+        if quantity == "strain":
+            grp, inv = np.unique(np.stack([terms.candidate[sel], terms.arm[sel]], axis=1), axis=0,
+                                 return_inverse=True)
+        else:
+            grp, inv = np.unique(terms.candidate[sel], return_inverse=True)
+        W = sp.csr_matrix((terms.weight[sel], (np.ravel(inv), np.arange(sel.size))), shape=(len(grp), sel.size))
+        reqs[quantity] = (terms.points_m[sel], terms.directions[sel], grp, W)
+    if not reqs:
+        return None, None
+    provider.prefetch([(p, q, d, None, W) for q, (p, d, _, W) in reqs.items()])
+    out, arms, time_s = None, None, None
+    for quantity, (p, d, grp, W) in reqs.items():
+        time_s, vals = provider.combined_response(p, quantity, d, W)
+        if out is None:
+            out = np.zeros((n_c, time_s.size))
+        if quantity == "strain":
+            arms = np.zeros((n_c, 4, time_s.size))
+            arms[grp[:, 0], grp[:, 1]] = vals
+        else:
+            out[grp] = vals
     if arms is not None:
         strain = np.flatnonzero(candidates["kind"].isin(("strain_gauge", "shear_bridge")).to_numpy())
         out[strain] = indicated_strain(bridge_output(np.moveaxis(arms[strain], 1, -1), gauge_factor), gauge_factor)

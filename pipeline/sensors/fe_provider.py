@@ -23,7 +23,10 @@ built on the FE stage's :class:`~pipeline.fe.track_model.TrackFEModel`:
   (the wheels interact only through the track's deflection at the other wheel, which
   this neglects: wheels of a bogie are 2.56 m apart, beyond the rail's decay length of
   about 1 m). Before a wheel enters and after it leaves the region its contribution is
-  zero;
+  zero. With the modal method the wheels' modal states are summed first and observed
+  once (:func:`pipeline.fe.passage.superposed_modal_passages`), and
+  :meth:`FEResponseProvider.combined_response` sums points (a gauge's averaging points,
+  a bridge arm) on the observation rows before the passage;
 * a structural fault is a :class:`~pipeline.fe.faults.StiffnessChange` and the faulted
   passages reuse the healthy factorisations (:func:`pipeline.fe.faults.reanalysis`:
   Woodbury on the healthy Newmark / static factors), never a refactorisation;
@@ -241,6 +244,9 @@ class FEResponseProvider:
         self.n_modes = n_modes
         self.structure = structure if structure is not None else healthy_structure(model, method, n_modes)
         self._cache: dict = {}
+        # observation operators by request: they depend on the model and the points only,
+        # so providers derived by modified() share them (~1 s per scenario otherwise)
+        self._ops: dict = {}
         self.max_snap_used_m = 0.0
         self.passage_results: list = []
 
@@ -255,10 +261,12 @@ class FEResponseProvider:
         from pipeline.fe.faults import reanalysis
 
         st = self.structure if change is None else reanalysis(self.structure, change)
-        return FEResponseProvider(self.model, self.wheels if wheels is None else wheels, self.time_s,
-                                  loads=self.wheels_loads, method=self.method, structure=st,
-                                  margin_m=self.margin_m, lateral=self.lateral, max_snap_m=self.max_snap_m,
-                                  n_modes=self.n_modes)
+        p = FEResponseProvider(self.model, self.wheels if wheels is None else wheels, self.time_s,
+                               loads=self.wheels_loads, method=self.method, structure=st,
+                               margin_m=self.margin_m, lateral=self.lateral, max_snap_m=self.max_snap_m,
+                               n_modes=self.n_modes)
+        p._ops = self._ops
+        return p
 
     # -- observation operator --------------------------------------------------------
     def _assign(self, p: np.ndarray, parts=None) -> np.ndarray:
@@ -386,6 +394,22 @@ class FEResponseProvider:
                           shape=(n, ROWS_PER_POINT * n))
         return (W @ S).tocsr()
 
+    def _operator_shared(self, points, quantity: str, directions, parts=None) -> sp.csr_matrix:
+        """:meth:`_operator`, cached in the operator cache shared with derived providers
+        (the largest snap distance of each operator is kept with it for
+        ``max_snap_used_m``)."""
+        key = _key(points, quantity, directions, parts)
+        hit = self._ops.get(key)
+        if hit is None:
+            before, self.max_snap_used_m = self.max_snap_used_m, 0.0
+            try:
+                op = self._operator(points, quantity, directions, parts)
+            finally:
+                used, self.max_snap_used_m = self.max_snap_used_m, max(before, self.max_snap_used_m)
+            hit = self._ops[key] = (op, used)
+        self.max_snap_used_m = max(self.max_snap_used_m, hit[1])
+        return hit[0]
+
     # -- passages ------------------------------------------------------------------------
     def _window(self, w: FEWheel) -> np.ndarray:
         from pipeline.fe.passage import rail_part
@@ -400,7 +424,31 @@ class FEResponseProvider:
 
     def _run(self, S: dict) -> dict:
         """Superposed responses (n_rows, n_t) of all wheels for the observation rows
-        {field: rows} (fields "u", "v", "a"; ``simulate_fe_passage``'s ``observe``)."""
+        {field: rows} (fields "u", "v", "a"; ``simulate_fe_passage``'s ``observe``).
+
+        Modal: :func:`pipeline.fe.passage.superposed_modal_passages` (the wheels' modal
+        states summed, then one product with the rows); Newmark: one passage per wheel
+        with its rows, summed (:meth:`_run_each`)."""
+        if self.method != "modal":
+            return self._run_each(S)
+        from pipeline.fe.passage import PassageJob, superposed_modal_passages
+
+        jobs, labels = [], []
+        for w in self.wheels:
+            on = self._window(w)
+            if on.size < 2:
+                continue
+            i0, i1 = int(on[0]), int(on[-1]) + 1
+            jobs.append(PassageJob(i0, _crop(w.wheel_input, i0, i1), w.rail, w.irregularity))
+            labels.append(w.label)
+        passages, out = superposed_modal_passages(self.model, jobs, self.time_s.size, dt_s=self.dt_s, observe=S,
+                                                  structure=self.structure, lateral=self.lateral,
+                                                  use_lateral_position=True)
+        self.passage_results = [(lab, j.offset, r) for lab, j, r in zip(labels, jobs, passages)]
+        return out
+
+    def _run_each(self, S: dict) -> dict:
+        """:meth:`_run` wheel by wheel: each passage records the rows, the rows are summed."""
         from pipeline.fe.passage import simulate_fe_passage
 
         n_t = self.time_s.size
@@ -423,7 +471,8 @@ class FEResponseProvider:
         return out
 
     def prefetch(self, requests) -> None:
-        """Run the passages once for several (points, quantity, directions[, parts]) requests."""
+        """Run the passages once for several (points, quantity, directions[, parts[,
+        weights]]) requests (``weights``: as :meth:`combined_response`)."""
         # strain and displacement rows need u only, acceleration rows a only: one
         # passage per wheel records each field for its own rows
         field_of = {"strain": "u", "displacement": "u", "acceleration": "a"}
@@ -432,10 +481,14 @@ class FEResponseProvider:
             pts, qty, dirs = req[:3]
             check_request(pts, qty, dirs)           # ValueError naming a bad quantity
             parts = req[3] if len(req) > 3 else None
-            key = _key(pts, qty, dirs, parts)
+            weights = req[4] if len(req) > 4 else None
+            key = _key(pts, qty, dirs, parts, weights)
             if key in self._cache or any(key == k for k, _ in todo.get(field_of[qty], [])):
                 continue
-            todo.setdefault(field_of[qty], []).append((key, self._operator(pts, qty, dirs, parts)))
+            op = self._operator_shared(pts, qty, dirs, parts)
+            if weights is not None:
+                op = _weights(weights, op.shape[0]) @ op
+            todo.setdefault(field_of[qty], []).append((key, sp.csr_matrix(op)))
         if not todo:
             return
         res = self._run({f: sp.vstack([op for _, op in items]).tocsr() for f, items in todo.items()})
@@ -457,6 +510,21 @@ class FEResponseProvider:
             self.prefetch([(points_m, quantity, directions, parts)])
         return self.time_s, self._cache[key]
 
+    def combined_response(self, points_m, quantity: str, directions, weights,
+                          parts=None) -> tuple[np.ndarray, np.ndarray]:
+        """Linear combinations ``weights @ R`` of the responses R (n_points, n_t) of
+        :meth:`response`, as (time_s, values (n_out, n_t)); ``weights`` (n_out, n_points),
+        sparse or dense, in the responses' units per unit.
+
+        The combination is applied to the observation rows before the passage, so the
+        passage records n_out rows instead of n_points (a gauge's averaging points, a
+        bridge arm's gauges: :func:`pipeline.sensors.dataset.candidate_measurands`); equal
+        to combining :meth:`response` afterwards up to round-off."""
+        key = _key(points_m, quantity, directions, parts, weights)
+        if key not in self._cache:
+            self.prefetch([(points_m, quantity, directions, parts, weights)])
+        return self.time_s, self._cache[key]
+
 
 def healthy_structure(model, method: str = "newmark", n_modes: int | None = None):
     """The model's healthy LinearStructure: for Newmark with the model's cached static
@@ -469,10 +537,24 @@ def healthy_structure(model, method: str = "newmark", n_modes: int | None = None
     return LinearStructure(model.K, model.M, model.C, model.fixed_dofs, static=model.static_solver())
 
 
-def _key(points, quantity, directions, parts=None):
+def _key(points, quantity, directions, parts=None, weights=None):
     k = (quantity, np.ascontiguousarray(points, dtype=float).tobytes(),
          np.ascontiguousarray(directions, dtype=float).tobytes())
-    return k if parts is None else k + (tuple(np.atleast_1d(np.asarray(parts, dtype=object)).tolist()),)
+    if parts is not None:
+        k = k + (tuple(np.atleast_1d(np.asarray(parts, dtype=object)).tolist()),)
+    if weights is not None:
+        W = sp.csr_matrix(weights, copy=True)
+        W.sum_duplicates()
+        W.sort_indices()
+        k = k + ("weights", W.shape, W.indptr.tobytes(), W.indices.tobytes(), W.data.tobytes())
+    return k
+
+
+def _weights(weights, n_points: int) -> sp.csr_matrix:
+    W = sp.csr_matrix(weights, dtype=float)
+    if W.shape[1] != n_points:
+        raise ValueError(f"weights must have one column per point ({n_points}), got shape {W.shape}")
+    return W
 
 
 def _crop(inp, i0: int, i1: int):

@@ -171,3 +171,76 @@ def test_structural_faults_change_fe_responses_in_expected_direction():
     assert h[2] < 0 and void[2] < 1.5 * h[2]                               # the sleeper sinks more
     assert abs(loose[1]) > 1.1 * abs(h[1])                                 # lateral restraint lost
     assert h[3] < 0 and crack[3] < 1.5 * h[3]                              # head compression larger
+
+
+@lru_cache(maxsize=None)
+def modal_provider():
+    """Three moving wheels (two on rail 0, one starting later by its x range; one on rail 1,
+    lateral forces on all) on the coarse model's first 40 modes."""
+    from pipeline.fe.passage import structure_of
+    cfg, m, j, cands = case()
+    st = structure_of(m, "calibrated", n_modes=40)
+    w = WheelParams()
+    t = np.arange(160) * 1e-4
+    x0 = float(m.sleeper_x_m[j]) - 0.25
+
+    def inp(x_start, Q, Y, f_hz):
+        o = np.ones_like(t)
+        dz = 2e-5 * np.sin(2 * np.pi * f_hz * t)
+        return WheelInput(t, x_start + 30.0 * t, 0 * o, (w.mass_kg * GRAVITY_MPS2 - Q) * o, dz,
+                          2e-5 * 2 * np.pi * f_hz * np.cos(2 * np.pi * f_hz * t), Q * o, Y * o, w)
+    wheels = [FEWheel("a", 0, inp(x0, 90e3, 10e3, 300.0)),
+              FEWheel("b", 0, inp(x0 - 0.1, 70e3, -5e3, 150.0), x_range_m=(x0 + 0.02, np.inf)),
+              FEWheel("c", 1, inp(x0 + 0.05, 80e3, 8e3, 220.0))]
+    return FEResponseProvider(m, wheels, t, method="modal", structure=st), cands, j
+
+
+def test_modal_provider_superposition_equals_per_wheel_passages():
+    """The provider's modal run (superposed_modal_passages: the wheels' modal states summed,
+    then one product with the observation rows) against the per-wheel run it replaced
+    (_run_each: one simulate_fe_passage per wheel recording the rows, summed), for strain
+    and acceleration rows of the candidates near the wheels; wheel b starts 40 steps
+    into the record. Reference: _run_each; tolerance 1e-9 of each field's peak (measured
+    5e-16 strain, 6e-15 acceleration)."""
+    p, cands, j = modal_provider()
+    terms = measurement_terms(cands)
+    S = {"u": p._operator(terms.points_m[terms.quantity == "strain"], "strain",
+                          terms.directions[terms.quantity == "strain"]),
+         "a": p._operator(terms.points_m[terms.quantity == "acceleration"], "acceleration",
+                          terms.directions[terms.quantity == "acceleration"])}
+    fast = p._run(S)
+    offsets = [i0 for _, i0, _ in p.passage_results]
+    ref = p._run_each(S)
+    assert offsets[1] > 0
+    for k in S:
+        assert np.abs(fast[k] - ref[k]).max() < 1e-9 * np.abs(ref[k]).max()
+
+
+def test_combined_response_equals_combining_the_point_responses():
+    """candidate_measurands through the FE provider's combined_response (gauge points summed
+    into bridge arms, accelerometer terms into candidates, on the observation rows before
+    the passage) against the generic path (per-point responses combined afterwards, as for
+    any ResponseProvider). Reference: the generic path on the same provider; tolerance
+    1e-9 of each candidate's peak (measured up to 3e-10 for a shear bridge whose output
+    is a small difference of its arms' strains; ~1e-12 of each kind's peak). A provider
+    derived by modified() reuses the operators (no new point location)."""
+    p, cands, j = modal_provider()
+
+    class Plain:                      # the FE provider seen through the protocol only
+        def __init__(self, inner):
+            self.inner = inner
+
+        def response(self, *a):
+            return self.inner.response(*a)
+
+    t1, fast = candidate_measurands(p, cands)
+    t2, ref = candidate_measurands(Plain(p), cands)
+    np.testing.assert_array_equal(t1, t2)
+    peak = np.abs(ref).max(axis=1, keepdims=True)
+    assert np.all(np.abs(fast - ref) <= 1e-9 * peak)
+    q = p.modified(wheels=p.wheels[:1])
+    assert q._ops is p._ops
+    calls = []
+    q._operator = lambda *a, **k: calls.append(a)
+    candidate_measurands(q, cands)
+    assert calls == []

@@ -45,6 +45,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pandas as pd
 import scipy.sparse as sp
+from scipy.linalg.blas import daxpy as _daxpy
 
 from pipeline.contact.hertz import hertz_contact, hertz_stiffness
 from pipeline.fe.solve import Factor, ModalBasis, StaticSolver, free_dofs, modal, sdof_foh_coefficients
@@ -752,14 +753,18 @@ def _hertz_solve(delta0: float, c: float, C_h: float, Q_guess: float) -> float:
         return 0.0
     lo, hi = 0.0, delta0 / c
     Q = min(max(Q_guess, lo), hi)
+    k = 1.5 * C_h * c
     for _ in range(60):
         d = delta0 - c * Q
-        f = Q - C_h * max(d, 0.0) ** 1.5
+        if d > 0.0:
+            f = Q - C_h * d ** 1.5
+            df = 1 + k * math.sqrt(d)
+        else:                                   # out of contact at this Q
+            f, df = Q, 1.0
         if f > 0:
             hi = Q
         else:
             lo = Q
-        df = 1 + 1.5 * C_h * c * math.sqrt(max(d, 0.0))
         Qn = Q - f / df
         if not lo <= Qn <= hi:
             Qn = 0.5 * (lo + hi)
@@ -1026,15 +1031,19 @@ class _ModalPath:
     def __len__(self) -> int:
         return len(self.w)
 
-    def phz(self, lo: int = 0, hi: int | None = None) -> np.ndarray:
+    def phz(self, lo: int = 0, hi: int | None = None, out=None) -> np.ndarray:
         """Modal participation of the vertical contact at steps lo..hi-1, (n, n_m)."""
-        return _weighted_rows(self.w[lo:hi], self.Pc, self.lz[lo:hi])
+        return _weighted_rows(self.w[lo:hi], self.Pc, self.lz[lo:hi], out)
 
-    def phy(self, lo: int = 0, hi: int | None = None) -> np.ndarray:
+    def phy(self, lo: int = 0, hi: int | None = None, out=None) -> np.ndarray:
         """Modal load of the lateral force at steps lo..hi-1, (n, n_m), N per sqrt(kg)."""
         if self.ly is None:
-            return np.zeros((len(self.w[lo:hi]), self.Pc.shape[1]))
-        out = _weighted_rows(self.w[lo:hi], self.Pc, self.ly[lo:hi])
+            n = len(self.w[lo:hi])
+            if out is None:
+                return np.zeros((n, self.Pc.shape[1]))
+            out[:] = 0.0
+            return out
+        out = _weighted_rows(self.w[lo:hi], self.Pc, self.ly[lo:hi], out)
         out *= self.Y[lo:hi, None]
         return out
 
@@ -1057,18 +1066,20 @@ def _modal_path(st: LinearStructure, c: _Contact) -> _ModalPath:
     return _ModalPath(cd, Pc, np.asarray(c.w, dtype=float), lz, ly, np.asarray(c.Y, dtype=float), rzz, rzy)
 
 
-def _weighted_rows(w: np.ndarray, P: np.ndarray, idx: np.ndarray) -> np.ndarray:
+def _weighted_rows(w: np.ndarray, P: np.ndarray, idx: np.ndarray, out=None) -> np.ndarray:
     """sum_k w[t, k] P[idx[t, k]] (n_t, n_m), one node column at a time (no (n_t, k,
-    n_m) gather)."""
-    out = w[:, :1] * P[idx[:, 0]]
+    n_m) gather); into ``out`` if given."""
+    if out is None:
+        out = np.empty((len(w), P.shape[1]))
+    np.multiply(w[:, :1], P[idx[:, 0]], out=out)
     for k in range(1, w.shape[1]):
         out += w[:, k:k + 1] * P[idx[:, k]]
     return out
 
 
 #: steps per block of precomputed modal loads in :func:`_modal_wheel` (memory:
-#: ~5 x block x 2 x n_modes doubles)
-_MODAL_BLOCK = 512
+#: ~8 x block x n_modes doubles; 128 keeps a block's loads in the cache)
+_MODAL_BLOCK = 128
 
 
 def _modal_wheel(st: LinearStructure, path: _ModalPath, c: _Contact, inp: WheelInput, dt: float,
@@ -1116,32 +1127,41 @@ def _modal_wheel(st: LinearStructure, path: _ModalPath, c: _Contact, inp: WheelI
     d1, d2, d3, k_eff, gam, dtw = wheel.d1, wheel.d2, wheel.d3, wheel.k_eff, wheel.gamma, wheel.dt
     h = 1.0 / k_eff
     q = q_old = Q0
+    # the 2x2 step as two same-shape products: [q'; v'] = Ad [q; v] + Ao [v; q]
+    Ad, Ao = np.stack([aq[0], av[1]]), np.stack([av[0], aq[1]])
     T = np.empty((2, n_m))
     xp = np.empty((2, n_m))
     xp[0] = x0 + Q0 * g1[0] * ph0                             # xf_0
     xp[1] = Q0 * g1[1] * ph0
-    for a in range(0, n_t, _MODAL_BLOCK):
-        b = min(a + _MODAL_BLOCK, n_t)
-        lo = max(a - 1, 0)
-        PH, PY = path.phz(lo, b), path.phy(lo, b)             # steps lo..b-1
-        s = a - lo                                            # row of step a
-        Xb = np.empty((b - a, 2, n_m))
+    # block buffers, reused (fresh ~MB arrays per block cost page faults; a block of
+    # 128 steps stays in the cache): row j of PHb / PYb is step a - 1 + j
+    B = min(_MODAL_BLOCK, n_t)
+    PHb, PYb, tmp = np.zeros((B + 1, n_m)), np.zeros((B + 1, n_m)), np.empty((B, n_m))
+    Fb, Db, Xb = (np.empty((B, 2, n_m)) for _ in range(3))
+    for a in range(0, n_t, B):
+        b = min(a + B, n_t)
+        nb = b - a
+        path.phz(a, b, out=PHb[1:nb + 1])
+        path.phy(a, b, out=PYb[1:nb + 1])
+        PH, PY = PHb[1:nb + 1], PYb[1:nb + 1]
         # contact flexibility of each step: the modal G1 part + the residual
-        gl = (np.einsum("tm,tm->t", PH[s:] * g1[0], PH[s:]) + path.rzz[a:b]).tolist()
+        np.multiply(PH, g1[0], out=tmp[:nb])
+        gl = (np.einsum("tm,tm->t", tmp[:nb], PH) + path.rzz[a:b]).tolist()
+        # F_k = G0 phy_{k-1} + G1 phy_k and D_k = (A G1 + G0) phz_{k-1} (row 0 of the
+        # first block is the start, not a step)
+        np.multiply(g0, PYb[:nb, None, :], out=Fb[:nb])
+        np.multiply(g1, PY[:, None, :], out=Db[:nb])
+        Fb[:nb] += Db[:nb]
+        np.multiply(dv, PHb[:nb, None, :], out=Db[:nb])
+        j0 = 1 if a == 0 else 0
         if a == 0:
             Xb[0] = xp
-            k0 = 1
-        else:
-            k0 = a
-        Fb = g0 * PY[k0 - 1 - lo:b - 1 - lo, None, :] + g1 * PY[k0 - lo:b - lo, None, :]
-        Db = dv * PH[k0 - 1 - lo:b - 1 - lo, None, :]
-        for n, xn, F, D, ph in zip(range(k0, b), Xb[k0 - a:], Fb, Db, PH[k0 - lo:]):
-            np.multiply(aq, xp[0], out=xn)
-            np.multiply(av, xp[1], out=T)
+        for n, xn, F, D, ph in zip(range(a + j0, b), Xb[j0:nb], Fb[j0:nb], Db[j0:nb], PH[j0:]):
+            np.multiply(Ad, xp, out=xn)
+            np.multiply(Ao, xp[::-1], out=T)
             xn += T
             xn += F
-            np.multiply(D, q, out=T)
-            xn -= T
+            _daxpy(D.reshape(-1), xn.reshape(-1), a=-q)       # xn -= q D, in place
             w_free = float(ph @ xn[0]) + rzyl[n]
             g = gl[n - a]
             if static:
@@ -1158,12 +1178,15 @@ def _modal_wheel(st: LinearStructure, path: _ModalPath, c: _Contact, inp: WheelI
                 z, za = z_new, a_new
             Q[n], Z[n], Zv[n], W[n] = q, z, zv, w_free - q * g
             xp = xn
-        xp = Xb[-1].copy()
+        xp = Xb[nb - 1].copy()
         # the states with each step's own contact force: x_k = xf_k - Q_k G1 phz_k
-        Xb -= g1 * (Q[a:b, None] * PH[s:])[:, None, :]
+        np.multiply(PH, Q[a:b, None], out=tmp[:nb])
+        np.multiply(g1, tmp[:nb, None, :], out=Fb[:nb])
+        Xb[:nb] -= Fb[:nb]
         if a == 0:
             Xb[0, 0], Xb[0, 1] = x0, 0.0
-        on_block(a, Xb, Q[a:b], PH[s:], PY[s:])
+        on_block(a, Xb[:nb], Q[a:b], PH, PY)
+        PHb[0], PYb[0] = PHb[nb], PYb[nb]
     return {"Q": Q, "z": Z, "vz": Zv, "w": W}
 
 
@@ -1271,8 +1294,9 @@ def superposed_modal_passages(model, jobs, n_t: int, *, dt_s: float, observe, st
     need_q, need_v = "u" in S or "a" in S, "v" in S or "a" in S
     acc_q = np.zeros((n_t, n_m)) if need_q else None
     acc_v = np.zeros((n_t, n_m)) if need_v else None
-    acc_p = np.zeros((n_t, n_m)) if "a" in S else None
-    acc_f = np.zeros((n_t, len(cu))) if "u" in S else None
+    # nodal contact forces on the union's DOFs: the static correction of u, and (the
+    # modal loads being Phi^T f) the load term of the modal accelerations
+    acc_f = np.zeros((n_t, len(cu))) if ("u" in S or "a" in S) else None
     paths = [_modal_path(st, c) for _, _, c in prepared]
     offs = [int(job.offset) for job, _, _ in prepared]
     # steps of each wheel that fall on the grid
@@ -1287,8 +1311,6 @@ def superposed_modal_passages(model, jobs, n_t: int, *, dt_s: float, observe, st
                     acc_q[t] += Xb[:j, 0]
                 if need_v:
                     acc_v[t] += Xb[:j, 1]
-                if acc_p is not None:
-                    acc_p[t] += -Qb[:j, None] * PH[:j] + PY[:j]
         return add
     results = [_modal_wheel(st, p, c, inp, dt_s, False, adder(i0, m))
                for p, (_, inp, c), i0, m in zip(paths, prepared, offs, used)]
@@ -1304,16 +1326,20 @@ def superposed_modal_passages(model, jobs, n_t: int, *, dt_s: float, observe, st
                                   substructure="calibrated", load="mbs",
                                   loads=c.load_matrix(st.n_dof, res["Q"]), structure=st))
     SP = _per_matrix(S, st.modal_projection)
+    Pcu = st.modal_rows(cu)
     obs = {}
     if "u" in S:                                     # with the static correction
         SG = st.static_observed(cu, S["u"])
-        H = SG - (SP["u"] / wn ** 2) @ st.modal_rows(cu).T
+        H = SG - (SP["u"] / wn ** 2) @ Pcu.T
         obs["u"] = SP["u"] @ acc_q.T + H @ acc_f.T
     if "v" in S:
         obs["v"] = SP["v"] @ acc_v.T
     if "a" in S:
-        acc_p -= 2 * zeta * wn * acc_v + wn ** 2 * acc_q      # modal accelerations
-        obs["a"] = SP["a"] @ acc_p.T
+        # q'' = Phi^T f - 2 zeta w q' - w^2 q, observed: the load term through the
+        # contact DOFs' mode shapes (no (n_t, n_modes) modal-load sum)
+        acc_v *= -2 * zeta * wn
+        acc_v -= wn ** 2 * acc_q
+        obs["a"] = SP["a"] @ acc_v.T + (SP["a"] @ Pcu.T) @ acc_f.T
     return passages, obs
 
 

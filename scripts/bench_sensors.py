@@ -7,6 +7,14 @@ scenario with the modal and the Newmark integrator (Newmark on a few hundred ste
 extrapolated), and the candidate responses of both methods compared.
 
     python scripts/bench_sensors.py [RUN_DIR] [--newmark-steps N] [--scenarios]
+    python scripts/bench_sensors.py [RUN_DIR] --scenarios-only [--save FILE.npz | --check FILE.npz]
+
+``--scenarios`` also times the stage's scenarios one after another as the stage runs them
+(modal): a fresh healthy provider's candidate measurands (its set-up included: point
+location, static columns, damping), then each scenario's re-analysis and passages, with
+the seconds measured before the 2026-12 speed-up beside them. ``--save`` writes every
+scenario's candidate measurands, ``--check`` compares them with a saved file (largest
+difference relative to each candidate kind's peak, and to each candidate's own peak).
 
 Prints figures; asserts nothing (tests check correctness).
 """
@@ -40,12 +48,18 @@ def main(argv=None) -> None:
     ap.add_argument("run_dir", nargs="?", default="datasets/default")
     ap.add_argument("--newmark-steps", type=int, default=200)
     ap.add_argument("--scenarios", action="store_true", help="also time every configured scenario (modal)")
+    ap.add_argument("--scenarios-only", action="store_true", help="only time the scenarios")
+    ap.add_argument("--save", type=Path, help="with the scenarios: save their candidate measurands (.npz)")
+    ap.add_argument("--check", type=Path, help="with the scenarios: compare them with a saved .npz")
     a = ap.parse_args(argv)
+    if a.scenarios_only:
+        v = load_values(Path(a.run_dir))
+        time_scenarios(v, save=a.save, check=a.check)
+        return
 
     from pipeline.config import load_config
     from pipeline.sensors.dataset import candidate_measurands
-    from pipeline.sensors.fe_provider import fe_scenario_provider, fe_setup
-    from pipeline.sensors.scenarios import build_scenarios
+    from pipeline.sensors.fe_provider import fe_setup
     from pipeline.sensors.stage import _fe_context, stage_candidates
 
     cfg = load_config()
@@ -121,18 +135,80 @@ def main(argv=None) -> None:
 
     t0 = time.perf_counter()
     tt, meas = candidate_measurands(prov_m, cands)
-    print(f"candidate measurands (cached passages) {time.perf_counter() - t0:8.2f} s")
+    print(f"candidate measurands         {time.perf_counter() - t0:8.2f} s   (arm-combined rows: passages again)")
     if a.scenarios:
-        scenarios = build_scenarios(sec, centre, cands.sensor_id.tolist())
-        make = fe_scenario_provider(prov_m)
-        for sc in scenarios:
-            t0 = time.perf_counter()
-            p = make(sc)
-            t1 = time.perf_counter()
-            candidate_measurands(p, cands)
-            print(f"scenario {sc.scenario_id:34s} re-analysis {t1 - t0:6.2f} s, passages "
-                  f"{time.perf_counter() - t1:6.2f} s")
+        time_scenarios(v, save=a.save, check=a.check)
     _ = (res_m, tt, meas, t_all)
+
+
+#: seconds per scenario (candidate measurands: re-analysis + passages) before the 2026-12
+#: speed-up, one core of the 2-core machine, default run (42 594 DOFs, 731 modes, six
+#: wheel passages of 27 026 steps in all, 272 candidates); "healthy_first" is the healthy
+#: provider's first run with its set-up, "healthy" the stage's healthy scenario after it
+#: (cached)
+BEFORE_S = {"healthy_first": 19.2, "healthy": 0.49, "pad_deterioration": 17.2, "voided_sleeper": 32.1,
+            "loose_fastening": 15.5, "switch_rail_crack": 15.5, "wheel_flat": 10.8, "bias": 0.35}
+
+
+def time_scenarios(v: dict, save: Path | None = None, check: Path | None = None) -> dict:
+    """Time the stage's scenarios in the stage's order on a fresh modal provider; return
+    {scenario_id: candidate measurands (n_candidates, n_t)}."""
+    from pipeline.config import load_config
+    from pipeline.sensors.dataset import candidate_measurands
+    from pipeline.sensors.scenarios import build_scenarios
+    from pipeline.sensors.stage import _fe_context, stage_candidates
+
+    cfg = load_config()
+    sec = cfg.sensors
+    if sec.fe_method != "modal":
+        print(f"note: sensors.fe_method is {sec.fe_method!r}; timing the modal provider")
+        from dataclasses import replace
+        sec = replace(sec, fe_method="modal")
+    fe, mbs, layout = v["fe"], v["mbs"], v["track"]
+    t0 = time.perf_counter()
+    prov, make, centre, sleeper_x, half, x_range, _ = _fe_context(cfg, sec, fe, mbs, layout)
+    cands = stage_candidates(cfg, sec, sleeper_x, centre, half, x_range, fe_model=fe.model)
+    print(f"provider and candidates        {time.perf_counter() - t0:6.2f} s   {len(cands)} candidates")
+    out = {}
+    print(f"{'scenario':38s} {'re-analysis':>11s} {'passages':>9s} {'total':>7s} {'before':>7s}")
+    t0 = time.perf_counter()
+    out["healthy"] = candidate_measurands(prov, cands)[1]
+    t = time.perf_counter() - t0
+    print(f"{'healthy, first (with the set-up)':38s} {'':>11s} {t:9.2f} {t:7.2f} {BEFORE_S['healthy_first']:7.1f}")
+    t0 = time.perf_counter()
+    candidate_measurands(prov.modified(), cands)
+    t = time.perf_counter() - t0
+    print(f"{'healthy, passages only (set-up cached)':38s} {'':>11s} {t:9.2f} {t:7.2f} {'':>7s}")
+    for sc in build_scenarios(sec, centre, cands.sensor_id.tolist()):
+        t0 = time.perf_counter()
+        p = make(sc)
+        if sc.category == "structural":
+            p.structure.static             # the Woodbury vectors: the re-analysis's solves
+            p.structure.ritz()
+        t1 = time.perf_counter()
+        out[sc.scenario_id] = candidate_measurands(p, cands)[1]
+        t2 = time.perf_counter()
+        before = BEFORE_S.get(sc.fault_kind)
+        print(f"{sc.scenario_id:38s} {t1 - t0:11.2f} {t2 - t1:9.2f} {t2 - t0:7.2f} "
+              f"{before if before is not None else float('nan'):7.1f}")
+    if save is not None:
+        np.savez(save, kinds=cands["kind"].to_numpy().astype(str), **out)
+        print(f"saved {save}")
+    if check is not None:
+        ref = np.load(check)
+        kinds = cands["kind"].to_numpy().astype(str)
+        print(f"against {check}: max |d| / peak of the kind, and / the candidate's own peak")
+        for key, val in out.items():
+            if key not in ref:
+                continue
+            r = ref[key]
+            d = np.abs(val - r).max(axis=1)
+            own = np.abs(r).max(axis=1)
+            by_kind = "  ".join(f"{k} {d[kinds == k].max() / np.abs(r[kinds == k]).max():.1e}"
+                                for k in np.unique(kinds))
+            big = own > 1e-3 * own.max()
+            print(f"  {key:36s} {by_kind}  own {np.max(d[big] / own[big]):.1e}")
+    return out
 
 
 if __name__ == "__main__":

@@ -234,3 +234,28 @@ def test_superposed_passages_equal_sum_of_reference_passages(fault, monkeypatch)
     errs = {f: _rel(obs[f], ref[f]) for f in ref}
     print(fault, {k: f"{v:.1e}" for k, v in errs.items()})
     assert max(errs.values()) < 1e-9
+
+
+@pytest.mark.parametrize("fault", ["voided", "pad"])
+def test_ritz_solution_equals_reference_basis(fault):
+    """The reduced Ritz solution of a re-analysis (UpdatedStructure.ritz: frequencies,
+    rows, damping ratios, the basis formed on request) against the pre-2026-12 Ritz
+    basis formed on every DOF (:func:`ritz_basis_reference`) and its damping ratios by
+    phi^T C phi on every DOF (modal_damping_ratios). Tolerance 1e-9 relative (measured
+    ~2e-16 eigenvalues and modes, ~4e-15 damping ratios); mode shapes compared up to
+    their sign."""
+    m, st, _, _ = _case()
+    ch = fl.voided_sleeper_fault(m, 3, 1.0) if fault == "voided" else fl.pad_fault(m, 3, 0.5)
+    up = fl.reanalysis(st, ch)
+    ref = ritz_basis_reference(up)
+    lam_ref = ref.eigenvalues_rad2_per_s2
+    np.testing.assert_allclose(up.modal_omega() ** 2, lam_ref, rtol=1e-9)
+    rows = np.arange(0, up.n_dof, 7)
+    got = up.modal_rows(rows)
+    want = ref.modes[rows]
+    sign = np.sign(np.einsum("ij,ij->j", got, want))
+    assert np.abs(got * sign - want).max() < 1e-9 * np.abs(want).max()
+    full = up.basis.modes
+    assert np.abs(full[rows] - got).max() < 1e-12 * np.abs(want).max()
+    z_ref = modal_damping_ratios(ref, up.C)
+    np.testing.assert_allclose(up.zeta, z_ref, rtol=1e-9, atol=1e-12 * z_ref.max())

@@ -370,7 +370,9 @@ class UpdatedStructure(LinearStructure):
 
     Static and Newmark solves: Woodbury on the healthy factors. Modal basis: Rayleigh-
     Ritz on the healthy modes plus the fault's static vectors (no new eigensolution of
-    the full model). Parameters as :func:`reanalysis`.
+    the full model), kept in reduced form (:meth:`ritz`; the passage reads the modes'
+    rows, :attr:`basis` forms them on every DOF on request). Parameters as
+    :func:`reanalysis`.
     """
 
     def __init__(self, healthy: LinearStructure, change: StiffnessChange):

@@ -236,11 +236,13 @@ def _content(outputs: list[dict]) -> tuple[dict, str]:
 
 def run_scenario(out_dir: str, cache_dir: str, scenario: Scenario, config: Any,
                  cfg_hash: str, stages: dict[str, Stage], targets: list[str],
-                 after: list | None = None) -> dict:
+                 after: list | None = None, existing: dict | None = None) -> dict:
     """Run one scenario's stages into ``<out_dir>/scenarios/<id>/`` atomically.
 
-    ``after`` holds the results of the warm tasks of the shared entries it uses (their
-    cache entries are linked, not recomputed). Skips a scenario that is already
+    ``after`` holds the results of the warm tasks of the shared entries it uses, and
+    ``existing`` (stage -> hash) the entries it needs that were already whole in the
+    shared cache when the sweep started (e.g. the default run's MBS and FE); both are
+    linked, not recomputed. Skips a scenario that is already
     finished. A stage failure is returned as a record with status ``failed`` (nothing
     is written); other outcomes: ``done``, ``skipped``.
     """
@@ -254,7 +256,7 @@ def run_scenario(out_dir: str, cache_dir: str, scenario: Scenario, config: Any,
             "overrides": scenario.overrides, "config_hash": cfg_hash}
     try:
         with atomic_dir(final) as tmp:
-            _link_entries(tmp / ".cache", Path(cache_dir), _links_from(after))
+            _link_entries(tmp / ".cache", Path(cache_dir), {**(existing or {}), **_links_from(after)})
             report = run_stages(config, stages, tmp, targets, cache_dir=tmp / ".cache",
                                 scenario_id=scenario.scenario_id)
             (tmp / ".lock").unlink(missing_ok=True)
@@ -595,11 +597,15 @@ def _execute(todo, configs, hashes, plans, shared, stages, targets, out, cache, 
             warm[key] = client.submit(warm_entry, str(cache), stage, configs[rep], rep, stages,
                                       ups, key=f"warm-{stage}-{h}", pure=False)
         futures = {}
+        whole = {key: _entry_whole(cache / key[0] / key[1]) for key in needed}
         for s in todo:
             sid = s.scenario_id
             deps = [warm[(st, h)] for st, h in plans[sid].items() if (st, h) in warm]
+            # entries of this scenario alone that a cache shared with other runs
+            # already holds (a warm task covers the shared ones)
+            existing = {st: h for st, h in plans[sid].items() if (st, h) not in warm and whole[(st, h)]}
             fut = client.submit(run_scenario, str(out), str(cache), s, configs[sid],
-                                hashes[sid], stages, targets, deps,
+                                hashes[sid], stages, targets, deps, existing,
                                 key=f"scenario-{sid}", pure=False)
             futures[fut] = s
         records, n_done, n_failed = [], n_before, 0

@@ -278,3 +278,22 @@ def test_consolidate_names_the_sensors_stage_scenarios_after_their_sweep_scenari
     before = {p: p.stat().st_ino for p in (tmp_path / "sensors").rglob("part-0.parquet")}
     consolidate(tmp_path, ["sa", "sb"])
     assert {p: p.stat().st_ino for p in (tmp_path / "sensors").rglob("part-0.parquet")} == before
+
+
+def test_one_scenario_links_the_entries_a_shared_cache_already_holds(tmp_path):
+    """A stage entry no other scenario of this sweep shares (here: a one-scenario sweep)
+    but that the shared cache already holds (the reference sweep's track and
+    synth_model; in practice the default run's MBS and FE) is linked, not recomputed.
+
+    Reference: the runner contract (a whole entry with the same hash is a cache hit);
+    before, such entries were computed again in the scenario's private cache.
+    """
+    reference_sweep()                    # fills the shared cache's track and synth_model
+    design = synthetic_design(200)
+    sid = expand(design)[3].scenario_id
+    report = run_sweep(design, tmp_path, workers=1, stages=synth_stages(),
+                       cache_dir=shared_cache(), progress=False, scenario_ids=[sid])
+    assert report.done == 1 and not report.failed
+    record = json.loads((tmp_path / "scenarios" / sid / "scenario.json").read_text())
+    assert {k: v["status"] for k, v in record["stages"].items()} == {
+        "track": "cached", "synth_model": "cached", "synth_signals": "computed"}

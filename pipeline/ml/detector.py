@@ -159,13 +159,16 @@ class DetectionResult:
 
 def train_detector(run_dir, window_s: float = 0.5, hop_s: float = 0.25,
                    sensors: Sequence[str] | None = None, test_fraction: float = 0.3,
-                   seed: int = 0, name: str = "all sensors") -> DetectionResult:
+                   seed: int = 0, name: str = "all sensors", table: str | None = None) -> DetectionResult:
     """Fit the baseline detector on a run's windows and score it on held-out scenarios.
+
+    ``table``: the signal table (one sample rate, :class:`SensorWindows`); default the
+    one holding ``sensors``, else the strain-rate table.
 
     Chance levels: balanced accuracy 1 / n_classes (any guess independent of the
     data), accuracy the majority class's share of the test windows.
     """
-    windows = SensorWindows(run_dir, window_s, hop_s, sensors=sensors)
+    windows = SensorWindows(run_dir, window_s, hop_s, sensors=sensors, table=table)
     if windows.classes.size < 2:
         raise ValueError(f"run_dir: the labels have one class only ({windows.classes[0]!r})")
     train, test = windows.group_split(test_fraction, seed)
@@ -272,10 +275,17 @@ def run_train(args: argparse.Namespace, stderr=None) -> int:
         results = [train_detector(args.run_dir, args.window, args.hop, None,
                                   args.test_fraction, args.seed)]
         if args.sensors:
+            from pipeline.ml.windows import signal_table_of
+
             chosen = ranked_sensors(args.sensors, args.top)
+            table = signal_table_of(args.run_dir, chosen)
+            if table != "signals":      # compare with all sensors of the same sample rate
+                results.append(train_detector(args.run_dir, args.window, args.hop, None,
+                                              args.test_fraction, args.seed,
+                                              name=f"all sensors ({table})", table=table))
             results.append(train_detector(args.run_dir, args.window, args.hop, chosen,
                                           args.test_fraction, args.seed,
-                                          name=f"top {len(chosen)} ranked"))
+                                          name=f"top {len(chosen)} ranked", table=table))
         paths = write_detection(args.run_dir, results)
     except (ValueError, OSError) as err:
         print(f"snc train: error: {err}", file=stderr)

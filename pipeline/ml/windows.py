@@ -28,7 +28,7 @@ import pyarrow.parquet as pq
 
 from pipeline.io.parquet import signals_dataset
 
-__all__ = ["SensorWindows", "window_starts"]
+__all__ = ["SensorWindows", "window_starts", "signal_tables", "signal_table_of"]
 
 _PART_RE = re.compile(r"part-(\d+)\.parquet$")
 
@@ -44,6 +44,33 @@ def window_starts(n_samples: int, window: int, hop: int) -> np.ndarray:
     if n_samples < window:
         return np.zeros(0, dtype=np.int64)
     return np.arange(0, n_samples - window + 1, hop, dtype=np.int64)
+
+
+def signal_tables(run_dir) -> dict[str, list[str]]:
+    """Signal tables of a run (``sensors/signals*``, one per sample rate) -> their sensor
+    columns (read from one file's schema)."""
+    out = {}
+    for root in sorted((Path(run_dir) / "sensors").glob("signals*")):
+        part = next(root.glob("scenario=*/part-*.parquet"), None)
+        if part is not None:
+            out[root.name] = [n for n in pq.read_schema(part).names if n not in ("time_s", "scenario")]
+    return out
+
+
+def signal_table_of(run_dir, sensors: Sequence[str] | None) -> str:
+    """The table holding all of ``sensors`` ("signals", the strain-rate table, for None);
+    a ValueError naming them when they span sample rates or are unknown."""
+    if sensors is None:
+        return "signals"
+    tables = signal_tables(run_dir)
+    holding = [t for t, cols in tables.items() if set(sensors) <= set(cols)]
+    if holding:
+        return holding[0]
+    found = {s: t for t, cols in tables.items() for s in cols if s in set(sensors)}
+    if set(found) == set(sensors):
+        raise ValueError(f"sensors span several sample rates ({', '.join(sorted(set(found.values())))}); "
+                         f"choose sensors of one table")
+    return "signals"   # the unknown ones are reported with the table's columns
 
 
 class SensorWindows:
@@ -62,6 +89,9 @@ class SensorWindows:
         Labels column giving each window's label (default ``"fault_kind"``).
     cache_row_groups : int
         Decoded row groups kept in memory (LRU).
+    table : str, optional
+        Signal table (``"signals"``: strain rate; ``"signals_5000hz"``: accelerometers);
+        default: the one holding ``sensors`` (:func:`signal_table_of`), else "signals".
 
     Attributes
     ----------
@@ -79,14 +109,15 @@ class SensorWindows:
 
     def __init__(self, run_dir, window_s: float, hop_s: float,
                  sensors: Sequence[str] | None = None, label: str = "fault_kind",
-                 cache_row_groups: int = 8):
+                 cache_row_groups: int = 8, table: str | None = None):
         for name, value in (("window_s", window_s), ("hop_s", hop_s)):
             if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
         self.run_dir = Path(run_dir)
-        root = self.run_dir / "sensors" / "signals"
+        self.table = table if table is not None else signal_table_of(self.run_dir, sensors)
+        root = self.run_dir / "sensors" / self.table
         if not root.is_dir():
-            raise ValueError(f"run_dir has no sensors/signals folder: {str(self.run_dir)!r}")
+            raise ValueError(f"run_dir has no sensors/{self.table} folder: {str(self.run_dir)!r}")
         dataset = signals_dataset(root)
         columns = [n for n in dataset.schema.names if n not in ("time_s", "scenario")]
         if sensors is None:

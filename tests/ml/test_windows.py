@@ -164,3 +164,31 @@ def test_group_split_keeps_a_sweep_scenarios_passages_together(tmp_path):
     assert len(test_units) == 3
     assert sorted({lab for lab in w.labels[test] if lab != "healthy"}) == ["crack", "pad", "void"]
     assert "healthy" in set(w.labels[test]) and "healthy" in set(w.labels[train])
+
+
+def test_sensors_choose_their_sample_rate_table(tmp_path):
+    """Sensors of the accelerometer-rate table select it (its own sample rate); sensors
+    spanning the strain and accelerometer tables are refused with a one-line error.
+
+    Reference: the run layout (sensors/signals = strain rate, signals_<fs>hz others);
+    expected rates 1000 and 5000 Hz exactly (record of 400 and 2000 samples)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from pipeline.ml import SensorWindows
+
+    for table, fs, col in (("signals", 1000.0, "sg0"), ("signals_5000hz", 5000.0, "ac0")):
+        for sid in ("a", "b"):
+            part = tmp_path / "sensors" / table / f"scenario={sid}" / "part-0.parquet"
+            part.parent.mkdir(parents=True)
+            t = np.arange(int(0.4 * fs)) / fs
+            pq.write_table(pa.table({"time_s": t, col: np.cos(t).astype(np.float32)}), part)
+    pq.write_table(pa.Table.from_pylist([
+        {"scenario_id": "a", "fault_kind": "healthy"}, {"scenario_id": "b", "fault_kind": "pad"}]),
+        tmp_path / "sensors" / "labels.parquet")
+    acc = SensorWindows(tmp_path, 0.1, 0.1, sensors=["ac0"])
+    assert acc.table == "signals_5000hz" and acc.sample_rate_hz == pytest.approx(5000.0)
+    assert acc[0][0].shape == (1, 500)
+    assert SensorWindows(tmp_path, 0.1, 0.1).sample_rate_hz == pytest.approx(1000.0)
+    with pytest.raises(ValueError, match="span several sample rates"):
+        SensorWindows(tmp_path, 0.1, 0.1, sensors=["sg0", "ac0"])

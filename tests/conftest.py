@@ -42,9 +42,9 @@ def default_stage_record(default_run, target: str):
 
 # Validation studies CI runs first when its time budget may not cover them all: the
 # whole-passage MBS checks, then the FE stage on that passage (which reuses it), then
-# the sensors stage on both.
+# the sensors stage on both, then the fault sweep on that MBS and FE.
 _FIRST = ("tests/mbs/test_stage_validation.py", "tests/fe/test_stage_validation.py",
-          "tests/sensors/test_stage_validation.py")
+          "tests/sensors/test_stage_validation.py", "tests/sweep/test_real_sweep.py")
 # ... and last, the longest (several sensors-stage runs on the FE model, ~5 min).
 _LAST = ("tests/placement/test_stage.py::test_fe_pipeline_data_top_k_beats_random",)
 

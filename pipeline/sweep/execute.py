@@ -236,13 +236,13 @@ def _content(outputs: list[dict]) -> tuple[dict, str]:
 
 def run_scenario(out_dir: str, cache_dir: str, scenario: Scenario, config: Any,
                  cfg_hash: str, stages: dict[str, Stage], targets: list[str],
-                 after: list | None = None, existing: dict | None = None) -> dict:
+                 after: list | None = None) -> dict:
     """Run one scenario's stages into ``<out_dir>/scenarios/<id>/`` atomically.
 
-    ``after`` holds the results of the warm tasks of the shared entries it uses, and
-    ``existing`` (stage -> hash) the entries it needs that were already whole in the
-    shared cache when the sweep started (e.g. the default run's MBS and FE); both are
-    linked, not recomputed. Skips a scenario that is already
+    ``after`` holds the results of the warm tasks of the shared entries it uses; those
+    entries, and any other entry of the scenario's stages already whole in the shared
+    cache (e.g. the default run's MBS and FE), are linked, not recomputed. Skips a
+    scenario that is already
     finished. A stage failure is returned as a record with status ``failed`` (nothing
     is written); other outcomes: ``done``, ``skipped``.
     """
@@ -256,7 +256,15 @@ def run_scenario(out_dir: str, cache_dir: str, scenario: Scenario, config: Any,
             "overrides": scenario.overrides, "config_hash": cfg_hash}
     try:
         with atomic_dir(final) as tmp:
-            _link_entries(tmp / ".cache", Path(cache_dir), {**(existing or {}), **_links_from(after)})
+            links = _links_from(after)
+            # entries of this scenario alone that a cache shared with other runs already
+            # holds (a warm task covers the shared ones); hashed here, on the worker,
+            # with the code fingerprints that made the entries
+            for st, h in plan_stage_hashes(config, stages, resolve_order(stages, targets),
+                                           scenario.scenario_id).items():
+                if st not in links and _entry_whole(Path(cache_dir) / st / h):
+                    links[st] = h
+            _link_entries(tmp / ".cache", Path(cache_dir), links)
             report = run_stages(config, stages, tmp, targets, cache_dir=tmp / ".cache",
                                 scenario_id=scenario.scenario_id)
             (tmp / ".lock").unlink(missing_ok=True)
@@ -597,15 +605,11 @@ def _execute(todo, configs, hashes, plans, shared, stages, targets, out, cache, 
             warm[key] = client.submit(warm_entry, str(cache), stage, configs[rep], rep, stages,
                                       ups, key=f"warm-{stage}-{h}", pure=False)
         futures = {}
-        whole = {key: _entry_whole(cache / key[0] / key[1]) for key in needed}
         for s in todo:
             sid = s.scenario_id
             deps = [warm[(st, h)] for st, h in plans[sid].items() if (st, h) in warm]
-            # entries of this scenario alone that a cache shared with other runs
-            # already holds (a warm task covers the shared ones)
-            existing = {st: h for st, h in plans[sid].items() if (st, h) not in warm and whole[(st, h)]}
             fut = client.submit(run_scenario, str(out), str(cache), s, configs[sid],
-                                hashes[sid], stages, targets, deps, existing,
+                                hashes[sid], stages, targets, deps,
                                 key=f"scenario-{sid}", pure=False)
             futures[fut] = s
         records, n_done, n_failed = [], n_before, 0

@@ -7,8 +7,9 @@ MBS and FE entries are the sweep's shared ones). References:
 * sharing: nothing upstream of the sensors stage reads a swept key, so every scenario
   must find track, MBS and FE cached (computed zero times by the sweep);
 * a second method: one scenario run on its own with the runner (one process, no dask,
-  no memo) gives bit-identical files to the same scenario in the sweep (worker memo of
-  the FE value and the response provider, shared upstream entries);
+  no memo, BLAS on one thread as in a dask worker) gives bit-identical files to the same
+  scenario in the sweep (worker memo of the FE value and the response provider, shared
+  upstream entries);
 * the noise model: the healthy passages of two scenarios are the same response with
   independent noise, so the one-sided PSD of their difference at 200-400 Hz is
   2 S_w (1 + f_c / f) of the strain gauges' white floor S_w and 1/f corner f_c
@@ -96,8 +97,13 @@ def test_fault_sweep_scenario_equals_a_single_run(fault_sweep, tmp_path):
         (private / stage).mkdir(parents=True)
         h = record["stages"][stage]["hash"]
         (private / stage / h).symlink_to(cache / stage / h, target_is_directory=True)
-    report = run_stages(config, pipeline_stages(), tmp_path / "run", ["sensors"],
-                        cache_dir=private, scenario_id=s.scenario_id)
+    # dask's workers run BLAS on one thread; so does the reference (features.parquet is
+    # float64: another thread count changes its last bits, the float32 signals not)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        report = run_stages(config, pipeline_stages(), tmp_path / "run", ["sensors"],
+                            cache_dir=private, scenario_id=s.scenario_id)
     sensors = next(r for r in report.stages if r.name == "sensors")
     assert sensors.status == "computed" and sensors.hash == record["stages"]["sensors"]["hash"]
     single = {o["path"]: o["sha256"] for o in sensors.outputs}

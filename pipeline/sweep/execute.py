@@ -49,15 +49,15 @@ import traceback
 from pathlib import Path
 from typing import Any, Callable, TextIO
 
-import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.config.loader import canonical_json
-from pipeline.io.atomic import atomic_dir, atomic_write_text
+from pipeline.io.atomic import atomic_dir, atomic_path, atomic_write_text
 from pipeline.runner import (Stage, StageError, derive_seed, pipeline_stages, resolve_order,
                              run_stages, stage_hash, versions)
 from pipeline.runner.hashing import code_fingerprint, stage_code_fingerprint
+from pipeline.runner.outputs import publish_file
 from pipeline.sweep.design import Scenario, SweepDesign, config_hash, expand
 
 __all__ = ["SweepReport", "run_sweep", "run_scenario", "plan_stage_hashes", "scenario_done",
@@ -138,28 +138,6 @@ def _link_entries(private_cache: Path, shared_cache: Path, links: dict[str, str]
         os.symlink(target, folder / h, target_is_directory=True)
 
 
-def _memoise_runner_versions() -> None:
-    """Make the runner's ``versions()`` a per-process memo in this worker.
-
-    ``pipeline.runner.execute`` rewrites the manifest after every stage and each time
-    reads nine package versions from their metadata (about 80 ms): two thirds of a
-    small scenario's time. Versions cannot change inside a running process, so the memo
-    returns the same values. (Proposed upstream: ``functools.lru_cache`` on versions.)
-    """
-    import pipeline.runner.execute as runner_execute
-
-    original = runner_execute.versions
-    if getattr(original, "_snc_memo", False):
-        return
-    cached = original()
-
-    def versions() -> dict[str, str]:
-        return dict(cached)
-
-    versions._snc_memo = True
-    runner_execute.versions = versions
-
-
 #: Objects a sweep worker keeps between scenarios (pipeline.runner.memo): the shared
 #: upstream values (track, MBS, FE), the sensors stage's response provider and a few
 #: per-scenario values that push nothing shared out.
@@ -167,18 +145,19 @@ WORKER_MEMO_ITEMS = 8
 
 
 def _worker_setup() -> None:
-    """Per-process set-up of a worker task: memoised versions and the object memo."""
+    """Per-process set-up of a worker task: the object memo (the runner reads package
+    versions once per process itself)."""
     from pipeline.runner import memo
 
-    _memoise_runner_versions()
     if memo.capacity() < WORKER_MEMO_ITEMS:
         memo.enable(WORKER_MEMO_ITEMS)
 
 
-def _links_from(after: list | None) -> dict[str, str]:
-    """Shared entries (stage -> hash) that the warm tasks in ``after`` made available."""
-    return {w["stage"]: w["hash"] for w in (after or [])
-            if isinstance(w, dict) and w.get("status") in ("computed", "cached")}
+def _whole_entries(cache: Path, plan: dict[str, str]) -> dict[str, str]:
+    """The entries of ``plan`` (stage -> hash, hashed on this worker, with the code
+    fingerprints that make its entries) that the shared cache holds whole: those the
+    warm tasks made and any a cache shared with other runs already had."""
+    return {st: h for st, h in plan.items() if _entry_whole(cache / st / h)}
 
 
 def warm_entry(cache_dir: str, stage_name: str, config: Any, scenario_id: str,
@@ -186,15 +165,16 @@ def warm_entry(cache_dir: str, stage_name: str, config: Any, scenario_id: str,
     """Compute one shared cache entry of ``stage_name`` into ``cache_dir``.
 
     Runs the stage for a representative scenario in a private folder whose cache links
-    to the shared upstream entries made by the warm tasks in ``after``, then renames the
+    to the shared upstream entries (made by the warm tasks in ``after``, which this
+    task waits for, or already there: :func:`_whole_entries`), then renames the
     new entry into the shared cache (a concurrent duplicate is discarded). The hash is
     the runner's on this worker (it includes the code fingerprint). Never raises:
     returns ``{"stage", "hash", "status", "seconds"[, "error"]}``.
     """
     _worker_setup()
     cache = Path(cache_dir)
-    h = plan_stage_hashes(config, stages, resolve_order(stages, [stage_name]),
-                          scenario_id)[stage_name]
+    plan = plan_stage_hashes(config, stages, resolve_order(stages, [stage_name]), scenario_id)
+    h = plan.pop(stage_name)
     final = cache / stage_name / h
     if _entry_whole(final):
         return {"stage": stage_name, "hash": h, "status": "cached", "seconds": 0.0}
@@ -202,7 +182,7 @@ def warm_entry(cache_dir: str, stage_name: str, config: Any, scenario_id: str,
     tmp = Path(tempfile.mkdtemp(prefix=f".warm-{stage_name}-{h}.", suffix=".tmp", dir=cache))
     t0 = time.perf_counter()
     try:
-        _link_entries(tmp / "cache", cache, _links_from(after))
+        _link_entries(tmp / "cache", cache, _whole_entries(cache, plan))
         report = run_stages(config, stages, tmp / "run", [stage_name], cache_dir=tmp / "cache",
                             scenario_id=scenario_id)
         h = report.stages[-1].hash
@@ -239,10 +219,10 @@ def run_scenario(out_dir: str, cache_dir: str, scenario: Scenario, config: Any,
                  after: list | None = None) -> dict:
     """Run one scenario's stages into ``<out_dir>/scenarios/<id>/`` atomically.
 
-    ``after`` holds the results of the warm tasks of the shared entries it uses; those
-    entries, and any other entry of the scenario's stages already whole in the shared
-    cache (e.g. the default run's MBS and FE), are linked, not recomputed. Skips a
-    scenario that is already
+    ``after`` holds the warm tasks of the shared entries it uses (dask runs this task
+    after them); those entries, and any other entry of the scenario's stages already
+    whole in the shared cache (e.g. the default run's MBS and FE), are linked, not
+    recomputed (:func:`_whole_entries`). Skips a scenario that is already
     finished. A stage failure is returned as a record with status ``failed`` (nothing
     is written); other outcomes: ``done``, ``skipped``.
     """
@@ -256,15 +236,9 @@ def run_scenario(out_dir: str, cache_dir: str, scenario: Scenario, config: Any,
             "overrides": scenario.overrides, "config_hash": cfg_hash}
     try:
         with atomic_dir(final) as tmp:
-            links = _links_from(after)
-            # entries of this scenario alone that a cache shared with other runs already
-            # holds (a warm task covers the shared ones); hashed here, on the worker,
-            # with the code fingerprints that made the entries
-            for st, h in plan_stage_hashes(config, stages, resolve_order(stages, targets),
-                                           scenario.scenario_id).items():
-                if st not in links and _entry_whole(Path(cache_dir) / st / h):
-                    links[st] = h
-            _link_entries(tmp / ".cache", Path(cache_dir), links)
+            plan = plan_stage_hashes(config, stages, resolve_order(stages, targets),
+                                     scenario.scenario_id)
+            _link_entries(tmp / ".cache", Path(cache_dir), _whole_entries(Path(cache_dir), plan))
             report = run_stages(config, stages, tmp, targets, cache_dir=tmp / ".cache",
                                 scenario_id=scenario.scenario_id)
             (tmp / ".lock").unlink(missing_ok=True)
@@ -402,14 +376,6 @@ def _link_partition(src: Path, dst: Path) -> int:
     return len(parts)
 
 
-def _write_table_atomic(table: pa.Table, path: Path) -> None:
-    hidden = path.parent / f".{path.stem}"
-    with atomic_dir(hidden) as tmp:
-        pq.write_table(table, tmp / path.name, compression="zstd")
-    os.replace(hidden / path.name, path)
-    shutil.rmtree(hidden, ignore_errors=True)
-
-
 def consolidate(out_dir: str | Path, scenario_ids: list[str]) -> dict:
     """Gather finished scenarios' signals, labels, features and logs at ``<out>/``.
 
@@ -437,14 +403,7 @@ def consolidate(out_dir: str | Path, scenario_ids: list[str]) -> dict:
         for log in sorted(logs.glob("*.mcap")) if logs.is_dir() else []:
             dst = out / "logs" / f"{_passage_id(sid, log.stem)}.mcap"
             if not (dst.is_file() and os.path.samefile(log, dst)):
-                dst.parent.mkdir(parents=True, exist_ok=True)
-                tmp = dst.with_name(f".{dst.name}.tmp")
-                tmp.unlink(missing_ok=True)
-                try:
-                    os.link(log, tmp)
-                except OSError:
-                    shutil.copyfile(log, tmp)
-                os.replace(tmp, dst)
+                publish_file(log, dst)
         for name in frames:
             path = sensors / f"{name}.parquet"
             if path.is_file():
@@ -459,8 +418,9 @@ def consolidate(out_dir: str | Path, scenario_ids: list[str]) -> dict:
                 frames[name].append(table)
     for name, tables in frames.items():
         if tables:
-            _write_table_atomic(pa.concat_tables(tables, promote_options="default"),
-                                out / "sensors" / f"{name}.parquet")
+            with atomic_path(out / "sensors" / f"{name}.parquet", fsync=False) as tmp:
+                pq.write_table(pa.concat_tables(tables, promote_options="default"), tmp,
+                               compression="zstd")
     return {"signal_parts": n_parts, "label_rows": sum(len(f) for f in frames["labels"])}
 
 

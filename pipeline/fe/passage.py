@@ -40,7 +40,7 @@ of :mod:`pipeline.track.dynamics`, for use until / besides the exudyn passage.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -997,12 +997,6 @@ def _per_matrix(S: dict, f) -> dict:
     is the same matrix for u, v and a)."""
     done: dict = {}
     return {k: done[id(A)] if id(A) in done else done.setdefault(id(A), f(A)) for k, A in S.items()}
-
-
-def _static_columns(st: LinearStructure, dofs, S):
-    """K^-1 restricted: G[dofs] (n_c, n_c) and S K^-1 E_dofs (n_obs, n_c)
-    (:meth:`LinearStructure.static_block` / ``static_observed``, cached on the structure)."""
-    return st.static_block(dofs, dofs), (None if S is None else st.static_observed(dofs, S))
 
 
 def _static_load(inp: WheelInput) -> float:

@@ -43,7 +43,6 @@ from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
 import numpy as np
-import pandas as pd
 import scipy.sparse as sp
 
 from pipeline.sensors.provider import WheelRailInput, check_request

@@ -39,16 +39,16 @@ of :mod:`pipeline.track.dynamics`, for use until / besides the exudyn passage.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 import scipy.sparse as sp
-from scipy.linalg.blas import daxpy as _daxpy
 
 from pipeline.contact.hertz import hertz_contact, hertz_stiffness
 from pipeline.fe.solve import Factor, ModalBasis, StaticSolver, free_dofs, modal, sdof_foh_coefficients
+from pipeline.fe.stepping import hertz_solve as _hertz_solve
+from pipeline.fe.stepping import modal_wheel_passage, wheel_constants
 
 __all__ = ["WheelParams", "WheelInput", "FEPassage", "LinearStructure", "simulate_fe_passage",
            "PassageJob", "superposed_modal_passages",
@@ -744,36 +744,6 @@ class _Wheel:
         return z_new, v_new, a_new
 
 
-def _hertz_solve(delta0: float, c: float, C_h: float, Q_guess: float) -> float:
-    """Q >= 0 with Q = C_h max(delta0 - c Q, 0)^1.5 (c > 0): safeguarded Newton.
-
-    Plain float arithmetic (math.sqrt: the same correctly rounded values as np.sqrt,
-    without numpy's per-call cost; one call per wheel and step)."""
-    if delta0 <= 0:
-        return 0.0
-    lo, hi = 0.0, delta0 / c
-    Q = min(max(Q_guess, lo), hi)
-    k = 1.5 * C_h * c
-    for _ in range(60):
-        d = delta0 - c * Q
-        if d > 0.0:
-            f = Q - C_h * d ** 1.5
-            df = 1 + k * math.sqrt(d)
-        else:                                   # out of contact at this Q
-            f, df = Q, 1.0
-        if f > 0:
-            hi = Q
-        else:
-            lo = Q
-        Qn = Q - f / df
-        if not lo <= Qn <= hi:
-            Qn = 0.5 * (lo + hi)
-        if abs(Qn - Q) <= 1e-12 * max(Qn, 1.0):
-            return Qn
-        Q = Qn
-    return Q
-
-
 def _wheel_force(inp: WheelInput) -> np.ndarray:
     """Applied wheel force without Q and without the k_p z, c_p z' terms (those are in the
     wheel's Newmark matrix): F_s + k_p dz_mbs + c_p vz_mbs - m g (+ k_p z_ref)."""
@@ -1071,37 +1041,33 @@ def _weighted_rows(w: np.ndarray, P: np.ndarray, idx: np.ndarray, out=None) -> n
     return out
 
 
-#: steps per block of precomputed modal loads in :func:`_modal_wheel` (memory:
-#: ~8 x block x n_modes doubles; 128 keeps a block's loads in the cache)
-_MODAL_BLOCK = 128
-
-
 def _modal_wheel(st: LinearStructure, path: _ModalPath, c: _Contact, inp: WheelInput, dt: float,
-                 static: bool, on_block) -> dict:
+                 static: bool, Xq: np.ndarray, Xv: np.ndarray, offset: int = 0, n_keep: int | None = None) -> dict:
     """The wheel on the modal track, one step at a time: Q, z, vz, w per step (dict of
-    arrays); the modal states x = [q, q'] per mode (each mode exact for loads linear in
-    a step, :func:`pipeline.fe.solve.sdof_foh_coefficients`) go block by block to
-    ``on_block(k0, X, Q, phz, phy)``: X (n_k, 2, n_m) the states of steps k0..k0+n_k-1,
-    Q (n_k,) their contact forces, phz, phy (n_k, n_m) their modal loads.
+    arrays). The modal states x = [q, q'] per mode (each mode exact for loads linear in
+    a step, :func:`pipeline.fe.solve.sdof_foh_coefficients`) of steps n < ``n_keep``
+    are added to rows ``offset + n`` of ``Xq`` (q) and ``Xv`` (q'), (N, n_m) arrays
+    (an array with no rows: not kept).
 
     With p_k = -Q_k phz_k + phy_k and the FOH step x_{k+1} = A x_k + G0 p_k + G1 p_{k+1},
     the state without the new contact force, xf_k = x_k + Q_k G1 phz_k, obeys
 
         xf_{k+1} = A xf_k + (G0 phy_k + G1 phy_{k+1}) - Q_k (A G1 + G0) phz_k,
 
-    whose load terms are known before the step (computed for a block of steps at a
-    time), so a step is six numpy products on (2, n_m) arrays, one dot product and the
-    scalar Hertz solve: the same equations as the per-step update it replaces
-    (tests/fe/test_modal_reference.py), regrouped. Numpy calls on small arrays cost a
-    few microseconds each whatever their size, so neither running several wheels in
-    lockstep nor vectorising the Newton solve over them paid off (measured slower)."""
+    whose load terms are known before the step, so a step is a multiply-add per mode,
+    one dot product and the scalar Hertz solve, compiled
+    (:func:`pipeline.fe.stepping.modal_wheel_passage`; in numpy the calls' fixed cost
+    was ~36 us a step): the same equations as the per-step update it replaces
+    (tests/fe/test_modal_reference.py), regrouped."""
     wn = st.modal_omega()
     A, G0, G1 = st.foh_coefficients(dt)
-    n_m = len(wn)
     n_t = len(path)
+    n_keep = n_t if n_keep is None else int(n_keep)
     aq, av = np.ascontiguousarray(A[:, :, 0].T), np.ascontiguousarray(A[:, :, 1].T)   # (2, n_m)
     g0, g1 = np.ascontiguousarray(G0.T), np.ascontiguousarray(G1.T)
-    dv = np.einsum("mij,mj->im", A, G1) + g0                  # A G1 + G0 per mode, (2, n_m)
+    dv = np.ascontiguousarray(np.einsum("mij,mj->im", A, G1) + g0)   # A G1 + G0 per mode, (2, n_m)
+    # the 2x2 step as two same-shape products: [q'; v'] = Ad [q; v] + Ao [v; q]
+    Ad, Ao = np.stack([aq[0], av[1]]), np.stack([av[0], aq[1]])
     Q0 = _static_load(inp)
     wp = inp.wheel
     C_h = wp.hertz_constant_N_per_m1p5()
@@ -1110,89 +1076,32 @@ def _modal_wheel(st: LinearStructure, path: _ModalPath, c: _Contact, inp: WheelI
     ph0, py0 = path.phz(0, 1)[0], path.phy(0, 1)[0]
     x0 = (-Q0 * ph0 + py0) / wn ** 2                           # static start, q' = 0
     W0 = ph0 @ x0 - Q0 * path.rzz[0] + path.rzy[0]
-    z, zv, za = W0 + c.r[0] - d_static, 0.0, 0.0
+    z = W0 + c.r[0] - d_static
     f_w = _wheel_force(inp) + wp.primary_stiffness_N_per_m * z
-    rl, rzyl, fl = np.asarray(c.r, dtype=float).tolist(), path.rzy.tolist(), f_w.tolist()
     Q, Z, Zv, W = (np.empty(n_t) for _ in range(4))
     Q[0], Z[0], Zv[0], W[0] = Q0, z, 0.0, W0
-    # the wheel's Newmark step inlined (_Wheel.predict / update, same arithmetic): a
-    # method call per step is a measurable share of a ~30 us step
-    mw, cw, c1, c2, c3 = wheel.m, wheel.c, wheel.c1, wheel.c2, wheel.c3
-    d1, d2, d3, k_eff, gam, dtw = wheel.d1, wheel.d2, wheel.d3, wheel.k_eff, wheel.gamma, wheel.dt
-    h = 1.0 / k_eff
-    q = q_old = Q0
-    # the 2x2 step as two same-shape products: [q'; v'] = Ad [q; v] + Ao [v; q]
-    Ad, Ao = np.stack([aq[0], av[1]]), np.stack([av[0], aq[1]])
-    T = np.empty((2, n_m))
-    xp = np.empty((2, n_m))
-    xp[0] = x0 + Q0 * g1[0] * ph0                             # xf_0
-    xp[1] = Q0 * g1[1] * ph0
-    # block buffers, reused (fresh ~MB arrays per block cost page faults; a block of
-    # 128 steps stays in the cache): row j of PHb / PYb is step a - 1 + j
-    B = min(_MODAL_BLOCK, n_t)
-    PHb, PYb, tmp = np.zeros((B + 1, n_m)), np.zeros((B + 1, n_m)), np.empty((B, n_m))
-    Fb, Db, Xb = (np.empty((B, 2, n_m)) for _ in range(3))
-    for a in range(0, n_t, B):
-        b = min(a + B, n_t)
-        nb = b - a
-        path.phz(a, b, out=PHb[1:nb + 1])
-        path.phy(a, b, out=PYb[1:nb + 1])
-        PH, PY = PHb[1:nb + 1], PYb[1:nb + 1]
-        # contact flexibility of each step: the modal G1 part + the residual
-        np.multiply(PH, g1[0], out=tmp[:nb])
-        gl = (np.einsum("tm,tm->t", tmp[:nb], PH) + path.rzz[a:b]).tolist()
-        # F_k = G0 phy_{k-1} + G1 phy_k and D_k = (A G1 + G0) phz_{k-1} (row 0 of the
-        # first block is the start, not a step)
-        np.multiply(g0, PYb[:nb, None, :], out=Fb[:nb])
-        np.multiply(g1, PY[:, None, :], out=Db[:nb])
-        Fb[:nb] += Db[:nb]
-        np.multiply(dv, PHb[:nb, None, :], out=Db[:nb])
-        j0 = 1 if a == 0 else 0
-        if a == 0:
-            Xb[0] = xp
-        for n, xn, F, D, ph in zip(range(a + j0, b), Xb[j0:nb], Fb[j0:nb], Db[j0:nb], PH[j0:]):
-            np.multiply(Ad, xp, out=xn)
-            np.multiply(Ao, xp[::-1], out=T)
-            xn += T
-            xn += F
-            _daxpy(D.reshape(-1), xn.reshape(-1), a=-q)       # xn -= q D, in place
-            w_free = float(ph @ xn[0]) + rzyl[n]
-            g = gl[n - a]
-            if static:
-                q = Q0
-                z, zv, za = w_free - q * g + rl[n] - d_static, 0.0, 0.0
-            else:
-                z_free = (fl[n] + mw * (c1 * z + c2 * zv + c3 * za) + cw * (d1 * z + d2 * zv + d3 * za)) / k_eff
-                # Newton from the linear extrapolation of the last two forces (converges
-                # to the same root as from the last force)
-                q, q_old = _hertz_solve(w_free + rl[n] - z_free, g + h, C_h, 2.0 * q - q_old), q
-                z_new = z_free + h * q
-                a_new = c1 * (z_new - z) - c2 * zv - c3 * za
-                zv = zv + dtw * ((1 - gam) * za + gam * a_new)
-                z, za = z_new, a_new
-            Q[n], Z[n], Zv[n], W[n] = q, z, zv, w_free - q * g
-            xp = xn
-        xp = Xb[nb - 1].copy()
-        # the states with each step's own contact force: x_k = xf_k - Q_k G1 phz_k
-        np.multiply(PH, Q[a:b, None], out=tmp[:nb])
-        np.multiply(g1, tmp[:nb, None, :], out=Fb[:nb])
-        Xb[:nb] -= Fb[:nb]
-        if a == 0:
-            Xb[0, 0], Xb[0, 1] = x0, 0.0
-        on_block(a, Xb[:nb], Q[a:b], PH, PY)
-        PHb[0], PYb[0] = PHb[nb], PYb[nb]
+    xf0 = np.stack([x0 + Q0 * g1[0] * ph0, Q0 * g1[1] * ph0])
+    if n_keep > 0 and len(Xq):
+        Xq[offset] += x0
+    consts = wheel_constants(wheel.m, wheel.c, wheel.c1, wheel.c2, wheel.c3, wheel.d1, wheel.d2, wheel.d3,
+                             wheel.k_eff, wheel.gamma, wheel.dt, C_h, Q0, d_static)
+    f64 = lambda v: np.ascontiguousarray(v, dtype=float)            # noqa: E731
+    ly = path.ly if path.ly is not None else np.zeros((n_t, 0), dtype=np.intp)
+    modal_wheel_passage(f64(path.Pc), f64(path.w), np.ascontiguousarray(path.lz, dtype=np.intp),
+                        np.ascontiguousarray(ly, dtype=np.intp), f64(path.Y), f64(path.rzz), f64(path.rzy),
+                        f64(c.r), f64(f_w), Ad, Ao, g0, g1, dv, xf0, consts, bool(static), Q, Z, Zv, W,
+                        Xq, Xv, int(offset), n_keep)
     return {"Q": Q, "z": Z, "vz": Zv, "w": W}
 
 
 def _modal_states(st: LinearStructure, path: _ModalPath, c: _Contact, inp: WheelInput, dt: float,
                   static: bool) -> dict:
-    """:func:`_modal_wheel` keeping all states: Q, z, vz, w and X (n_t, 2, n_m) = [q, q']."""
-    X = np.empty((len(path), 2, len(st.modal_omega())))
-
-    def keep(k0, Xb, *_):
-        X[k0:k0 + len(Xb)] = Xb
-    out = _modal_wheel(st, path, c, inp, dt, static, keep)
-    out["X"] = X
+    """:func:`_modal_wheel` keeping all states: Q, z, vz, w and the modal coordinates q,
+    q' (n_t, n_m)."""
+    n_m = len(st.modal_omega())
+    Xq, Xv = np.zeros((len(path), n_m)), np.zeros((len(path), n_m))
+    out = _modal_wheel(st, path, c, inp, dt, static, Xq, Xv)
+    out["q"], out["qd"] = Xq, Xv
     return out
 
 
@@ -1200,11 +1109,10 @@ def _run_modal(st: LinearStructure, c: _Contact, inp: WheelInput, dt: float, S, 
     S = _observers(S)
     path = _modal_path(st, c)
     out = _modal_states(st, path, c, inp, dt, static)
-    X = out.pop("X")
-    out["q"] = X[:, 0]
+    qd = out.pop("qd")
     if S:
         wn, zeta = st.modal_omega(), st.zeta
-        q, qd = X[:, 0], X[:, 1]
+        q = out["q"]
         obs = {}
         SP = _per_matrix(S, st.modal_projection)
         if "u" in S:                                 # with the static correction
@@ -1296,17 +1204,9 @@ def superposed_modal_passages(model, jobs, n_t: int, *, dt_s: float, observe, st
     # steps of each wheel that fall on the grid
     used = [max(0, min(len(p), n_t - i0)) for p, i0 in zip(paths, offs)]
 
-    def adder(i0, m):
-        def add(k0, Xb, Qb, PH, PY):
-            k1 = min(k0 + len(Xb), m)
-            if k1 > k0:
-                t, j = slice(i0 + k0, i0 + k1), k1 - k0
-                if need_q:
-                    acc_q[t] += Xb[:j, 0]
-                if need_v:
-                    acc_v[t] += Xb[:j, 1]
-        return add
-    results = [_modal_wheel(st, p, c, inp, dt_s, False, adder(i0, m))
+    none = np.zeros((0, n_m))
+    results = [_modal_wheel(st, p, c, inp, dt_s, False, acc_q if need_q else none, acc_v if need_v else none,
+                            offset=i0, n_keep=m)
                for p, (_, inp, c), i0, m in zip(paths, prepared, offs, used)]
     passages = []
     for (job, inp, c), path, res, i0, m in zip(prepared, paths, results, offs, used):

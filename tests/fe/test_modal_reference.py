@@ -173,14 +173,13 @@ def _case():
 
 
 @pytest.mark.parametrize("fault", [None, "voided", "pad"])
-def test_fast_modal_passage_equals_reference(fault, monkeypatch):
+def test_fast_modal_passage_equals_reference(fault):
     """Contact force, rail deflection and the observed u, v, a rows of one passage (100
     steps, 0.3 mm irregularity, 20 kN +- 5 kN lateral force) by the fast path
-    (simulate_fe_passage's modal integrator, here in blocks of 7 steps to cross block
-    edges) against :func:`reference_modal`, healthy and re-analysed (voided sleeper:
+    (simulate_fe_passage's modal integrator, the compiled step of
+    pipeline.fe.stepping) against :func:`reference_modal`, healthy and re-analysed (voided sleeper:
     rank-63 Ritz enrichment; pad at 50 %). Tolerance 1e-9 relative to each quantity's
     peak (measured ~1e-13 to 1e-12)."""
-    monkeypatch.setattr(ps, "_MODAL_BLOCK", 7)
     m, st, inp, S = _case()
     if fault is not None:
         ch = fl.voided_sleeper_fault(m, 3, 1.0) if fault == "voided" else fl.pad_fault(m, 3, 0.5)
@@ -206,13 +205,12 @@ def _crop(inp, i0, i1):
 
 
 @pytest.mark.parametrize("fault", [None, "crack"])
-def test_superposed_passages_equal_sum_of_reference_passages(fault, monkeypatch):
+def test_superposed_passages_equal_sum_of_reference_passages(fault):
     """Three wheels of different windows and start steps on one grid (the last one cut
     by the grid's end; one over the irregularity) by superposed_modal_passages (all
     wheels in lockstep, observations of the summed modal states) against the sum of the
     three passages of :func:`reference_modal`, healthy and with a crack re-analysis.
-    Tolerance 1e-9 relative to each quantity's peak (measured ~1e-13); blocks of 16 steps."""
-    monkeypatch.setattr(ps, "_MODAL_BLOCK", 16)
+    Tolerance 1e-9 relative to each quantity's peak (measured ~1e-13)."""
     m, st, inp, S = _case()
     if fault is not None:
         st = fl.reanalysis(st, fl.crack_fault(m, m.sleeper_x_m[3] + 0.3, depth_m=0.03, length_m=0.2, severity=0.9))
@@ -259,3 +257,21 @@ def test_ritz_solution_equals_reference_basis(fault):
     assert np.abs(full[rows] - got).max() < 1e-12 * np.abs(want).max()
     z_ref = modal_damping_ratios(ref, up.C)
     np.testing.assert_allclose(up.zeta, z_ref, rtol=1e-9, atol=1e-12 * z_ref.max())
+
+
+@pytest.mark.parametrize("delta0, c", [(1e-4, 1e-9), (5e-5, 3e-9), (2e-6, 1e-8), (-1e-6, 1e-9)])
+def test_compiled_hertz_solve_matches_reference_newton(delta0, c):
+    """The compiled Hertz solve (pipeline.fe.stepping.hertz_solve) against the plain
+    Newton-with-bisection reference above and the equation it solves,
+    Q = C_h max(delta0 - c Q, 0)^1.5 (C_h 1.0e11 N/m^1.5, a 460 mm wheel on a 60E1
+    rail head): residual below 1e-9 of Q, and the two within 1e-12 relative."""
+    from pipeline.fe.stepping import hertz_solve
+
+    C_h = 1.0e11
+    for guess in (0.0, 5e4, 1e6):
+        Q = hertz_solve(delta0, c, C_h, guess)
+        Q_ref = _hertz_reference(delta0, c, C_h, guess)
+        assert abs(Q - Q_ref) <= 1e-12 * max(Q_ref, 1.0)
+        assert abs(Q - C_h * max(delta0 - c * Q, 0.0) ** 1.5) <= 1e-9 * max(Q, 1.0)
+    if delta0 <= 0:
+        assert hertz_solve(delta0, c, C_h, 1e4) == 0.0

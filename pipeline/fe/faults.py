@@ -586,8 +586,12 @@ def ritz_solution(st: LinearStructure, healthy: LinearStructure, wb: WoodburySol
     Z spans the faulted static responses too ((K_h + dK)^-1 U = Z (I + L U^T Z)^-1), so
     no further solve is needed. The reduced matrices use what is known: Phi^T M Phi = I,
     Phi^T K_h Phi = diag(w^2) (mass-normalised modes), K_h Z = U (so Phi^T K_h Z and
-    Z^T K_h Z are local products on the fault's DOFs); only Phi^T M Z and Z^T M Z need
-    full-length products. Ritz modes above the healthy basis's highest frequency are
+    Z^T K_h Z are local products on the fault's DOFs), and, the healthy modes being
+    eigenvectors (K_h Phi = M Phi diag(w^2)), Phi^T M Z = diag(w^-2) Phi^T K_h Z =
+    diag(w^-2) Phi^T U, a local product too (exact to the eigensolution's residual;
+    the full-length product it replaces was most of a re-analysis: 3 GFLOP for a
+    rank-48 fault, 28 for a voided sleeper's 448); only Z^T M Z needs full-length
+    products. Ritz modes above the healthy basis's highest frequency are
     dropped: like the healthy truncated modes they act quasi-statically, which the
     passage's static correction (with the faulted flexibility) carries.
 
@@ -609,9 +613,9 @@ def ritz_solution(st: LinearStructure, healthy: LinearStructure, wb: WoodburySol
     Z, MZ = Z / nz, MZ / nz                                    # unit M-norm columns
     U = wb._U / nz                                             # K_h Z = U on the fault DOFs
     d = wb._dofs
-    P = Phi.T @ MZ
-    Mr = np.block([[np.eye(m), P], [P.T, Z.T @ MZ]])
     UPhi, UZ = U.T @ Phi[d], U.T @ Z[d]                        # (r, m), (r, r)
+    P = UPhi.T / lam_h[:, None] if np.all(lam_h > 0) else Phi.T @ MZ    # Phi^T M Z
+    Mr = np.block([[np.eye(m), P], [P.T, Z.T @ MZ]])
     Kr = np.block([[np.diag(lam_h), UPhi.T], [UPhi, 0.5 * (UZ + UZ.T)]])
     VU = np.concatenate([UPhi.T, UZ.T], axis=0) * nz[None, :]  # V^T (U unscaled) (m+r, r)
     Kr += (VU * wb._lam[None, :]) @ VU.T                       # + V^T dK V, dK = U L U^T

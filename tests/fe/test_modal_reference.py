@@ -178,8 +178,10 @@ def test_fast_modal_passage_equals_reference(fault):
     steps, 0.3 mm irregularity, 20 kN +- 5 kN lateral force) by the fast path
     (simulate_fe_passage's modal integrator, the compiled step of
     pipeline.fe.stepping) against :func:`reference_modal`, healthy and re-analysed (voided sleeper:
-    rank-63 Ritz enrichment; pad at 50 %). Tolerance 1e-9 relative to each quantity's
-    peak (measured ~1e-13 to 1e-12)."""
+    rank-63 Ritz enrichment; pad at 50 %). Tolerance relative to each quantity's peak:
+    healthy 1e-9 (measured ~1e-13 to 1e-12); re-analysed 1e-7 (measured ~1e-8: the Ritz
+    solution takes Phi^T M Z from the eigen-identity, exact to the eigensolution's
+    residual, see test_ritz_mass_coupling_identity)."""
     m, st, inp, S = _case()
     if fault is not None:
         ch = fl.voided_sleeper_fault(m, 3, 1.0) if fault == "voided" else fl.pad_fault(m, 3, 0.5)
@@ -194,7 +196,7 @@ def test_fast_modal_passage_equals_reference(fault):
     for k in "uva":
         errs[k] = _rel(getattr(got, f"observed_{k}"), ref["observed"][k])
     print(fault, {k: f"{v:.1e}" for k, v in errs.items()})
-    assert max(errs.values()) < 1e-9
+    assert max(errs.values()) < (1e-9 if fault is None else 1e-7)
 
 
 def _crop(inp, i0, i1):
@@ -210,11 +212,13 @@ def test_superposed_passages_equal_sum_of_reference_passages(fault):
     by the grid's end; one over the irregularity) by superposed_modal_passages (all
     wheels in lockstep, observations of the summed modal states) against the sum of the
     three passages of :func:`reference_modal`, healthy and with a crack re-analysis.
-    Tolerance 1e-9 relative to each quantity's peak (measured ~1e-13)."""
+    Tolerance relative to each quantity's peak 1e-9 healthy (measured ~1e-13), 1e-7 with
+    the crack (measured ~3e-9; the eigen-identity of the Ritz solution)."""
     m, st, inp, S = _case()
     if fault is not None:
         st = fl.reanalysis(st, fl.crack_fault(m, m.sleeper_x_m[3] + 0.3, depth_m=0.03, length_m=0.2, severity=0.9))
     dt, n_t = 1e-4, 100
+    tol = 1e-9 if fault is None else 1e-7
     inp = inp.resample(dt)
     windows = [(0, 100, 0, irregularity), (10, 80, 15, None), (30, 100, 40, None)]
     jobs = [ps.PassageJob(off, _crop(inp, i0, i1), 0, irr) for i0, i1, off, irr in windows]
@@ -224,14 +228,14 @@ def test_superposed_passages_equal_sum_of_reference_passages(fault):
         sub = job.wheel_input.resample(dt)
         c = _contact(m, sub, irregular=irr is not None)
         r = reference_modal(st, c, sub, dt, S)
-        assert _rel(got.contact_force_N, r["Q"]) < 1e-9
-        assert _rel(got.rail_z_m, r["w"]) < 1e-9
+        assert _rel(got.contact_force_N, r["Q"]) < tol
+        assert _rel(got.rail_z_m, r["w"]) < tol
         k = min(len(r["Q"]), n_t - off)
         for f in ref:
             ref[f][:, off:off + k] += r["observed"][f][:k].T
     errs = {f: _rel(obs[f], ref[f]) for f in ref}
     print(fault, {k: f"{v:.1e}" for k, v in errs.items()})
-    assert max(errs.values()) < 1e-9
+    assert max(errs.values()) < tol
 
 
 @pytest.mark.parametrize("fault", ["voided", "pad"])
@@ -239,7 +243,9 @@ def test_ritz_solution_equals_reference_basis(fault):
     """The reduced Ritz solution of a re-analysis (UpdatedStructure.ritz: frequencies,
     rows, damping ratios, the basis formed on request) against the pre-2026-12 Ritz
     basis formed on every DOF (:func:`ritz_basis_reference`) and its damping ratios by
-    phi^T C phi on every DOF (modal_damping_ratios). Tolerance 1e-9 relative (measured
+    phi^T C phi on every DOF (modal_damping_ratios). Tolerance 1e-9 relative for
+    eigenvalues, 1e-7 for mode shapes and damping ratios (measured ~1e-8: Phi^T M Z by
+    the eigen-identity, test_ritz_mass_coupling_identity; before it, measured
     ~2e-16 eigenvalues and modes, ~4e-15 damping ratios); mode shapes compared up to
     their sign."""
     m, st, _, _ = _case()
@@ -252,11 +258,32 @@ def test_ritz_solution_equals_reference_basis(fault):
     got = up.modal_rows(rows)
     want = ref.modes[rows]
     sign = np.sign(np.einsum("ij,ij->j", got, want))
-    assert np.abs(got * sign - want).max() < 1e-9 * np.abs(want).max()
+    assert np.abs(got * sign - want).max() < 1e-7 * np.abs(want).max()
     full = up.basis.modes
     assert np.abs(full[rows] - got).max() < 1e-12 * np.abs(want).max()
     z_ref = modal_damping_ratios(ref, up.C)
-    np.testing.assert_allclose(up.zeta, z_ref, rtol=1e-9, atol=1e-12 * z_ref.max())
+    np.testing.assert_allclose(up.zeta, z_ref, rtol=1e-7, atol=1e-12 * z_ref.max())
+
+
+@pytest.mark.parametrize("fault", ["voided", "pad"])
+def test_ritz_mass_coupling_identity(fault):
+    """Reference: the explicit product Phi^T M Z over every free DOF. The Ritz solution
+    takes it as diag(w^-2) Phi^T K_h Z = diag(w^-2) Phi[d]^T U (K_h Z = U; K_h Phi =
+    M Phi diag(w^2) for the mass-normalised healthy modes), a product on the fault's
+    DOFs only. Tolerance 1e-8 of the product's peak (measured ~4e-10: the eigensolution's
+    residual; the Ritz eigenproblem amplifies it to ~1e-8 in the mode shapes)."""
+    m, st, _, _ = _case()
+    ch = fl.voided_sleeper_fault(m, 3, 1.0) if fault == "voided" else fl.pad_fault(m, 3, 0.5)
+    up = fl.reanalysis(st, ch)
+    wb = up.static.solver
+    hb = st.basis
+    Phi = hb.modes[st.free]
+    lam = np.asarray(hb.eigenvalues_rad2_per_s2, dtype=float)
+    explicit = Phi.T @ (st.submatrices()[1] @ wb.Z)
+    identity = (wb._U.T @ Phi[wb._dofs]).T / lam[:, None]
+    err = np.abs(explicit - identity).max() / np.abs(explicit).max()
+    print(fault, f"{err:.1e}")
+    assert err < 1e-8
 
 
 @pytest.mark.parametrize("delta0, c", [(1e-4, 1e-9), (5e-5, 3e-9), (2e-6, 1e-8), (-1e-6, 1e-9)])

@@ -170,9 +170,9 @@ def scenario_signals(time_s: np.ndarray, measurand: np.ndarray, candidates: pd.D
         spec = specs[sk]
         ids = candidates["sensor_id"].to_numpy()[rows].tolist()
         rng = np.random.default_rng(derive_seed(int(seed), scenario.scenario_id, sk))
-        res = sensor_chain(measurand[rows], fs_in, spec, rng, faults=sensor_faults_for(scenario, ids),
-                           sensor_ids=ids, t0_s=float(time_s[0]))
         clean = resample(measurand[rows], fs_in, spec.sample_rate_hz, spec.attenuation_db, spec.passband_frac)
+        res = sensor_chain(measurand[rows], fs_in, spec, rng, faults=sensor_faults_for(scenario, ids),
+                           sensor_ids=ids, t0_s=float(time_s[0]), resampled=clean)
         groups.append(SignalGroup(sk, spec.sample_rate_hz, ids, [spec.unit] * len(ids), res["time_s"],
                                   res["values"], clean, res["labels"]))
     return groups

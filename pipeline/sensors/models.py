@@ -24,6 +24,7 @@ PSDs in unit^2/Hz (one-sided), drift in unit/s, ADC full scale in measurand unit
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 from typing import Any, Mapping, Sequence
@@ -190,6 +191,9 @@ def design_antialias(
     stopband from ``min(fs_in, fs_out) / 2`` with at least ``attenuation_db``
     attenuation, verified on a dense frequency grid (taps are added until met).
 
+    Designed once per distinct argument set (the design's freqz check costs ~12 ms);
+    each call returns a copy of the taps.
+
     Returns
     -------
     h : ndarray (odd length,)
@@ -197,6 +201,12 @@ def design_antialias(
     up, down : int
         Resampling factors, ``fs_out = fs_in * up / down``.
     """
+    h, up, down = _design_antialias(float(fs_in_hz), float(fs_out_hz), float(attenuation_db), float(passband_frac))
+    return h.copy(), up, down
+
+
+@functools.lru_cache(maxsize=32)
+def _design_antialias(fs_in_hz: float, fs_out_hz: float, attenuation_db: float, passband_frac: float):
     if not (20 <= attenuation_db <= 200):
         raise ValueError(f"attenuation_db must be in [20, 200], got {attenuation_db!r}")
     if not (0 < passband_frac < 0.5):
@@ -221,16 +231,32 @@ def design_antialias(
 def resample(
     x: np.ndarray, fs_in_hz: float, fs_out_hz: float, attenuation_db: float = 90.0, passband_frac: float = 0.4
 ) -> np.ndarray:
-    """Anti-alias filter and resample along the last axis (zero-phase polyphase FIR).
+    """Anti-alias filter and resample along the last axis (zero-phase FIR).
 
     Output sample j is at time ``j / fs_out_hz`` (same origin as the input);
     length ``ceil(n * up / down)``. See :func:`design_antialias`.
+
+    The same samples as ``scipy.signal.resample_poly(x, up, down, window=h)`` (zero
+    padding beyond the record): with x_up the input zero-stuffed by ``up`` and the
+    filter's centre tap at ``half = (len(h) - 1) / 2``,
+    ``y[j] = up sum_i h[i] x_up[j down + half - i]``, here one FFT convolution
+    (scipy.signal.fftconvolve) of the whole record sliced every ``down`` samples:
+    several times faster than the polyphase loop for the long filters of a 10:1
+    decimation (633 taps at 90 dB), equal to round-off (tests/sensors/test_models.py).
     """
     x = np.asarray(x, dtype=np.float64)
     h, up, down = design_antialias(fs_in_hz, fs_out_hz, attenuation_db, passband_frac)
     if up == down == 1:
         return x.copy()
-    return sps.resample_poly(x, up, down, axis=-1, window=h)
+    n_in = x.shape[-1]
+    n_out = -(-n_in * up // down)
+    if up > 1:
+        xu = np.zeros(x.shape[:-1] + (n_in * up,))
+        xu[..., ::up] = x
+        x, h = xu, h * up
+    half = (len(h) - 1) // 2
+    full = sps.fftconvolve(x, h.reshape((1,) * (x.ndim - 1) + (-1,)), axes=-1)
+    return np.ascontiguousarray(full[..., half: half + (n_out - 1) * down + 1: down])
 
 
 # -- noise ------------------------------------------------------------------------
@@ -560,6 +586,7 @@ def sensor_chain(
     faults: Sequence[SensorFault] = (),
     sensor_ids: Sequence[str] | None = None,
     t0_s: float = 0.0,
+    resampled: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """Run measurands through the whole sensor chain of one sensor kind.
 
@@ -580,6 +607,10 @@ def sensor_chain(
         Channel ids for the labels.
     t0_s : float
         Time of input sample 0.
+    resampled : ndarray (n_channels, n_out), optional
+        The measurand already at the sensor rate, ``resample(measurand, fs_in_hz,
+        spec.sample_rate_hz, spec.attenuation_db, spec.passband_frac)`` (a caller that
+        also keeps the noise-free signal resamples once); not modified.
 
     Returns
     -------
@@ -590,7 +621,14 @@ def sensor_chain(
     x = np.atleast_2d(np.asarray(measurand, dtype=np.float64))
     if x.ndim != 2:
         raise ValueError(f"measurand must be (n_channels, n_samples), got shape {np.shape(measurand)}")
-    y = resample(x, fs_in_hz, spec.sample_rate_hz, spec.attenuation_db, spec.passband_frac)
+    if resampled is None:
+        y = resample(x, fs_in_hz, spec.sample_rate_hz, spec.attenuation_db, spec.passband_frac)
+    else:
+        up, down = _ratio(fs_in_hz, spec.sample_rate_hz)
+        n_expected = -(-x.shape[1] * up // down)
+        if np.shape(resampled) != (x.shape[0], n_expected):
+            raise ValueError(f"resampled must have shape {(x.shape[0], n_expected)}, got {np.shape(resampled)}")
+        y = np.array(resampled, dtype=np.float64)
     n_ch, n = y.shape
     t = t0_s + np.arange(n) / spec.sample_rate_hz
     y += colored_noise(n, spec.sample_rate_hz, np.full(n_ch, spec.noise_white_psd), spec.noise_corner_hz, rng)

@@ -130,6 +130,39 @@ def test_resample_end_to_end_alias_rejection_and_phase():
     assert 20 * np.log10(np.hypot(*coef)) <= -90.0
 
 
+@pytest.mark.parametrize("fs_in, fs_out, n", [(10000.0, 1000.0, 9061), (10000.0, 5000.0, 9061),
+                                             (10000.0, 2560.0, 4001), (1000.0, 5000.0, 777),
+                                             (10000.0, 1000.0, 10)])
+def test_resample_equals_scipy_polyphase(fs_in, fs_out, n):
+    """Reference: scipy.signal.resample_poly with the same taps (its zero-padded,
+    centre-aligned polyphase filter), which resample() replaces by one FFT convolution
+    sliced every down samples. Decimation 10:1 and 2:1, a rational 64/250 ratio, 5x
+    upsampling and a record shorter than the filter; random signals on 3 channels.
+    Tolerance 1e-12 of the output's peak (FFT round-off; measured ~2e-15)."""
+    rng = np.random.default_rng(4)
+    x = rng.standard_normal((3, n))
+    h, up, down = design_antialias(fs_in, fs_out, 90.0)
+    ref = sps.resample_poly(x, up, down, axis=-1, window=h)
+    got = resample(x, fs_in, fs_out, 90.0)
+    assert got.shape == ref.shape == (3, -(-n * up // down))
+    assert np.abs(got - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+def test_sensor_chain_with_shared_resampling_equals_its_own():
+    """The chain given the measurand already resampled (how the sensors stage shares one
+    resampling with the noise-free copy) gives the same samples as resampling itself,
+    for the same generator state (exact); a resampled array of the wrong shape is refused."""
+    spec = default_spec("strain_gauge")
+    x = 1e-4 * np.sin(2 * np.pi * 15.0 * np.arange(5000) / 10000.0)[None, :].repeat(2, axis=0)
+    y = resample(x, 10000.0, spec.sample_rate_hz, spec.attenuation_db, spec.passband_frac)
+    a = sensor_chain(x, 10000.0, spec, np.random.default_rng(3))
+    b = sensor_chain(x, 10000.0, spec, np.random.default_rng(3), resampled=y)
+    assert np.array_equal(a["values"], b["values"])
+    assert np.array_equal(y, resample(x, 10000.0, spec.sample_rate_hz, spec.attenuation_db, spec.passband_frac))
+    with pytest.raises(ValueError, match="resampled must have shape"):
+        sensor_chain(x, 10000.0, spec, np.random.default_rng(3), resampled=y[:, :-1])
+
+
 # -- noise --------------------------------------------------------------------------
 def test_noise_psd_recovered_by_welch_white_and_pink():
     """Reference: the configured one-sided PSD S(f) = S_w (1 + f_c/f). Welch (Hann,

@@ -45,7 +45,8 @@ from pipeline.fe.assembly import _material_arrays, element_dofs
 from pipeline.fe.passage import LinearStructure, _node_set, rail_part, rail_seat_nodes
 from pipeline.fe.solve import ModalBasis, modal
 
-__all__ = ["StiffnessChange", "UpdatedStructure", "RitzSolution", "ritz_solution", "crack_fault", "pad_fault",
+__all__ = ["StiffnessChange", "UpdatedStructure", "RitzSolution", "ritz_solution", "ChangeColumns",
+           "change_columns", "crack_fault", "pad_fault",
            "voided_sleeper_fault", "loose_fastening_fault", "apply_change", "reanalysis",
            "full_reanalysis", "WoodburySolver", "FAULT_KINDS"]
 
@@ -313,17 +314,26 @@ class WoodburySolver:
     #: (SuperLU's multi-column solve slows down with very wide blocks)
     CHUNK = 64
 
-    def __init__(self, factor, local_dofs, dA, rtol: float = 1e-10):
+    def __init__(self, factor, local_dofs, dA, rtol: float = 1e-10, columns: "ChangeColumns | None" = None):
         self.factor = factor
-        lam, V = np.linalg.eigh(0.5 * (dA + dA.T))
+        dA = 0.5 * (dA + dA.T)
+        diagonal = not np.any(dA - np.diag(np.diag(dA)))
+        if diagonal:                               # grounded springs: U = the unit vectors
+            lam, V = np.diag(dA).copy(), None
+        else:
+            lam, V = np.linalg.eigh(dA)
         keep = np.abs(lam) > rtol * max(np.abs(lam).max(), 1e-300)
         self.rank = int(keep.sum())
         n = factor.shape[0] if hasattr(factor, "shape") else None
         self._dofs = np.asarray(local_dofs)
-        self._U = V[:, keep]                       # (m, r) in the change's local DOFs
+        self._U = np.eye(len(lam))[:, keep] if diagonal else V[:, keep]   # (m, r) in the change's local DOFs
         lam = lam[keep]
         self._lam = lam
-        if hasattr(factor, "solve_columns") and self.rank > 1:
+        self.columns = columns
+        if columns is not None:
+            # A^-1 E on the change's DOFs, solved once per DOF set: Z = (A^-1 E) U
+            self.Z = columns.Z[:, keep] if diagonal else columns.Z @ self._U
+        elif hasattr(factor, "solve_columns") and self.rank > 1:
             # one blocked substitution for all r columns (Factor.solve_columns)
             E = np.zeros((n, self.rank), order="F")
             E[self._dofs] = self._U
@@ -339,6 +349,11 @@ class WoodburySolver:
         self._cap = sla.lu_factor(cap) if self.rank else None
         self.shape = (n, n)
 
+    def reduced(self, G: np.ndarray) -> np.ndarray:
+        """U^T G U (r, r) for a product G (m, m) of the unit columns A^-1 E (e.g.
+        :meth:`ChangeColumns.mass_gram`): the same product of Z = A^-1 U."""
+        return self._U.T @ G @ self._U
+
     def solve(self, b):
         """x for b (n,) or (n, k)."""
         return self.correct(self.factor.solve(b))
@@ -351,12 +366,93 @@ class WoodburySolver:
         return y - self.Z @ t
 
 
+class ChangeColumns:
+    """K_h^-1 E on the free DOFs ``loc`` of a fault (E the unit columns there), and its
+    products with M and C, for the re-analyses of every fault on those DOFs.
+
+    A sweep's faults are snapped to sleepers and rails, so a few dozen DOF sets recur
+    over hundreds of scenarios with other severities (another dK on the same DOFs):
+    the healthy solves (~3 ms a column), Z^T M Z and the damping products (a voided
+    sleeper's 448 columns: ~3 s together) are done once per set
+    (:func:`change_columns`), and a fault's Z = (K_h^-1 E) U and its products follow
+    by small products with U. Computed the same way whether cached or not, so a
+    scenario's numbers do not depend on what ran before it.
+
+    Attributes
+    ----------
+    loc : ndarray of int (m,)
+        The DOFs, numbered on the free DOFs.
+    Z : ndarray (n_free, m)
+        K_h^-1 E, m/N.
+    """
+
+    def __init__(self, healthy: LinearStructure, loc: np.ndarray):
+        self.loc = np.asarray(loc, dtype=np.int64)
+        factor = healthy.static.factor
+        n, m = len(healthy.free), len(self.loc)
+        E = np.zeros((n, m), order="F")
+        E[self.loc, np.arange(m)] = 1.0
+        self.Z = factor.solve_columns(E) if hasattr(factor, "solve_columns") and m > 1 else factor.solve(E)
+        self._healthy = healthy
+        self._mass = None
+        self._damping = None
+
+    @property
+    def nbytes(self) -> int:
+        return int(self.Z.nbytes)
+
+    def mass_gram(self) -> np.ndarray:
+        """(K_h^-1 E)^T M (K_h^-1 E) (m, m), m^2 kg / N^2."""
+        if self._mass is None:
+            Mf = self._healthy.submatrices()[1]
+            self._mass = self.Z.T @ (Mf @ self.Z)
+        return self._mass
+
+    def damping_products(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Phi_D^T C_D Z_D (n_modes, m), Z_D^T C_D Z_D (m, m)) with Z = K_h^-1 E on the
+        DOFs D the healthy damping touches (:meth:`LinearStructure.damping_support`)."""
+        if self._damping is None:
+            h = self._healthy
+            D, CD = h.damping_support()
+            loc = np.full(h.n_dof, -1)
+            loc[h.free] = np.arange(len(h.free))
+            ld = loc[D]
+            ZD = np.zeros((len(D), self.Z.shape[1]))
+            ZD[ld >= 0] = self.Z[ld[ld >= 0]]
+            CZ = CD @ ZD                                      # (C_h Z) on D, the rest is 0
+            self._damping = (h.damping_modes().T @ CZ, ZD.T @ CZ)
+        return self._damping
+
+
+#: bytes of unit-column solves kept per healthy structure (:func:`change_columns`;
+#: a voided sleeper's set is ~150 MB on the default model, a railpad's ~50 MB)
+CHANGE_COLUMNS_BUDGET_BYTES = 2 * 1024 ** 3
+
+
+def change_columns(healthy: LinearStructure, loc: np.ndarray) -> ChangeColumns:
+    """The :class:`ChangeColumns` of ``healthy`` on the free DOFs ``loc``, kept on the
+    structure (least recently used dropped beyond CHANGE_COLUMNS_BUDGET_BYTES)."""
+    from collections import OrderedDict
+
+    cache = healthy.__dict__.setdefault("_change_columns", OrderedDict())
+    key = np.ascontiguousarray(loc, dtype=np.int64).tobytes()
+    if key in cache:
+        cache.move_to_end(key)
+        return cache[key]
+    cc = ChangeColumns(healthy, loc)
+    cache[key] = cc
+    while len(cache) > 1 and sum(c.nbytes for c in cache.values()) > CHANGE_COLUMNS_BUDGET_BYTES:
+        cache.popitem(last=False)
+    return cc
+
+
 class _StaticWoodbury:
     """StaticSolver-like: full-DOF solve with the healthy static factor + Woodbury."""
 
     def __init__(self, parent: LinearStructure, change: StiffnessChange, loc):
         self.n_dof, self.free, self.fixed = parent.n_dof, parent.free, parent.fixed
-        self.solver = WoodburySolver(parent.static.factor, loc, change.dK_N_per_m)
+        self.solver = WoodburySolver(parent.static.factor, loc, change.dK_N_per_m,
+                                     columns=change_columns(parent, loc))
 
     def solve(self, F):
         F = F.toarray() if sp.issparse(F) else np.asarray(F, dtype=float)
@@ -511,6 +607,10 @@ class RitzSolution:
     free : ndarray of int
     fixed_dofs : ndarray of int
     n_dof : int
+    columns : ChangeColumns or None
+        The fault DOFs' unit-column solves Z_E, with Z = Z_E W (W (m, r)): the damping
+        products are read from their cached ones.
+    W : ndarray (m, r) or None
     """
 
     eigenvalues_rad2_per_s2: np.ndarray
@@ -521,6 +621,8 @@ class RitzSolution:
     free: np.ndarray
     fixed_dofs: np.ndarray
     n_dof: int
+    columns: "ChangeColumns | None" = None
+    W: np.ndarray | None = None
 
     @property
     def omega_rad_per_s(self) -> np.ndarray:
@@ -564,12 +666,16 @@ class RitzSolution:
             Q, B = np.eye(Ch.shape[0]), Ch.copy()
             Vl = self.healthy_modes[self.free[change_loc]]
         else:
-            D, CD = healthy.damping_support()
-            Zd = np.zeros((self.n_dof, self.Z.shape[1]))
-            Zd[self.free] = self.Z
-            CZ = CD @ Zd[D]                                   # (C_h Z) on D, the rest is 0
-            PCZ = healthy.damping_modes().T @ CZ
-            B = np.block([[Ch, PCZ], [PCZ.T, Zd[D].T @ CZ]])
+            if self.columns is not None:                      # Z = Z_E W, products of Z_E cached
+                PCZ_E, ZCZ_E = self.columns.damping_products()
+                PCZ, ZCZ = PCZ_E @ self.W, self.W.T @ ZCZ_E @ self.W
+            else:
+                D, CD = healthy.damping_support()
+                Zd = np.zeros((self.n_dof, self.Z.shape[1]))
+                Zd[self.free] = self.Z
+                CZ = CD @ Zd[D]                               # (C_h Z) on D, the rest is 0
+                PCZ, ZCZ = healthy.damping_modes().T @ CZ, Zd[D].T @ CZ
+            B = np.block([[Ch, PCZ], [PCZ.T, ZCZ]])
             Q = np.concatenate([self.Q1, self.Q2], axis=0)
             Vl = np.concatenate([self.healthy_modes[self.free[change_loc]], self.Z[change_loc]], axis=1)
         if change_loc.size:
@@ -608,14 +714,16 @@ def ritz_solution(st: LinearStructure, healthy: LinearStructure, wb: WoodburySol
     Phi = hb.modes if len(free) == st.n_dof else hb.modes[free]
     Mf = healthy.submatrices()[1]
     Z = wb.Z
-    MZ = Mf @ Z
-    nz = np.sqrt(np.einsum("ij,ij->j", Z, MZ))
-    Z, MZ = Z / nz, MZ / nz                                    # unit M-norm columns
+    cc = getattr(wb, "columns", None)
+    # Z^T M Z: from the fault DOFs' cached unit-column product when there is one
+    ZMZ = wb.reduced(cc.mass_gram()) if cc is not None else Z.T @ (Mf @ Z)
+    nz = np.sqrt(np.diag(ZMZ))
+    Z, ZMZ = Z / nz, ZMZ / np.outer(nz, nz)                    # unit M-norm columns
     U = wb._U / nz                                             # K_h Z = U on the fault DOFs
     d = wb._dofs
     UPhi, UZ = U.T @ Phi[d], U.T @ Z[d]                        # (r, m), (r, r)
-    P = UPhi.T / lam_h[:, None] if np.all(lam_h > 0) else Phi.T @ MZ    # Phi^T M Z
-    Mr = np.block([[np.eye(m), P], [P.T, Z.T @ MZ]])
+    P = UPhi.T / lam_h[:, None] if np.all(lam_h > 0) else Phi.T @ (Mf @ Z)    # Phi^T M Z
+    Mr = np.block([[np.eye(m), P], [P.T, ZMZ]])
     Kr = np.block([[np.diag(lam_h), UPhi.T], [UPhi, 0.5 * (UZ + UZ.T)]])
     VU = np.concatenate([UPhi.T, UZ.T], axis=0) * nz[None, :]  # V^T (U unscaled) (m+r, r)
     Kr += (VU * wb._lam[None, :]) @ VU.T                       # + V^T dK V, dK = U L U^T
@@ -626,7 +734,8 @@ def ritz_solution(st: LinearStructure, healthy: LinearStructure, wb: WoodburySol
     lam, Y = np.linalg.eigh(0.5 * (Kt + Kt.T))
     cut = lam <= lam_h.max() * (1 + 1e-9)
     Q = T @ Y[:, cut]
-    return RitzSolution(lam[cut], Q[:m], Q[m:], Z, hb.modes, free, st.fixed, st.n_dof)
+    return RitzSolution(lam[cut], Q[:m], Q[m:], Z, hb.modes, free, st.fixed, st.n_dof,
+                        columns=cc, W=U if cc is not None else None)
 
 
 def reanalysis(healthy: LinearStructure, change: StiffnessChange) -> UpdatedStructure:

@@ -161,3 +161,38 @@ def test_crack_smaller_than_the_elements_is_smeared():
     wz["through"] = w @ fl.reanalysis(st, through).static_solve(F)[3 * nodes + 2]
     print({k: f"{v * 1e3:.5f} mm" for k, v in wz.items()})
     assert wz["through"] < wz[0.9] < wz[0.3] < wz["healthy"] < 0
+
+
+@pytest.mark.parametrize("kind", ["pad", "voided"])
+def test_change_columns_reused_and_results_independent_of_the_cache(kind, monkeypatch):
+    """Faults on the same DOFs with other severities share the healthy unit-column solves
+    (one ChangeColumns per DOF set, kept on the healthy structure); a re-analysis gives
+    bit-identical Ritz frequencies, damping ratios, modal rows and static responses with
+    a warm cache and with a cold one (a sweep scenario's numbers must not depend on the
+    scenarios its worker ran before). Reference for the physics: the full re-analysis
+    (tolerance 1e-8 relative, as test_static_reuse_reanalysis_equals_full). A budget of
+    0 bytes keeps only the newest set."""
+    m, st, _ = small_case()
+    make = (lambda s: fl.pad_fault(m, J, s)) if kind == "pad" else (lambda s: fl.voided_sleeper_fault(m, J, s))
+    st.__dict__.pop("_change_columns", None)
+    F, _, _ = _load(m, m.sleeper_x_m[J])
+    rows = np.arange(0, st.n_dof, 11)
+
+    def numbers(up):
+        return (up.modal_omega(), up.zeta, up.modal_rows(rows), up.static_solve(F))
+
+    warm_first = fl.reanalysis(st, make(0.4))
+    numbers(warm_first)
+    warm = fl.reanalysis(st, make(0.8))
+    got = numbers(warm)
+    assert warm.static.solver.columns is warm_first.static.solver.columns
+    assert len(st.__dict__["_change_columns"]) == 1
+    st.__dict__.pop("_change_columns")
+    cold = numbers(fl.reanalysis(st, make(0.8)))
+    for a, b in zip(got, cold):
+        assert np.array_equal(a, b)
+    u_full = fl.full_reanalysis(st, make(0.8)).static_solve(F)
+    assert np.abs(got[3] - u_full).max() < 1e-8 * np.abs(u_full).max()
+    monkeypatch.setattr(fl, "CHANGE_COLUMNS_BUDGET_BYTES", 0)
+    fl.reanalysis(st, fl.loose_fastening_fault(m, J, 0.5)).static
+    assert len(st.__dict__["_change_columns"]) == 1

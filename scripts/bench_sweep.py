@@ -39,11 +39,12 @@ def _design_and_stages(args):
     return synthetic_design(args.scenarios), synth_stages()
 
 
-def _stage_shares(out: Path) -> tuple[dict[str, float], float, int, float]:
+def _stage_shares(out: Path) -> tuple[dict[str, float], float, int, float, list]:
     """Per-stage seconds summed over scenarios (+ runner/sweep overhead), the total wall
-    and CPU seconds."""
+    and CPU seconds, and each scenario's (CPU seconds, factors)."""
     sums: dict[str, float] = {}
     total, n, cpu = 0.0, 0, 0.0
+    each = []
     for record_path in (out / "scenarios").glob("*/scenario.json"):
         record = json.loads(record_path.read_text())
         staged = 0.0
@@ -53,8 +54,28 @@ def _stage_shares(out: Path) -> tuple[dict[str, float], float, int, float]:
         sums["(bookkeeping)"] = sums.get("(bookkeeping)", 0.0) + record["seconds"] - staged
         total += record["seconds"]
         cpu += record.get("cpu_seconds", float("nan"))
+        each.append((record.get("cpu_seconds", float("nan")), record.get("factors", {})))
         n += 1
-    return sums, total, n, cpu
+    return sums, total, n, cpu, each
+
+
+def _cpu_figures(each: list) -> list[str]:
+    """Median and mean CPU seconds per scenario, and the median per value of each
+    categorical factor (e.g. fault_kind): the mean carries each worker's first scenario
+    (it loads the shared values and sets up the response provider), the median not."""
+    import statistics
+
+    cpu = [c for c, _ in each]
+    lines = [f"  CPU per scenario: median {statistics.median(cpu):.2f} s, mean {statistics.fmean(cpu):.2f} s, "
+             f"max {max(cpu):.2f} s"]
+    names = sorted({k for _, f in each for k, v in f.items() if isinstance(v, str)})
+    for name in names:
+        groups: dict[str, list] = {}
+        for c, f in each:
+            groups.setdefault(str(f.get(name)), []).append(c)
+        parts = ", ".join(f"{v} {statistics.median(cs):.2f} s ({len(cs)})" for v, cs in sorted(groups.items()))
+        lines.append(f"  median CPU by {name}: {parts}")
+    return lines
 
 
 def main() -> None:
@@ -87,13 +108,15 @@ def main() -> None:
                                progress=False, scenario_ids=ids)
             n_run = report.done
             rate = n_run / report.seconds * 60
-            sums, total, n, cpu = _stage_shares(out)
+            sums, total, n, cpu, each = _stage_shares(out)
             results[workers] = report.dataset_sha256
             print(f"\n{workers} worker(s): {n_run} scenarios in {report.seconds:.1f} s wall "
                   f"(incl. cluster start) -> {rate:.1f} scenarios/min; "
                   f"{len(report.failed)} failed")
             print(f"  per scenario on a worker (1 thread): {total / max(n, 1):.3f} s wall, "
                   f"{cpu / max(n, 1):.3f} s CPU")
+            if each:
+                print("\n".join(_cpu_figures(each)))
             for name, sec in sorted(sums.items(), key=lambda kv: -kv[1]):
                 print(f"  {name:<16} {100 * sec / total:5.1f} %   {sec / max(n, 1):.4f} s/scenario")
         same = results[1] == results[2]

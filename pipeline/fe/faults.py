@@ -451,8 +451,10 @@ class _StaticWoodbury:
 
     def __init__(self, parent: LinearStructure, change: StiffnessChange, loc):
         self.n_dof, self.free, self.fixed = parent.n_dof, parent.free, parent.fixed
-        self.solver = WoodburySolver(parent.static.factor, loc, change.dK_N_per_m,
-                                     columns=change_columns(parent, loc))
+        # faults snapped to sleepers recur with other severities: their unit-column
+        # solves are shared; a crack's region is continuous, so it never recurs
+        columns = None if change.kind == "crack" else change_columns(parent, loc)
+        self.solver = WoodburySolver(parent.static.factor, loc, change.dK_N_per_m, columns=columns)
 
     def solve(self, F):
         F = F.toarray() if sp.issparse(F) else np.asarray(F, dtype=float)
@@ -723,13 +725,20 @@ def ritz_solution(st: LinearStructure, healthy: LinearStructure, wb: WoodburySol
     d = wb._dofs
     UPhi, UZ = U.T @ Phi[d], U.T @ Z[d]                        # (r, m), (r, r)
     P = UPhi.T / lam_h[:, None] if np.all(lam_h > 0) else Phi.T @ (Mf @ Z)    # Phi^T M Z
-    Mr = np.block([[np.eye(m), P], [P.T, ZMZ]])
     Kr = np.block([[np.diag(lam_h), UPhi.T], [UPhi, 0.5 * (UZ + UZ.T)]])
     VU = np.concatenate([UPhi.T, UZ.T], axis=0) * nz[None, :]  # V^T (U unscaled) (m+r, r)
     Kr += (VU * wb._lam[None, :]) @ VU.T                       # + V^T dK V, dK = U L U^T
-    lam_g, W = np.linalg.eigh(0.5 * (Mr + Mr.T))
-    keep = lam_g > 1e-12 * lam_g.max()
-    T = W[:, keep] / np.sqrt(lam_g[keep])
+    # M-orthonormal basis of span V: V T = [Phi, (Z - Phi P) S], S from the Schur
+    # complement Z^T M Z - P^T P (the part of Z outside span Phi; directions with almost
+    # none are dropped), so T^T Mr T = I with an (r, r) eigensolution instead of one of
+    # size m + r
+    sc, X = np.linalg.eigh(0.5 * (ZMZ + ZMZ.T) - P.T @ P)
+    keep = sc > 1e-12 * max(sc.max(), 1.0)
+    S = X[:, keep] / np.sqrt(sc[keep])
+    T = np.zeros((m + len(sc), m + int(keep.sum())))
+    T[:m, :m] = np.eye(m)
+    T[:m, m:] = -P @ S
+    T[m:, m:] = S
     Kt = T.T @ Kr @ T
     lam, Y = np.linalg.eigh(0.5 * (Kt + Kt.T))
     cut = lam <= lam_h.max() * (1 + 1e-9)

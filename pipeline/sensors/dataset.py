@@ -87,7 +87,7 @@ def candidate_measurands(provider: ResponseProvider, candidates: pd.DataFrame, *
             np.add.at(out, terms.candidate[sel], contrib)
     if arms is not None:
         strain = np.flatnonzero(candidates["kind"].isin(("strain_gauge", "shear_bridge")).to_numpy())
-        out[strain] = indicated_strain(bridge_output(np.moveaxis(arms[strain], 1, -1), gauge_factor), gauge_factor)
+        out[strain] = indicated_strain(bridge_output(arms[strain], gauge_factor, axis=1), gauge_factor)
     return time_s, out
 
 
@@ -129,7 +129,7 @@ def _combined_measurands(provider, candidates: pd.DataFrame, terms, gauge_factor
             out[grp] = vals
     if arms is not None:
         strain = np.flatnonzero(candidates["kind"].isin(("strain_gauge", "shear_bridge")).to_numpy())
-        out[strain] = indicated_strain(bridge_output(np.moveaxis(arms[strain], 1, -1), gauge_factor), gauge_factor)
+        out[strain] = indicated_strain(bridge_output(arms[strain], gauge_factor, axis=1), gauge_factor)
     return time_s, out
 
 

@@ -118,7 +118,8 @@ def direction_strain(eps_xx, eps_yy, gamma_xy, angle_rad) -> np.ndarray:
     return np.asarray(eps_xx) * c * c + np.asarray(eps_yy) * s * s + np.asarray(gamma_xy) * s * c
 
 
-def bridge_output(arm_strain: np.ndarray, gauge_factor: float = 2.0, *, linear: bool = False) -> np.ndarray:
+def bridge_output(arm_strain: np.ndarray, gauge_factor: float = 2.0, *, linear: bool = False,
+                  axis: int = -1) -> np.ndarray:
     """Wheatstone bridge output Vo/Ve (V/V) from the strains of its four arms.
 
     Arm resistances ``R_i = R0 (1 + k eps_i)``; ``Vo/Ve = R1/(R1+R2) - R4/(R3+R4)``;
@@ -129,21 +130,23 @@ def bridge_output(arm_strain: np.ndarray, gauge_factor: float = 2.0, *, linear: 
     Parameters
     ----------
     arm_strain : ndarray (..., 4)
-        Strains of arms 1..4 (dimensionless).
+        Strains of arms 1..4 (dimensionless), along ``axis`` (default the last; the
+        arms of many long records are fastest as (n, 4, n_samples) with ``axis=1``).
     gauge_factor : float
         Gauge factor k (about 2.0 for constantan foil).
     linear : bool
         Return the linearised output instead of the exact one.
     """
     e = np.asarray(arm_strain, dtype=np.float64)
-    if e.shape[-1:] != (4,):
-        raise ValueError(f"arm_strain must have a last axis of 4 arms, got shape {e.shape}")
+    if e.ndim == 0 or e.shape[axis] != 4:
+        raise ValueError(f"arm_strain must have an axis {axis} of 4 arms, got shape {e.shape}")
     if not gauge_factor > 0:
         raise ValueError(f"gauge_factor must be > 0, got {gauge_factor!r}")
+    e = np.moveaxis(e, axis, 0)                 # arms first: e[i] keeps the input's layout
     if linear:
-        return gauge_factor / 4 * (e[..., 0] - e[..., 1] + e[..., 2] - e[..., 3])
+        return gauge_factor / 4 * (e[0] - e[1] + e[2] - e[3])
     r = 1.0 + gauge_factor * e
-    return r[..., 0] / (r[..., 0] + r[..., 1]) - r[..., 3] / (r[..., 2] + r[..., 3])
+    return r[0] / (r[0] + r[1]) - r[3] / (r[2] + r[3])
 
 
 def indicated_strain(v_per_v: np.ndarray, gauge_factor: float = 2.0) -> np.ndarray:

@@ -243,9 +243,10 @@ def test_ritz_solution_equals_reference_basis(fault):
     """The reduced Ritz solution of a re-analysis (UpdatedStructure.ritz: frequencies,
     rows, damping ratios, the basis formed on request) against the pre-2026-12 Ritz
     basis formed on every DOF (:func:`ritz_basis_reference`) and its damping ratios by
-    phi^T C phi on every DOF (modal_damping_ratios). Tolerance 1e-9 relative for
-    eigenvalues, 1e-7 for mode shapes and damping ratios (measured ~1e-8: Phi^T M Z by
-    the eigen-identity, test_ritz_mass_coupling_identity; before it, measured
+    phi^T C phi on every DOF (modal_damping_ratios). Tolerance 1e-8 relative for
+    eigenvalues (measured 3e-9), 1e-7 for mode shapes and damping ratios (measured
+    ~1e-8): Phi^T M Z by the eigen-identity (test_ritz_mass_coupling_identity), the
+    M-orthonormalisation by the Schur complement; before them, measured
     ~2e-16 eigenvalues and modes, ~4e-15 damping ratios); mode shapes compared up to
     their sign."""
     m, st, _, _ = _case()
@@ -253,7 +254,7 @@ def test_ritz_solution_equals_reference_basis(fault):
     up = fl.reanalysis(st, ch)
     ref = ritz_basis_reference(up)
     lam_ref = ref.eigenvalues_rad2_per_s2
-    np.testing.assert_allclose(up.modal_omega() ** 2, lam_ref, rtol=1e-9)
+    np.testing.assert_allclose(up.modal_omega() ** 2, lam_ref, rtol=1e-8)
     rows = np.arange(0, up.n_dof, 7)
     got = up.modal_rows(rows)
     want = ref.modes[rows]

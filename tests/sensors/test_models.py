@@ -95,6 +95,23 @@ def test_shear_bridge_rejects_normal_strain_and_reads_shear():
     assert np.isclose(direction_strain(1.0, 0.0, 0.0, np.pi / 3), 0.25)
 
 
+def test_bridge_output_arm_axis_equals_last_axis_layout():
+    """The arms along axis 1 of (n, 4, n_samples) (the sensors stage's layout) give the
+    same bridge output as the same strains along the last axis (exact), and a quarter
+    bridge's output is the closed form k e / (4 + 2 k e) (Hoffmann 1989; 1e-15)."""
+    rng = np.random.default_rng(2)
+    arms = rng.standard_normal((5, 4, 300)) * 1e-3
+    a = bridge_output(arms, 2.1, axis=1)
+    b = bridge_output(np.moveaxis(arms, 1, -1), 2.1)
+    assert a.shape == (5, 300) and np.array_equal(a, b)
+    q = np.zeros((3, 4, 50))
+    q[:, 0] = rng.standard_normal((3, 50)) * 1e-3
+    k = 2.1
+    assert np.allclose(bridge_output(q, k, axis=1), k * q[:, 0] / (4 + 2 * k * q[:, 0]), rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match="axis 1 of 4 arms"):
+        bridge_output(arms[:, :3], k, axis=1)
+
+
 # -- anti-alias filter ------------------------------------------------------------
 @pytest.mark.parametrize("fs_in, fs_out", [(10000.0, 1000.0), (10000.0, 4000.0), (48000.0, 5000.0)])
 def test_antialias_attenuation_as_designed(fs_in, fs_out):

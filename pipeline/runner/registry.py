@@ -8,7 +8,7 @@ __all__ = ["pipeline_stages", "DEFAULT_TARGETS"]
 
 #: Stages `snc run` computes without --only/--all: the whole pipeline, from the turnout
 #: and the MBS passage to the sensor ranking (about 7 min cold on a quiet 2-core
-#: machine: MBS 176 s, FE 198 s, sensors 36 s; cached afterwards).
+#: machine: MBS 176 s, FE 198 s, sensors 26 s; cached afterwards).
 DEFAULT_TARGETS = ("track", "mbs", "fe", "sensors", "placement")
 
 

@@ -72,7 +72,6 @@ def main():
                              duration_s=dur, dt_s=dt)
     inp = ps.wheel_input_from_mbs(wr, ws, x_offset_m=xs)
     print(f"synthetic MBS input (two-layer track, {len(ws)} steps): {t_syn:.2f} s")
-    top = model.node_sets["rail0_foot_bottom"]
     yr = float(model.rail_y_m[0])
     rp = rs.response_points(model.mesh, model.materials,
                             [[xs, yr, 1e-4], [xs + 0.3, yr, 1e-4]], names=["foot_seat", "foot_mid"])

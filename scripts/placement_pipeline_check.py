@@ -113,7 +113,6 @@ def fe_pipeline_runs(out: Path, run_dir: Path, conditions=None, fe_wheelsets: in
 
     from pipeline.config import load_config
     from pipeline.runner.outputs import write_table
-    from pipeline.sensors.fe_provider import fe_scenario_provider
     from pipeline.sensors.scenarios import build_scenarios, labels_table
     from pipeline.sensors.stage import _fe_context, stage_candidates, write_sensor_dataset
 

@@ -16,7 +16,6 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 
 from pipeline import fe
 from pipeline.fe import passage as ps
@@ -108,7 +107,6 @@ def beam_track(model, elements_per_bay: int = 12):
     rail = RailSection(young_Pa=E_STEEL, shear_modulus_Pa=E_STEEL / (2 * (1 + NU_STEEL)),
                        density_kg_per_m3=RHO_STEEL, area_m2=A, I_vertical_m4=Iy, I_lateral_m4=Iz,
                        torsion_constant_m4=0.2 * (Iy + Iz), kappa_vertical=0.4, kappa_lateral=0.5)
-    w_pad = 2 * np.pi * PAD["f_hz"]
     sup = SupportParams(pad_vertical_N_per_m=PAD["k_N_per_m"], ballast_vertical_N_per_m=BALLAST["k_N_per_m"],
                         sleeper_mass_kg=SLEEPER_MASS_KG, pad_lateral_N_per_m=100e6,
                         ballast_lateral_N_per_m=BALLAST["k_lat_N_per_m"],

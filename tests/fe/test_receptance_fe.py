@@ -9,7 +9,7 @@ within 10 % at 10 Hz and the resonance frequencies within 5 % (validation: full 
 import numpy as np
 import pytest
 
-from pipeline.fe.calibration import reference_receptance_table, track_resonances_hz
+from pipeline.fe.calibration import reference_receptance_table
 from pipeline.fe.receptance import point_receptance, receptance_comparison
 from pipeline.track.receptance import peak_frequencies_hz
 from tests.fe.test_track_model import coarse_model

@@ -12,7 +12,7 @@ import pytest
 
 from pipeline.config import load_config
 from pipeline.fe import HexMesh, StaticSolver, assemble, dofs, modal, modal_damping_ratios
-from pipeline.fe.track_model import QUALITY_LIMITS, build_track_fe, seat_stiffness_N_per_m
+from pipeline.fe.track_model import QUALITY_LIMITS, build_track_fe
 from pipeline.track import build_turnout
 
 COARSE = {"fe.section_element_size_m": 0.03, "fe.length_element_min_m": 0.1,

@@ -15,13 +15,11 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-import pandas as pd
 import pytest
 
 from pipeline.cli import main
 from pipeline.config import load_config
-from pipeline.runner import derive_seed, file_sha256, pipeline_stages, run_stages
+from pipeline.runner import derive_seed, file_sha256, run_stages
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -16,7 +16,7 @@ from mcap.records import Chunk, Message
 from mcap.data_stream import ReadDataStream
 
 from pipeline.io import ScenarioLog, TruncatedLogError, add_replay_parser, paced, replay
-from pipeline.io.replay import run_replay, write_records
+from pipeline.io.replay import run_replay
 
 REPO = Path(__file__).resolve().parents[2]
 CLI = "import sys; from pipeline.io.replay import main; sys.exit(main())"

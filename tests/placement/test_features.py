@@ -183,13 +183,14 @@ def test_extract_features_from_a_run(tmp_path):
     np.testing.assert_allclose(fs.values[:, 2, 1], [amp[i] * 1e4 / np.sqrt(2) for i in s.scenario_id],
                                rtol=1e-9)
     np.testing.assert_allclose(s["duration_s"], 1.0)
-    strain, accel = default_spec("strain_gauge"), default_spec("accelerometer_iepe")
+    strain = default_spec("strain_gauge")
     lsb = 2 * strain.full_scale / 2**strain.adc_bits
     ref = feature_noise_std(strain.noise_white_psd, strain.noise_corner_hz, 1000.0, 1.0, BANDS, lsb)
     np.testing.assert_allclose(fs.noise_std[0], ref[:, 0], rtol=1e-12)
     assert fs.noise_std[2, 1] > 100 * fs.noise_std[0, 1]         # m/s^2 against strain
     x, noise = fs.matrix()                                       # default: peak strain, accel RMS
-    np.testing.assert_allclose(x[:, 0], peak[:, 0]) and np.testing.assert_allclose(x[:, 2], fs.values[:, 2, 1])
+    np.testing.assert_allclose(x[:, 0], peak[:, 0])
+    np.testing.assert_allclose(x[:, 2], fs.values[:, 2, 1])
     with pytest.raises(ValueError, match="feature must be one of"):
         fs.matrix("kurtosis")
     with pytest.raises(ValueError, match="lacks kinds"):

@@ -9,7 +9,6 @@ import os
 import shutil
 from html.parser import HTMLParser
 
-import pytest
 
 from pipeline.report import add_report_parser, write_report
 from tests.sweep import reference_sweep, trained_sweep

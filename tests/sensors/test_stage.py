@@ -6,10 +6,8 @@ track), the stand-in until the FE stage hands its passage over.
 
 import dataclasses
 import json
-from pathlib import Path
 
 import numpy as np
-import pyarrow.parquet as pq
 import pytest
 
 from pipeline.config import load_config

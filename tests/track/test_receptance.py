@@ -20,7 +20,7 @@ from pipeline.track.dynamics import (RailSection, SupportParams, assemble_track,
                                      sleeper_positions)
 from pipeline.track.periodic import (PeriodicTrack, infinite_timoshenko_receptance,
                                      periodic_receptance, pinned_pinned_frequency_hz)
-from pipeline.track.receptance import (DynamicStiffness, peak_frequencies_hz, receptance,
+from pipeline.track.receptance import (peak_frequencies_hz, receptance,
                                        receptance_table)
 
 RAIL = RailSection.uic60()

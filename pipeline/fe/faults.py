@@ -332,7 +332,9 @@ class WoodburySolver:
         self.columns = columns
         if columns is not None:
             # A^-1 E on the change's DOFs, solved once per DOF set: Z = (A^-1 E) U
-            self.Z = columns.Z[:, keep] if diagonal else columns.Z @ self._U
+            # (a column subset is made C-ordered: sparse products with an F-ordered
+            # block copy it on every call)
+            self.Z = np.ascontiguousarray(columns.Z[:, keep]) if diagonal else columns.Z @ self._U
         elif hasattr(factor, "solve_columns") and self.rank > 1:
             # one blocked substitution for all r columns (Factor.solve_columns)
             E = np.zeros((n, self.rank), order="F")
@@ -735,15 +737,18 @@ def ritz_solution(st: LinearStructure, healthy: LinearStructure, wb: WoodburySol
     sc, X = np.linalg.eigh(0.5 * (ZMZ + ZMZ.T) - P.T @ P)
     keep = sc > 1e-12 * max(sc.max(), 1.0)
     S = X[:, keep] / np.sqrt(sc[keep])
-    T = np.zeros((m + len(sc), m + int(keep.sum())))
-    T[:m, :m] = np.eye(m)
-    T[:m, m:] = -P @ S
-    T[m:, m:] = S
-    Kt = T.T @ Kr @ T
+    # Kt = T^T Kr T with T = [[I, -P S], [0, S]], by blocks (the full product is
+    # 2 (m + r)^3 flops: 6 GFLOP for a voided sleeper)
+    PS = P @ S
+    K11, K12, K21, K22 = Kr[:m, :m], Kr[:m, m:], Kr[m:, :m], Kr[m:, m:]
+    A12 = K12 @ S - K11 @ PS
+    A22 = S.T @ (K22 @ S - K21 @ PS) - PS.T @ A12
+    Kt = np.block([[K11, A12], [A12.T, A22]])
     lam, Y = np.linalg.eigh(0.5 * (Kt + Kt.T))
     cut = lam <= lam_h.max() * (1 + 1e-9)
-    Q = T @ Y[:, cut]
-    return RitzSolution(lam[cut], Q[:m], Q[m:], Z, hb.modes, free, st.fixed, st.n_dof,
+    Y1, Y2 = Y[:m, cut], Y[m:, cut]
+    Q1, Q2 = Y1 - PS @ Y2, S @ Y2                              # Q = T Y
+    return RitzSolution(lam[cut], Q1, Q2, Z, hb.modes, free, st.fixed, st.n_dof,
                         columns=cc, W=U if cc is not None else None)
 
 

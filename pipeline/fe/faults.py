@@ -307,7 +307,11 @@ class WoodburySolver:
     local_dofs : ndarray of int (m,), rows/cols of the change in A's numbering
     dA : ndarray (m, m), symmetric
     rtol : float
-        Eigenvalues of dA below rtol * max|eig| are dropped (its null space).
+        Eigenvalues of dA below rtol * max|eig| are dropped (its null space); a
+        diagonal dA (grounded springs) is taken as it is (U = the unit vectors).
+    columns : ChangeColumns, optional
+        A^-1 E on ``local_dofs`` (E the unit columns there), shared by every change on
+        those DOFs (:func:`change_columns`): Z = (A^-1 E) U without new solves.
     """
 
     #: right-hand sides per healthy solve for a factor without ``solve_columns``

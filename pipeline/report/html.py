@@ -15,6 +15,7 @@ import argparse
 import base64
 import html
 import json
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -144,9 +145,12 @@ def _sweep_scenarios(run: Path) -> str:
                 d["computed" if st.get("status") == "computed" else "cached"] += 1
         rows = [["finished scenarios", n],
                 ["wall seconds per scenario (mean / median / max)",
-                 f"{sum(wall) / n:.2f} / {wall[n // 2]:.2f} / {wall[-1]:.2f}"]]
+                 f"{statistics.fmean(wall):.2f} / {statistics.median(wall):.2f} / {wall[-1]:.2f}"]]
         if cpu:
-            rows.append(["CPU seconds per scenario (mean)", f"{sum(cpu) / len(cpu):.2f}"])
+            # the median is the typical scenario's cost; the mean carries each worker's
+            # first scenario (loading the shared stage values, setting up the provider)
+            rows.append(["CPU seconds per scenario (mean / median / max)",
+                         f"{statistics.fmean(cpu):.2f} / {statistics.median(cpu):.2f} / {max(cpu):.2f}"])
         parts.append(_table(["", ""], rows))
         parts.append(_table(["stage", "computed", "cached", "mean seconds per scenario"],
                             [[_e(k), v["computed"], v["cached"], f"{v['seconds'] / n:.3f}"]

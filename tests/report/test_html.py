@@ -74,7 +74,12 @@ def test_report_of_a_trained_sweep_shows_detection():
     from tests.sweep import reference_sweep
     text = render_report(reference_sweep())
     assert "CPU seconds per scenario" in text and "mean seconds per scenario" in text
+    import json
     import re
+    import statistics
+    cpu = [json.loads(p.read_text())["cpu_seconds"] for p in (reference_sweep() / "scenarios").glob("*/scenario.json")]
+    want = f"{statistics.fmean(cpu):.2f} / {statistics.median(cpu):.2f} / {max(cpu):.2f}"
+    assert f"<td>CPU seconds per scenario (mean / median / max)</td><td>{want}</td>" in text, want
     row = re.search(r"<td>synth_signals</td><td class=\"num\">(\d+)</td><td class=\"num\">(\d+)</td>", text)
     assert row and int(row.group(1)) == 200 and int(row.group(2)) == 0, row
 

@@ -238,17 +238,32 @@ def test_superposed_passages_equal_sum_of_reference_passages(fault):
     assert max(errs.values()) < tol
 
 
+def _clusters(lam, rel_gap=1e-2):
+    """Index groups of consecutive eigenvalues closer than ``rel_gap`` (relative): the
+    modes of a group (e.g. the two rails' in- and anti-phase pair, 0.1 % apart) are
+    defined only up to a rotation within the group."""
+    groups, start = [], 0
+    for j in range(1, len(lam) + 1):
+        if j == len(lam) or lam[j] - lam[j - 1] > rel_gap * abs(lam[j]):
+            groups.append(np.arange(start, j))
+            start = j
+    return groups
+
+
 @pytest.mark.parametrize("fault", ["voided", "pad"])
 def test_ritz_solution_equals_reference_basis(fault):
     """The reduced Ritz solution of a re-analysis (UpdatedStructure.ritz: frequencies,
     rows, damping ratios, the basis formed on request) against the pre-2026-12 Ritz
     basis formed on every DOF (:func:`ritz_basis_reference`) and its damping ratios by
-    phi^T C phi on every DOF (modal_damping_ratios). Tolerance 1e-8 relative for
-    eigenvalues (measured 3e-9), 1e-7 for mode shapes and damping ratios (measured
-    ~1e-8): Phi^T M Z by the eigen-identity (test_ritz_mass_coupling_identity), the
-    M-orthonormalisation by the Schur complement; before them, measured
-    ~2e-16 eigenvalues and modes, ~4e-15 damping ratios); mode shapes compared up to
-    their sign."""
+    phi^T C phi on every DOF (modal_damping_ratios).
+
+    Modes are compared as the projector Phi_g Phi_g^T of each group of eigenvalues
+    closer than 1 % (sign- and rotation-free: a pair 0.1 % apart rotates by ~1e-7 with
+    the BLAS's thread count), damping as each group's sum of 2 w zeta (its trace of
+    Phi^T C Phi). Tolerance 1e-8 relative for eigenvalues (measured 3e-9), 1e-7 for
+    modes and damping (measured <= 4e-8 and 5e-9): Phi^T M Z by the eigen-identity
+    (test_ritz_mass_coupling_identity), the M-orthonormalisation by the Schur
+    complement; before them, measured ~2e-16 eigenvalues and modes."""
     m, st, _, _ = _case()
     ch = fl.voided_sleeper_fault(m, 3, 1.0) if fault == "voided" else fl.pad_fault(m, 3, 0.5)
     up = fl.reanalysis(st, ch)
@@ -258,12 +273,16 @@ def test_ritz_solution_equals_reference_basis(fault):
     rows = np.arange(0, up.n_dof, 7)
     got = up.modal_rows(rows)
     want = ref.modes[rows]
-    sign = np.sign(np.einsum("ij,ij->j", got, want))
-    assert np.abs(got * sign - want).max() < 1e-7 * np.abs(want).max()
+    z_ref = modal_damping_ratios(ref, up.C)
+    w_ref = np.sqrt(lam_ref)
+    scale = np.abs(want).max() ** 2
+    for g in _clusters(lam_ref):
+        P_got, P_want = got[:, g] @ got[:, g].T, want[:, g] @ want[:, g].T
+        assert np.abs(P_got - P_want).max() < 1e-7 * scale, g
+        c_got, c_ref = np.sum(2 * up.modal_omega()[g] * up.zeta[g]), np.sum(2 * w_ref[g] * z_ref[g])
+        assert abs(c_got - c_ref) <= 1e-7 * abs(c_ref) + 1e-12 * np.max(2 * w_ref * z_ref), g
     full = up.basis.modes
     assert np.abs(full[rows] - got).max() < 1e-12 * np.abs(want).max()
-    z_ref = modal_damping_ratios(ref, up.C)
-    np.testing.assert_allclose(up.zeta, z_ref, rtol=1e-7, atol=1e-12 * z_ref.max())
 
 
 @pytest.mark.parametrize("fault", ["voided", "pad"])

@@ -45,7 +45,7 @@ from pipeline.fe.assembly import _material_arrays, element_dofs
 from pipeline.fe.passage import LinearStructure, _node_set, rail_part, rail_seat_nodes
 from pipeline.fe.solve import ModalBasis, modal
 
-__all__ = ["StiffnessChange", "UpdatedStructure", "RitzSolution", "ritz_solution", "ChangeColumns",
+__all__ = ["StiffnessChange", "UpdatedStructure", "RitzSolution", "ritz_solution", "ChangeColumns", "damping_products",
            "change_columns", "crack_fault", "pad_fault",
            "voided_sleeper_fault", "loose_fastening_fault", "apply_change", "reanalysis",
            "full_reanalysis", "WoodburySolver", "FAULT_KINDS"]
@@ -379,7 +379,7 @@ class ChangeColumns:
     A sweep's faults are snapped to sleepers and rails, so a few dozen DOF sets recur
     over hundreds of scenarios with other severities (another dK on the same DOFs):
     the healthy solves (~3 ms a column), Z^T M Z and the damping products (a voided
-    sleeper's 448 columns: ~3 s together) are done once per set
+    sleeper's 416 columns: ~3 s together) are done once per set
     (:func:`change_columns`), and a fault's Z = (K_h^-1 E) U and its products follow
     by small products with U. Computed the same way whether cached or not, so a
     scenario's numbers do not depend on what ran before it.
@@ -415,19 +415,25 @@ class ChangeColumns:
         return self._mass
 
     def damping_products(self) -> tuple[np.ndarray, np.ndarray]:
-        """(Phi_D^T C_D Z_D (n_modes, m), Z_D^T C_D Z_D (m, m)) with Z = K_h^-1 E on the
-        DOFs D the healthy damping touches (:meth:`LinearStructure.damping_support`)."""
+        """:func:`damping_products` of Z = K_h^-1 E (cached)."""
         if self._damping is None:
-            h = self._healthy
-            D, CD = h.damping_support()
-            loc = np.full(h.n_dof, -1)
-            loc[h.free] = np.arange(len(h.free))
-            ld = loc[D]
-            ZD = np.zeros((len(D), self.Z.shape[1]))
-            ZD[ld >= 0] = self.Z[ld[ld >= 0]]
-            CZ = CD @ ZD                                      # (C_h Z) on D, the rest is 0
-            self._damping = (h.damping_modes().T @ CZ, ZD.T @ CZ)
+            self._damping = damping_products(self._healthy, self.Z)
         return self._damping
+
+
+def damping_products(healthy: LinearStructure, Z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi_D^T C_D Z_D (n_modes, r), Z_D^T C_D Z_D (r, r)), 1/s in the modes' units,
+    for vectors Z (n_free, r) on the healthy structure's free DOFs, with C_D the healthy
+    damping on the DOFs D it touches (:meth:`LinearStructure.damping_support`; C Z is
+    zero elsewhere)."""
+    D, CD = healthy.damping_support()
+    loc = np.full(healthy.n_dof, -1)
+    loc[healthy.free] = np.arange(len(healthy.free))
+    ld = loc[D]
+    ZD = np.zeros((len(D), Z.shape[1]))
+    ZD[ld >= 0] = Z[ld[ld >= 0]]
+    CZ = CD @ ZD
+    return healthy.damping_modes().T @ CZ, ZD.T @ CZ
 
 
 #: bytes of unit-column solves kept per healthy structure (:func:`change_columns`;
@@ -678,11 +684,7 @@ class RitzSolution:
                 PCZ_E, ZCZ_E = self.columns.damping_products()
                 PCZ, ZCZ = PCZ_E @ self.W, self.W.T @ ZCZ_E @ self.W
             else:
-                D, CD = healthy.damping_support()
-                Zd = np.zeros((self.n_dof, self.Z.shape[1]))
-                Zd[self.free] = self.Z
-                CZ = CD @ Zd[D]                               # (C_h Z) on D, the rest is 0
-                PCZ, ZCZ = healthy.damping_modes().T @ CZ, Zd[D].T @ CZ
+                PCZ, ZCZ = damping_products(healthy, self.Z)
             B = np.block([[Ch, PCZ], [PCZ.T, ZCZ]])
             Q = np.concatenate([self.Q1, self.Q2], axis=0)
             Vl = np.concatenate([self.healthy_modes[self.free[change_loc]], self.Z[change_loc]], axis=1)
@@ -704,7 +706,7 @@ def ritz_solution(st: LinearStructure, healthy: LinearStructure, wb: WoodburySol
     eigenvectors (K_h Phi = M Phi diag(w^2)), Phi^T M Z = diag(w^-2) Phi^T K_h Z =
     diag(w^-2) Phi^T U, a local product too (exact to the eigensolution's residual;
     the full-length product it replaces was most of a re-analysis: 3 GFLOP for a
-    rank-48 fault, 28 for a voided sleeper's 448); only Z^T M Z needs full-length
+    rank-48 fault, 26 for a voided sleeper's 416); only Z^T M Z needs full-length
     products. Ritz modes above the healthy basis's highest frequency are
     dropped: like the healthy truncated modes they act quasi-statically, which the
     passage's static correction (with the faulted flexibility) carries.
@@ -722,7 +724,7 @@ def ritz_solution(st: LinearStructure, healthy: LinearStructure, wb: WoodburySol
     Phi = hb.modes if len(free) == st.n_dof else hb.modes[free]
     Mf = healthy.submatrices()[1]
     Z = wb.Z
-    cc = getattr(wb, "columns", None)
+    cc = wb.columns
     # Z^T M Z: from the fault DOFs' cached unit-column product when there is one
     ZMZ = wb.reduced(cc.mass_gram()) if cc is not None else Z.T @ (Mf @ Z)
     nz = np.sqrt(np.diag(ZMZ))

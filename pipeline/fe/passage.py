@@ -980,7 +980,8 @@ def _static_load(inp: WheelInput) -> float:
 @dataclass(frozen=True)
 class _ModalPath:
     """A contact path on a modal basis: its DOFs and their mode shapes, the per-step
-    residual flexibilities, and the per-step modal loads on demand (block by block: a
+    residual flexibilities, and the per-step modal loads on demand (the compiled passage
+    forms them step by step, :func:`pipeline.fe.stepping.modal_wheel_passage`; a
     wheel's full (n_t, n_m) loads would be ~45 MB each on the default model)."""
 
     cd: np.ndarray              # (n_c,) sorted contact DOFs
@@ -995,19 +996,15 @@ class _ModalPath:
     def __len__(self) -> int:
         return len(self.w)
 
-    def phz(self, lo: int = 0, hi: int | None = None, out=None) -> np.ndarray:
+    def phz(self, lo: int = 0, hi: int | None = None) -> np.ndarray:
         """Modal participation of the vertical contact at steps lo..hi-1, (n, n_m)."""
-        return _weighted_rows(self.w[lo:hi], self.Pc, self.lz[lo:hi], out)
+        return _weighted_rows(self.w[lo:hi], self.Pc, self.lz[lo:hi])
 
-    def phy(self, lo: int = 0, hi: int | None = None, out=None) -> np.ndarray:
+    def phy(self, lo: int = 0, hi: int | None = None) -> np.ndarray:
         """Modal load of the lateral force at steps lo..hi-1, (n, n_m), N per sqrt(kg)."""
         if self.ly is None:
-            n = len(self.w[lo:hi])
-            if out is None:
-                return np.zeros((n, self.Pc.shape[1]))
-            out[:] = 0.0
-            return out
-        out = _weighted_rows(self.w[lo:hi], self.Pc, self.ly[lo:hi], out)
+            return np.zeros((len(self.w[lo:hi]), self.Pc.shape[1]))
+        out = _weighted_rows(self.w[lo:hi], self.Pc, self.ly[lo:hi])
         out *= self.Y[lo:hi, None]
         return out
 
@@ -1030,12 +1027,10 @@ def _modal_path(st: LinearStructure, c: _Contact) -> _ModalPath:
     return _ModalPath(cd, Pc, np.asarray(c.w, dtype=float), lz, ly, np.asarray(c.Y, dtype=float), rzz, rzy)
 
 
-def _weighted_rows(w: np.ndarray, P: np.ndarray, idx: np.ndarray, out=None) -> np.ndarray:
+def _weighted_rows(w: np.ndarray, P: np.ndarray, idx: np.ndarray) -> np.ndarray:
     """sum_k w[t, k] P[idx[t, k]] (n_t, n_m), one node column at a time (no (n_t, k,
-    n_m) gather); into ``out`` if given."""
-    if out is None:
-        out = np.empty((len(w), P.shape[1]))
-    np.multiply(w[:, :1], P[idx[:, 0]], out=out)
+    n_m) gather)."""
+    out = w[:, :1] * P[idx[:, 0]]
     for k in range(1, w.shape[1]):
         out += w[:, k:k + 1] * P[idx[:, k]]
     return out

@@ -31,6 +31,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Callable
 
+from threadpoolctl import threadpool_limits
+
 from pipeline import __version__
 from pipeline.config.fields import to_dict
 from pipeline.config.schema import Config
@@ -136,7 +138,11 @@ def _compute(stage: Stage, inputs: StageInputs, entry_dir: Path, run_meta: dict)
         files.mkdir()
         t0 = time.perf_counter()
         try:
-            result = stage.func(dataclasses.replace(inputs, output_dir=files))
+            # one BLAS thread: multithreaded BLAS does not fix its summation order, so an
+            # eigensolution or a factorisation would differ in its last bits from run to
+            # run (the FE modal basis, a faulted structure's near-degenerate Ritz pair)
+            with threadpool_limits(limits=1, user_api="blas"):
+                result = stage.func(dataclasses.replace(inputs, output_dir=files))
         except Exception as err:  # the stage's own failure: reported with its name
             raise StageError(stage.name, err) from err
         seconds = time.perf_counter() - t0

@@ -111,20 +111,6 @@ def _fe_context(cfg, section, fe, mbs, layout):
 
 
 def sensors_stage(inputs):
-    """Stage 3 (:func:`_sensors_stage` on one BLAS thread).
-
-    Multithreaded BLAS does not fix its summation order, and a faulted structure's
-    near-degenerate Ritz modes (a rail pair 0.1 % apart) turn with that round-off by
-    ~1e-7, enough to change a float32 signal's last bit from run to run; on one thread
-    the stage gives the same data every time, in a run and in a sweep worker alike.
-    """
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(limits=1, user_api="blas"):
-        return _sensors_stage(inputs)
-
-
-def _sensors_stage(inputs):
     """Stage 3: candidates, labelled scenarios, virtual signals (Parquet, MCAP), figures.
 
     Reads ``inputs.config.sensors``; ``inputs.upstream``: "fe" (FE model; see the module

@@ -239,3 +239,32 @@ def test_seed_enters_the_hash_only_when_the_stage_draws_from_it(tmp_path):
     assert SENSORS_STAGE.seeded(cfg) and cfg.sensors.noise_seed is None
     assert not SENSORS_STAGE.seeded(dataclasses.replace(
         cfg, sensors=dataclasses.replace(cfg.sensors, noise_seed=5)))
+
+
+def test_every_stage_runs_on_one_blas_thread(tmp_path):
+    """The runner computes each stage with every BLAS pool limited to one thread
+    (threadpoolctl), so an eigensolution's or a faulted structure's near-degenerate Ritz
+    pair's round-off is the same in every run; the limits are restored afterwards.
+
+    Reference: threadpoolctl's own report of the pools' thread counts inside the stage
+    and after the run (a runner without the limit would report the machine's default
+    inside, which is > 1 on this 2-core machine's OpenBLAS).
+    """
+    from threadpoolctl import threadpool_info
+
+    from pipeline.runner.stage import Stage, StageResult
+
+    def blas_threads():
+        return [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+
+    before = blas_threads()
+    seen = {}
+
+    def body(inputs):
+        seen["threads"] = blas_threads()
+        return StageResult(value=1)
+
+    run_stages(load_config(), {"s": Stage("s", body, ("run",))}, tmp_path / "run", ["s"],
+               cache_dir=tmp_path / "cache")
+    assert seen["threads"] and all(n == 1 for n in seen["threads"])
+    assert blas_threads() == before

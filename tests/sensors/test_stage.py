@@ -253,24 +253,3 @@ def test_noise_seed_fixes_the_noise_across_stage_seeds(tmp_path):
     assert len(a) == 3 and a == b
     c, d = run(3, None, "c"), run(4, None, "d")
     assert c != d
-
-
-def test_sensors_stage_runs_on_one_blas_thread(monkeypatch):
-    """The stage body runs with every BLAS pool limited to one thread (threadpoolctl), so
-    its round-off, and a faulted structure's near-degenerate Ritz modes with it, are the
-    same in every run; the limits are restored afterwards."""
-    from threadpoolctl import threadpool_info
-
-    import pipeline.sensors.stage as stage
-
-    before = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
-    seen = {}
-
-    def body(inputs):
-        seen["threads"] = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
-        return "result"
-
-    monkeypatch.setattr(stage, "_sensors_stage", body)
-    assert stage.sensors_stage(None) == "result"
-    assert seen["threads"] and all(n == 1 for n in seen["threads"])
-    assert [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"] == before

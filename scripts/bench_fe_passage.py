@@ -28,8 +28,11 @@ import time
 import numpy as np
 
 from pipeline.config.loader import load_config
-from pipeline.fe import faults as fl
+from pipeline.faults import structural as fl
+from pipeline.fe import reanalysis as ra
 from pipeline.fe import passage as ps
+from pipeline.fe import structure as fs
+from pipeline.fe import wheel_input as wi
 from pipeline.fe import response as rs
 from pipeline.fe.solve import modal
 from pipeline.fe.track_model import build_track_fe
@@ -62,7 +65,7 @@ def main():
     print(f"model: {model.n_dof} DOFs, built in {t_build:.1f} s; sleeper {j} at x = {xs:.3f} m")
     basis, t_modal = _timed(modal, model.K, model.M, n_modes=a.modes, fixed_dofs=model.fixed_dofs)
     print(f"modal basis: {a.modes} modes to {basis.freqs_hz[-1]:.0f} Hz in {t_modal:.1f} s")
-    st = ps.LinearStructure(model.K, model.M, model.C, model.fixed_dofs, basis=basis,
+    st = fs.LinearStructure(model.K, model.M, model.C, model.fixed_dofs, basis=basis,
                             static=model.static_solver())
     dt = cfg.fe.passage_time_step_s
     dur = a.steps * dt
@@ -70,7 +73,7 @@ def main():
     x_start = -0.5 * a.speed * dur
     (wr, ws), t_syn = _timed(ps.synthetic_mbs_tables, track, speed_mps=a.speed, x_start_m=x_start,
                              duration_s=dur, dt_s=dt)
-    inp = ps.wheel_input_from_mbs(wr, ws, x_offset_m=xs)
+    inp = wi.wheel_input_from_mbs(wr, ws, x_offset_m=xs)
     print(f"synthetic MBS input (two-layer track, {len(ws)} steps): {t_syn:.2f} s")
     yr = float(model.rail_y_m[0])
     rp = rs.response_points(model.mesh, model.materials,
@@ -95,26 +98,26 @@ def main():
 
     print("\nfault re-analysis, reuse (Woodbury / Ritz) against full (refactorise / new eigensolution):")
     F = np.zeros(model.n_dof)
-    nodes, w = ps.contact_weights(model, [xs])
+    nodes, w = fs.contact_weights(model, [xs])
     F[3 * nodes[0] + 2] = -100e3 * w[0]
     changes = {"pad": fl.pad_fault(model, j, 0.5), "voided": fl.voided_sleeper_fault(model, j, 1.0),
                "crack": fl.crack_fault(model, xs + 0.3, 0.02, 0.1, 0.9),
                "loose": fl.loose_fastening_fault(model, j, 0.9)}
     for k, ch in changes.items():
-        up = fl.reanalysis(st, ch)
+        up = ra.reanalysis(st, ch)
         u_r, t_r = _timed(up.static_solve, F)
-        full, t_f0 = _timed(fl.full_reanalysis, st, ch)
+        full, t_f0 = _timed(ra.full_reanalysis, st, ch)
         u_f, t_f = _timed(full.static_solve, F)
         err = np.abs(u_r - u_f).max() / np.abs(u_f).max()
         print(f"  {k:7s} rank {up.static.solver.rank:4d}: static reuse {t_r:6.2f} s, full {t_f0 + t_f:6.2f} s,"
               f" max rel diff {err:.1e}")
     ch = changes["voided"]
-    up = fl.reanalysis(st, ch)
+    up = ra.reanalysis(st, ch)
     b_r, t_r = _timed(lambda: up.basis)
     b_f, t_f = _timed(modal, up.K, up.M, n_modes=a.modes, fixed_dofs=model.fixed_dofs)
     print(f"  voided modal basis: Ritz {t_r:.2f} s against eigensolution {t_f:.2f} s;"
           f" first freqs {b_r.freqs_hz[:3].round(2)} vs {b_f.freqs_hz[:3].round(2)} Hz")
-    full = ps.LinearStructure(up.K, up.M, up.C, model.fixed_dofs, basis=b_f)
+    full = fs.LinearStructure(up.K, up.M, up.C, model.fixed_dofs, basis=b_f)
     for meth in ("modal", "newmark"):
         pr, t1 = _timed(ps.simulate_fe_passage, model, inp, method=meth, structure=up, dt_s=dt,
                         observe=rp.operator, lateral=False)

@@ -18,8 +18,12 @@ Post-processing (:mod:`pipeline.fe.strain`)
 Passage, responses, faults (:mod:`pipeline.fe.passage`, :mod:`pipeline.fe.response`,
 :mod:`pipeline.fe.faults`)
     WheelParams, WheelInput, FEPassage, simulate_fe_passage, wheel_input_from_mbs,
-    response_points, point_responses, subsurface_under_wheel, crack_fault, pad_fault,
-    loose_fastening_fault, voided_sleeper_fault, reanalysis.
+    response_points, point_responses, subsurface_under_wheel.
+Re-analysis of a structural change (:mod:`pipeline.fe.reanalysis`; the faults that make
+the changes are :mod:`pipeline.faults.structural`)
+    StiffnessChange, reanalysis, full_reanalysis.
+Response provider of the sensors stage (:mod:`pipeline.fe.provider`)
+    FEResponseProvider, FEWheel, fe_setup.
 Stage (:mod:`pipeline.fe.stage`; imported lazily, it pulls in the runner)
     FEStageResult, fe_stage, FE_STAGE.
 """
@@ -34,11 +38,10 @@ from pipeline.fe.solve import (Factor, ModalBasis, StaticSolver, TimeHistory, fa
                                frf_direct, frf_modal, free_dofs, modal, modal_damping_ratios,
                                modal_time_history, newmark)
 from pipeline.fe.strain import locate, strain_at, stress_at, voigt_to_tensor
-from pipeline.fe.passage import (FEPassage, WheelInput, WheelParams, simulate_fe_passage,
-                                 wheel_input_from_mbs)
+from pipeline.fe.passage import FEPassage, simulate_fe_passage
+from pipeline.fe.wheel_input import WheelInput, WheelParams, wheel_input_from_mbs
 from pipeline.fe.response import point_responses, response_points, subsurface_under_wheel
-from pipeline.fe.faults import (crack_fault, loose_fastening_fault, pad_fault, reanalysis,
-                                voided_sleeper_fault)
+from pipeline.fe.reanalysis import StiffnessChange, full_reanalysis, reanalysis
 
 __all__ = [
     "Factor", "HexMesh", "Material", "MeshQuality", "ModalBasis", "QuadMesh", "StaticSolver",
@@ -49,8 +52,8 @@ __all__ = [
     "modal_time_history", "newmark", "rail_section_quads", "rayleigh_beta",
     "rectangle_quads", "spring_matrix", "strain_at", "stress_at", "voigt_to_tensor",
     "FEPassage", "WheelInput", "WheelParams", "simulate_fe_passage", "wheel_input_from_mbs",
-    "point_responses", "response_points", "subsurface_under_wheel", "crack_fault",
-    "loose_fastening_fault", "pad_fault", "reanalysis", "voided_sleeper_fault",
+    "point_responses", "response_points", "subsurface_under_wheel",
+    "StiffnessChange", "full_reanalysis", "reanalysis",
     "FEStageResult", "fe_stage", "FE_STAGE",
 ]
 

@@ -96,7 +96,7 @@ def element_matrices(mesh: HexMesh, materials, formulation: str = "incompatible"
     Me : ndarray (n, 24, 24), kg
     """
     ids = np.arange(len(mesh.elements)) if element_ids is None else np.asarray(element_ids)
-    E, nu, rho, _ = _material_arrays(mesh, materials)
+    E, nu, rho, _ = material_arrays(mesh, materials)
     X = mesh.nodes_m[mesh.elements[ids]]
     D = hex8.isotropic_elasticity(E[ids], nu[ids])
     return hex8.stiffness(X, D, formulation), hex8.mass(X, rho[ids])
@@ -124,7 +124,7 @@ def assemble(mesh: HexMesh, materials, formulation: str = "incompatible",
     """
     if chunk < 1:
         raise ValueError(f"chunk must be >= 1, got {chunk}")
-    E, nu, rho, beta = _material_arrays(mesh, materials)
+    E, nu, rho, beta = material_arrays(mesh, materials)
     n_el = len(mesh.elements)
     edofs = element_dofs(mesh.elements)
     rows = np.repeat(edofs, 24, axis=1).reshape(-1)
@@ -151,7 +151,9 @@ def _to_csr(vals, rows, cols, n):
     return A
 
 
-def _material_arrays(mesh: HexMesh, materials):
+def material_arrays(mesh: HexMesh, materials):
+    """Per element: Young's modulus (Pa), Poisson's ratio, density (kg/m^3) and the
+    Rayleigh stiffness coefficient beta (s) of its material, as four (n_elements,) arrays."""
     mats = list(materials)
     if not mats or not all(isinstance(m, Material) for m in mats):
         raise ValueError("materials must be a non-empty sequence of Material")

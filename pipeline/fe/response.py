@@ -26,8 +26,9 @@ import scipy.sparse as sp
 
 from pipeline.contact.subsurface import subsurface_stress
 from pipeline.fe import hex8
-from pipeline.fe.assembly import _material_arrays, element_dofs
+from pipeline.fe.assembly import material_arrays, element_dofs
 from pipeline.fe.strain import _kinematics_at, locate
+from pipeline.fe.structure import rail_part
 
 __all__ = ["ResponsePoints", "PointResponse", "SubsurfaceProfile", "response_points", "rail_response_points",
            "point_responses", "static_point_response", "subsurface_under_wheel",
@@ -104,7 +105,7 @@ def response_points(mesh, materials, points_m, names=None,
         eid, xi = locate(HexMesh(mesh.nodes_m, mesh.elements[sub], mesh.material_ids[sub]), p)
         eid = sub[eid]
     X = mesh.nodes_m[mesh.elements[eid]]
-    E, nu, _, _ = _material_arrays(mesh, materials)
+    E, nu, _, _ = material_arrays(mesh, materials)
     D = hex8.isotropic_elasticity(E[eid], nu[eid])
     B, Ba, _ = _kinematics_at(X, xi, formulation)
     T = B
@@ -128,14 +129,12 @@ def rail_response_points(model, points_m, rail=0, names=None,
                          formulation: str = "incompatible") -> ResponsePoints:
     """:func:`response_points` of points on one rail body of a TrackFEModel.
 
-    ``rail`` 0, 1 or "switch" (:func:`pipeline.fe.passage.rail_part`): the points are
+    ``rail`` 0, 1 or "switch" (:func:`pipeline.fe.structure.rail_part`): the points are
     located in that body's elements only (element set "rail0", "rail1" or
     "switch_rail"), so a point on the switch rail's foot or web is read in the switch
     rail even where its section touches or overlaps the stock rail's bounding box.
     Raises ValueError if a point is outside that body's elements.
     """
-    from pipeline.fe.passage import rail_part
-
     part = rail_part(model, rail)
     el = model.element_sets[part.element_set]
     return response_points(model.mesh, model.materials, points_m, names, formulation, element_ids=el)
@@ -259,7 +258,7 @@ def subsurface_under_wheel(mesh, materials, u_m, x_m: float, Q_N: float, wheel, 
     u_m : (n_dof,) nodal displacements at the instant, m
     x_m, y_m : contact point (y: lateral position of the running-surface line), m
     Q_N : contact force, N
-    wheel : pipeline.fe.passage.WheelParams
+    wheel : pipeline.fe.wheel_input.WheelParams
         Radii and material for the Hertz patch.
     depth_m : (n_d,) depths below the running surface, m (inside the rail head)
     z_top_m : running-surface height, m (default: highest node; on the switch rail pass

@@ -24,7 +24,7 @@ Runs after the `mbs` stage (DESIGN.md stage 2, issue 5) and hands on
    ``inputs.output_dir``).
 
 MBS conventions (pipeline/mbs/passage.py, wheel_rail.py) and their conversion to the
-FE passage's (:func:`pipeline.fe.passage.wheel_input_from_mbs`, z up on the wheel):
+FE passage's (:func:`pipeline.fe.wheel_input.wheel_input_from_mbs`, z up on the wheel):
 
 - ``x_m`` of the MBS tables is the route arc length s; the FE x is the layout's x,
   ``x = x_route(s)`` (equal on the through route and the approach).
@@ -48,10 +48,9 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from pipeline.fe.passage import (GRAVITY_MPS2, FEPassage, LinearStructure, WheelInput, WheelParams,
-                                 simulate_fe_passage, structure_of, unique_times, wheel_input_from_mbs)
-from pipeline.fe.passage import contact_weights as ps_contact_weights
-from pipeline.fe.passage import rail_part as ps_rail_part
+from pipeline.fe.passage import FEPassage, simulate_fe_passage
+from pipeline.fe.structure import LinearStructure, contact_weights, rail_part, structure_of
+from pipeline.fe.wheel_input import GRAVITY_MPS2, WheelInput, WheelParams, unique_times, wheel_input_from_mbs
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 
 __all__ = ["FEStageResult", "fe_stage", "FE_STAGE", "fe_region", "mbs_wheel_input",
@@ -140,7 +139,8 @@ class FEStageResult:
 
 
 # --------------------------------------------------------------------------- helpers
-def _direction(move: str) -> int:
+def move_direction(move: str) -> int:
+    """+1 for a facing move (the vehicle runs towards +x, from the switch toe), -1 trailing."""
     if move not in ("facing", "trailing"):
         raise ValueError(f"move must be 'facing' or 'trailing', got {move!r}")
     return 1 if move == "facing" else -1
@@ -181,7 +181,7 @@ def fe_region(config, layout, mbs) -> tuple[float, dict, int]:
     hotspot : dict
     fe_rail : int
     """
-    direction = _direction(mbs.move)
+    direction = move_direction(mbs.move)
     if config.fe.centre_x_m is not None:
         return float(config.fe.centre_x_m), {"source": "config", "x_m": float(config.fe.centre_x_m),
                                               "fe_rail": 0}, 0
@@ -203,11 +203,11 @@ def fe_rail_part(model, hotspot: dict, rail: int):
     """The FE rail body the hotspot's wheel passage runs on: the planed switch rail if
     the MBS hotspot is on the switch rail and the model has one on that side
     (:attr:`TrackFEModel.switch_rail`), else FE rail ``rail``
-    (:func:`pipeline.fe.passage.rail_part`)."""
+    (:func:`pipeline.fe.structure.rail_part`)."""
     sw = getattr(model, "switch_rail", None)
     if hotspot.get("rail") == "switch" and sw is not None and int(sw["rail"]) == int(rail):
-        return ps_rail_part(model, "switch")
-    return ps_rail_part(model, rail)
+        return rail_part(model, "switch")
+    return rail_part(model, rail)
 
 
 def wheel_params(config) -> WheelParams:
@@ -269,7 +269,7 @@ def mbs_wheel_input(mbs, layout, side, *, wheelset: int | None = None,
         x_m in the layout's x; suspension force on the wheel, z up; lateral force on the
         rail in the layout's +y.
     """
-    direction = _direction(mbs.move)
+    direction = move_direction(mbs.move)
     si = _side_index(side)
     ws_id = leading_wheelset(mbs.wheelsets, direction) if wheelset is None else int(wheelset)
     wr = mbs.wheel_rail.copy()
@@ -323,7 +323,7 @@ def contact_flexibility_m_per_N(model, x_m, rail: int = 0, chunk: int = 64) -> n
     interpolated along x between them.
     """
     x = np.asarray(x_m, dtype=float)
-    nodes, _ = ps_contact_weights(model, x, rail)
+    nodes, _ = contact_weights(model, x, rail)
     u = np.unique(nodes)
     g = np.empty(len(u))
     solver = model.static_solver()
@@ -447,7 +447,7 @@ def _subsurface(model, passage: FEPassage, x_hot_m: float, rail, wheel: WheelPar
     """Subsurface profile at the step the wheel is nearest the hotspot among the steps
     with the wheel in contact (Q above a tenth of its median): FE field of the
     quasi-static solve under that step's contact loads, plus the Hertz field. ``rail``:
-    0, 1 or "switch" (:func:`pipeline.fe.passage.rail_part`)."""
+    0, 1 or "switch" (:func:`pipeline.fe.structure.rail_part`)."""
     from pipeline.fe.response import subsurface_under_wheel
     q = np.asarray(passage.contact_force_N, dtype=float)
     loaded = np.flatnonzero(q > 0.1 * np.median(q))
@@ -456,7 +456,7 @@ def _subsurface(model, passage: FEPassage, x_hot_m: float, rail, wheel: WheelPar
     n = int(loaded[np.argmin(np.abs(passage.x_m[loaded] - x_hot_m))])
     F = np.asarray(passage.loads[:, n].toarray()).ravel()
     u = model.static_solver().solve(F)
-    part = ps_rail_part(model, rail)
+    part = rail_part(model, rail)
     top = model.node_sets[part.node_set("running_top")]
     x_n = float(passage.x_m[n])
     # the crown under the wheel: the running-top line (one node per station on the rail's
@@ -523,7 +523,7 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     # wheel passage: the hotspot-side wheel of the leading wheelset over the region,
     # one bay inside each end (away from the end boundaries)
     t = time.perf_counter()
-    direction = _direction(mbs.move)
+    direction = move_direction(mbs.move)
     side = rail if direction == 1 else 1 - rail          # vehicle side of the FE rail
     wheel = wheel_params(config)
     ws_id = leading_wheelset(mbs.wheelsets, direction)

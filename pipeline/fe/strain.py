@@ -13,7 +13,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from pipeline.fe import hex8
-from pipeline.fe.assembly import _material_arrays, element_dofs
+from pipeline.fe.assembly import material_arrays, element_dofs
 from pipeline.fe.mesh import HexMesh
 
 
@@ -100,7 +100,7 @@ def strain_at(mesh: HexMesh, materials, u_m, element_ids, xi,
     B, Ba, _ = _kinematics_at(X, xi, formulation)
     eps = B @ uel
     if formulation == "incompatible":
-        E, nu, _, _ = _material_arrays(mesh, materials)
+        E, nu, _, _ = material_arrays(mesh, materials)
         _, R = hex8.stiffness(X, hex8.isotropic_elasticity(E[eid], nu[eid]), formulation,
                               return_recovery=True)
         eps = eps + Ba @ (R @ uel)
@@ -130,7 +130,7 @@ def stress_at(mesh: HexMesh, materials, u_m, element_ids, xi,
     sigma = D(E, nu) eps with the element's material; see :func:`strain_at`.
     """
     eps = strain_at(mesh, materials, u_m, element_ids, xi, formulation)
-    E, nu, _, _ = _material_arrays(mesh, materials)
+    E, nu, _, _ = material_arrays(mesh, materials)
     eid = np.asarray(element_ids, dtype=np.int64)
     D = hex8.isotropic_elasticity(E[eid], nu[eid])
     return np.einsum("pij,pj...->pi...", D, eps)

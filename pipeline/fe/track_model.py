@@ -858,7 +858,7 @@ def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):
     the head lowered 10.4 mm as 1.3 m from the toe, I_yy is 911 cm⁴ at w_min against
     849 cm⁴ with the head's field flange planed off entirely, +7 %; the real switch
     sections are stiffer than this body, :mod:`pipeline.fe.switch_rail`). The wheel does
-    not run on the stub (:func:`pipeline.fe.passage.contact_weights`).
+    not run on the stub (:func:`pipeline.fe.structure.contact_weights`).
     Geometry per station x (f towards the field of the switch side; w(x) the meshed head
     width): stock rail centre at f = w_c (the layout's head width at the centre,
     straight), the planed face at f = w_c + f_g (straight, against the stock rail's

@@ -8,8 +8,10 @@ from functools import lru_cache
 import numpy as np
 import pytest
 
-from pipeline.fe import faults as fl
+from pipeline.faults import structural as fl
+from pipeline.fe import reanalysis as ra
 from pipeline.fe import passage as ps
+from pipeline.fe import structure as fs
 from pipeline.fe import response as rs
 from tests.fe.test_passage import SEC, foot_points, irregularity, mbs_input, small_case
 
@@ -17,7 +19,7 @@ J = 3  # the sleeper under test (centre of the 6-bay model)
 
 
 def _load(m, x, Q=100e3, Y=0.0):
-    nodes, w = ps.contact_weights(m, [x])
+    nodes, w = fs.contact_weights(m, [x])
     F = np.zeros(m.mesh.n_dof)
     F[3 * nodes[0] + 2] = -Q * w[0]
     F[3 * nodes[0] + 1] = Y * w[0]
@@ -41,7 +43,7 @@ def _static_cases():
     rp = rs.response_points(m.mesh, m.materials, pts)
     out = {"healthy": (st.static_solve(F), None)}
     for k, ch in _faults(m).items():
-        out[k] = (fl.reanalysis(st, ch).static_solve(F), fl.full_reanalysis(st, ch).static_solve(F))
+        out[k] = (ra.reanalysis(st, ch).static_solve(F), ra.full_reanalysis(st, ch).static_solve(F))
     return m, out, nodes, w, rp
 
 
@@ -83,8 +85,8 @@ def _passages():
     pts = np.r_[foot_points(m, [xs]), [[xs, 0.0, -0.1]]]           # rail foot, sleeper
     rp = rs.response_points(m.mesh, m.materials, pts, names=["foot", "sleeper"])
     ch = fl.voided_sleeper_fault(m, J, 1.0)
-    reuse = fl.reanalysis(st, ch)
-    full = fl.full_reanalysis(st, ch, n_modes=100)
+    reuse = ra.reanalysis(st, ch)
+    full = ra.full_reanalysis(st, ch, n_modes=100)
     run = lambda s, meth: rs.point_responses(ps.simulate_fe_passage(
         m, inp, method=meth, structure=s, observe=rp.operator, irregularity=irregularity), rp)
     res = {(lab, meth): run(s, meth) for lab, s in (("healthy", st), ("reuse", reuse), ("full", full))
@@ -156,9 +158,9 @@ def test_crack_smaller_than_the_elements_is_smeared():
     el = small[0.9].element_ids
     assert el.size > 0
     through = fl._element_change(m, el, lambda D: 0.1 * D, "crack", {})
-    wz = {k: w @ fl.reanalysis(st, ch).static_solve(F)[3 * nodes + 2] for k, ch in small.items()}
+    wz = {k: w @ ra.reanalysis(st, ch).static_solve(F)[3 * nodes + 2] for k, ch in small.items()}
     wz["healthy"] = w @ st.static_solve(F)[3 * nodes + 2]
-    wz["through"] = w @ fl.reanalysis(st, through).static_solve(F)[3 * nodes + 2]
+    wz["through"] = w @ ra.reanalysis(st, through).static_solve(F)[3 * nodes + 2]
     print({k: f"{v * 1e3:.5f} mm" for k, v in wz.items()})
     assert wz["through"] < wz[0.9] < wz[0.3] < wz["healthy"] < 0
 
@@ -181,18 +183,18 @@ def test_change_columns_reused_and_results_independent_of_the_cache(kind, monkey
     def numbers(up):
         return (up.modal_omega(), up.zeta, up.modal_rows(rows), up.static_solve(F))
 
-    warm_first = fl.reanalysis(st, make(0.4))
+    warm_first = ra.reanalysis(st, make(0.4))
     numbers(warm_first)
-    warm = fl.reanalysis(st, make(0.8))
+    warm = ra.reanalysis(st, make(0.8))
     got = numbers(warm)
     assert warm.static.solver.columns is warm_first.static.solver.columns
     assert len(st.__dict__["_change_columns"]) == 1
     st.__dict__.pop("_change_columns")
-    cold = numbers(fl.reanalysis(st, make(0.8)))
+    cold = numbers(ra.reanalysis(st, make(0.8)))
     for a, b in zip(got, cold):
         assert np.array_equal(a, b)
-    u_full = fl.full_reanalysis(st, make(0.8)).static_solve(F)
+    u_full = ra.full_reanalysis(st, make(0.8)).static_solve(F)
     assert np.abs(got[3] - u_full).max() < 1e-8 * np.abs(u_full).max()
     monkeypatch.setattr(fl, "CHANGE_COLUMNS_BUDGET_BYTES", 0)
-    fl.reanalysis(st, fl.loose_fastening_fault(m, J, 0.5)).static
+    ra.reanalysis(st, fl.loose_fastening_fault(m, J, 0.5)).static
     assert len(st.__dict__["_change_columns"]) == 1

@@ -17,8 +17,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from pipeline.fe import faults as fl
+from pipeline.faults import structural as fl
+from pipeline.fe import reanalysis as ra
 from pipeline.fe import passage as ps
+from pipeline.fe import structure as fs
+from pipeline.fe import wheel_input as wi
 from pipeline.fe import response as rs
 from pipeline.fe.solve import ModalBasis, modal_damping_ratios, sdof_foh_coefficients
 from tests.fe.test_passage import foot_points, irregularity, mbs_input, small_case
@@ -47,7 +50,7 @@ def _hertz_reference(delta0, c, C_h, Q_guess):
 
 
 def ritz_basis_reference(st):
-    """The pre-2026-12 Ritz basis of a fault re-analysis (pipeline.fe.faults._ritz_basis
+    """The pre-2026-12 Ritz basis of a fault re-analysis (pipeline.fe.reanalysis._ritz_basis
     then): the reduced eigenproblem on [Phi_h, Z] and the modes formed on every DOF."""
     healthy, wb = st.healthy.basis, st.static.solver
     free = st.free
@@ -84,7 +87,7 @@ def ritz_basis_reference(st):
 def reference_modal(st, c, inp, dt, S, static=False):
     """The pre-2026-12 modal passage (pipeline.fe.passage._run_modal then), explicit."""
     S = ps._observers(S)
-    basis = ritz_basis_reference(st) if isinstance(st, fl.UpdatedStructure) else st.basis
+    basis = ritz_basis_reference(st) if isinstance(st, ra.UpdatedStructure) else st.basis
     wn = basis.omega_rad_per_s
     zeta = modal_damping_ratios(basis, st.C)
     Phi = basis.modes
@@ -151,7 +154,7 @@ def reference_modal(st, c, inp, dt, S, static=False):
 
 def _contact(m, inp, irregular=True):
     x = np.asarray(inp.x_m)
-    nodes, w = ps.contact_weights(m, x)
+    nodes, w = fs.contact_weights(m, x)
     r = irregularity(x) if irregular else np.zeros_like(x)
     return ps._Contact(3 * nodes + 2, w, 3 * nodes + 1, np.asarray(inp.lateral_force_N), r)
 
@@ -185,7 +188,7 @@ def test_fast_modal_passage_equals_reference(fault):
     m, st, inp, S = _case()
     if fault is not None:
         ch = fl.voided_sleeper_fault(m, 3, 1.0) if fault == "voided" else fl.pad_fault(m, 3, 0.5)
-        st = fl.reanalysis(st, ch)
+        st = ra.reanalysis(st, ch)
     dt = 1e-4
     inp = inp.resample(dt)
     ref = reference_modal(st, _contact(m, inp), inp, dt, S)
@@ -203,7 +206,7 @@ def _crop(inp, i0, i1):
     cols = {k: np.asarray(getattr(inp, k))[i0:i1] for k in
             ("time_s", "x_m", "y_m", "suspension_force_N", "wheel_dz_m", "wheel_vz_mps",
              "contact_force_N", "lateral_force_N")}
-    return ps.WheelInput(wheel=inp.wheel, **cols)
+    return wi.WheelInput(wheel=inp.wheel, **cols)
 
 
 @pytest.mark.parametrize("fault", [None, "crack"])
@@ -216,7 +219,7 @@ def test_superposed_passages_equal_sum_of_reference_passages(fault):
     the crack (measured ~3e-9; the eigen-identity of the Ritz solution)."""
     m, st, inp, S = _case()
     if fault is not None:
-        st = fl.reanalysis(st, fl.crack_fault(m, m.sleeper_x_m[3] + 0.3, depth_m=0.03, length_m=0.2, severity=0.9))
+        st = ra.reanalysis(st, fl.crack_fault(m, m.sleeper_x_m[3] + 0.3, depth_m=0.03, length_m=0.2, severity=0.9))
     dt, n_t = 1e-4, 100
     tol = 1e-9 if fault is None else 1e-7
     inp = inp.resample(dt)
@@ -266,7 +269,7 @@ def test_ritz_solution_equals_reference_basis(fault):
     complement; before them, measured ~2e-16 eigenvalues and modes."""
     m, st, _, _ = _case()
     ch = fl.voided_sleeper_fault(m, 3, 1.0) if fault == "voided" else fl.pad_fault(m, 3, 0.5)
-    up = fl.reanalysis(st, ch)
+    up = ra.reanalysis(st, ch)
     ref = ritz_basis_reference(up)
     lam_ref = ref.eigenvalues_rad2_per_s2
     np.testing.assert_allclose(up.modal_omega() ** 2, lam_ref, rtol=1e-8)
@@ -294,7 +297,7 @@ def test_ritz_mass_coupling_identity(fault):
     residual; the Ritz eigenproblem amplifies it to ~1e-8 in the mode shapes)."""
     m, st, _, _ = _case()
     ch = fl.voided_sleeper_fault(m, 3, 1.0) if fault == "voided" else fl.pad_fault(m, 3, 0.5)
-    up = fl.reanalysis(st, ch)
+    up = ra.reanalysis(st, ch)
     wb = up.static.solver
     hb = st.basis
     Phi = hb.modes[st.free]

@@ -19,6 +19,8 @@ import pytest
 
 from pipeline import fe
 from pipeline.fe import passage as ps
+from pipeline.fe import structure as fs
+from pipeline.fe import wheel_input as wi
 from pipeline.track.dynamics import RailSection, SupportParams, assemble_track
 
 E_STEEL, NU_STEEL, RHO_STEEL = 210e9, 0.3, 7850.0
@@ -123,7 +125,7 @@ def beam_track(model, elements_per_bay: int = 12):
 def small_case():
     """(model, healthy structure with 100 modes (to ~2 kHz), beam track) -- built once."""
     m = coarse_track_fe(n_bays=6, h_x_m=0.1, h_sec_m=0.03)
-    st = ps.LinearStructure(m.K, m.M, m.C, basis=fe.modal(m.K, m.M, n_modes=100))
+    st = fs.LinearStructure(m.K, m.M, m.C, basis=fe.modal(m.K, m.M, n_modes=100))
     return m, st, beam_track(m)
 
 
@@ -140,7 +142,7 @@ def mbs_input(duration_s: float = 0.02, with_irregularity: bool = True, speed_mp
     wr, ws = ps.synthetic_mbs_tables(tr, speed_mps=speed_mps, x_start_m=m.sleeper_x_m[2] + start_offset_m,
                                      duration_s=duration_s,
                                      irregularity=irregularity if with_irregularity else None)
-    return ps.wheel_input_from_mbs(wr, ws)
+    return wi.wheel_input_from_mbs(wr, ws)
 
 
 def foot_points(m, xs):
@@ -178,12 +180,12 @@ def test_quasi_static_passage_reproduces_static_deflection():
     t = np.arange(0, 0.02 + 1e-12, 1e-4)
     x = m.sleeper_x_m[3] + 1.0 * t
     Q0 = 75e3
-    w = ps.WheelParams()
+    w = wi.WheelParams()
     z = np.zeros_like(t)
-    inp = ps.WheelInput(t, x, z, np.full_like(t, w.mass_kg * ps.GRAVITY_MPS2 - Q0), z, z, z, z, w)
+    inp = wi.WheelInput(t, x, z, np.full_like(t, w.mass_kg * wi.GRAVITY_MPS2 - Q0), z, z, z, z, w)
     p = ps.simulate_fe_passage(m, inp, method="modal", structure=st)
     assert np.abs(p.contact_force_N - Q0).max() < 0.005 * Q0
-    nodes, wts = ps.contact_weights(m, x[-1:])
+    nodes, wts = fs.contact_weights(m, x[-1:])
     F = np.zeros(m.mesh.n_dof)
     F[3 * nodes[0] + 2] = -Q0 * wts[0]
     w_static = wts[0] @ st.static_solve(F)[3 * nodes[0] + 2]
@@ -220,12 +222,12 @@ def test_passage_input_validation():
         ps.simulate_fe_passage(m, inp, method="euler", structure=st)
     with pytest.raises(ValueError, match="substructure"):
         ps.simulate_fe_passage(m, inp, substructure="soft", structure=st)
-    far = ps.WheelInput(inp.time_s, inp.x_m + 100.0, inp.y_m, inp.suspension_force_N, inp.wheel_dz_m,
+    far = wi.WheelInput(inp.time_s, inp.x_m + 100.0, inp.y_m, inp.suspension_force_N, inp.wheel_dz_m,
                         inp.wheel_vz_mps, inp.contact_force_N, inp.lateral_force_N, inp.wheel)
     with pytest.raises(ValueError, match="x_m"):
         ps.simulate_fe_passage(m, far, structure=st)
     with pytest.raises(ValueError, match="time_s"):
-        ps.WheelInput(np.zeros(3), *([np.zeros(3)] * 7))
+        wi.WheelInput(np.zeros(3), *([np.zeros(3)] * 7))
 
 
 def test_unique_times_drops_a_repeated_instant():
@@ -233,7 +235,7 @@ def test_unique_times_drops_a_repeated_instant():
     recorder that logged a retried step would) must keep one row there, or np.gradient of
     the wheel velocity is ~1e16 times too large."""
     import pandas as pd
-    from pipeline.fe.passage import unique_times
+    from pipeline.fe.wheel_input import unique_times
     t = np.array([0.0, 1e-3, 2e-3, 2e-3 + 1e-17, 3e-3])
     df = pd.DataFrame({"time_s": t[[3, 0, 1, 2, 4]], "v": [9.0, 0.0, 1.0, 2.0, 3.0]})
     out = unique_times(df)

@@ -9,6 +9,8 @@ import scipy.sparse.linalg as spla
 
 from pipeline import fe
 from pipeline.fe import passage as ps
+from pipeline.fe import structure as fs
+from pipeline.fe import wheel_input as wi
 from pipeline.fe import response as rs
 from pipeline.track.dynamics import rail_section_forces
 from tests.fe.test_passage import (E_STEEL, SEC, beam_track, foot_points, irregularity, mbs_input,
@@ -16,7 +18,7 @@ from tests.fe.test_passage import (E_STEEL, SEC, beam_track, foot_points, irregu
 
 
 def _static_wheel(m, st, x, Q=100e3):
-    nodes, w = ps.contact_weights(m, [x])
+    nodes, w = fs.contact_weights(m, [x])
     F = np.zeros(m.mesh.n_dof)
     F[3 * nodes[0] + 2] = -Q * w[0]
     return st.static_solve(F)
@@ -103,7 +105,7 @@ def test_subsurface_shear_peak_and_depth_match_hertz():
     m, st, _ = small_case()
     x = m.sleeper_x_m[3] + 0.3
     u = _static_wheel(m, st, x)
-    w = ps.WheelParams()
+    w = wi.WheelParams()
     depth = np.linspace(0.0, 0.02, 401)
     prof = rs.subsurface_under_wheel(m.mesh, m.materials, u, x, 100e3, w, depth, z_top_m=SEC["height_m"])
     c = w.contact(100e3)

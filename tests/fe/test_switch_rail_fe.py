@@ -218,7 +218,7 @@ def _beam_deflection_m(cfg, layout, sleeper_ids, I_m4, A_m2, x_m, P_N):
 
 def _fe_deflection_m(m, x_m, rail, P_N):
     """Static FE deflection (m, up) of the running surface under P_N (down) at x_m."""
-    from pipeline.fe.passage import contact_weights
+    from pipeline.fe.structure import contact_weights
     nodes, w = contact_weights(m, [x_m], rail)
     F = np.zeros(m.n_dof)
     F[3 * nodes[0] + 2] = -P_N * w[0]

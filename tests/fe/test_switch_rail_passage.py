@@ -14,6 +14,8 @@ import pytest
 
 from pipeline.config import load_config
 from pipeline.fe import passage as ps
+from pipeline.fe import structure as fs
+from pipeline.fe import wheel_input as wi
 from pipeline.fe.response import point_responses, rail_response_points, static_point_response
 from pipeline.fe.solve import modal
 from pipeline.fe.track_model import build_track_fe
@@ -31,16 +33,16 @@ def case():
     """(model, structure with 100 modes + the model's static factor) -- built once (~10 s)."""
     cfg = load_config(overrides=COARSE)
     m = build_track_fe(cfg, build_turnout(cfg), SWITCH_X_M)
-    st = ps.LinearStructure(m.K, m.M, m.C, m.fixed_dofs, basis=modal(m.K, m.M, n_modes=100),
+    st = fs.LinearStructure(m.K, m.M, m.C, m.fixed_dofs, basis=modal(m.K, m.M, n_modes=100),
                             static=m.static_solver())
     return m, st
 
 
 def wheel_input(x0, speed, duration, dt=1e-4):
     t = np.arange(0, duration + 1e-12, dt)
-    w = ps.WheelParams()
+    w = wi.WheelParams()
     z = np.zeros_like(t)
-    return ps.WheelInput(t, x0 + speed * t, z, np.full_like(t, w.mass_kg * ps.GRAVITY_MPS2 - Q0), z, z, z, z, w)
+    return wi.WheelInput(t, x0 + speed * t, z, np.full_like(t, w.mass_kg * wi.GRAVITY_MPS2 - Q0), z, z, z, z, w)
 
 
 def irregularity(x_m):
@@ -50,7 +52,7 @@ def irregularity(x_m):
 
 def crib_foot_point(m, x_m):
     """Switch-rail foot bottom under its web centre (0.1 mm inside) at x."""
-    part = ps.rail_part(m, "switch")
+    part = fs.rail_part(m, "switch")
     from pipeline.fe.switch_rail import FOOT_BOTTOM_Z_M
     return np.array([[x_m, float(part.y_at(x_m)), FOOT_BOTTOM_Z_M + 1e-4]])
 
@@ -59,7 +61,7 @@ def test_rail_part_of_the_switch_rail():
     """rail_part("switch") is the model's switch_rail data (same arrays), its section
     origin the web centre (mean of the two web neutral-axis nodes, to 1e-12 m)."""
     m, _ = case()
-    p = ps.rail_part(m, "switch")
+    p = fs.rail_part(m, "switch")
     sw = m.switch_rail
     assert p.name == "switch_rail" and p.side == sw["rail"] == 0
     np.testing.assert_array_equal(p.station_x_m, sw["station_x_m"])
@@ -67,9 +69,9 @@ def test_rail_part_of_the_switch_rail():
     web = np.isin(p.station_nodes, m.node_sets["switch_rail_web_neutral_axis"])
     y_web = m.mesh.nodes_m[p.station_nodes[web].reshape(len(p.station_x_m), 2), 1].mean(axis=1)
     np.testing.assert_allclose(p.y_m, y_web, atol=1e-12)
-    assert ps.rail_part(m, 0).name == "rail0" and ps.rail_part(m, "rail1").key == 1
+    assert fs.rail_part(m, 0).name == "rail0" and fs.rail_part(m, "rail1").key == 1
     with pytest.raises(ValueError, match="rail must be"):
-        ps.rail_part(m, 2)
+        fs.rail_part(m, 2)
 
 
 def test_quasi_static_switch_rail_passage_against_static_solve():
@@ -90,7 +92,7 @@ def test_quasi_static_switch_rail_passage_against_static_solve():
     eps = point_responses(p, rp).strain[:, 0, 0]
     k = int(np.argmax(eps))
     assert 0 < k < len(eps) - 1 and eps[k] > 0      # the peak is interior: the wheel passes over the point
-    nodes, w = ps.contact_weights(m, p.x_m[k:k + 1], "switch")
+    nodes, w = fs.contact_weights(m, p.x_m[k:k + 1], "switch")
     F = np.zeros(m.n_dof)
     F[3 * nodes[0] + 2] = -p.contact_force_N[k] * w[0]
     eps_ref = static_point_response(rp, m.static_solver().solve(F))[1][0, 0]
@@ -142,7 +144,7 @@ def test_rails_0_and_1_unchanged(rail):
     i = np.clip(np.searchsorted(xs, x, side="right") - 1, 0, len(xs) - 2)
     s = np.clip((x - xs[i]) / (xs[i + 1] - xs[i]), 0.0, 1.0)
     nodes, w = np.stack([top[i], top[i + 1]], axis=1), np.stack([1 - s, s], axis=1)
-    n_new, w_new = ps.contact_weights(m, x, rail)
+    n_new, w_new = fs.contact_weights(m, x, rail)
     np.testing.assert_array_equal(n_new, nodes)
     np.testing.assert_array_equal(w_new, w)
     r = irregularity(x)
@@ -163,26 +165,26 @@ def test_switch_rail_range_and_selector_errors():
     m, st = case()
     x_run = float(m.switch_rail["running_x_min_m"])
     assert float(m.switch_rail["station_x_m"][0]) < x_run - 0.3      # the stub is meshed
-    assert ps.rail_part(m, "switch").running_x_min_m == x_run
-    assert ps.rail_part(m, 1).running_x_min_m == float(m.rail_station_x_m[1][0])
+    assert fs.rail_part(m, "switch").running_x_min_m == x_run
+    assert fs.rail_part(m, 1).running_x_min_m == float(m.rail_station_x_m[1][0])
     inp = wheel_input(x_run - 0.3, 10.0, 0.01)                         # on the stub
     with pytest.raises(ValueError, match=r"switch rail's running range \[3\.925, 6\.025\]"):
         ps.simulate_fe_passage(m, inp, rail="switch", structure=st)
     with pytest.raises(ValueError, match=r"running range"):
-        ps.contact_weights(m, [x_run - 0.01], "switch")
-    assert ps.contact_weights(m, [x_run], "switch")[1][0] == pytest.approx([1.0, 0.0])
+        fs.contact_weights(m, [x_run - 0.01], "switch")
+    assert fs.contact_weights(m, [x_run], "switch")[1][0] == pytest.approx([1.0, 0.0])
     with pytest.raises(ValueError, match="rail must be"):
         ps.simulate_fe_passage(m, inp, rail="stock", structure=st)
     from types import SimpleNamespace
     with pytest.raises(ValueError, match="no switch rail"):
-        ps.rail_part(SimpleNamespace(switch_rail=None, rail_y_m=m.rail_y_m), "switch")
+        fs.rail_part(SimpleNamespace(switch_rail=None, rail_y_m=m.rail_y_m), "switch")
 
 
 def test_faults_on_a_model_with_a_switch_rail():
     """Crack on the switch rail changes only switch-rail elements; a crack on rail 0 at
     the same x no switch-rail element (the rails share one material); chair-pad
     deterioration under the switch rail; loose fastening on it is refused."""
-    from pipeline.fe import faults as fl
+    from pipeline.faults import structural as fl
     m, _ = case()
     sw = set(m.element_sets["switch_rail"].tolist())
     c = fl.crack_fault(m, 4.825, depth_m=0.02, length_m=0.2, severity=0.5, rail="switch")

@@ -12,12 +12,14 @@ import pytest
 import scipy.sparse.linalg as spla
 
 from pipeline.config import load_config
-from pipeline.fe.passage import GRAVITY_MPS2, WheelInput, WheelParams
+from pipeline.fe.wheel_input import GRAVITY_MPS2, WheelInput, WheelParams
 from pipeline.fe.track_model import build_track_fe
 from pipeline.sensors.candidates import measurement_terms
 from pipeline.sensors.dataset import candidate_measurands
-from pipeline.sensors.fe_provider import FEResponseProvider, FEWheel, fe_scenario_provider, snap_into_section
-from pipeline.sensors.scenarios import Scenario
+from pipeline.faults.inject import faulted_provider
+from pipeline.faults.kinds import StructuralParams, SwitchRailCrackParams
+from pipeline.faults.scenario import scenario_of
+from pipeline.fe.provider import FEResponseProvider, FEWheel, snap_into_section
 from pipeline.sensors.stage import stage_candidates
 from pipeline.track import build_turnout
 from pipeline.track.dynamics import assemble_track, rail_section_forces
@@ -42,7 +44,7 @@ def case():
 @lru_cache(maxsize=None)
 def healthy_structure():
     """One healthy LinearStructure: its Newmark factorisation is shared by all providers."""
-    from pipeline.sensors.fe_provider import healthy_structure as hs
+    from pipeline.fe.provider import healthy_structure as hs
     return hs(case()[1])
 
 
@@ -95,8 +97,8 @@ def test_foot_gauge_static_load_vs_two_layer_beam():
     zc = rail_section(cfg.track.rail).centroid_m[1]
     terms = measurement_terms(gauge)
     from pipeline.fe.response import response_points
-    from pipeline.sensors.fe_provider import _part_mesh
-    rp = response_points(_part_mesh(m, m.element_sets["rail0"]), m.materials, terms.points_m)
+    from pipeline.fe.provider import part_mesh
+    rp = response_points(part_mesh(m, m.element_sets["rail0"]), m.materials, terms.points_m)
     ex = m.mesh.nodes_m[m.mesh.elements[m.element_sets["rail0"]][rp.element_ids], 0]
     ref = 0.0
     for (a, b), wt in zip(zip(ex.min(axis=1), ex.max(axis=1)), terms.weight):
@@ -133,12 +135,12 @@ def test_shear_bridge_linear_and_nearly_independent_of_lateral_position():
 
 
 def _scenario(kind, x, severity, **extra):
-    p = dict(location_m=float(x), rail=0, severity=severity, **extra)
-    return Scenario(f"{kind}-t", kind, "structural", float(x), severity, 0.0, p)
+    cls = SwitchRailCrackParams if extra else StructuralParams
+    return scenario_of(kind, cls(severity=severity, onset_s=0.0, location_m=float(x), rail=0, **extra))
 
 
 def test_structural_faults_change_fe_responses_in_expected_direction():
-    """Faults through fe_scenario_provider (re-analysis reusing the healthy factors) on the
+    """Faults through faulted_provider (re-analysis reusing the healthy factors) on the
     FE, standing wheel 100 kN down + 30 kN lateral over the centre sleeper j. Expected:
     pad at 50 % and a voided sleeper raise the rail-foot deflection there (softer support;
     measured +2.2 % and +72 %), the voided sleeper also the sleeper's own deflection
@@ -150,7 +152,8 @@ def test_structural_faults_change_fe_responses_in_expected_direction():
     cfg, m, j, cands = case()
     x0 = float(m.sleeper_x_m[j])
     healthy = standing(m, x0, 100e3, Y=30e3)
-    make = fe_scenario_provider(healthy)
+    def make(sc):
+        return faulted_provider(healthy, sc)
     H = rail_section(cfg.track.rail).height_m
     y0 = m.rail_y_m[0]
     pts = np.array([[x0, y0, 0.0], [x0, y0, 0.0], [x0, y0 - 0.25, -0.045], [x0, y0, H - 0.02]])
@@ -177,7 +180,7 @@ def test_structural_faults_change_fe_responses_in_expected_direction():
 def modal_provider():
     """Three moving wheels (two on rail 0, one starting later by its x range; one on rail 1,
     lateral forces on all) on the coarse model's first 40 modes."""
-    from pipeline.fe.passage import structure_of
+    from pipeline.fe.structure import structure_of
     cfg, m, j, cands = case()
     st = structure_of(m, "calibrated", n_modes=40)
     w = WheelParams()

@@ -47,9 +47,9 @@ def _bridge_calibration_per_N(model, structure, x_m: float, rail: int, bridge: p
     """Indicated bridge strain per newton of a standing wheel at x on ``rail``: the
     static calibration a wheel-load bridge gets on site (a known load between its
     circuits), here on the same FE model and sensor code."""
-    from pipeline.fe.passage import GRAVITY_MPS2, WheelInput, WheelParams
+    from pipeline.fe.wheel_input import GRAVITY_MPS2, WheelInput, WheelParams
     from pipeline.sensors.dataset import candidate_measurands
-    from pipeline.sensors.fe_provider import FEResponseProvider, FEWheel
+    from pipeline.fe.provider import FEResponseProvider, FEWheel
 
     w = WheelParams()
     q = 60e3
@@ -73,7 +73,7 @@ def test_shear_bridge_reads_the_mbs_wheel_load(sensors_run):
     passage but not in the static calibration. Measured 2026-12-13: 0.93-1.03 over 6
     bridges x 2 wheels."""
     from pipeline.config import load_config
-    from pipeline.sensors.fe_provider import fe_setup, healthy_structure
+    from pipeline.fe.provider import fe_setup, healthy_structure
 
     run_dir, _, report = sensors_run
     fe, mbs, layout = (report.values[k] for k in ("fe", "mbs", "track"))

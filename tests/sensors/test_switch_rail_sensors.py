@@ -14,12 +14,14 @@ import pytest
 
 from pipeline.config import load_config
 from pipeline.fe import passage as ps
+from pipeline.fe import structure as fs
+from pipeline.fe import wheel_input as wi
 from pipeline.fe.mesh import HexMesh
 from pipeline.fe.response import rail_response_points
 from pipeline.fe.strain import locate, strain_at
 from pipeline.fe.track_model import build_track_fe
 from pipeline.sensors.candidates import RailGeometry, generate_candidates, measurement_terms, switch_rail_candidates
-from pipeline.sensors.fe_provider import FEResponseProvider, FEWheel
+from pipeline.fe.provider import FEResponseProvider, FEWheel
 from pipeline.track import build_turnout
 
 from tests.fe.test_switch_rail_passage import COARSE, Q0  # noqa: E402  (the same coarse model)
@@ -35,9 +37,9 @@ def case():
 
 def wheel(x0, speed, duration, dt=1e-4):
     t = np.arange(0, duration + 1e-12, dt)
-    w = ps.WheelParams()
+    w = wi.WheelParams()
     z = np.zeros_like(t)
-    return ps.WheelInput(t, x0 + speed * t, z, np.full_like(t, w.mass_kg * ps.GRAVITY_MPS2 - Q0), z, z, z, z, w)
+    return wi.WheelInput(t, x0 + speed * t, z, np.full_like(t, w.mass_kg * wi.GRAVITY_MPS2 - Q0), z, z, z, z, w)
 
 
 @lru_cache
@@ -67,7 +69,7 @@ def test_switch_rail_candidates_named_and_on_the_switch_rail():
     assert c.sensor_id.str.match(r"^(SG|SB|AC)sw_").all()
     X = m.mesh.nodes_m
     assert foot.z_m[0] == pytest.approx(X[m.node_sets["switch_rail_foot_bottom"], 2].min(), abs=1e-12)
-    assert foot.y_m[0] == pytest.approx(float(ps.rail_part(m, "switch").y_at(foot.x_m[0])), abs=1e-12)
+    assert foot.y_m[0] == pytest.approx(float(fs.rail_part(m, "switch").y_at(foot.x_m[0])), abs=1e-12)
     pv = provider()
     t = measurement_terms(c)
     assert set(pv.point_parts(t.points_m)) == {"switch"}
@@ -97,7 +99,7 @@ def test_switch_foot_gauge_reads_the_fe_strain_at_its_points():
     t = measurement_terms(foot)
     pv = provider()
     op = pv._operator(t.points_m, "strain", t.directions)
-    nodes, w = ps.contact_weights(m, [foot.x_m[0]], "switch")
+    nodes, w = fs.contact_weights(m, [foot.x_m[0]], "switch")
     F = np.zeros(m.n_dof)
     F[3 * nodes[0] + 2] = -Q0 * w[0]
     u = m.static_solver().solve(F)
@@ -128,12 +130,12 @@ def test_explicit_parts_and_errors():
     pv = provider()
     p_stock = np.array([[CENTRE_X_M, m.rail_y_m[0], 1e-4]])
     assert pv.point_parts(p_stock) == [0]
-    sw, part = m.switch_rail, ps.rail_part(m, "switch")
+    sw, part = m.switch_rail, fs.rail_part(m, "switch")
     x_stub = 3.8                                                       # 0.125 m toe-side
     assert sw["station_x_m"][0] < x_stub < sw["running_x_min_m"]
     pt = np.array([[x_stub, float(part.y_at(x_stub)), 0.05]])          # in the switch-rail foot
     op = pv._operator(pt, "strain", [[1.0, 0, 0]], parts="switch")
-    nodes, w = ps.contact_weights(m, [sw["running_x_min_m"] + 0.1], "switch")
+    nodes, w = fs.contact_weights(m, [sw["running_x_min_m"] + 0.1], "switch")
     F = np.zeros(m.n_dof)
     F[3 * nodes[0] + 2] = -Q0 * w[0]
     u = m.static_solver().solve(F)
@@ -149,7 +151,7 @@ def test_explicit_parts_and_errors():
 
 def test_wheel_hands_over_from_stock_to_switch_rail():
     """Reference: the x_range contract of FEWheel (a wheel split into a stock-rail and a
-    switch-rail passage at x_sw, pipeline.sensors.fe_provider.fe_wheels_from_mbs): the
+    switch-rail passage at x_sw, pipeline.fe.provider.fe_wheels_from_mbs): the
     two windows are disjoint, adjacent and together cover the wheel's path on the
     region; each lies on its own rail's running range (the switch rail's from
     running_x_min_m)."""

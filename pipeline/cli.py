@@ -15,12 +15,22 @@ import traceback
 from pathlib import Path
 
 from pipeline import __version__
+from pipeline.cli_args import ArgumentProblem, writable_dir
 
 EXIT_OK, EXIT_STAGE_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 class BadInput(Exception):
     """A user error reported as one line with exit status 2."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr (exit status 2)
+    instead of argparse's usage block followed by the error."""
+
+    def error(self, message: str):
+        """Print ``<prog>: error: <message>`` and exit with status 2."""
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message.splitlines()[0]}\n")
 
 
 def _say(args: argparse.Namespace):
@@ -44,9 +54,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for name in list(args.force) + ([args.only] if args.only else []):
         if name not in stages:
             raise BadInput(f"unknown stage '{name}'; stages: {', '.join(stages)}")
-    run_dir = Path(args.out) if args.out else Path("datasets") / config.run.name
-    if run_dir.exists() and not run_dir.is_dir():
-        raise BadInput(f"--out {run_dir}: exists and is not a directory")
+    if args.out is not None:
+        run_dir = writable_dir(args.out, "--out")
+    else:
+        run_dir = writable_dir(str(Path("datasets") / config.run.name), "run directory")
     if args.only:
         targets = [args.only]
     elif args.all:
@@ -103,9 +114,12 @@ def _cmd_info(args: argparse.Namespace) -> int:
     if not path.is_file():
         raise BadInput(f"{run_dir}: no manifest.json (not a run directory)")
     try:
-        manifest = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise BadInput(f"{path}: corrupt manifest: {err}") from None
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as err:
+        raise BadInput(f"{path}: corrupt manifest: {str(err).splitlines()[0]}") from None
+    problem = _manifest_problem(manifest)
+    if problem:
+        raise BadInput(f"{path}: not a run manifest: {problem}")
     if args.json:
         print(json.dumps(manifest, indent=2, sort_keys=True))
         return EXIT_OK
@@ -116,12 +130,36 @@ def _cmd_info(args: argparse.Namespace) -> int:
     print(f"{'stage':<12}{'status':<10}{'hash':<18}{'files':>6}{'size':>12}{'seconds':>10}")
     for name, st in manifest.get("stages", {}).items():
         size = sum(o.get("bytes", 0) for o in st.get("outputs", []))
-        print(f"{name:<12}{st.get('status', '?'):<10}{st.get('hash', ''):<18}"
+        print(f"{name:<12}{str(st.get('status', '?')):<10}{str(st.get('hash', '')):<18}"
               f"{len(st.get('outputs', [])):>6}{_human_bytes(size):>12}{st.get('seconds', 0):>10.2f}")
         for key, value in sorted(st.get("metrics", {}).items()):
             text = f"{value:.6g}" if isinstance(value, float) else str(value)
             print(f"    {key} = {text}")
     return EXIT_OK
+
+
+def _manifest_problem(manifest) -> str | None:
+    """What makes ``manifest`` unusable by `snc info` (None if nothing): the types of the
+    fields it prints."""
+    if not isinstance(manifest, dict):
+        return f"a JSON {type(manifest).__name__} instead of an object"
+    if not isinstance(manifest.get("versions", {}), dict):
+        return "'versions' is not an object"
+    stages = manifest.get("stages", {})
+    if not isinstance(stages, dict):
+        return "'stages' is not an object"
+    for name, st in stages.items():
+        if not isinstance(st, dict):
+            return f"stage '{name}' is not an object"
+        outputs, metrics = st.get("outputs", []), st.get("metrics", {})
+        if not isinstance(outputs, list) or not all(
+                isinstance(o, dict) and isinstance(o.get("bytes", 0), (int, float)) for o in outputs):
+            return f"stage '{name}': 'outputs' is not a list of objects with byte counts"
+        if not isinstance(metrics, dict):
+            return f"stage '{name}': 'metrics' is not an object"
+        if not isinstance(st.get("seconds", 0), (int, float)):
+            return f"stage '{name}': 'seconds' is not a number"
+    return None
 
 
 def _default_targets() -> tuple[str, ...]:
@@ -133,7 +171,7 @@ def _default_targets() -> tuple[str, ...]:
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The argument parser of `snc` with all subcommands (those of LAZY_COMMANDS fully only
     when ``argv`` selects them)."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="snc", description="Synthetic S&C sensor data and sensor-placement ranking.")
     parser.add_argument("--version", action="version", version=f"snc-pipeline {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -141,9 +179,10 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run the pipeline (default config when none is given)")
     run.add_argument("config", nargs="?", help="TOML config (default: the embedded default)")
     run.add_argument("--out", help="run directory (default: datasets/<run.name>)")
-    run.add_argument("--only", metavar="STAGE", help="run only this stage (and what it needs)")
-    run.add_argument("--all", action="store_true",
-                     help="run every stage (default: " + ", ".join(_default_targets()) + ")")
+    which = run.add_mutually_exclusive_group()
+    which.add_argument("--only", metavar="STAGE", help="run only this stage (and what it needs)")
+    which.add_argument("--all", action="store_true",
+                       help="run every stage (default: " + ", ".join(_default_targets()) + ")")
     run.add_argument("--force", metavar="STAGE", action="append", default=[],
                      help="recompute this stage even if cached (repeatable)")
     run.add_argument("--seed", type=int, help="override run.seed")
@@ -204,10 +243,13 @@ def main(argv: list[str] | None = None) -> int:
     from pipeline.runner.execute import RunBusyError
 
     parser = build_parser(argv)
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as done:  # --help, --version, or a usage error (already printed)
+        return done.code if isinstance(done.code, int) else EXIT_BAD_INPUT
     try:
         return args.func(args)
-    except (ConfigError, BadInput, RunBusyError) as err:
+    except (ConfigError, BadInput, RunBusyError, ArgumentProblem) as err:
         print(f"snc: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

@@ -75,6 +75,9 @@ class FEConfig:
                                    doc="upper end of the receptance misfit band")
 
     def check(self, prefix: str) -> None:
+        if not self.eta_candidates:
+            raise ConfigError(f"{prefix}.eta_candidates",
+                              "must list at least one loss factor for the sensitivity study")
         if self.length_element_min_m > self.length_element_max_m:
             raise ConfigError(f"{prefix}.length_element_min_m",
                               f"must be <= length_element_max_m ({self.length_element_max_m:g}), "

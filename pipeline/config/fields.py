@@ -16,7 +16,7 @@ import typing
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ConfigError", "field", "build", "describe", "to_dict"]
+__all__ = ["ConfigError", "field", "build", "describe", "to_dict", "number_text"]
 
 
 class ConfigError(ValueError):
@@ -68,6 +68,29 @@ def _type_name(tp: Any) -> str:
             Path: "path", type(None): "none"}.get(tp, getattr(tp, "__name__", str(tp)))
 
 
+def number_text(value: float) -> str:
+    """A number as short text for a message: ``%g`` for floats and integers below 1e15,
+    exact integers below 1e30, "an integer of N digits" beyond (``%g`` of an
+    integer too large for a float raises OverflowError)."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        if abs(value) >= 10 ** 30:  # str() of a 5000-digit integer raises ValueError
+            digits = int((abs(value).bit_length() - 1) * math.log10(2)) + 1
+            digits += abs(value) >= 10 ** digits       # the estimate can be one short
+            return f"an integer of {digits} digits"
+        if abs(value) >= 10 ** 15:
+            return str(value)
+    return f"{value:g}"
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """``repr(value)`` cut to ``limit`` characters (a message stays one short line)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an integer beyond Python's int-to-text digit limit
+        return "an integer of more than 4300 digits"
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def _check_range(value: float, meta: dict, key: str) -> None:
     if isinstance(value, float) and not math.isfinite(value):
         raise ConfigError(key, f"must be a finite number, got {value}")
@@ -75,7 +98,7 @@ def _check_range(value: float, meta: dict, key: str) -> None:
                               ("lt", lambda v, b: v < b, "<"), ("le", lambda v, b: v <= b, "<=")):
         b = meta.get(bound)
         if b is not None and not test(value, b):
-            raise ConfigError(key, f"must be {word} {b:g}, got {value:g}")
+            raise ConfigError(key, f"must be {word} {number_text(b)}, got {number_text(value)}")
 
 
 def _coerce(value: Any, tp: Any, meta: dict, key: str, base_dir: Path) -> Any:
@@ -95,31 +118,34 @@ def _coerce(value: Any, tp: Any, meta: dict, key: str, base_dir: Path) -> Any:
         raise errors[0]
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
-            raise ConfigError(key, f"must be a table, got {type(value).__name__} {value!r}")
+            raise ConfigError(key, f"must be a table, got {type(value).__name__} {_short(value)}")
         return build(tp, value, key, base_dir)
     if origin in (list, tuple):
         (item_tp, *_) = typing.get_args(tp)
         if not isinstance(value, list):
-            raise ConfigError(key, f"must be a list of {_type_name(item_tp)}, got {value!r}")
+            raise ConfigError(key, f"must be a list of {_type_name(item_tp)}, got {_short(value)}")
         return tuple(_coerce(v, item_tp, meta, f"{key}[{i}]", base_dir) for i, v in enumerate(value))
     if tp is bool:
         if not isinstance(value, bool):
-            raise ConfigError(key, f"must be true or false, got {value!r}")
+            raise ConfigError(key, f"must be true or false, got {_short(value)}")
         return value
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(key, f"must be an integer, got {value!r}")
+            raise ConfigError(key, f"must be an integer, got {_short(value)}")
         _check_range(value, meta, key)
         return value
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(key, f"must be a number, got {value!r}")
-        value = float(value)
+            raise ConfigError(key, f"must be a number, got {_short(value)}")
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond the float range (about 1.8e308)
+            raise ConfigError(key, f"must be a finite number, got {number_text(value)}") from None
         _check_range(value, meta, key)
         return value
     if tp is str:
         if not isinstance(value, str):
-            raise ConfigError(key, f"must be a string, got {value!r}")
+            raise ConfigError(key, f"must be a string, got {_short(value)}")
         choices = meta.get("choices")
         if choices and value not in choices:
             hint = difflib.get_close_matches(value, choices, n=1)
@@ -128,7 +154,7 @@ def _coerce(value: Any, tp: Any, meta: dict, key: str, base_dir: Path) -> Any:
         return value
     if tp is Path:
         if not isinstance(value, str):
-            raise ConfigError(key, f"must be a file path string, got {value!r}")
+            raise ConfigError(key, f"must be a file path string, got {_short(value)}")
         path = Path(value).expanduser()
         if not path.is_absolute():
             path = (base_dir / path).resolve()

@@ -43,7 +43,8 @@ def load_config(path: str | Path | None = None, overrides: dict | None = None) -
         if not path.is_file():
             raise ConfigError("", "config file not found", source)
         try:
-            text = path.read_text(encoding="utf-8")
+            # utf-8-sig: a byte-order mark (Windows editors write one) is not TOML text
+            text = path.read_text(encoding="utf-8-sig")
         except (OSError, UnicodeDecodeError) as err:
             raise ConfigError("", f"cannot read config: {err}", source) from None
         base_dir = path.resolve().parent
@@ -51,6 +52,8 @@ def load_config(path: str | Path | None = None, overrides: dict | None = None) -
         table = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ConfigError("", f"malformed TOML: {err}", source) from None
+    except ValueError as err:  # tomllib's int() of an integer of more than 4300 digits
+        raise ConfigError("", f"malformed TOML: {str(err).splitlines()[0]}", source) from None
     for dotted, value in (overrides or {}).items():
         _set_dotted(table, dotted, value)
     return config_from_dict(table, source, base_dir)

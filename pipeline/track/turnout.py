@@ -100,10 +100,11 @@ def switch_slices(switch: SwitchConfig, head_width_m: float) -> pd.DataFrame:
 
     Parametric (linear ramps from the toe values to the full rail head) unless measured
     slices are given in ``switch.slices_csv`` (columns s_m, head_width_m,
-    height_below_stock_m), which are then used as they are.
+    height_below_stock_m, metres; checked by :func:`_read_slices_csv`), which are then
+    used as they are.
     """
     if switch.slices_csv is not None:
-        return _read_slices_csv(switch.slices_csv, head_width_m)
+        return _read_slices_csv(switch.slices_csv, head_width_m, switch.switch_rail_length_m)
     s = np.arange(0.0, switch.switch_rail_length_m + 1e-9, switch.station_spacing_m)
     width = np.interp(s, [0.0, switch.full_width_distance_m],
                       [switch.toe_head_width_m, head_width_m])
@@ -113,27 +114,53 @@ def switch_slices(switch: SwitchConfig, head_width_m: float) -> pd.DataFrame:
                          "height_below_stock_m": height, "source": "parametric"})
 
 
-def _read_slices_csv(path, head_width_m: float) -> pd.DataFrame:
+#: Largest height of the switch rail's top below the stock rail's in a slices CSV (m):
+#: the config's bound on ``toe_height_below_stock_m`` (a planed switch rail sits at most a
+#: few mm below the stock rail at its toe; 0.014 m by default).
+MAX_HEIGHT_BELOW_STOCK_M = 0.05
+
+
+def _read_slices_csv(path, head_width_m: float, switch_rail_length_m: float) -> pd.DataFrame:
+    """Measured slices from a CSV, checked: at least 2 rows; s_m (m from the toe) finite,
+    strictly increasing, within [0, switch_rail_length_m]; head_width_m in [0, head
+    width]; height_below_stock_m in [0, MAX_HEIGHT_BELOW_STOCK_M]. Values in millimetres
+    fail these bounds (and the message says so). Raises ConfigError naming the file."""
     from pipeline.config.fields import ConfigError
 
     key = "turnout.switch.slices_csv"
     try:
         table = pd.read_csv(path)
     except Exception as err:  # pandas raises many kinds; all mean an unreadable file
-        raise ConfigError(key, f"cannot read {path}: {err}") from None
+        raise ConfigError(key, f"cannot read {path}: {str(err).splitlines()[0]}") from None
     need = ("s_m", "head_width_m", "height_below_stock_m")
     missing = [c for c in need if c not in table.columns]
     if missing:
         raise ConfigError(key, f"{path}: missing column(s) {', '.join(missing)}")
     table = table[list(need)].apply(pd.to_numeric, errors="coerce").astype(float)
+    if len(table) < 2:
+        raise ConfigError(key, f"{path}: needs at least 2 slices (rows), got {len(table)}")
     if not np.all(np.isfinite(table.to_numpy())):
         raise ConfigError(key, f"{path}: non-numeric or missing values")
-    if np.any(np.diff(table.s_m) <= 0):
+    mm = " (millimetres? the columns are in metres)"
+    s = table.s_m.to_numpy()
+    if np.any(np.diff(s) <= 0):
         raise ConfigError(key, f"{path}: s_m must increase strictly")
-    if np.any(table.head_width_m < 0) or np.any(table.head_width_m > head_width_m + 1e-9):
-        raise ConfigError(key, f"{path}: head_width_m must lie in [0, {head_width_m}]")
-    if np.any(table.height_below_stock_m < 0):
-        raise ConfigError(key, f"{path}: height_below_stock_m must be >= 0")
+    if s[0] < 0:
+        raise ConfigError(key, f"{path}: s_m is measured from the switch toe and must be >= 0, "
+                          f"got {s[0]:g}")
+    if s[-1] > switch_rail_length_m + 1e-9:
+        raise ConfigError(key, f"{path}: s_m must lie within the switch rail (<= "
+                          f"switch_rail_length_m = {switch_rail_length_m:g} m), got {s[-1]:g}"
+                          + (mm if s[-1] > 100 * switch_rail_length_m else ""))
+    width = table.head_width_m.to_numpy()
+    if np.any(width < 0) or np.any(width > head_width_m + 1e-9):
+        raise ConfigError(key, f"{path}: head_width_m must lie in [0, {head_width_m}], got "
+                          f"{width.min():g} to {width.max():g}" + (mm if width.max() >= 1 else ""))
+    height = table.height_below_stock_m.to_numpy()
+    if np.any(height < 0) or np.any(height > MAX_HEIGHT_BELOW_STOCK_M):
+        raise ConfigError(key, f"{path}: height_below_stock_m must lie in [0, "
+                          f"{MAX_HEIGHT_BELOW_STOCK_M:g}] m, got {height.min():g} to "
+                          f"{height.max():g}" + (mm if height.max() >= 1 else ""))
     table["x_m"] = table.s_m
     table["source"] = str(path)
     return table[["s_m", "x_m", "head_width_m", "height_below_stock_m", "source"]]

@@ -157,8 +157,10 @@ def sweep_table(n_samples: int = 200, seed: int = 7, **extra_factors) -> dict:
         "noise_seed": {"key": "synth.noise_seed", "min": 0, "max": 1000, "integer": True},
     }
     factors.update(extra_factors)
+    # the through route: 20 m/s is above the diverging route's curving limit (12.6 m/s on
+    # R 160 m, pipeline.config.limits); the synthetic stages do not read the route
     return {"sweep": {"name": "synthetic", "design": "lhs", "samples": n_samples, "seed": seed},
-            "factors": factors}
+            "fixed": {"scenario.route": "through"}, "factors": factors}
 
 
 # -- helpers shared by the sweep, ml and report tests ----------------------------

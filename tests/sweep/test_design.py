@@ -23,7 +23,7 @@ def test_grid_is_the_cartesian_product():
 
     Reference: itertools.product of the level lists (hand-written levels 10, 15, 20).
     """
-    table = {"sweep": {"design": "grid"},
+    table = {"sweep": {"design": "grid"}, "fixed": {"scenario.route": "through"},
              "factors": {"fault_kind": {"key": "synth.fault_kind",
                                         "values": ["healthy", "pad", "void", "crack", "wheel_flat"]},
                          "speed": {"min": 10.0, "max": 20.0, "levels": 3},

@@ -15,6 +15,7 @@ import argparse
 import base64
 import html
 import json
+import math
 import statistics
 import sys
 import time
@@ -37,8 +38,39 @@ pre{background:#f8f8f8;padding:.8em;overflow-x:auto;font-size:.85em}
 """
 
 
-def _e(value: Any) -> str:
-    return html.escape(str(value), quote=True)
+class _Markup(str):
+    """HTML this module built from escaped pieces: placed into the page as it is. Every
+    other value (str, number, anything read from the run's JSON files) is escaped."""
+
+
+def _e(value: Any) -> _Markup:
+    """``value`` as escaped HTML text (``& < > " '`` replaced)."""
+    return _Markup(html.escape(str(value), quote=True))
+
+
+def _cell(value: Any) -> str:
+    return value if isinstance(value, _Markup) else _e(value)
+
+
+def _obj(value: Any) -> dict:
+    """``value`` if it is a JSON object, else an empty one (a report of a malformed file
+    shows less, it does not fail on it)."""
+    return value if isinstance(value, dict) else {}
+
+
+def _items(value: Any) -> list:
+    return value if isinstance(value, list) else []
+
+
+def _num(value: Any) -> float:
+    """``value`` as a float; 0 for what is not a finite number (bool included)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return 0.0
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond the float range
+        return 0.0
+    return value if math.isfinite(value) else 0.0
 
 
 def _fmt(value: Any) -> str:
@@ -50,9 +82,10 @@ def _fmt(value: Any) -> str:
 
 
 def _table(header: list[str], rows: list[list[Any]], numeric: set[int] = frozenset()) -> str:
+    """An HTML table; every cell is escaped unless it is :class:`_Markup`."""
     head = "".join(f"<th>{_e(h)}</th>" for h in header)
     body = "".join("<tr>" + "".join(
-        f'<td class="num">{c}</td>' if i in numeric else f"<td>{c}</td>"
+        f'<td class="num">{_cell(c)}</td>' if i in numeric else f"<td>{_cell(c)}</td>"
         for i, c in enumerate(row)) + "</tr>" for row in rows)
     return f"<table><tr>{head}</tr>{body}</table>"
 
@@ -64,9 +97,11 @@ def _figure(path: Path, caption: str) -> str:
 
 
 def _load_json(path: Path) -> dict:
+    """The JSON object in ``path``; an empty one if it is missing, unreadable or not an
+    object (a list where an object belongs)."""
     try:
-        return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
         return {}
 
 
@@ -76,19 +111,23 @@ def _flat(obj: Any, prefix: str = "") -> list[tuple[str, Any]]:
     return [(prefix[:-1], obj)]
 
 
+def _size(outputs: Any) -> float:
+    return sum(_num(_obj(o).get("bytes")) for o in _items(outputs))
+
+
 def _timings(stages: dict) -> str:
-    total = sum(float(s.get("seconds", 0)) for s in stages.values()) or 1.0
+    total = sum(_num(_obj(s).get("seconds")) for s in stages.values()) or 1.0
     rows = []
     for name, s in stages.items():
-        size = sum(o.get("bytes", 0) for o in s.get("outputs", []))
-        sec = float(s.get("seconds", 0))
+        s = _obj(s)
+        sec = _num(s.get("seconds"))
         status = _e(s.get("status", "?"))
         if s.get("status") == "failed":
-            status = f'<span class="failed">{status}: {_e(s.get("error"))}</span>'
-        bar = f'<span class="bar" style="width:{max(1, int(200 * sec / total))}px"></span>'
-        rows.append([_e(name), status, f"{sec:.3f}", bar, _e(s.get("hash", "")),
-                     len(s.get("outputs", [])), f"{size / 1024:.0f} KiB"])
-    rows.append(["<b>total</b>", "", f"{total:.3f}", "", "", "", ""])
+            status = _Markup(f'<span class="failed">{status}: {_e(s.get("error"))}</span>')
+        bar = _Markup(f'<span class="bar" style="width:{max(1, int(200 * sec / total))}px"></span>')
+        rows.append([name, status, f"{sec:.3f}", bar, s.get("hash", ""),
+                     len(_items(s.get("outputs"))), f"{_size(s.get('outputs')) / 1024:.0f} KiB"])
+    rows.append([_Markup("<b>total</b>"), "", f"{total:.3f}", "", "", "", ""])
     return _table(["stage", "status", "seconds", "share", "hash", "files", "size"], rows,
                   {2, 5, 6})
 
@@ -96,7 +135,8 @@ def _timings(stages: dict) -> str:
 def _detection(detection: dict) -> str:
     parts = []
     for name, m in detection.items():
-        parts.append(f"<h3>{_e(name)}: {len(m.get('sensors', []))} sensors</h3>")
+        m = _obj(m)
+        parts.append(f"<h3>{_e(name)}: {len(_items(m.get('sensors')))} sensors</h3>")
         parts.append(_table(["figure", "value"], [
             ["balanced accuracy (held-out scenarios)", _fmt(m.get("balanced_accuracy"))],
             ["chance (1 / classes)", _fmt(m.get("chance_balanced_accuracy"))],
@@ -104,23 +144,27 @@ def _detection(detection: dict) -> str:
             ["accuracy", _fmt(m.get("accuracy"))],
             ["test windows / scenarios", f"{m.get('n_test_windows')} / {m.get('n_test_scenarios')}"],
         ]))
+        per_fault = [_obj(r) for r in _items(m.get("per_fault"))]
         parts.append(_table(["fault", "precision", "recall", "f1", "support"], [
-            [_e(r["fault_kind"]), _fmt(r["precision"]), _fmt(r["recall"]), _fmt(r["f1"]),
-             r["support"]] for r in m.get("per_fault", [])], {1, 2, 3, 4}))
+            [r.get("fault_kind"), _fmt(r.get("precision")), _fmt(r.get("recall")),
+             _fmt(r.get("f1")), r.get("support")] for r in per_fault], {1, 2, 3, 4}))
     return "".join(parts)
 
 
 def _sweep(sweep: dict) -> str:
-    design = sweep.get("sweep", {})
-    rows = [["design", _e(design.get("design"))], ["scenarios", len(sweep.get("scenarios", []))],
-            ["finished", _e(sweep.get("n_done"))], ["failed", _e(sweep.get("n_failed"))],
-            ["status", _e(sweep.get("status"))], ["seconds", _e(sweep.get("seconds"))],
-            ["dataset SHA-256", _e(sweep.get("dataset_sha256"))],
-            ["shared cache entries", _e(", ".join(sweep.get("shared_entries", [])))]]
-    factors = [[_e(f["name"]), _e(f["key"]),
-                _e(", ".join(map(str, f["values"])) if f.get("values") is not None
-                   else f"{f['min']} .. {f['max']}")]
-               for f in design.get("factors", [])]
+    design = _obj(sweep.get("sweep"))
+    shared = _items(sweep.get("shared_entries"))
+    rows = [["design", design.get("design")], ["scenarios", len(_items(sweep.get("scenarios")))],
+            ["finished", sweep.get("n_done")], ["failed", sweep.get("n_failed")],
+            ["status", sweep.get("status")], ["seconds", sweep.get("seconds")],
+            ["dataset SHA-256", sweep.get("dataset_sha256")],
+            ["shared cache entries", ", ".join(map(str, shared))]]
+    factors = []
+    for f in map(_obj, _items(design.get("factors"))):
+        values = f.get("values")
+        span = (", ".join(map(str, values)) if isinstance(values, list)
+                else f"{f.get('min')} .. {f.get('max')}")
+        factors.append([f.get("name"), f.get("key"), span])
     return _table(["", ""], rows) + _table(["factor", "config key", "values"], factors)
 
 
@@ -128,20 +172,20 @@ def _sweep_scenarios(run: Path) -> str:
     """Per-scenario cost (stage by stage), passages per label and failures of a sweep."""
     records = []
     for path in sorted((run / "scenarios").glob("*/scenario.json")):
-        try:
-            records.append(json.loads(path.read_text()))
-        except (OSError, json.JSONDecodeError):
-            continue
+        record = _load_json(path)
+        if record:
+            records.append(record)
     parts = []
     if records:
         n = len(records)
-        wall = sorted(float(r.get("seconds", 0.0)) for r in records)
-        cpu = [float(r["cpu_seconds"]) for r in records if "cpu_seconds" in r]
+        wall = sorted(_num(r.get("seconds")) for r in records)
+        cpu = [_num(r["cpu_seconds"]) for r in records if "cpu_seconds" in r]
         stages: dict[str, dict] = {}
         for r in records:
-            for name, st in r.get("stages", {}).items():
+            for name, st in _obj(r.get("stages")).items():
+                st = _obj(st)
                 d = stages.setdefault(name, {"seconds": 0.0, "computed": 0, "cached": 0})
-                d["seconds"] += float(st.get("seconds", 0.0))
+                d["seconds"] += _num(st.get("seconds"))
                 d["computed" if st.get("status") == "computed" else "cached"] += 1
         rows = [["finished scenarios", n],
                 ["wall seconds per scenario (mean / median / max)",
@@ -153,19 +197,23 @@ def _sweep_scenarios(run: Path) -> str:
                          f"{statistics.fmean(cpu):.2f} / {statistics.median(cpu):.2f} / {max(cpu):.2f}"])
         parts.append(_table(["", ""], rows))
         parts.append(_table(["stage", "computed", "cached", "mean seconds per scenario"],
-                            [[_e(k), v["computed"], v["cached"], f"{v['seconds'] / n:.3f}"]
+                            [[k, v["computed"], v["cached"], f"{v['seconds'] / n:.3f}"]
                              for k, v in _in_pipeline_order(stages).items()], {1, 2, 3}))
     labels = run / "sensors" / "labels.parquet"
     if labels.is_file():
         import pyarrow.parquet as pq
 
         kinds = pq.read_table(labels, columns=["fault_kind"]).column("fault_kind").to_pylist()
-        counts = {k: kinds.count(k) for k in sorted(set(kinds))}
-        parts.append(_table(["label", "passages"], [[_e(k), v] for k, v in counts.items()], {1}))
-    failures = _load_json(run / "failures.json")
-    if isinstance(failures, list) and failures:
+        counts = {k: kinds.count(k) for k in sorted(set(kinds), key=str)}
+        parts.append(_table(["label", "passages"], [[k, v] for k, v in counts.items()], {1}))
+    try:
+        failures = json.loads((run / "failures.json").read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
+        failures = []
+    failures = [_obj(f) for f in _items(failures)]
+    if failures:
         parts.append(_table(["failed scenario", "stage", "error"],
-                            [[_e(f.get("scenario_id")), _e(f.get("stage")), _e(f.get("error"))]
+                            [[f.get("scenario_id"), f.get("stage"), f.get("error")]
                              for f in failures[:20]]))
     return "".join(parts)
 
@@ -175,40 +223,59 @@ def _in_pipeline_order(stages: dict) -> dict:
     from pipeline.runner.registry import DEFAULT_TARGETS
 
     rank = {n: i for i, n in enumerate(DEFAULT_TARGETS)}
-    return dict(sorted(stages.items(), key=lambda kv: (rank.get(kv[0], len(rank)), kv[0])))
+    return dict(sorted(stages.items(), key=lambda kv: (rank.get(kv[0], len(rank)), str(kv[0]))))
+
+
+def _figures(run: Path) -> list[Path]:
+    """The run's PNG figures; a linked ``figures/`` folder or figure is refused
+    (ValueError): the page embeds only files of the run itself."""
+    folder = run / "figures"
+    if folder.is_symlink():
+        raise ValueError(f"{folder}: is a symbolic link; a run directory must hold real "
+                         f"folders")
+    found = sorted(folder.glob("*.png"))
+    for path in found:
+        if path.is_symlink() or not path.is_file():
+            raise ValueError(f"{path}: is a symbolic link or not a regular file")
+    return found
 
 
 def render_report(run_dir: str | Path) -> str:
-    """The report page of ``run_dir`` as HTML text (see the module docstring)."""
+    """The report page of ``run_dir`` as HTML text (see the module docstring).
+
+    Every value read from the run (manifest, sweep manifest, scenario records,
+    ``ml/detection.json``, the configuration) is HTML-escaped; values of the wrong type
+    are shown as missing rather than failing the page.
+    """
     run = Path(run_dir)
     if not run.is_dir():
         raise ValueError(f"run_dir must be an existing directory, got {str(run)!r}")
-    manifest = _load_json(run / "manifest.json")
-    sweep = _load_json(run / "sweep_manifest.json")
-    detection = _load_json(run / "ml" / "detection.json")
+    manifest = _obj(_load_json(run / "manifest.json"))
+    sweep = _obj(_load_json(run / "sweep_manifest.json"))
+    detection = _obj(_load_json(run / "ml" / "detection.json"))
     if not (manifest or sweep or detection):
         raise ValueError(f"run_dir has no manifest.json, sweep_manifest.json or "
                          f"ml/detection.json: {str(run)!r}")
-    stages = _in_pipeline_order(manifest.get("stages", {}))
-    figures = sorted((run / "figures").glob("*.png"))
+    stages = _in_pipeline_order(_obj(manifest.get("stages")))
+    figures = _figures(run)
     owner: dict[str, str] = {}
     for name, s in stages.items():
-        for o in s.get("outputs", []):
-            owner[o["path"]] = name
+        for o in map(_obj, _items(_obj(s).get("outputs"))):
+            owner[str(o.get("path"))] = name
     if detection:
         owner.setdefault("figures/detection_confusion.png", "detection")
-    title = manifest.get("config", {}).get("run", {}).get("name") or sweep.get(
-        "sweep", {}).get("name") or run.name
+    title = (_obj(_obj(manifest.get("config")).get("run")).get("name")
+             or _obj(sweep.get("sweep")).get("name") or run.name)
     out = [f"<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>snc report: {_e(title)}"
            f"</title><style>{_CSS}</style></head><body>",
            f"<h1>snc-pipeline report: {_e(title)}</h1>"]
-    versions = manifest.get("versions") or sweep.get("versions") or {}
+    versions = _obj(manifest.get("versions")) or _obj(sweep.get("versions"))
     out.append(_table(["", ""], [
-        ["run directory", _e(run.resolve())], ["config", _e(manifest.get("config_file", "-"))],
-        ["seed", _e(manifest.get("seed", "-"))], ["scenario", _e(manifest.get("scenario_id", "-"))],
-        ["updated", _e(manifest.get("updated_utc", "-"))],
+        ["run directory", run.resolve()], ["config", manifest.get("config_file", "-")],
+        ["seed", manifest.get("seed", "-")], ["scenario", manifest.get("scenario_id", "-")],
+        ["updated", manifest.get("updated_utc", "-")],
         ["report written", time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())],
-        ["versions", _e(", ".join(f"{k} {v}" for k, v in versions.items()))]]))
+        ["versions", ", ".join(f"{k} {v}" for k, v in versions.items())]]))
     if stages:
         out.append("<h2>Timings</h2>" + _timings(stages))
     if sweep:
@@ -216,10 +283,10 @@ def render_report(run_dir: str | Path) -> str:
     placed: set[Path] = set()
     for name, s in stages.items():
         out.append(f"<h2>Stage: {_e(name)}</h2>")
-        metrics = s.get("metrics", {})
+        metrics = _obj(_obj(s).get("metrics"))
         if metrics:
             out.append(_table(["key figure", "value"],
-                              [[_e(k), _e(_fmt(v))] for k, v in sorted(metrics.items())]))
+                              [[k, _fmt(v)] for k, v in sorted(metrics.items(), key=lambda kv: str(kv[0]))]))
         for fig in figures:
             if owner.get(f"figures/{fig.name}") == name:
                 out.append(_figure(fig, f"{name}: {fig.name}"))
@@ -241,8 +308,11 @@ def render_report(run_dir: str | Path) -> str:
 
 
 def write_report(run_dir: str | Path) -> Path:
-    """Write ``<run_dir>/report.html`` atomically and return its path."""
+    """Write ``<run_dir>/report.html`` atomically and return its path (ValueError if
+    that name is taken by a link or a folder: the page replaces only a page)."""
     path = Path(run_dir) / "report.html"
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        raise ValueError(f"{path}: is a symbolic link or not a regular file")
     atomic_write_text(path, render_report(run_dir), fsync=False)
     return path
 

@@ -4,14 +4,21 @@ Layout under a run directory::
 
     <run>/<stage outputs...>            published files (hard links into the cache)
     <run>/manifest.json                 resolved config, seed, versions, stage hashes
-    <cache>/<stage>/<hash>/entry.json   outputs (path, bytes, sha256), metrics, timing
+    <cache>/<stage>/<hash>/entry.json   outputs (path, bytes, sha256), metrics, timing,
+                                        the value's SHA-256
+    <cache>/<stage>/<hash>/entry.hmac   HMAC-SHA256 of entry.json under this user's key
     <cache>/<stage>/<hash>/files/...    the outputs as the stage wrote them
     <cache>/<stage>/<hash>/value.pkl    the in-memory result for downstream stages
 
 A cache entry appears by one directory rename once the stage has finished and all of
 its files are written, so a run killed at any moment leaves either a whole entry or
 none; the next run resumes from the last whole entry. The cache folder defaults to
-``<run>/.cache`` and can be shared between runs (sweeps).
+``<run>/.cache`` and can be shared between runs (sweeps). An entry is used only if its
+tag authenticates it (pipeline.runner.cache_auth); otherwise it is recomputed.
+
+The run directory holds one run (pipeline.runner.rundir): every write is confined to it
+(no links, no ``..``), and the files of stages whose hash the current run changes, or
+that it no longer produces, are removed; the manifest lists what is there.
 """
 
 from __future__ import annotations
@@ -22,9 +29,9 @@ import fcntl
 import functools
 import json
 import os
-import pickle
 import shutil
 import platform
+import stat
 import time
 from dataclasses import dataclass, field
 from importlib import metadata
@@ -37,12 +44,15 @@ from pipeline import __version__
 from pipeline.config.fields import to_dict
 from pipeline.config.schema import Config
 from pipeline.io.atomic import atomic_dir, atomic_path
-from pipeline.runner import memo
+from pipeline.runner import cache_auth
 from pipeline.runner.hashing import derive_seed, file_sha256, stage_code_fingerprint, stage_hash
 from pipeline.runner.outputs import publish_file, write_document, write_figure, write_table
+from pipeline.runner.rundir import (RunRefusedError, UnsafeRunPathError, check_run_tree,
+                                    confined_path, prune, recognise, relative_output_path)
 from pipeline.runner.stage import Stage, StageError, StageInputs, StageResult
 
-__all__ = ["RunBusyError", "RunReport", "StageReport", "run_stages", "resolve_order", "versions"]
+__all__ = ["RunBusyError", "RunRefusedError", "UnsafeRunPathError", "RunReport", "StageReport",
+           "run_stages", "resolve_order", "versions", "plan_hashes", "authentic_entry"]
 
 #: Test hook: seconds to pause after each output file is written (lets a test kill a run
 #: in the middle of a stage's writes). Unset in normal use.
@@ -51,7 +61,7 @@ PAUSE_ENV = "SNC_TEST_PAUSE_S"
 SHARED_TMP_AGE_S = 6 * 3600.0
 
 
-class RunBusyError(RuntimeError):
+class RunBusyError(RunRefusedError):
     """The run directory is locked by another process."""
 
 
@@ -118,6 +128,25 @@ def resolve_order(stages: dict[str, Stage], targets: list[str]) -> list[str]:
     return order
 
 
+def plan_hashes(config: Config, stages: dict[str, Stage], targets: list[str],
+                scenario_id: str = "default") -> dict[str, str]:
+    """The cache hash of every stage :func:`resolve_order` gives for ``targets``, in that
+    order, for one scenario: computed from the config alone (nothing is run).
+
+    A stage's hash (:func:`pipeline.runner.hashing.stage_hash`) covers its config
+    sections, its upstream stages' hashes, its seed ``derive_seed(run.seed, scenario_id,
+    stage)`` when it draws from one (:meth:`Stage.seeded`) and its code fingerprint.
+    """
+    hashes: dict[str, str] = {}
+    for name in resolve_order(stages, list(targets)):
+        stage = stages[name]
+        seed = derive_seed(config.run.seed, scenario_id, name) if stage.seeded(config) else None
+        hashes[name] = stage_hash(name, config, stage.config_sections,
+                                  {u: hashes[u] for u in stage.upstream}, seed,
+                                  code=stage_code_fingerprint(stage))
+    return hashes
+
+
 def _write_outputs(result: StageResult, files_dir: Path, run_meta: dict) -> None:
     pause = float(os.environ.get(PAUSE_ENV, "0") or 0)
     items = ([(p, write_table, t) for p, t in sorted(result.tables.items())]
@@ -132,7 +161,28 @@ def _write_outputs(result: StageResult, files_dir: Path, run_meta: dict) -> None
             time.sleep(pause)
 
 
-def _compute(stage: Stage, inputs: StageInputs, entry_dir: Path, run_meta: dict) -> None:
+def _listed_outputs(files: Path) -> list[dict]:
+    """Path, size, SHA-256 and mtime of every file a stage left in ``files`` (its tables,
+    documents, figures and what it streamed itself); a link or a special file there is
+    refused (:class:`UnsafeRunPathError`): it would publish something outside the run."""
+    found = []
+    for folder, dirs, names in os.walk(files):
+        for name in dirs + names:
+            path = Path(folder) / name
+            st = os.lstat(path)
+            rel = path.relative_to(files).as_posix()
+            if stat.S_ISLNK(st.st_mode) or not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+                raise UnsafeRunPathError(f"output {rel}: is a symbolic link or a special file")
+            if stat.S_ISREG(st.st_mode):
+                relative_output_path(rel)
+                found.append((path.relative_to(files).parts, rel, path, st))
+    return [{"path": rel, "bytes": st.st_size, "sha256": file_sha256(path),
+             "mtime_ns": st.st_mtime_ns} for _, rel, path, st in sorted(found)]
+
+
+def _compute(stage: Stage, inputs: StageInputs, entry_dir: Path, run_meta: dict) -> dict:
+    """Run ``stage`` and write its whole cache entry at ``entry_dir`` (one rename);
+    returns the entry (as :func:`pipeline.runner.cache_auth.read_entry` would)."""
     with atomic_dir(entry_dir) as tmp:
         files = tmp / "files"
         files.mkdir()
@@ -143,27 +193,36 @@ def _compute(stage: Stage, inputs: StageInputs, entry_dir: Path, run_meta: dict)
             # run (the FE modal basis, a faulted structure's near-degenerate Ritz pair)
             with threadpool_limits(limits=1, user_api="blas"):
                 result = stage.func(dataclasses.replace(inputs, output_dir=files))
+            for rel in [*result.tables, *result.documents, *result.figures]:
+                relative_output_path(rel)
         except Exception as err:  # the stage's own failure: reported with its name
             raise StageError(stage.name, err) from err
         seconds = time.perf_counter() - t0
         _write_outputs(result, files, run_meta)
-        outputs = [{"path": p.relative_to(files).as_posix(), "bytes": p.stat().st_size,
-                    "sha256": file_sha256(p), "mtime_ns": p.stat().st_mtime_ns}
-                   for p in sorted(files.rglob("*")) if p.is_file()]
-        (tmp / "value.pkl").write_bytes(pickle.dumps(result.value, protocol=5))
-        entry = {"stage": stage.name, "outputs": outputs, "metrics": result.metrics,
-                 "compute_seconds": seconds}
-        (tmp / "entry.json").write_text(json.dumps(entry, indent=2, sort_keys=True, default=str))
+        try:
+            outputs = _listed_outputs(files)
+        except UnsafeRunPathError as err:
+            raise StageError(stage.name, err) from err
+        entry = cache_auth.write_entry(tmp, stage.name, entry_dir.name, {
+            "outputs": outputs, "metrics": result.metrics, "compute_seconds": seconds},
+            result.value)
     for figure in result.figures.values():  # free matplotlib memory early
         clear = getattr(figure, "clear", None)
         if clear:
             clear()
+    return entry
 
 
 @contextlib.contextmanager
 def _run_lock(run_dir: Path):
     """Hold an exclusive lock on the run directory (one writer at a time)."""
-    with open(run_dir / ".lock", "a") as fh:
+    try:  # O_NOFOLLOW: a linked .lock must not create or touch its target
+        fd = os.open(run_dir / ".lock", os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_NOFOLLOW,
+                     0o644)
+    except OSError as err:
+        raise UnsafeRunPathError(f"{run_dir / '.lock'}: cannot open the lock file "
+                                 f"({err.strerror})") from None
+    with os.fdopen(fd, "a") as fh:
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -171,56 +230,91 @@ def _run_lock(run_dir: Path):
         yield
 
 
-def _remove_stale_temporaries(*roots: Path, min_age_s: float = 0.0) -> int:
-    """Delete temporaries left by an interrupted run (names ``.<name>.<random>.tmp``)
-    that are at least ``min_age_s`` old."""
+def _remove_paths(paths, min_age_s: float = 0.0) -> int:
+    """Delete ``paths`` (files, links or folders) at least ``min_age_s`` old."""
     removed = 0
     now = time.time()
-    for root in roots:
-        if not root.is_dir():
-            continue
-        for path in sorted(root.rglob(".*.tmp"), key=lambda p: -len(p.parts)):
-            try:
-                if now - path.lstat().st_mtime < min_age_s:
-                    continue
-            except FileNotFoundError:
+    for path in sorted(paths, key=lambda p: -len(p.parts)):
+        try:
+            if now - path.lstat().st_mtime < min_age_s:
                 continue
-            if path.is_dir() and not path.is_symlink():
-                shutil.rmtree(path, ignore_errors=True)
-            else:
-                path.unlink(missing_ok=True)
-            removed += 1
+        except FileNotFoundError:
+            continue
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+        removed += 1
     return removed
 
 
-def _entry_intact(entry_dir: Path) -> bool:
-    """A whole, unmodified cache entry: every file has its recorded size and mtime.
+def _remove_stale_temporaries(run_dir: Path, cache_dir: Path, names: list[str]) -> int:
+    """Delete what an interrupted run left: temporaries (``.<name>.<random>.tmp``) in the
+    run directory, and in the cache folders of ``names`` temporaries and the previous
+    versions of replaced entries (``.<hash>.<random>.old``). A cache shared with other
+    runs (sweeps) may hold their in-progress entries: there only old ones go."""
+    removed = _remove_paths(list(run_dir.rglob(".*.tmp")))  # includes a cache kept inside
+    shared = not cache_dir.resolve().is_relative_to(run_dir.resolve())
+    stage_dirs = [cache_dir / n for n in names if (cache_dir / n).is_dir()]
+    leftovers = [p for d in stage_dirs for pattern in ((".*.tmp", ".*.old") if shared
+                                                         else (".*.old",))
+                 for p in d.glob(pattern)]
+    return removed + _remove_paths(leftovers, min_age_s=SHARED_TMP_AGE_S if shared else 0.0)
+
+
+def authentic_entry(entry_dir: Path, name: str, h: str) -> dict | None:
+    """The entry of stage ``name`` with hash ``h`` if it is authentic (its tag checks out
+    under this user's key) and whole (every output file has its recorded size and mtime,
+    the value its recorded size); None means: absent, compute it.
 
     Published outputs are hard links to the entry's files, so a file edited in the run
-    directory would change the entry too; this cheap check catches that.
+    directory would change the entry too; the size and mtime check catches that. An
+    authentic entry whose output path is unsafe (absolute, ``..``) is refused
+    (:class:`UnsafeRunPathError`): only a leaked key or a bug can make one.
     """
-    try:
-        entry = json.loads((entry_dir / "entry.json").read_text())
-    except (OSError, json.JSONDecodeError):
-        return False
-    for out in entry["outputs"]:
+    entry = cache_auth.read_entry(entry_dir, name, h)
+    if entry is None:
+        return None
+    outputs = entry.get("outputs")
+    if not isinstance(outputs, list) or not all(isinstance(o, dict) for o in outputs):
+        return None
+    for out in outputs:
+        relative_output_path(out.get("path"), f"cache entry {name}/{h}: output path")
         try:
             st = (entry_dir / "files" / out["path"]).stat()
         except OSError:
-            return False
-        if st.st_size != out["bytes"] or st.st_mtime_ns != out["mtime_ns"]:
-            return False
-    return (entry_dir / "value.pkl").is_file()
+            return None
+        if st.st_size != out.get("bytes") or st.st_mtime_ns != out.get("mtime_ns"):
+            return None
+    try:
+        if (entry_dir / cache_auth.VALUE_FILE).stat().st_size != entry.get("value_bytes"):
+            return None
+    except OSError:
+        return None
+    return entry
 
 
 def _publish(entry_dir: Path, run_dir: Path, outputs: list[dict]) -> None:
+    """Place an entry's output files at their paths in the run directory, each confined
+    to it (:func:`pipeline.runner.rundir.confined_path`)."""
     for out in outputs:
+        dst = confined_path(run_dir, out.get("path"))
         src = entry_dir / "files" / out["path"]
-        dst = run_dir / out["path"]
         if dst.is_file() and (os.path.samefile(src, dst) or (
                 dst.stat().st_size == out["bytes"] and file_sha256(dst) == out["sha256"])):
             continue
         publish_file(src, dst)
+
+
+def _inner_cache_name(run_dir: Path, cache_dir: Path) -> str | None:
+    """The top-level name of the cache folder when it lies inside the run directory."""
+    try:
+        rel = cache_dir.resolve().relative_to(run_dir.resolve())
+    except ValueError:
+        return None
+    if not rel.parts:
+        raise RunRefusedError(f"cache folder {cache_dir}: must not be the run directory itself")
+    return rel.parts[0]
 
 
 def run_stages(
@@ -236,9 +330,17 @@ def run_stages(
 ) -> RunReport:
     """Run ``targets`` and their upstream stages for ``config`` into ``run_dir``.
 
-    A stage whose input hash has a whole cache entry is not recomputed (unless named in
-    ``force``); its outputs are (re)published from the cache. Stops at the first failing
-    stage and reports it. The manifest is rewritten atomically after every stage.
+    A stage whose input hash has an authentic, whole cache entry is not recomputed
+    (unless named in ``force``); its outputs are (re)published from the cache. Stops at
+    the first failing stage and reports it. The manifest is rewritten atomically after
+    every stage.
+
+    The run directory holds one run: before anything is written, a folder that is not a
+    run directory, or holds a symbolic link or a special file, is refused
+    (:class:`RunRefusedError`); the outputs of previously recorded stages whose hash this
+    run changes, or that it does not produce, are removed (when any stage changes, every
+    file no stage of this run accounts for goes, e.g. a report or a detector trained on
+    the old outputs); stages recorded before whose hash is unchanged stay in the manifest.
     """
     say = report or (lambda msg: None)
     run_dir = Path(run_dir)
@@ -250,76 +352,141 @@ def run_stages(
     seed = config.run.seed
     run_meta = {"run": config.run.name, "scenario_id": scenario_id, "seed": seed,
                 "snc_version": __version__}
+    cache_auth.cache_key()  # a missing or unsafe key is refused before anything is written
+    cache_name = _inner_cache_name(run_dir, cache_dir)
+    previous = recognise(run_dir, cache_name)
+    if run_dir.exists():
+        check_run_tree(run_dir, (cache_name,) if cache_name else ())
     run_dir.mkdir(parents=True, exist_ok=True)
     with _run_lock(run_dir):
-        # The run directory is locked: its temporaries are ours to remove. A cache shared
-        # with other runs (sweeps) may hold their in-progress entries: only old ones go.
-        stale = _remove_stale_temporaries(run_dir)  # includes a cache kept inside it
-        if not cache_dir.resolve().is_relative_to(run_dir.resolve()):
-            stale += _remove_stale_temporaries(*(cache_dir / n for n in order),
-                                               min_age_s=SHARED_TMP_AGE_S)
+        # The run directory is locked: its temporaries are ours to remove.
+        stale = _remove_stale_temporaries(run_dir, cache_dir, order)
         if stale:
             say(f"removed {stale} temporary file(s) left by an interrupted run; resuming")
-        return _run_locked(config, stages, run_dir, order, force, cache_dir, scenario_id,
-                           config_path, say, seed, run_meta)
+        return _run_locked(config, stages, run_dir, order, force, cache_dir, cache_name,
+                           scenario_id, config_path, say, run_meta, previous)
 
 
-def _run_locked(config, stages, run_dir, order, force, cache_dir, scenario_id, config_path,
-                say, seed, run_meta) -> RunReport:
-    hashes: dict[str, str] = {}
+def _record(status: str, h: str, seconds: float, outputs: list, metrics: dict,
+            error: str | None = None) -> dict:
+    return {"hash": h, "status": status, "seconds": round(float(seconds), 4),
+            "outputs": outputs, "metrics": metrics, "error": error}
+
+
+def _previous_records(previous: dict) -> dict[str, dict]:
+    """The stage records of a previous manifest that have the expected shape."""
+    stages = previous.get("stages") if isinstance(previous, dict) else None
+    if not isinstance(stages, dict):
+        return {}
+    return {name: rec for name, rec in stages.items()
+            if isinstance(name, str) and isinstance(rec, dict) and isinstance(rec.get("hash"), str)}
+
+
+def _kept_records(previous: dict[str, dict], current: dict[str, str],
+                  cache_dir: Path) -> dict[str, dict]:
+    """Records of the previous run that still hold for this config: same hash as now,
+    not failed, and an authentic, whole cache entry (whose outputs and metrics are
+    taken, not the old manifest's)."""
+    kept = {}
+    for name, rec in previous.items():
+        h = rec["hash"]
+        if current.get(name) != h or rec.get("status") == "failed":
+            continue
+        entry = authentic_entry(cache_dir / name / h, name, h)
+        if entry is None:
+            continue
+        seconds = rec.get("seconds")
+        status = rec.get("status") if rec.get("status") in ("computed", "cached") else "cached"
+        kept[name] = _record(status, h, seconds if isinstance(seconds, (int, float)) else 0.0,
+                             entry["outputs"], entry.get("metrics", {}))
+    return kept
+
+
+def _output_paths(records) -> set[str]:
+    return {o["path"] for r in records for o in r.get("outputs", [])}
+
+
+def _run_locked(config, stages, run_dir, order, force, cache_dir, cache_name, scenario_id,
+                config_path, say, run_meta, previous) -> RunReport:
+    planned = plan_hashes(config, stages, order, scenario_id)
+    before = _previous_records(previous)
+    others = [n for n in before if n in stages and n not in planned]
+    current = plan_hashes(config, stages, order + others, scenario_id) if others else planned
+    kept = _kept_records(before, current, cache_dir)
+    before_hashes = {n: r["hash"] for n, r in before.items()}
+    changed = before_hashes != {**{n: r["hash"] for n, r in kept.items()}, **planned}
+    if changed:
+        removed = prune(run_dir, _output_paths(kept.values()), cache_name)
+        if removed:
+            say(f"removed {len(removed)} file(s) of a previous run that this run does not "
+                f"produce or changes")
+    for name, rec in kept.items():
+        if name not in planned:  # still valid, not run now: its files are put back if deleted
+            _publish(cache_dir / name / rec["hash"], run_dir, rec["outputs"])
+    records = dict(kept)
+    _write_manifest(run_dir, config, config_path, records, scenario_id)
+
     values: dict[str, object] = {}
     reports: list[StageReport] = []
+
+    def finish() -> None:
+        _write_manifest(run_dir, config, config_path, records, scenario_id)
+        if before_hashes != {n: r["hash"] for n, r in records.items()}:
+            prune(run_dir, _output_paths(records.values()), cache_name)
+
     for i, name in enumerate(order, 1):
         stage = stages[name]
-        stage_seed = derive_seed(seed, scenario_id, name) if stage.seeded(config) else None
-        h = stage_hash(name, config, stage.config_sections,
-                       {u: hashes[u] for u in stage.upstream}, stage_seed,
-                       code=stage_code_fingerprint(stage))
-        hashes[name] = h
+        h = planned[name]
         entry_dir = cache_dir / name / h
         t0 = time.perf_counter()
         status = "cached"
-        if name in force or not _entry_intact(entry_dir):
-            if (entry_dir / "entry.json").is_file() and name not in force:
-                say(f"[{i}/{len(order)}] {name}: cache entry modified or incomplete; recomputing")
+        entry = None if name in force else authentic_entry(entry_dir, name, h)
+        if entry is not None:
+            try:
+                value = cache_auth.load_value(entry_dir, entry)  # memoised in a sweep worker
+            except Exception as err:  # tampered, or no longer loadable: compute it again
+                say(f"[{i}/{len(order)}] {name}: cached value not loadable "
+                    f"({type(err).__name__}: {err}); recomputing")
+                entry = None
+        elif (entry_dir / cache_auth.ENTRY_FILE).exists() and name not in force:
+            say(f"[{i}/{len(order)}] {name}: cache entry modified, incomplete or not made "
+                f"with this machine's cache key; recomputing")
+        if entry is None:
             status = "computed"
+            stage_seed = derive_seed(run_meta["seed"], scenario_id, name) if stage.seeded(
+                config) else None
             inputs = StageInputs(config=config, upstream={u: values[u] for u in stage.upstream},
                                  seed=stage_seed if stage_seed is not None else 0,
                                  scenario_id=scenario_id)
             say(f"[{i}/{len(order)}] {name}: computing (hash {h}) ...")
             try:
-                _compute(stage, inputs, entry_dir, run_meta)
+                entry = _compute(stage, inputs, entry_dir, run_meta)
             except StageError as err:
-                reports.append(StageReport(name, h, "failed", time.perf_counter() - t0,
-                                           error=str(err)))
-                _write_manifest(run_dir, config, config_path, hashes, reports, scenario_id)
+                report = StageReport(name, h, "failed", time.perf_counter() - t0, error=str(err))
+                reports.append(report)
+                records[name] = _record("failed", h, report.seconds, [], {}, str(err))
+                finish()
                 raise
-        entry = json.loads((entry_dir / "entry.json").read_text())
+            value = cache_auth.load_value(entry_dir, entry)  # what a cached run would hand on
         _publish(entry_dir, run_dir, entry["outputs"])
-        values[name] = memo.load_pickle(entry_dir / "value.pkl")  # plain load unless a sweep worker
+        values[name] = value
         seconds = time.perf_counter() - t0
         reports.append(StageReport(name, h, status, seconds, entry["outputs"], entry["metrics"]))
+        records[name] = _record(status, h, seconds, entry["outputs"], entry["metrics"])
         size = sum(o["bytes"] for o in entry["outputs"])
         verb = "computed" if status == "computed" else "cached, nothing recomputed"
         say(f"[{i}/{len(order)}] {name}: {verb} in {seconds:.2f} s "
             f"({len(entry['outputs'])} files, {size / 1024:.0f} KiB, hash {h})")
-        _write_manifest(run_dir, config, config_path, hashes, reports, scenario_id)
+        _write_manifest(run_dir, config, config_path, records, scenario_id)
+    finish()
     return RunReport(run_dir, reports, values)
 
 
 def _write_manifest(run_dir: Path, config: Config, config_path: str | None,
-                    hashes: dict[str, str], reports: list[StageReport], scenario_id: str) -> None:
-    previous = {}
-    path = run_dir / "manifest.json"
-    if path.is_file():
-        try:
-            previous = json.loads(path.read_text()).get("stages", {})
-        except (json.JSONDecodeError, OSError):
-            previous = {}
-    stages = dict(previous)
-    for r in reports:
-        stages[r.name] = {"hash": r.hash, "status": r.status, "seconds": round(r.seconds, 4),
-                          "outputs": r.outputs, "metrics": r.metrics, "error": r.error}
+                    records: dict[str, dict], scenario_id: str) -> None:
+    """Write ``manifest.json``: the config, seed, versions and ``records`` (stage name ->
+    hash, status, seconds, outputs, metrics, error), exactly the stages whose outputs
+    the run directory holds."""
     manifest = {
         "package": "snc-pipeline",
         "config_file": config_path or "(embedded default)",
@@ -327,8 +494,8 @@ def _write_manifest(run_dir: Path, config: Config, config_path: str | None,
         "seed": config.run.seed,
         "scenario_id": scenario_id,
         "versions": versions(),
-        "stages": stages,
+        "stages": records,
         "updated_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    with atomic_path(path, fsync=False) as tmp:
+    with atomic_path(run_dir / "manifest.json", fsync=False) as tmp:
         tmp.write_text(json.dumps(manifest, indent=2, sort_keys=True, default=str) + "\n")

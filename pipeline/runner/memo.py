@@ -5,7 +5,8 @@ the calibrated FE model and its modal basis). Without a memo each scenario unpic
 those cache entries again (the default FE value is about 300 MB, one second) and the
 sensors stage rebuilds its response provider and healthy passages (tens of seconds).
 With the memo enabled (:func:`enable`, done by the sweep's worker tasks), they are
-loaded or built once per worker process and reused.
+loaded or built once per worker process and reused (cached values through
+:func:`pipeline.runner.cache_auth.load_value`, which checks them before unpickling).
 
 Off by default: a single ``snc run`` loads each value once anyway, and a test session
 should not keep large models alive between tests. Keys must identify their content
@@ -16,13 +17,10 @@ must not mutate what they get back: the same object is handed to every later cal
 from __future__ import annotations
 
 import collections
-import os
-import pickle
 import threading
-from pathlib import Path
 from typing import Any, Callable, Hashable
 
-__all__ = ["enable", "disable", "capacity", "get_or_make", "load_pickle", "clear"]
+__all__ = ["enable", "disable", "capacity", "get_or_make", "clear"]
 
 _lock = threading.RLock()
 _items: "collections.OrderedDict[Hashable, Any]" = collections.OrderedDict()
@@ -71,16 +69,3 @@ def get_or_make(key: Hashable, make: Callable[[], Any]) -> Any:
         while len(_items) > _capacity:
             _items.popitem(last=False)
     return value
-
-
-def load_pickle(path: str | Path) -> Any:
-    """Unpickle ``path``, memoised by its real path, size and modification time.
-
-    A runner cache entry never changes once written (it is replaced only by a new
-    directory), so the stamp identifies the content; a symbolic link to a shared entry
-    (the sweep's private caches) resolves to the same key.
-    """
-    real = os.path.realpath(path)
-    st = os.stat(real)
-    return get_or_make(("pickle", real, st.st_size, st.st_mtime_ns),
-                       lambda: pickle.loads(Path(real).read_bytes()))

@@ -241,6 +241,9 @@ def _sweep_section(table: Any, source: str | None) -> dict:
            "base_config": table.get("base_config"), "targets": table.get("targets")}
     if not isinstance(out["name"], str) or not out["name"]:
         raise _err("sweep.name", f"must be a non-empty string, got {out['name']!r}", source)
+    # the default output folder is datasets/sweeps/<name>: a plain folder name, as run.name
+    if any(c in out["name"] for c in "/\\:\0") or out["name"].startswith("."):
+        raise _err("sweep.name", f"must be a plain folder name, got {out['name']!r}", source)
     if out["design"] not in ("grid", "lhs"):
         hint = difflib.get_close_matches(str(out["design"]), ("grid", "lhs"), n=1)
         extra = f" (did you mean '{hint[0]}'?)" if hint else ""

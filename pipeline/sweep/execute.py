@@ -54,8 +54,8 @@ import pyarrow.parquet as pq
 
 from pipeline.config.loader import canonical_json
 from pipeline.io.atomic import atomic_dir, atomic_path, atomic_write_text
-from pipeline.runner import (Stage, StageError, derive_seed, pipeline_stages, resolve_order,
-                             run_stages, stage_hash, versions)
+from pipeline.runner import (Stage, StageError, authentic_entry, check_run_tree, derive_seed,
+                             pipeline_stages, resolve_order, run_stages, stage_hash, versions)
 from pipeline.runner.hashing import code_fingerprint, stage_code_fingerprint
 from pipeline.runner.outputs import publish_file
 from pipeline.sweep.design import Scenario, SweepDesign, config_hash, expand
@@ -125,8 +125,10 @@ def _shared_entries(plans: dict[str, dict[str, str]], order: list[str]) -> dict[
 
 # -- tasks (run on the workers) -----------------------------------------------
 
-def _entry_whole(entry_dir: Path) -> bool:
-    return (entry_dir / "entry.json").is_file() and (entry_dir / "value.pkl").is_file()
+def _entry_whole(entry_dir: Path, stage: str, h: str) -> bool:
+    """Whether ``entry_dir`` holds the whole entry ``stage``/``h``, authenticated by this
+    user's cache key (an entry that is not would be recomputed by every scenario)."""
+    return authentic_entry(entry_dir, stage, h) is not None
 
 
 def _link_entries(private_cache: Path, shared_cache: Path, links: dict[str, str]) -> None:
@@ -157,7 +159,7 @@ def _whole_entries(cache: Path, plan: dict[str, str]) -> dict[str, str]:
     """The entries of ``plan`` (stage -> hash, hashed on this worker, with the code
     fingerprints that make its entries) that the shared cache holds whole: those the
     warm tasks made and any a cache shared with other runs already had."""
-    return {st: h for st, h in plan.items() if _entry_whole(cache / st / h)}
+    return {st: h for st, h in plan.items() if _entry_whole(cache / st / h, st, h)}
 
 
 def warm_entry(cache_dir: str, stage_name: str, config: Any, scenario_id: str,
@@ -176,7 +178,7 @@ def warm_entry(cache_dir: str, stage_name: str, config: Any, scenario_id: str,
     plan = plan_stage_hashes(config, stages, resolve_order(stages, [stage_name]), scenario_id)
     h = plan.pop(stage_name)
     final = cache / stage_name / h
-    if _entry_whole(final):
+    if _entry_whole(final, stage_name, h):
         return {"stage": stage_name, "hash": h, "status": "cached", "seconds": 0.0}
     cache.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".warm-{stage_name}-{h}.", suffix=".tmp", dir=cache))
@@ -188,8 +190,15 @@ def warm_entry(cache_dir: str, stage_name: str, config: Any, scenario_id: str,
         h = report.stages[-1].hash
         final = cache / stage_name / h
         final.parent.mkdir(parents=True, exist_ok=True)
+        made = tmp / "cache" / stage_name / h
+        if final.exists() and not _entry_whole(final, stage_name, h):
+            # a whole entry, but not authentic here (another key, tampered): replace it
+            old = Path(tempfile.mkdtemp(prefix=f".{h}.", suffix=".old", dir=final.parent))
+            with contextlib.suppress(OSError):
+                os.replace(final, old)
+            shutil.rmtree(old, ignore_errors=True)
         with contextlib.suppress(OSError):  # a concurrent duplicate won: keep it
-            os.rename(tmp / "cache" / stage_name / h, final)
+            os.rename(made, final)
         return {"stage": stage_name, "hash": h, "status": "computed",
                 "seconds": time.perf_counter() - t0}
     except Exception as err:  # recorded; the scenarios then meet the error themselves
@@ -331,6 +340,9 @@ def _remove_temporaries(out: Path, cache: Path) -> int:
     paths = list((out / "scenarios").glob(".*.tmp")) + list(cache.glob(".warm-*.tmp"))
     paths += list(cache.glob("*/.*.tmp")) + list(out.glob("sensors/signals*/.*.tmp"))
     paths += list(out.glob("sensors/.*.tmp")) + list(out.glob("logs/.*.tmp"))
+    # previous versions left by a replacement killed before it deleted them
+    paths += list((out / "scenarios").glob(".*.old")) + list(cache.glob("*/.*.old"))
+    paths += list(out.glob("sensors/signals*/.*.old"))
     for p in paths:
         shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
     return len(paths)
@@ -491,6 +503,10 @@ def run_sweep(design: SweepDesign, out_dir: str | Path, *, workers: int = 1,
     hashes = {sid: config_hash(c) for sid, c in configs.items()}
     plans = {sid: plan_stage_hashes(c, stages, order, sid) for sid, c in configs.items()}
     shared = _shared_entries(plans, order)
+    if out.is_dir():  # nothing is written through a link (the private caches' links aside)
+        inner = cache.resolve().relative_to(out.resolve()).as_posix() if cache.resolve(
+        ).is_relative_to(out.resolve()) else None
+        check_run_tree(out, tuple(c for c in (inner, "scenarios/*/.cache") if c))
     with _sweep_lock(out):
         stale = _remove_temporaries(out, cache)
         if stale:

@@ -2,14 +2,13 @@
 
 References: the memo's contract: off by default (every call makes anew), on: one make
 per key, least recently used dropped first at capacity; cache-entry pickles keyed by
-real path and file stamp, so a symbolic link to the entry shares the object and a
-rewritten file is loaded again.
+real path and file stamp (pipeline.runner.cache_auth.load_value), so a symbolic link to
+the entry shares the object and a rewritten file is loaded again.
 """
 
 from __future__ import annotations
 
 import os
-import pickle
 
 import pytest
 
@@ -48,16 +47,24 @@ def test_on_makes_once_per_key_and_drops_least_recently_used():
         memo.enable(-1)
 
 
-def test_load_pickle_shares_through_links_and_reloads_a_rewritten_file(tmp_path):
-    path = tmp_path / "entry" / "value.pkl"
-    path.parent.mkdir()
-    path.write_bytes(pickle.dumps({"x": [1, 2, 3]}))
-    os.symlink(path.parent, tmp_path / "link", target_is_directory=True)
-    assert memo.load_pickle(path) is not memo.load_pickle(path)   # off: plain loads
+def test_cached_values_share_through_links_and_reload_a_rewritten_file(tmp_path, monkeypatch):
+    """pipeline.runner.cache_auth.load_value memoises a checked value by the file's real
+    path and stamp: a link to the entry shares the object, a rewritten file (new digest
+    in its authenticated entry) is checked and loaded again."""
+    from pipeline.runner import cache_auth
+
+    monkeypatch.setenv(cache_auth.KEY_ENV, str(tmp_path / "key" / "cache.key"))
+    folder = tmp_path / "entry"
+    folder.mkdir()
+    entry = cache_auth.write_entry(folder, "s", "h", {"outputs": []}, {"x": [1, 2, 3]})
+    os.symlink(folder, tmp_path / "link", target_is_directory=True)
+    assert cache_auth.load_value(folder, entry) is not cache_auth.load_value(folder, entry)  # off
     memo.enable(4)
-    first = memo.load_pickle(path)
-    assert memo.load_pickle(tmp_path / "link" / "value.pkl") is first
+    first = cache_auth.load_value(folder, entry)
+    assert first == {"x": [1, 2, 3]}
+    assert cache_auth.load_value(tmp_path / "link", entry) is first
+    path = folder / "value.pkl"
     st = path.stat()
-    path.write_bytes(pickle.dumps({"x": [4]}))
-    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 10**9))
-    assert memo.load_pickle(path) == {"x": [4]}
+    new = cache_auth.write_entry(folder, "s", "h", {"outputs": []}, {"x": [4]})
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))  # same mtime: change time and digest differ
+    assert cache_auth.load_value(folder, new) == {"x": [4]}

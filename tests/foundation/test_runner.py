@@ -84,7 +84,7 @@ def test_deleted_output_is_republished_from_cache(tmp_path, capsys):
     # the cache entry; the runner must notice and recompute rather than trust it.
     (out / "figures/turnout_layout.png").write_bytes(b"damaged")
     assert main(["run", "--only", "track", "--out", str(out)]) == 0
-    assert "cache entry modified or incomplete; recomputing" in capsys.readouterr().err
+    assert "cache entry modified, incomplete or not made" in capsys.readouterr().err
     assert published_files(out) == first
 
 

@@ -59,8 +59,8 @@ def main(argv=None) -> None:
 
     from pipeline.config import load_config
     from pipeline.sensors.dataset import candidate_measurands
-    from pipeline.sensors.fe_provider import fe_setup
-    from pipeline.sensors.stage import _fe_context, stage_candidates
+    from pipeline.fe.provider import fe_setup
+    from pipeline.sensors.stage import fe_context, stage_candidates
 
     cfg = load_config()
     sec = cfg.sensors
@@ -76,7 +76,8 @@ def main(argv=None) -> None:
     prov_m = fe_setup(cfg, fe, mbs, layout, n_wheelsets=sec.fe_wheelsets, method="modal")
     print(f"provider set-up (modal)     {time.perf_counter() - t0:8.2f} s   "
           f"{len(prov_m.wheels)} wheels, {prov_m.time_s.size} steps of {prov_m.dt_s * 1e3:.2f} ms")
-    _, _, centre, sleeper_x, half, x_range, _ = _fe_context(cfg, sec, fe, mbs, layout)
+    ctx = fe_context(cfg, sec, fe, mbs, layout)
+    centre, sleeper_x, half, x_range = ctx.centre_x_m, ctx.sleeper_x_m, ctx.half_length_m, ctx.x_range_m
     t0 = time.perf_counter()
     cands = stage_candidates(cfg, sec, sleeper_x, centre, half, x_range, fe_model=model)
     print(f"candidates                  {time.perf_counter() - t0:8.2f} s   {len(cands)} candidates")
@@ -105,7 +106,7 @@ def main(argv=None) -> None:
 
     # Newmark: the first wheel on a few steps, extrapolated to all steps
     from pipeline.fe.passage import simulate_fe_passage
-    from pipeline.sensors.fe_provider import _crop, healthy_structure
+    from pipeline.fe.provider import crop_input, healthy_structure
     st_n = healthy_structure(model, "newmark")
     w = prov_m.wheels[0]
     on = prov_m._window(w)
@@ -114,7 +115,7 @@ def main(argv=None) -> None:
     st_n.newmark_solver(prov_m.dt_s)
     t_fac = time.perf_counter() - t0
     t0 = time.perf_counter()
-    simulate_fe_passage(model, _crop(w.wheel_input, int(on[0]), int(on[0]) + k), method="newmark",
+    simulate_fe_passage(model, crop_input(w.wheel_input, int(on[0]), int(on[0]) + k), method="newmark",
                         dt_s=prov_m.dt_s, rail=w.rail, observe=S, structure=st_n, use_lateral_position=True)
     t_nm = time.perf_counter() - t0
     print(f"Newmark factorisation       {t_fac:8.2f} s")
@@ -124,7 +125,7 @@ def main(argv=None) -> None:
     # modal against Newmark on the same short window (first wheel only)
     prov_1 = prov_m.modified(wheels=[w])
     t_all, _ = prov_1.time_s, None
-    sub = _crop(w.wheel_input, int(on[0]), int(on[0]) + k)
+    sub = crop_input(w.wheel_input, int(on[0]), int(on[0]) + k)
     rm = simulate_fe_passage(model, sub, method="modal", dt_s=prov_m.dt_s, rail=w.rail, observe=S,
                              structure=prov_m.structure, use_lateral_position=True)
     rn = simulate_fe_passage(model, sub, method="newmark", dt_s=prov_m.dt_s, rail=w.rail, observe=S,
@@ -155,8 +156,8 @@ def time_scenarios(v: dict, save: Path | None = None, check: Path | None = None)
     {scenario_id: candidate measurands (n_candidates, n_t)}."""
     from pipeline.config import load_config
     from pipeline.sensors.dataset import candidate_measurands
-    from pipeline.sensors.scenarios import build_scenarios
-    from pipeline.sensors.stage import _fe_context, stage_candidates
+    from pipeline.faults.scenario import build_scenarios
+    from pipeline.sensors.stage import fe_context, stage_candidates
 
     cfg = load_config()
     sec = cfg.sensors
@@ -166,7 +167,9 @@ def time_scenarios(v: dict, save: Path | None = None, check: Path | None = None)
         sec = replace(sec, fe_method="modal")
     fe, mbs, layout = v["fe"], v["mbs"], v["track"]
     t0 = time.perf_counter()
-    prov, make, centre, sleeper_x, half, x_range, _ = _fe_context(cfg, sec, fe, mbs, layout)
+    ctx = fe_context(cfg, sec, fe, mbs, layout)
+    prov, make, centre = ctx.provider, ctx.make, ctx.centre_x_m
+    sleeper_x, half, x_range = ctx.sleeper_x_m, ctx.half_length_m, ctx.x_range_m
     cands = stage_candidates(cfg, sec, sleeper_x, centre, half, x_range, fe_model=fe.model)
     print(f"provider and candidates        {time.perf_counter() - t0:6.2f} s   {len(cands)} candidates")
     out = {}

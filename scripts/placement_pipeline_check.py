@@ -2,8 +2,9 @@
 speeds and wheel loads -> snc rank -> a fault classifier on the top-k ranked sensors
 against the mean of 20 random k-sensor sets (k = 2, 4, 8).
 
-Each run is the real sensors-stage code path (pipeline.sensors.stage: beam_setup,
-stage_candidates, build_scenarios, scenario_provider, write_sensor_dataset) for one
+Each run is the sensors-stage code path (stage_candidates, build_scenarios,
+write_sensor_dataset) on the beam-track test fixture (tests/support/beam_track.py:
+beam_setup, scenario_provider; run the script from the repository root) for one
 operating condition (speed, wheel load) and its own seed, so the runs pool into a
 healthy population with operating variability and every fault condition at every
 speed/load. Cross-validation is grouped by run (operating condition): a test fold
@@ -43,17 +44,24 @@ def sensors_section(quick: bool):
         FaultScenarioConfig(kind="wheel_flat", severities=(0.05,)),
     )
     return SensorsConfig(candidate_half_length_m=0.9 if quick else 1.8, write_mcap=False,
-                         faults=faults, beam_time_step_s=4e-4 if quick else 2e-4)
+                         faults=faults)
+
+
+def beam_time_step_s(quick: bool) -> float:
+    """Time step of the beam-track fixture's passage, s."""
+    return 4e-4 if quick else 2e-4
 
 
 def write_run(run_dir: Path, speed_mps: float, wheel_load_N: float, seed: int, quick: bool) -> float:
     """One run's sensors/ outputs (candidates, labels, signals) with the sensors stage code."""
     from pipeline.config import load_config
     from pipeline.runner.outputs import write_table
-    from pipeline.sensors.scenarios import build_scenarios, labels_table
-    from pipeline.sensors.stage import (beam_setup, scenario_provider, stage_candidates,
-                                        synthetic_passage, write_sensor_dataset)
+    from pipeline.faults.scenario import build_scenarios, labels_table
+    from pipeline.sensors.dataset import write_sensor_dataset
+    from pipeline.sensors.provider import synthetic_passage
+    from pipeline.sensors.stage import stage_candidates
     from pipeline.track.turnout import build_turnout
+    from tests.support.beam_track import beam_setup, scenario_provider
 
     t0 = time.perf_counter()
     cfg = load_config(None)
@@ -63,10 +71,11 @@ def write_run(run_dir: Path, speed_mps: float, wheel_load_N: float, seed: int, q
     centre = cfg.fe.centre_x_m if cfg.fe.centre_x_m is not None else 0.5 * layout.heel_x_m
     half = section.candidate_half_length_m
     wheels = synthetic_passage(centre - half - 4.0, centre + half + 4.0, speed_mps,
-                               section.beam_time_step_s, wheel_load_N=wheel_load_N,
+                               beam_time_step_s(quick), wheel_load_N=wheel_load_N,
                                axle_positions_m=(0.0, 2.56))
     track, supports, provider, wheels = beam_setup(cfg, section, centre,
-                                                   layout.sleepers.x_m.to_numpy(), wheels=wheels)
+                                                   layout.sleepers.x_m.to_numpy(), wheels=wheels,
+                                                   time_step_s=beam_time_step_s(quick))
     candidates = stage_candidates(cfg, section, track.sleeper_x_m, centre)
     scenarios = build_scenarios(section, centre, candidates.sensor_id.tolist())
     write_sensor_dataset(run_dir, candidates, scenarios, scenario_provider(provider, supports, speed_mps),
@@ -113,8 +122,9 @@ def fe_pipeline_runs(out: Path, run_dir: Path, conditions=None, fe_wheelsets: in
 
     from pipeline.config import load_config
     from pipeline.runner.outputs import write_table
-    from pipeline.sensors.scenarios import build_scenarios, labels_table
-    from pipeline.sensors.stage import _fe_context, stage_candidates, write_sensor_dataset
+    from pipeline.faults.scenario import build_scenarios, labels_table
+    from pipeline.sensors.dataset import write_sensor_dataset
+    from pipeline.sensors.stage import fe_context, stage_candidates
 
     todo = [(i, c) for i, c in enumerate(conditions)
             if not (out / _fe_name(*c) / "sensors" / "labels.parquet").is_file()]
@@ -122,8 +132,9 @@ def fe_pipeline_runs(out: Path, run_dir: Path, conditions=None, fe_wheelsets: in
         cfg = load_config()
         section = fe_sensors_section(fe_wheelsets)
         v = load_values(run_dir)
-        provider, make, centre, sleeper_x, half, x_range, _ = _fe_context(cfg, section, v["fe"], v["mbs"],
-                                                                          v["track"])
+        ctx = fe_context(cfg, section, v["fe"], v["mbs"], v["track"])
+        provider, make, centre = ctx.provider, ctx.make, ctx.centre_x_m
+        sleeper_x, half, x_range = ctx.sleeper_x_m, ctx.half_length_m, ctx.x_range_m
         candidates = stage_candidates(cfg, section, sleeper_x, centre, half, x_range, fe_model=v["fe"].model)
         scenarios = build_scenarios(section, centre, candidates.sensor_id.tolist())
         t0 = time.perf_counter()

@@ -6,9 +6,12 @@ at ``none`` keeps that default, a number overrides it for every sensor of the ki
 Fault scenarios are an array of tables::
 
     [[sensors.faults]]
-    kind = "pad_deterioration"      # see FAULT_SCENARIO_KINDS
+    kind = "pad_deterioration"      # a kind of pipeline.faults.kinds
     location_m = 0.3                # along the track, from the FE region's centre
-    severities = [0.5, 0.8]         # one scenario per severity
+    severities = [0.5, 0.8]         # one scenario per severity, in the kind's unit
+
+The fault kinds, which keys each reads and the unit and range of its severity are
+defined once, in :mod:`pipeline.faults.kinds`; validation here defers to it.
 """
 
 from __future__ import annotations
@@ -17,58 +20,44 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from pipeline.config.fields import ConfigError, field
+from pipeline.faults.kinds import FaultConfigError, check_fault_record, kind_names
 
-__all__ = ["FaultScenarioConfig", "SensorsConfig", "FAULT_SCENARIO_KINDS"]
-
-#: Structural, vehicle-side and sensor fault kinds a scenario may name.
-FAULT_SCENARIO_KINDS = (
-    "switch_rail_crack", "pad_deterioration", "voided_sleeper", "loose_fastening",
-    "wheel_flat",
-    "bias", "gain", "drift", "stuck", "dropout", "spikes",
-)
+__all__ = ["FaultScenarioConfig", "SensorsConfig"]
 
 
 @dataclass(frozen=True)
 class FaultScenarioConfig:
     """One fault kind at one place, at one or several severities (one scenario each).
 
-    Meaning of ``severity`` per kind (dimensionless unless stated): switch_rail_crack:
-    fraction of bending stiffness lost over ``size_m``; pad_deterioration: fraction of
-    pad stiffness lost; voided_sleeper: fraction of ballast stiffness lost (1 = hanging);
-    loose_fastening: fraction of fastening restraint lost; wheel_flat: flat length (m);
-    bias: offset (measurand units); gain: factor - 1; drift: rate (unit/s); stuck,
-    dropout: unused (any value); spikes: amplitude (measurand units).
+    The keys a kind reads, and the meaning, unit and range of ``severity`` per kind, are
+    those of :data:`pipeline.faults.kinds.FAULT_KINDS` (``snc config show`` lists them);
+    a key the kind does not read is ignored.
     """
 
-    kind: str = field("pad_deterioration", choices=FAULT_SCENARIO_KINDS, doc="fault kind")
+    kind: str = field("pad_deterioration", choices=kind_names(), doc="fault kind")
     location_m: float = field(0.0, unit="m", ge=-100.0, le=100.0,
-                              doc="position along the track from the FE region's centre")
-    rail: int = field(0, ge=0, le=3, doc="rail index the fault is on (structural faults)")
+                              doc="position along the track from the FE region's centre (structural "
+                                  "faults); labels.parquet gives it absolute")
+    rail: int = field(0, ge=0, le=3, doc="FE rail the fault is on, 0 or 1 (structural faults; a crack on "
+                                         "the switch side within the switch rail's running range goes "
+                                         "into the switch rail)")
     severities: list[float] = field(default_factory=lambda: (0.5,), ge=-1e3, le=1e3,
-                                    doc="severities; one scenario per entry")
+                                    doc="severities in the kind's unit; one scenario per entry")
     onset_s: float = field(0.0, unit="s", ge=0.0, le=1e4,
                            doc="fault onset time (structural faults are present throughout)")
     size_m: float = field(0.05, unit="m", gt=0.0, le=2.0,
                           doc="length of the crack's stiffness-loss zone along the rail")
     depth_m: float = field(0.01, unit="m", ge=0.0, le=0.2, doc="crack depth from the head top")
-    wheel: int = field(0, ge=0, le=31, doc="wheel index of a wheel flat")
-    sensor_id: str = field("", doc="sensor id of a sensor fault ('' = first candidate)")
+    wheel: int = field(0, ge=0, le=31, doc="physical wheel of a wheel flat on the FE passage: 2 k + side, "
+                                           "k the wheelset in order of arrival, side 0 the left wheel")
+    sensor_id: str = field("", doc="sensor id of a sensor fault ('' = the first example sensor)")
     rate_hz: float = field(5.0, unit="Hz", gt=0.0, le=1e4, doc="spike arrival rate (spikes)")
 
     def check(self, prefix: str) -> None:
-        if not self.severities:
-            raise ConfigError(f"{prefix}.severities", "must list at least one severity")
-        if self.kind in ("switch_rail_crack", "pad_deterioration", "voided_sleeper",
-                         "loose_fastening"):
-            bad = [s for s in self.severities if not 0.0 <= s < 1.0]
-            if bad:
-                raise ConfigError(f"{prefix}.severities",
-                                  f"must be in [0, 1) for {self.kind}, got {bad}")
-        if self.kind == "wheel_flat":
-            bad = [s for s in self.severities if not 0.0 < s <= 0.2]
-            if bad:
-                raise ConfigError(f"{prefix}.severities",
-                                  f"wheel flat lengths must be in (0, 0.2] m, got {bad}")
+        try:
+            check_fault_record(self, prefix)
+        except FaultConfigError as err:
+            raise ConfigError(err.key, err.message) from None
 
 
 def _default_faults() -> tuple[FaultScenarioConfig, ...]:
@@ -139,12 +128,6 @@ class SensorsConfig:
                                "stage's modes to 3 kHz with static correction; faults by Ritz "
                                "enrichment, ~25x faster on the default model, scripts/bench_sensors.py) "
                                "or 'newmark' (direct, on the factorised effective matrix)")
-    beam_time_step_s: float = field(2e-4, unit="s", gt=1e-6, le=1e-2,
-                                    doc="time step of the beam-track stand-in (only without the FE stage)")
-    beam_elements_per_bay: int = field(8, ge=2, le=48,
-                                       doc="rail elements per bay of the beam-track stand-in")
-    n_axles: int = field(2, ge=1, le=16,
-                         doc="axles of the beam stand-in's synthetic passage (only without the FE stage)")
 
     def check(self, prefix: str) -> None:
         if not (self.generate_candidates or self.candidates_csv is not None):

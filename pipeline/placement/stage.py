@@ -187,7 +187,7 @@ def _specs_for(config) -> dict:
     section = getattr(config, "sensors", None)
     if section is None:
         return {}
-    from pipeline.sensors.stage import sensor_specs
+    from pipeline.sensors.dataset import sensor_specs
 
     return sensor_specs(section)
 

@@ -1,4 +1,4 @@
-"""pipeline.sensors: virtual sensor signal models.
+"""pipeline.sensors: virtual sensor signal models (sensor faults: :mod:`pipeline.faults.sensor`).
 
 Measurement geometry
     gauge_average, direction_strain, bridge_output, indicated_strain, shear_bridge_arms
@@ -6,20 +6,15 @@ Anti-alias filter and resampling
     design_antialias, resample
 Noise, ADC, drift
     noise_psd, colored_noise, adc_codes, adc_convert, linear_drift
-Sensor faults
-    SensorFault, FAULT_KINDS, apply_faults
 Sensor kinds and the chain
     SensorSpec, default_spec, sensor_chain, G0_MPS2
 """
 
 from pipeline.sensors.models import (
-    FAULT_KINDS,
     G0_MPS2,
-    SensorFault,
     SensorSpec,
     adc_codes,
     adc_convert,
-    apply_faults,
     bridge_output,
     colored_noise,
     default_spec,
@@ -35,13 +30,10 @@ from pipeline.sensors.models import (
 )
 
 __all__ = [
-    "FAULT_KINDS",
     "G0_MPS2",
-    "SensorFault",
     "SensorSpec",
     "adc_codes",
     "adc_convert",
-    "apply_faults",
     "bridge_output",
     "colored_noise",
     "default_spec",

@@ -17,8 +17,16 @@ from typing import Any, Sequence
 
 import numpy as np
 import pandas as pd
+import scipy.sparse as sp
 
+from pipeline.config.sensors_section import SensorsConfig
+from pipeline.faults.sensor import sensor_faults_for
+from pipeline.io.mcap_log import ScenarioLog
+from pipeline.io.parquet import SignalWriter
+from pipeline.runner.hashing import derive_seed
 from pipeline.runner.outputs import json_default
+from pipeline.sensors.candidates import measurement_terms, spec_kind
+from pipeline.sensors.models import bridge_output, default_spec, indicated_strain, resample, sensor_chain
 from pipeline.sensors.provider import ResponseProvider, WheelRailInput
 
 __all__ = ["sensor_specs", "candidate_measurands", "SignalGroup", "scenario_signals", "table_root",
@@ -31,8 +39,6 @@ def sensor_specs(section=None) -> dict:
     Keys "strain_gauge" and the configured accelerometer kind. Noise overrides are
     white amplitude spectral densities (unit/sqrt(Hz)), squared into the PSD.
     """
-    from pipeline.config.sensors_section import SensorsConfig
-    from pipeline.sensors.models import default_spec
 
     sec = section or SensorsConfig()
     strain = default_spec("strain_gauge").with_(sample_rate_hz=sec.strain_sample_rate_hz,
@@ -60,8 +66,6 @@ def candidate_measurands(provider: ResponseProvider, candidates: pd.DataFrame, *
     from the gauge-averaged arm strains; accelerometers: acceleration along the axis
     (m/s^2). Returns (time_s (n_t,), values (n_candidates, n_t)).
     """
-    from pipeline.sensors.candidates import measurement_terms
-    from pipeline.sensors.models import bridge_output, indicated_strain
 
     terms = measurement_terms(candidates, n_gauge_points)
     n_c = len(candidates)
@@ -97,9 +101,7 @@ def _combined_measurands(provider, candidates: pd.DataFrame, terms, gauge_factor
     (``combined_response``): one passage for both quantities, one recorded row per arm
     instead of per gauge point (the FE passage's output product is ~6x smaller on the
     default candidates); the bridge equation is applied to the arms as before."""
-    import scipy.sparse as sp
 
-    from pipeline.sensors.models import bridge_output, indicated_strain
 
     n_c = len(candidates)
     reqs = {}
@@ -157,10 +159,6 @@ def scenario_signals(time_s: np.ndarray, measurand: np.ndarray, candidates: pd.D
     ``clean`` holds the measurand resampled to the sensor rate without noise (for
     features).
     """
-    from pipeline.runner.hashing import derive_seed
-    from pipeline.sensors.candidates import spec_kind
-    from pipeline.sensors.models import resample, sensor_chain
-    from pipeline.sensors.scenarios import sensor_faults_for
 
     kinds = np.array([spec_kind(k, accelerometer_kind) for k in candidates["kind"]])
     fs_in = 1.0 / float(time_s[1] - time_s[0])
@@ -202,8 +200,6 @@ def write_scenario(run_dir, scenario, groups: Sequence[SignalGroup], candidates:
     passing, fault onset), the labels in the metadata record, the config attached.
     Returns {"parquet": [partition dirs], "mcap": path or None}.
     """
-    from pipeline.io.mcap_log import ScenarioLog
-    from pipeline.io.parquet import SignalWriter
 
     run_dir = Path(run_dir)
     labels = [dict(_scenario_label(scenario))] + [lab for g in groups for lab in g.labels]
@@ -240,7 +236,7 @@ def _scenario_label(scenario) -> dict:
     loc = scenario.location_m
     return {"scenario_id": scenario.scenario_id, "fault_kind": scenario.fault_kind, "category": scenario.category,
             "location_m": None if not np.isfinite(loc) else loc, "severity": scenario.severity,
-            "onset_s": scenario.onset_s, "params": scenario.params}
+            "onset_s": scenario.onset_s, "params": scenario.params_dict()}
 
 
 def passage_events(wheels: WheelRailInput, x_ref_m: float, scenario=None) -> list[tuple[float, str]]:
@@ -297,7 +293,6 @@ def write_sensor_dataset(run_dir, candidates: pd.DataFrame, scenarios, provider_
     (n_candidates,), in candidate order; ``groups`` scenario_id -> list of SignalGroup;
     ``paths`` scenario_id -> written partitions and log.
     """
-    from pipeline.config.sensors_section import SensorsConfig
 
     sec = section or SensorsConfig()
     specs = sensor_specs(sec)
@@ -324,7 +319,6 @@ def write_sensor_dataset(run_dir, candidates: pd.DataFrame, scenarios, provider_
 
 def noise_std(candidates: pd.DataFrame, specs: dict, accelerometer_kind: str) -> np.ndarray:
     """White-noise standard deviation of each candidate at its sample rate, sqrt(S_w fs / 2)."""
-    from pipeline.sensors.candidates import spec_kind
 
     return np.array([np.sqrt(specs[spec_kind(k, accelerometer_kind)].noise_white_psd
                              * specs[spec_kind(k, accelerometer_kind)].sample_rate_hz / 2)

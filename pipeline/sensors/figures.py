@@ -6,16 +6,13 @@ from typing import Sequence
 
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 
 __all__ = ["plot_candidates", "plot_example_signals", "example_ids"]
 
 
 def plot_candidates(candidates: pd.DataFrame, sleeper_x_m=None):
     """Figure: candidate positions in plan (x, y) and in the rail cross-section (y, z)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(11, 4.2))
     ax, bx = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     marks = {"strain_gauge": ("o", "tab:blue"), "shear_bridge": ("s", "tab:red"), "accelerometer": ("^", "tab:green")}
@@ -39,10 +36,6 @@ def plot_candidates(candidates: pd.DataFrame, sleeper_x_m=None):
 
 def plot_example_signals(groups_by_scenario: dict, sensor_ids: Sequence[str]):
     """Figure: the given sensors' signals in every scenario (one panel per sensor)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
-
     fig = Figure(figsize=(11, 2.6 * len(sensor_ids)))
     for i, sid in enumerate(sensor_ids):
         ax = fig.add_subplot(len(sensor_ids), 1, i + 1)

@@ -27,16 +27,16 @@ from __future__ import annotations
 import functools
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from scipy import signal as sps
 
+from pipeline.faults.sensor import SensorFault, apply_faults
+
 __all__ = [
     "G0_MPS2",
     "SensorSpec",
-    "SensorFault",
-    "FAULT_KINDS",
     "default_spec",
     "gauge_average",
     "direction_strain",
@@ -50,7 +50,6 @@ __all__ = [
     "adc_codes",
     "adc_convert",
     "linear_drift",
-    "apply_faults",
     "sensor_chain",
 ]
 
@@ -373,97 +372,6 @@ def adc_convert(x: np.ndarray, full_scale, bits: int) -> tuple[np.ndarray, np.nd
 def linear_drift(t_s: np.ndarray, rate_per_s, t_ref_s: float = 0.0) -> np.ndarray:
     """Slow drift ``rate * (t - t_ref)``; rate per channel broadcasts as (n_channels, 1)."""
     return np.asarray(rate_per_s, dtype=np.float64) * (np.asarray(t_s, dtype=np.float64) - t_ref_s)
-
-
-# -- sensor faults --------------------------------------------------------------
-FAULT_KINDS = ("bias", "gain", "drift", "stuck", "dropout", "spikes")
-_FAULT_PARAMS = {
-    "bias": ("offset",),
-    "gain": ("factor",),
-    "drift": ("rate_per_s",),
-    "stuck": (),
-    "dropout": (),
-    "spikes": ("rate_hz", "amplitude"),
-}
-
-
-@dataclass(frozen=True)
-class SensorFault:
-    """A labelled sensor fault on one channel, active for ``onset_s <= t < end_s``.
-
-    kinds and parameters (measurand units):
-    bias (offset: added), gain (factor: multiplies the signal), drift (rate_per_s:
-    ramp from 0 at onset), stuck (output held at the last sample before onset),
-    dropout (NaN), spikes (rate_hz: Poisson rate; amplitude: each spike a single
-    sample of +-amplitude, random sign).
-    """
-
-    kind: str
-    channel: int
-    onset_s: float
-    end_s: float = float("inf")
-    params: Mapping[str, float] = field(default_factory=dict)
-
-    def __post_init__(self):
-        if self.kind not in FAULT_KINDS:
-            raise ValueError(f"kind must be one of {FAULT_KINDS}, got {self.kind!r}")
-        missing = set(_FAULT_PARAMS[self.kind]) - set(self.params)
-        if missing:
-            raise ValueError(f"params for {self.kind!r} need {sorted(missing)}, got {dict(self.params)}")
-        if not self.end_s > self.onset_s:
-            raise ValueError(f"end_s must be > onset_s, got onset_s={self.onset_s}, end_s={self.end_s}")
-
-    @property
-    def analogue(self) -> bool:
-        """True for faults acting before the ADC (bias, gain, drift, spikes)."""
-        return self.kind in ("bias", "gain", "drift", "spikes")
-
-
-def apply_faults(
-    y: np.ndarray, t_s: np.ndarray, faults: Sequence[SensorFault], rng: np.random.Generator, sensor_ids: Sequence[str] | None = None
-) -> tuple[np.ndarray, list[dict[str, Any]]]:
-    """Apply sensor faults to signals (n_channels, n_samples); returns (new array, labels).
-
-    Faults apply in the order given. Each label is a dict with ``kind``,
-    ``channel``, ``sensor_id``, ``onset_s``, ``end_s``, the fault's parameters
-    and, for spikes, ``spike_times_s`` (the drawn arrival times).
-    """
-    out = np.array(y, dtype=np.float64, copy=True)
-    t = np.asarray(t_s, dtype=np.float64)
-    if out.ndim != 2 or t.shape != (out.shape[1],):
-        raise ValueError(f"y must be (n_channels, n) with t_s (n,), got {out.shape} and {t.shape}")
-    labels = []
-    for fault in faults:
-        if not 0 <= fault.channel < out.shape[0]:
-            raise ValueError(f"fault channel must be in [0, {out.shape[0]}), got {fault.channel}")
-        row = out[fault.channel]
-        on = (t >= fault.onset_s) & (t < fault.end_s)
-        label = {"kind": fault.kind, "channel": fault.channel, "onset_s": fault.onset_s, "end_s": fault.end_s}
-        label["sensor_id"] = None if sensor_ids is None else sensor_ids[fault.channel]
-        label.update({k: float(v) for k, v in fault.params.items()})
-        p = fault.params
-        if fault.kind == "bias":
-            row[on] += p["offset"]
-        elif fault.kind == "gain":
-            row[on] *= p["factor"]
-        elif fault.kind == "drift":
-            row[on] += p["rate_per_s"] * (t[on] - fault.onset_s)
-        elif fault.kind == "stuck":
-            before = np.nonzero(t < fault.onset_s)[0]
-            held = row[before[-1]] if before.size else row[np.argmax(on)]
-            row[on] = held
-            label["stuck_value"] = float(held)
-        elif fault.kind == "dropout":
-            row[on] = np.nan
-        elif fault.kind == "spikes":
-            idx = np.nonzero(on)[0]
-            dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
-            k = rng.poisson(p["rate_hz"] * idx.size * dt)
-            pos = np.sort(rng.choice(idx, size=min(k, idx.size), replace=False)) if idx.size else idx
-            row[pos] += p["amplitude"] * rng.choice([-1.0, 1.0], size=pos.size)
-            label["spike_times_s"] = t[pos].tolist()
-        labels.append(label)
-    return out, labels
 
 
 # -- sensor kinds and the whole chain -------------------------------------------

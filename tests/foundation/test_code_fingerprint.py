@@ -2,7 +2,7 @@
 
 Reference: the static import graph of the sources. For the real package the expected
 members are read off the import statements (e.g. ``pipeline/mbs/stage.py`` imports
-``pipeline.mbs.passage`` inside ``mbs_stage``, ``pipeline/sensors/fe_provider.py``
+``pipeline.mbs.passage`` inside ``mbs_stage``, ``pipeline/fe/provider.py``
 imports ``pipeline.fe``); for the small fake package built below the whole expected
 closure is written out by hand from the files' import lines. Edits are made on copies
 (tmp_path), never on the working tree. Tolerance: exact (sets of names, equal or
@@ -53,9 +53,9 @@ def test_mbs_closure_has_contact_and_mbs_but_not_sensors_placement_ml(stages):
 
 def test_sensors_closure_has_fe(stages):
     closure = import_closure(stages["sensors"].func.__module__)
-    assert "pipeline.sensors.fe_provider" in closure
-    assert "pipeline.fe.faults" in closure  # `from pipeline.fe import faults as fl` in fe_provider
-    assert "sensors/fe_provider.py" in module_code_files(stages["sensors"].func.__module__)
+    assert "pipeline.fe.provider" in closure
+    assert "pipeline.fe.reanalysis" in closure and "pipeline.faults.structural" in closure
+    assert "fe/provider.py" in module_code_files(stages["sensors"].func.__module__)
 
 
 def _copy_package(dst: Path) -> Path:

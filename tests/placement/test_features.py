@@ -203,7 +203,7 @@ def test_extract_features_from_a_run(tmp_path):
 
 def test_noise_from_the_runs_sensor_specs(tmp_path):
     """The noise model follows the run's [sensors] section: a strain noise override and
-    MEMS accelerometers (pipeline.sensors.stage.sensor_specs) replace the defaults;
+    MEMS accelerometers (pipeline.sensors.dataset.sensor_specs) replace the defaults;
     reference: feature_noise_std of those specs' parameters (1e-12). rank_run reads the
     section from the run's manifest.json."""
     from dataclasses import replace
@@ -211,7 +211,7 @@ def test_noise_from_the_runs_sensor_specs(tmp_path):
     from pipeline.config import load_config
     from pipeline.config.fields import to_dict
     from pipeline.placement.stage import _run_config, _specs_for
-    from pipeline.sensors.stage import sensor_specs
+    from pipeline.sensors.dataset import sensor_specs
 
     run, cand, labels, _ = _mini_run(tmp_path)
     cfg = load_config(None)

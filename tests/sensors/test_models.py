@@ -4,11 +4,10 @@ import numpy as np
 import pytest
 from scipy import signal as sps
 
+from pipeline.faults.sensor import Bias, Drift, Dropout, Gain, SensorFault, Spikes, Stuck, apply_faults
 from pipeline.sensors import (
-    SensorFault,
     adc_codes,
     adc_convert,
-    apply_faults,
     bridge_output,
     colored_noise,
     default_spec,
@@ -258,12 +257,12 @@ def test_each_fault_does_what_its_label_says():
     labelled times only."""
     t, y = _base()
     faults = [
-        SensorFault("bias", 0, 0.2, 0.4, {"offset": 0.5}),
-        SensorFault("gain", 1, 0.3, 0.5, {"factor": 1.5}),
-        SensorFault("drift", 0, 0.6, 0.9, {"rate_per_s": 2.0}),
-        SensorFault("stuck", 1, 0.8, 1.0, {}),
-        SensorFault("dropout", 0, 1.2, 1.3, {}),
-        SensorFault("spikes", 1, 1.5, params={"rate_hz": 20.0, "amplitude": 3.0}),
+        SensorFault(Bias(offset=0.5), 0, 0.2, 0.4),
+        SensorFault(Gain(factor=1.5), 1, 0.3, 0.5),
+        SensorFault(Drift(rate_per_s=2.0), 0, 0.6, 0.9),
+        SensorFault(Stuck(), 1, 0.8, 1.0),
+        SensorFault(Dropout(), 0, 1.2, 1.3),
+        SensorFault(Spikes(rate_hz=20.0, amplitude=3.0), 1, 1.5),
     ]
     out, labels = apply_faults(y, t, faults, np.random.default_rng(5), ["a", "b"])
     assert [lab["kind"] for lab in labels] == ["bias", "gain", "drift", "stuck", "dropout", "spikes"]
@@ -289,17 +288,17 @@ def test_spike_count_follows_poisson_rate():
     """Reference: Poisson arrivals, E[count] = rate * duration; 200 Hz over 100 s ->
     20000 expected, within 3 % (std 0.7 %)."""
     t = np.arange(10**6) / 1e4
-    out, labels = apply_faults(np.zeros((1, t.size)), t, [SensorFault("spikes", 0, 0.0, params={"rate_hz": 200.0, "amplitude": 1.0})], np.random.default_rng(1))
+    out, labels = apply_faults(np.zeros((1, t.size)), t, [SensorFault(Spikes(rate_hz=200.0, amplitude=1.0), 0, 0.0)], np.random.default_rng(1))
     assert len(labels[0]["spike_times_s"]) == pytest.approx(200 * 100, rel=0.03)
 
 
 def test_fault_validation():
-    with pytest.raises(ValueError, match="kind"):
+    with pytest.raises(ValueError, match="registered sensor effect"):
         SensorFault("melted", 0, 0.0)
-    with pytest.raises(ValueError, match="offset"):
-        SensorFault("bias", 0, 0.0)
+    with pytest.raises(TypeError, match="offset"):
+        Bias()
     with pytest.raises(ValueError, match="end_s"):
-        SensorFault("dropout", 0, 1.0, 0.5)
+        SensorFault(Dropout(), 0, 1.0, 0.5)
 
 
 # -- whole chain -------------------------------------------------------------------------
@@ -312,7 +311,7 @@ def test_sensor_chain_faults_and_clipping_against_healthy_run():
     t_in = np.arange(30000) / fs_in
     x = np.stack([2e-4 * np.sin(2 * np.pi * 4 * t_in), 8e-3 * np.sin(2 * np.pi * 2 * t_in)])
     healthy = sensor_chain(x, fs_in, spec, np.random.default_rng(9))
-    faults = [SensorFault("bias", 0, 1.0, 2.0, {"offset": 1e-4}), SensorFault("dropout", 0, 2.5, 2.6)]
+    faults = [SensorFault(Bias(offset=1e-4), 0, 1.0, 2.0), SensorFault(Dropout(), 0, 2.5, 2.6)]
     faulty = sensor_chain(x, fs_in, spec, np.random.default_rng(9), faults=faults, sensor_ids=["sg1", "sg2"])
     t = faulty["time_s"]
     lsb = 2 * spec.full_scale / 2**16

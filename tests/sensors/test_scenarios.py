@@ -9,10 +9,11 @@ from scipy import signal as sps
 
 from pipeline.config import load_config
 from pipeline.config.sensors_section import FaultScenarioConfig, SensorsConfig
-from pipeline.sensors.scenarios import (WheelFlatModel, apply_structural_fault, build_scenarios,
-                                        flat_depth_m, flat_profile_m, labels_table, sensor_faults_for,
-                                        wheel_flat_force)
-from pipeline.sensors.stage import BeamTrackResponse, WheelRailInput, beam_track_model
+from pipeline.faults.scenario import build_scenarios, labels_table
+from pipeline.faults.sensor import sensor_faults_for
+from pipeline.faults.vehicle import WheelFlatModel, flat_depth_m, flat_profile_m, wheel_flat_force
+from pipeline.sensors.provider import WheelRailInput
+from tests.support.beam_track import BeamTrackResponse, apply_structural_fault, beam_track_model
 from pipeline.track.model import plain_line_supports
 from pipeline.track.section import rail_section
 
@@ -54,7 +55,7 @@ def test_sensor_fault_scenarios_map_to_sensor_faults():
                         faults=(FaultScenarioConfig(kind="bias", severities=(2e-5,), onset_s=0.1, sensor_id="SG0_b"),))
     (s,) = build_scenarios(sec, 0.0, IDS)
     (f,) = sensor_faults_for(s, IDS)
-    assert (f.kind, f.channel, f.onset_s, dict(f.params)) == ("bias", 1, 0.1, {"offset": 2e-5})
+    assert (f.kind, f.channel, f.onset_s, f.effect.params()) == ("bias", 1, 0.1, {"offset": 2e-5})
 
 
 def test_flat_depth_and_profile():
@@ -118,7 +119,7 @@ def _scenario(kind, severity, x=0.0, **extra):
 
 
 def test_structural_faults_change_responses_in_the_expected_direction():
-    """Physical expectations on the beam track (static 100 kN over the faulty seat):
+    """The beam-track test fixture's faults (tests/support/beam_track.py). Physical expectations on the beam track (static 100 kN over the faulty seat):
     deteriorated pad (70 % loss) -> rail deflection over it larger, sleeper deflection
     smaller (less load reaches it); voided sleeper (90 %) -> rail deflection larger, sleeper
     deflection 1.79 times (the neighbours take load; asserted > 1.5); loose fastening (80 %) -> lateral rail deflection under a lateral 20 kN load

@@ -1,7 +1,9 @@
 """Sensor stage: beam-theory checks of the virtual gauges, shear bridge, round trips, determinism.
 
-Responses here come from the stage's beam-track provider (pipeline.track.dynamics two-layer
-track), the stand-in until the FE stage hands its passage over.
+Responses here come from the beam-track test fixture (tests/support/beam_track.py: the
+pipeline.track.dynamics two-layer track), run through the stage's own body
+(sensors_from_context) in seconds; the stage on the FE model is
+tests/sensors/test_stage_validation.py.
 """
 
 import dataclasses
@@ -16,10 +18,12 @@ from pipeline.config.sensors_section import FaultScenarioConfig, SensorsConfig
 from pipeline.io import read_signals, replay
 from pipeline.runner.stage import StageInputs
 from pipeline.sensors.candidates import RailGeometry, generate_candidates
-from pipeline.sensors.scenarios import build_scenarios, labels_table
-from pipeline.sensors.stage import (BeamTrackResponse, WheelRailInput, beam_setup, beam_track_model,
-                                    candidate_measurands, scenario_provider, sensors_stage,
-                                    write_sensor_dataset)
+from pipeline.faults.scenario import build_scenarios, labels_table
+from pipeline.sensors.dataset import candidate_measurands, write_sensor_dataset
+from pipeline.sensors.provider import WheelRailInput
+from pipeline.sensors.stage import sensors_from_context, sensors_stage
+from tests.support.beam_track import (BeamTrackResponse, beam_context, beam_setup, beam_track_model,
+                                      scenario_provider)
 from pipeline.track.dynamics import rail_section_forces
 from pipeline.track.section import polygon_properties, rail_section
 
@@ -130,16 +134,20 @@ def test_shear_bridge_linear_in_load_and_independent_of_lateral_position(track, 
 
 
 def _small_section(**kw):
-    base = dict(candidate_half_length_m=0.6, candidate_spacing_m=0.6, n_axles=1, beam_time_step_s=5e-4,
-                beam_elements_per_bay=4, strain_sample_rate_hz=500.0, accel_sample_rate_hz=2000.0,
+    base = dict(candidate_half_length_m=0.6, candidate_spacing_m=0.6, strain_sample_rate_hz=500.0,
+                accel_sample_rate_hz=2000.0,
                 faults=(FaultScenarioConfig(kind="pad_deterioration", severities=(0.6,)),
                         FaultScenarioConfig(kind="dropout", onset_s=0.3)))
     base.update(kw)
     return SensorsConfig(**base)
 
 
+#: the beam fixture's settings for the small stage runs (one axle, coarse, 0.5 ms steps)
+SMALL_BEAM = dict(n_axles=1, time_step_s=5e-4, elements_per_bay=4)
+
+
 def _dataset(run_dir, seed, section):
-    track, supports, provider, wheels = beam_setup(CFG, section, 0.0)
+    track, supports, provider, wheels = beam_setup(CFG, section, 0.0, **SMALL_BEAM)
     rails = [RailGeometry(0, "stock", track.rail_y_m[0], SEC)]
     c = generate_candidates(rails, track.sleeper_x_m, 0.0, section.candidate_half_length_m,
                             section.candidate_spacing_m)
@@ -181,9 +189,9 @@ def test_parquet_and_mcap_round_trip(dataset):
     lab = labels_table(scen)
     assert lab.scenario_id.tolist() == [s.scenario_id for s in scen]
     assert lab.fault_kind.tolist() == ["healthy", "pad_deterioration", "dropout"]
-    assert [json.loads(p) for p in lab.params] == [s.params for s in scen]
-    dropped = [g for g in res["groups"][scen[2].scenario_id] if scen[2].params["sensor_id"] in g.sensor_ids][0]
-    j = dropped.sensor_ids.index(scen[2].params["sensor_id"])
+    assert [json.loads(p) for p in lab.params] == [s.params_dict() for s in scen]
+    dropped = [g for g in res["groups"][scen[2].scenario_id] if scen[2].params.sensor_id in g.sensor_ids][0]
+    j = dropped.sensor_ids.index(scen[2].params.sensor_id)
     assert np.all(np.isnan(dropped.values[j][dropped.time_s >= 0.3]))
     assert not np.isnan(dropped.values[j][dropped.time_s < 0.3]).any()
 
@@ -213,17 +221,24 @@ def test_pad_fault_changes_signals_in_expected_direction(dataset):
     assert np.array_equal(f[scen[2].scenario_id], f["healthy"])
 
 
-def test_stage_function_beam_fallback_streams_into_output_dir(tmp_path):
-    """Without the FE stage the stage falls back to the beam stand-in (labelled so) and
-    streams partitions and MCAP logs into inputs.output_dir; without output_dir it refuses."""
+def _beam(cfg):
+    return beam_context(cfg, cfg.sensors, **SMALL_BEAM)
+
+
+def test_stage_body_streams_into_output_dir(tmp_path):
+    """The stage's body on a response context (the beam fixture, labelled so) streams
+    partitions and MCAP logs into inputs.output_dir; without output_dir it refuses; the
+    stage itself refuses to run without the FE stage's result."""
     @dataclasses.dataclass(frozen=True)
     class WithSensors(Config):
         sensors: SensorsConfig = dataclasses.field(default_factory=_small_section)
 
     cfg = WithSensors()
+    with pytest.raises(ValueError, match="fe stage"):
+        sensors_stage(StageInputs(config=cfg, upstream={}, seed=3, output_dir=tmp_path / "none"))
     with pytest.raises(ValueError, match="output_dir"):
-        sensors_stage(StageInputs(config=cfg, upstream={}, seed=3))
-    res = sensors_stage(StageInputs(config=cfg, upstream={}, seed=3, output_dir=tmp_path))
+        sensors_from_context(StageInputs(config=cfg, upstream={}, seed=3), _beam(cfg))
+    res = sensors_from_context(StageInputs(config=cfg, upstream={}, seed=3, output_dir=tmp_path), _beam(cfg))
     assert {"sensors/candidates.parquet", "sensors/labels.parquet", "sensors/features.parquet"} == set(res.tables)
     parts = sorted(p.parent.name for p in (tmp_path / "sensors" / "signals").rglob("part-0.parquet"))
     assert len(parts) == 3 and len(list((tmp_path / "logs").glob("*.mcap"))) == 3
@@ -231,7 +246,8 @@ def test_stage_function_beam_fallback_streams_into_output_dir(tmp_path):
     assert res.metrics["n_scenarios"] == 3 and res.metrics["response_model"] == "beam_track"
     # sensors.write_figures = false (sweeps): the same data, no figures
     quiet = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, write_figures=False))
-    res2 = sensors_stage(StageInputs(config=quiet, upstream={}, seed=3, output_dir=tmp_path / "quiet"))
+    res2 = sensors_from_context(StageInputs(config=quiet, upstream={}, seed=3, output_dir=tmp_path / "quiet"),
+                                _beam(quiet))
     assert res2.figures == {} and set(res2.tables) == set(res.tables)
     assert res2.tables["sensors/features.parquet"].equals(res.tables["sensors/features.parquet"])
 
@@ -245,8 +261,9 @@ def test_noise_seed_fixes_the_noise_across_stage_seeds(tmp_path):
         class WithSensors(Config):
             sensors: SensorsConfig = dataclasses.field(
                 default_factory=lambda: dataclasses.replace(_small_section(), noise_seed=noise_seed))
-        sensors_stage(StageInputs(config=WithSensors(), upstream={}, seed=stage_seed,
-                                  output_dir=tmp_path / sub))
+        cfg = WithSensors()
+        sensors_from_context(StageInputs(config=cfg, upstream={}, seed=stage_seed, output_dir=tmp_path / sub),
+                             _beam(cfg))
         parts = sorted((tmp_path / sub / "sensors" / "signals").rglob("part-0.parquet"))
         return [p.read_bytes() for p in parts]
     a, b = run(3, 11, "a"), run(4, 11, "b")

@@ -1,4 +1,10 @@
-"""Beam-track stand-in for the FE response (used only when the FE stage is absent).
+"""Test fixture: the beam-track stand-in for the FE response (fast sensor-stage tests).
+
+The sensors stage of the product always runs on the FE stage's model
+(:mod:`pipeline.fe.provider`). Tests of the sensor chain, the dataset writers, the
+placement and the training feed that need realistic responses in seconds use this
+fixture instead: the sensors stage's own code path with another response context
+(:func:`beam_context`, handed to :func:`pipeline.sensors.stage.sensors_from_context`).
 
 :class:`BeamTrackResponse` is a :class:`~pipeline.sensors.provider.ResponseProvider`: the two-layer
 discretely supported Timoshenko track of :mod:`pipeline.track.dynamics` (the MBS
@@ -31,20 +37,25 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from scipy.linalg import cho_solve_banded, cholesky_banded
+
+from pipeline.faults.vehicle import WheelFlatModel, wheel_flat_force
+from pipeline.sensors.candidates import section_half_width_m
 from pipeline.sensors.provider import WheelRailInput, check_request, synthetic_passage
-from pipeline.track.dynamics import (TrackModel, assemble_track, extend_sleepers,
+from pipeline.sensors.stage import ResponseContext
+from pipeline.track.dynamics import (TrackModel, assemble_track, beam_shape_functions, extend_sleepers,
                                      load_vector_indices_weights, timoshenko_element_matrices)
-from pipeline.track.section import RailSection
+from pipeline.track.model import plain_line_supports, rail_beam
+from pipeline.track.section import RailSection, rail_section
 
 __all__ = ["section_shear_table", "beam_track_model", "BeamTrackResponse", "beam_setup",
-           "scenario_provider"]
+           "scenario_provider", "apply_structural_fault", "apply_wheel_flat_force", "beam_context"]
 
 
 # -- section helpers ---------------------------------------------------------------------
 def section_shear_table(section: RailSection, n: int = 600) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Heights z, widths t(z) and first moments Q(z) of the area above z about the
     neutral axis (m, m, m^3), for Jourawski's shear stress ``tau = V Q / (I t)``."""
-    from pipeline.sensors.candidates import section_half_width_m
 
     H, zc = section.height_m, section.centroid_m[1]
     z = np.linspace(1e-6, H - 1e-6, n)
@@ -66,7 +77,6 @@ def beam_track_model(config, centre_x_m: float, half_length_m: float, *, sleeper
     Supports: plain-line rail seats of ``config.track`` for all sleepers (bearer
     mass and ballast shares of the turnout are not applied here).
     """
-    from pipeline.track.model import plain_line_supports, rail_beam
 
     spacing = config.turnout.sleepers.plain_spacing_m
     reach = half_length_m + margin_m
@@ -414,7 +424,6 @@ class _BandedSPD:
     """
 
     def __init__(self, A):
-        from scipy.linalg import cholesky_banded
 
         A = sp.coo_matrix(A)
         off = A.col - A.row
@@ -425,49 +434,163 @@ class _BandedSPD:
         self._cb = cholesky_banded(ab, lower=False, check_finite=False)
 
     def solve(self, b):
-        from scipy.linalg import cho_solve_banded
 
         return cho_solve_banded((self._cb, False), b, check_finite=False)
 
 
 def _shape(xi, L, phi):
-    from pipeline.track.dynamics import beam_shape_functions
 
     return beam_shape_functions(xi, L, phi)
 
 
 
-def beam_setup(config, section, centre_x_m: float, sleeper_x_m=None, wheels: WheelRailInput | None = None):
+def beam_setup(config, section, centre_x_m: float, sleeper_x_m=None, wheels: WheelRailInput | None = None, *,
+               n_axles: int = 2, time_step_s: float = 2e-4, elements_per_bay: int = 8):
     """The beam-track stand-in for the FE response: (track, supports, healthy provider, wheels).
 
-    Without ``wheels``: the synthetic passage of ``section.n_axles`` axles of the
+    Without ``wheels``: the synthetic passage of ``n_axles`` axles of the
     Manchester vehicle's leading bogie(s) (2.56 m wheelbase, 19 m bogie centres) at the
     scenario speed, both rails, from 4 m before to 4 m after the candidate region.
     """
-    from pipeline.track.model import plain_line_supports
-    from pipeline.track.section import rail_section
 
     half = section.candidate_half_length_m
     track = beam_track_model(config, centre_x_m, half, sleeper_x_m=sleeper_x_m,
-                             elements_per_bay=section.beam_elements_per_bay, margin_m=4.5)
+                             elements_per_bay=elements_per_bay, margin_m=4.5)
     if wheels is None:
         base = np.array([0.0, 2.56, 19.0, 21.56, 38.0, 40.56, 57.0, 59.56])
-        axles = base[: section.n_axles] if section.n_axles <= base.size else np.arange(section.n_axles) * 2.56
+        axles = base[: n_axles] if n_axles <= base.size else np.arange(n_axles) * 2.56
         wheels = synthetic_passage(centre_x_m - half - 4.0, centre_x_m + half + 4.0, config.scenario.speed_mps,
-                                   section.beam_time_step_s, axle_positions_m=axles)
+                                   time_step_s, axle_positions_m=axles)
     provider = BeamTrackResponse(track, rail_section(config.track.rail), wheels, method="newmark",
                                  record_x_range_m=(centre_x_m - half - 0.5, centre_x_m + half + 0.5))
     return track, plain_line_supports(config.track, 2), provider, wheels
 
 
+def beam_context(config, section, *, n_axles: int = 2, time_step_s: float = 2e-4, elements_per_bay: int = 8,
+                 layout_x_m=None) -> ResponseContext:
+    """The sensors stage's response context on the beam track around ``fe.centre_x_m``
+    (0 when unset): ``n_axles`` axles of the synthetic passage at the scenario speed,
+    Newmark steps of ``time_step_s``, ``elements_per_bay`` rail elements per bay."""
+    centre = config.fe.centre_x_m if config.fe.centre_x_m is not None else 0.0
+    track, supports, provider, _ = beam_setup(config, section, centre, layout_x_m, n_axles=n_axles,
+                                              time_step_s=time_step_s, elements_per_bay=elements_per_bay)
+    make = scenario_provider(provider, supports, config.scenario.speed_mps)
+    return ResponseContext(provider, make, centre, track.sleeper_x_m, None, None, None, "beam_track")
+
+
 def scenario_provider(provider: BeamTrackResponse, supports, speed_mps: float):
     """Callable Scenario -> provider with its structural fault or wheel flat applied."""
-    from pipeline.sensors.scenarios import apply_structural_fault, apply_wheel_flat
-
     def make(scenario):
         if scenario.category == "structural":
             return apply_structural_fault(provider, scenario, supports)
         if scenario.category == "vehicle":
-            return provider.modified(wheels=apply_wheel_flat(provider.wheels, scenario, speed_mps))
+            return provider.modified(wheels=apply_wheel_flat_force(provider.wheels, scenario, speed_mps))
         return provider
     return make
+
+
+def apply_wheel_flat_force(wheels, scenario, speed_mps: float, model: WheelFlatModel = WheelFlatModel()):
+    """Wheel input with the flat impact added to the scenario's wheel (contact index).
+
+    The flat starts where the wheel is at x = location_m if finite, else at the
+    wheel's position at t = 0 plus a quarter revolution.
+    """
+    if scenario.fault_kind != "wheel_flat":
+        return wheels
+    c = int(scenario.params.wheel)
+    if not 0 <= c < np.shape(wheels.Q_N)[0]:
+        raise ValueError(f"wheel must be a contact index in [0, {np.shape(wheels.Q_N)[0]}), got {c}")
+    q0 = float(np.median(wheels.Q_N[c]))
+    start = 0.5 * np.pi * model.wheel_radius_m
+    dq = wheel_flat_force(wheels.time_s, speed_mps, scenario.params.flat_length_m, q0, model, start_m=start)
+    return wheels.with_load(c, dq)
+
+
+def _spring_delta(n: int, dofs: np.ndarray, coefs: np.ndarray, k: float) -> sp.csr_matrix:
+    d = np.asarray(dofs)
+    c = np.asarray(coefs, dtype=float)
+    block = k * np.outer(c, c)
+    return sp.coo_matrix((block.ravel(), (np.repeat(d, d.size), np.tile(d, d.size))), shape=(n, n)).tocsr()
+
+
+def apply_structural_fault(provider, scenario, supports):
+    """A :class:`~pipeline.sensors.stage.BeamTrackResponse` with the scenario's structural fault.
+
+    ``supports`` is the :class:`pipeline.track.dynamics.SupportParams` the track was
+    built with (stiffness and loss factors of pads and ballast). Other scenarios
+    return the provider unchanged.
+    """
+    if scenario.category != "structural":
+        return provider
+    tr = provider.track
+    n = tr.n_dof
+    s = scenario.severity
+    r = int(scenario.params.rail)
+    if not 0 <= r < tr.rail_dofs.shape[0]:
+        raise ValueError(f"rail must be in [0, {tr.rail_dofs.shape[0]}), got {r}")
+    x0 = scenario.params.location_m
+    par = supports.arrays(tr.sleeper_x_m.size)
+    j = int(np.argmin(np.abs(tr.sleeper_x_m - x0)))
+    node = tr.sleeper_node[j]
+    w, v, phi = tr.rail_dofs[r, node, 0], tr.rail_dofs[r, node, 2], tr.rail_dofs[r, node, 4]
+    sz, sy = tr.sleeper_dofs[j, 0], tr.sleeper_dofs[j, 1]
+    two = tr.sleeper_dofs.shape[1] == 3
+    yr = tr.rail_y_m[r]
+    om = provider.omega_ref
+    dK = sp.csr_matrix((n, n))
+    dC = sp.csr_matrix((n, n))
+
+    def spring(dofs, coefs, k, eta, group):
+        nonlocal dK, dC
+        dK = dK + _spring_delta(n, dofs, coefs, k)
+        dC = dC + _spring_delta(n, dofs, coefs, k * eta / om[group])
+
+    pad_z = (([w, sz, tr.sleeper_dofs[j, 2]], [1, -1, -yr]) if two else ([w, sz], [1, -1]))
+    kind = scenario.fault_kind
+    if kind in ("pad_deterioration", "loose_fastening"):
+        share = 1.0 if kind == "pad_deterioration" else 0.5
+        spring(*pad_z, -s * share * par["pad_vertical_N_per_m"][j], par["pad_vertical_loss_factor"][j], "pad")
+        if kind == "loose_fastening":
+            spring([v, sy], [1, -1], -s * par["pad_lateral_N_per_m"][j], par["pad_lateral_loss_factor"][j], "pad")
+            roll = ([phi, tr.sleeper_dofs[j, 2]], [1, -1]) if two else ([phi], [1])
+            spring(*roll, -s * par["pad_roll_N_m_per_rad"][j], par["pad_roll_loss_factor"][j], "pad")
+        return provider.modified(delta_K=dK, delta_C=dC)
+    if kind == "voided_sleeper":
+        for y_r in tr.rail_y_m:
+            bal = ([sz, tr.sleeper_dofs[j, 2]], [1, y_r]) if two else ([sz], [1])
+            spring(*bal, -s * par["ballast_vertical_N_per_m"][j], par["ballast_vertical_loss_factor"][j], "ballast")
+            spring([sy], [1], -s * par["ballast_lateral_N_per_m"][j], par["ballast_lateral_loss_factor"][j], "ballast")
+        return provider.modified(delta_K=dK, delta_C=dC)
+    if kind == "switch_rail_crack":
+        half = scenario.params.size_m / 2
+        xl, xr = tr.node_x_m[:-1], tr.node_x_m[1:]
+        els = np.flatnonzero((xl < x0 + half) & (xr > x0 - half))   # elements overlapping the zone
+        scale = np.ones((tr.rail_dofs.shape[0], xl.size))
+        scale[r, els] = 1.0 - s
+        return provider.modified(delta_K=_rail_element_delta(provider, r, els, -s), rail_stiffness_scale=scale)
+    raise ValueError(f"the beam-track fixture has no model of the structural fault kind {kind!r}")
+
+
+def _rail_element_delta(provider, rail: int, elements: np.ndarray, factor: float) -> sp.csr_matrix:
+    """factor x (the stiffness of the given rail elements: both bending planes, torsion)."""
+
+    tr = provider.track
+    n = tr.n_dof
+    xn = tr.node_x_m
+    L = xn[elements + 1] - xn[elements]
+    d = tr.rail_dofs[rail]
+    rows, cols, vals = [], [], []
+    for direction, (i0, i1) in (("vertical", (0, 1)), ("lateral", (2, 3))):
+        EI, kGA = tr.rail.bending(direction)
+        Ke, _, _ = timoshenko_element_matrices(L, EI, kGA, 1.0, 1.0)
+        dofs = np.stack([d[elements, i0], d[elements, i1], d[elements + 1, i0], d[elements + 1, i1]], axis=1)
+        rows.append(np.repeat(dofs, 4, axis=1).ravel())
+        cols.append(np.tile(dofs, (1, 4)).ravel())
+        vals.append((factor * Ke).ravel())
+    GJ = tr.rail.shear_modulus_Pa * tr.rail.torsion_constant_m4
+    Kt = (GJ / L)[:, None, None] * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    dofs = np.stack([d[elements, 4], d[elements + 1, 4]], axis=1)
+    rows.append(np.repeat(dofs, 2, axis=1).ravel())
+    cols.append(np.tile(dofs, (1, 2)).ravel())
+    vals.append((factor * Kt).ravel())
+    return sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n)).tocsr()

@@ -1,4 +1,4 @@
-"""FE-backed response provider: candidate responses from the calibrated FE track model.
+"""The FE response provider: responses at points of the calibrated FE track under passing wheels.
 
 :class:`FEResponseProvider` is a :class:`~pipeline.sensors.provider.ResponseProvider`
 built on the FE stage's :class:`~pipeline.fe.track_model.TrackFEModel`:
@@ -6,7 +6,7 @@ built on the FE stage's :class:`~pipeline.fe.track_model.TrackFEModel`:
 * measurement points (:func:`pipeline.sensors.candidates.measurement_terms`) are located
   in the rail or sleeper elements they belong to (:func:`pipeline.fe.response.response_points`
   on the part's elements only, so a point on the rail-pad interface is read in the rail);
-  the part is a rail body (:func:`pipeline.fe.passage.rail_part`: rail 0, 1 or, in the
+  the part is a rail body (:func:`pipeline.fe.structure.rail_part`: rail 0, 1 or, in the
   switch panel, the planed switch rail "switch") or "sleeper", either given per point
   (``parts=``) or found from the geometry: below the rail foot a sleeper, else the
   nearer rail centre line, and on the switch side the switch rail where the point is
@@ -27,28 +27,34 @@ built on the FE stage's :class:`~pipeline.fe.track_model.TrackFEModel`:
   once (:func:`pipeline.fe.passage.superposed_modal_passages`), and
   :meth:`FEResponseProvider.combined_response` sums points (a gauge's averaging points,
   a bridge arm) on the observation rows before the passage;
-* a structural fault is a :class:`~pipeline.fe.faults.StiffnessChange` and the faulted
-  passages reuse the healthy factorisations (:func:`pipeline.fe.faults.reanalysis`:
-  Woodbury on the healthy Newmark / static factors), never a refactorisation;
-* a wheel flat enters the wheel's own passage as a geometric input (rail-surface
-  geometry at the moving contact ``r(x) = -d(s)``, s the rolled distance, d the flat's
-  radius reduction, :func:`pipeline.sensors.scenarios.flat_profile_m`): the FE wheel's
-  Hertz contact then gives the impact force, with contact loss (Nielsen & Igeland 1995
-  model the flat the same way).
+* a structural change (:class:`~pipeline.fe.reanalysis.StiffnessChange`, built by
+  :mod:`pipeline.faults.structural`) gives a provider whose passages reuse the healthy
+  factorisations (:func:`pipeline.fe.reanalysis.reanalysis`: Woodbury on the healthy
+  Newmark / static factors, Ritz enrichment of the modes), never a refactorisation
+  (:meth:`FEResponseProvider.modified`);
+* a wheel's ``irregularity`` (rail-surface geometry at its moving contact, e.g. a wheel
+  flat from :mod:`pipeline.faults.vehicle`) enters its own passage as a geometric
+  input: the FE wheel's Hertz contact then gives the impact force, with contact loss.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
 import scipy.sparse as sp
 
+from pipeline.fe.mesh import HexMesh
+from pipeline.fe.passage import PassageJob, simulate_fe_passage, superposed_modal_passages
+from pipeline.fe.reanalysis import reanalysis
+from pipeline.fe.response import ROWS_PER_POINT, response_points
+from pipeline.fe.stage import mbs_wheel_input, move_direction
+from pipeline.fe.structure import SWITCH_RAIL, LinearStructure, part_key, rail_part, structure_of
 from pipeline.sensors.provider import WheelRailInput, check_request
 
 __all__ = ["FEWheel", "FEResponseProvider", "healthy_structure", "snap_into_section", "fe_wheels_from_mbs",
-           "fe_wheels_from_input", "fe_fault_change", "crack_rail", "fe_scenario_provider", "fe_setup"]
+           "fe_wheels_from_input", "fe_setup", "part_mesh", "crop_input", "SWITCH_TIE_M"]
 
 _STRAIN_COEF = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (2, 0))  # Voigt xx yy zz xy yz zx
 #: A point goes to the switch rail (by geometry) only if it is this much nearer its
@@ -67,7 +73,7 @@ class FEWheel:
     rail : 0, 1 or "switch"
         FE rail body under the wheel (0 at +y; "switch": the planed switch rail, then
         the wheel is simulated only while on its meshed range).
-    wheel_input : pipeline.fe.passage.WheelInput
+    wheel_input : pipeline.fe.wheel_input.WheelInput
         Its excitation on the provider's global time grid (FE model x).
     irregularity : callable x_m -> m, optional
         Rail-surface geometry seen by this wheel (up positive), e.g. a wheel flat.
@@ -84,9 +90,9 @@ class FEWheel:
 
 
 # --------------------------------------------------------------------------- geometry
-def _part_mesh(model, element_ids):
-    """The model's mesh restricted to some elements (same nodes, so same DOF numbers)."""
-    from pipeline.fe.mesh import HexMesh
+def part_mesh(model, element_ids):
+    """The model's mesh restricted to some elements (same nodes, so same DOF numbers): the
+    mesh a response point is located in when it belongs to one part."""
 
     m = model.mesh
     e = np.asarray(element_ids, dtype=np.int64)
@@ -105,12 +111,11 @@ def _section_quads(model, rail: int) -> np.ndarray:
 
 def _switch_section_quads(model, x_m: float) -> np.ndarray:
     """(n_q, 4, 2) (y, z) corners of the switch rail's section quads at x, local y (from
-    its web centre line at x, :meth:`pipeline.fe.passage.RailPart.y_at`).
+    its web centre line at x, :meth:`pipeline.fe.structure.RailPart.y_at`).
 
     The section changes along the switch rail (planed head); between two stations the
     hexahedra's x-edges are straight, so the section at x is the linear interpolation of
     the two stations' node positions (exact)."""
-    from pipeline.fe.passage import rail_part
 
     part = rail_part(model, "switch")
     sn, xs = part.station_nodes, part.station_x_m
@@ -129,7 +134,6 @@ def _switch_section_quads(model, x_m: float) -> np.ndarray:
 
 def _snap_switch(model, q: np.ndarray):
     """Points (n, 3) snapped into the switch rail's section at their x; (points, moved_m)."""
-    from pipeline.fe.passage import rail_part
 
     part = rail_part(model, "switch")
     out, moved = q.copy(), np.zeros(len(q))
@@ -257,7 +261,6 @@ class FEResponseProvider:
     def modified(self, *, change=None, wheels: Sequence[FEWheel] | None = None) -> "FEResponseProvider":
         """A provider with a structural change (re-analysis from this provider's structure)
         and/or other wheels; the healthy factorisations are shared."""
-        from pipeline.fe.faults import reanalysis
 
         st = self.structure if change is None else reanalysis(self.structure, change)
         p = FEResponseProvider(self.model, self.wheels if wheels is None else wheels, self.time_s,
@@ -270,7 +273,6 @@ class FEResponseProvider:
     # -- observation operator --------------------------------------------------------
     def _assign(self, p: np.ndarray, parts=None) -> np.ndarray:
         """Part key per point: 0, 1, "switch" or "sleeper" (see the module docstring)."""
-        from pipeline.fe.passage import SWITCH_RAIL, _part_key, rail_part
 
         m = self.model
         n = len(p)
@@ -296,13 +298,11 @@ class FEResponseProvider:
             for i, g in enumerate(given):
                 if g is None:
                     continue
-                key[i] = "sleeper" if g == "sleeper" else _part_key(g)
+                key[i] = "sleeper" if g == "sleeper" else part_key(g)
         return key
 
     def _locate(self, p: np.ndarray, parts=None):
         """ResponsePoints-like operator rows (9 per point) with rail / sleeper assignment."""
-        from pipeline.fe.passage import SWITCH_RAIL, rail_part
-        from pipeline.fe.response import ROWS_PER_POINT, response_points
 
         m = self.model
         n = len(p)
@@ -347,7 +347,7 @@ class FEResponseProvider:
                     # a point on a sleeper belongs to the nearest sleeper block (clipped into it)
                     Xs = m.mesh.nodes_m[np.unique(m.mesh.elements[m.element_sets[f"sleeper{j}"]])]
                     q[js == j] = np.clip(q[js == j], Xs.min(axis=0), Xs.max(axis=0))
-            rp = response_points(_part_mesh(m, el), m.materials, q)
+            rp = response_points(part_mesh(m, el), m.materials, q)
             rows.append(rp.operator)
             parts_idx.append(idx)
         S = sp.vstack(rows).tocsr()
@@ -374,7 +374,6 @@ class FEResponseProvider:
 
     def _operator(self, points, quantity: str, directions, parts=None) -> sp.csr_matrix:
         """One row per point: the quantity along the direction (``parts`` as in :meth:`response`)."""
-        from pipeline.fe.response import ROWS_PER_POINT
 
         p, d = check_request(points, quantity, directions)
         S, below = self._locate(p, parts)
@@ -411,7 +410,6 @@ class FEResponseProvider:
 
     # -- passages ------------------------------------------------------------------------
     def _window(self, w: FEWheel) -> np.ndarray:
-        from pipeline.fe.passage import rail_part
 
         top = self.model.mesh.node_sets[rail_part(self.model, w.rail).running_top]
         xs = self.model.mesh.nodes_m[top, 0]
@@ -430,7 +428,6 @@ class FEResponseProvider:
         with its rows, summed (:meth:`_run_each`)."""
         if self.method != "modal":
             return self._run_each(S)
-        from pipeline.fe.passage import PassageJob, superposed_modal_passages
 
         jobs, labels = [], []
         for w in self.wheels:
@@ -438,7 +435,7 @@ class FEResponseProvider:
             if on.size < 2:
                 continue
             i0, i1 = int(on[0]), int(on[-1]) + 1
-            jobs.append(PassageJob(i0, _crop(w.wheel_input, i0, i1), w.rail, w.irregularity))
+            jobs.append(PassageJob(i0, crop_input(w.wheel_input, i0, i1), w.rail, w.irregularity))
             labels.append(w.label)
         passages, out = superposed_modal_passages(self.model, jobs, self.time_s.size, dt_s=self.dt_s, observe=S,
                                                   structure=self.structure, lateral=self.lateral,
@@ -448,7 +445,6 @@ class FEResponseProvider:
 
     def _run_each(self, S: dict) -> dict:
         """:meth:`_run` wheel by wheel: each passage records the rows, the rows are summed."""
-        from pipeline.fe.passage import simulate_fe_passage
 
         n_t = self.time_s.size
         out = {k: np.zeros((A.shape[0], n_t)) for k, A in S.items()}
@@ -458,7 +454,7 @@ class FEResponseProvider:
             if on.size < 2:
                 continue
             i0, i1 = int(on[0]), int(on[-1]) + 1
-            inp = _crop(w.wheel_input, i0, i1)
+            inp = crop_input(w.wheel_input, i0, i1)
             res = simulate_fe_passage(self.model, inp, method=self.method, dt_s=self.dt_s, rail=w.rail,
                                       observe=S, structure=self.structure, irregularity=w.irregularity,
                                       lateral=self.lateral, use_lateral_position=True, n_modes=self.n_modes)
@@ -528,8 +524,7 @@ class FEResponseProvider:
 def healthy_structure(model, method: str = "newmark", n_modes: int | None = None):
     """The model's healthy LinearStructure: for Newmark with the model's cached static
     factorisation and no modal basis (none is needed; structure_of would compute one);
-    for the modal method :func:`pipeline.fe.passage.structure_of` (cached basis)."""
-    from pipeline.fe.passage import LinearStructure, structure_of
+    for the modal method :func:`pipeline.fe.structure.structure_of` (cached basis)."""
 
     if method == "modal":
         return structure_of(model, "calibrated", n_modes=n_modes)
@@ -556,7 +551,8 @@ def _weights(weights, n_points: int) -> sp.csr_matrix:
     return W
 
 
-def _crop(inp, i0: int, i1: int):
+def crop_input(inp, i0: int, i1: int):
+    """The wheel input's samples i0:i1 (a wheel's window on the provider's time grid)."""
     cols = {k: np.asarray(getattr(inp, k))[i0:i1] for k in
             ("time_s", "x_m", "y_m", "suspension_force_N", "wheel_dz_m", "wheel_vz_mps",
              "contact_force_N", "lateral_force_N")}
@@ -593,12 +589,10 @@ def fe_wheels_from_mbs(model, mbs, layout, dt_s: float, n_wheelsets: int = 2, ma
         ``loads`` holds the MBS Q and Y of the same wheels (x in the FE frame, Q
         downwards positive on the rail, Y on the rail, +y) for the MCAP /wheel_rail topics.
     """
-    from pipeline.fe.passage import rail_part
-    from pipeline.fe.stage import _direction, mbs_wheel_input
 
     if not n_wheelsets >= 1:
         raise ValueError(f"n_wheelsets must be >= 1, got {n_wheelsets!r}")
-    direction = _direction(mbs.move)
+    direction = move_direction(mbs.move)
     lo, hi = _region(model, margin_m)
     inputs, arrivals = {}, []
     for k in sorted(int(v) for v in np.unique(mbs.wheelsets.wheelset)):
@@ -651,88 +645,6 @@ def fe_wheels_from_input(model, wheel_input, rail: int, dt_s: float, label: str 
     loads = WheelRailInput(t, np.asarray(inp.x_m)[None], np.array([rail]), np.asarray(inp.contact_force_N)[None],
                            np.asarray(inp.lateral_force_N)[None], np.zeros((1, t.size)), (lab,))
     return t, [FEWheel(lab, rail, inp)], loads
-
-
-# --------------------------------------------------------------------------- faults
-def crack_rail(model, rail, x_m: float):
-    """The FE rail body a switch-rail crack on ``rail`` at ``x_m`` goes in: the planed
-    switch rail where the model has one on that side and its running surface covers
-    x_m (the crack is in the switch rail's head), else ``rail`` itself."""
-    from pipeline.fe.passage import rail_part
-
-    sw = getattr(model, "switch_rail", None)
-    if rail == "switch" or sw is None or int(sw["rail"]) != rail:
-        return rail
-    part = rail_part(model, "switch")
-    return "switch" if part.running_x_min_m <= x_m <= part.station_x_m[-1] else rail
-
-
-def fe_fault_change(model, scenario):
-    """The :class:`~pipeline.fe.faults.StiffnessChange` of a structural scenario.
-
-    switch_rail_crack -> :func:`~pipeline.fe.faults.crack_fault` (location, depth, size,
-    severity, rail: 0, 1 or "switch" for the planed switch rail; on the switch rail's
-    side within its running range the switch rail, :func:`crack_rail`); pad_deterioration / loose_fastening -> the railpad at the sleeper
-    nearest ``location_m``; voided_sleeper -> that sleeper's ballast.
-    """
-    from pipeline.fe import faults as fl
-
-    p = scenario.params
-    x0, s = float(p["location_m"]), float(scenario.severity)
-    r = p["rail"] if isinstance(p["rail"], str) else int(p["rail"])
-    if r not in (0, 1, "switch"):
-        raise ValueError(f"rail must be 0, 1 or 'switch' on the FE model, got {r!r}")
-    xs = np.asarray(model.sleeper_x_m)
-    j = int(np.argmin(np.abs(xs - x0)))
-    kind = scenario.fault_kind
-    if kind == "switch_rail_crack":
-        return fl.crack_fault(model, x0, depth_m=float(p["depth_m"]), length_m=float(p["size_m"]),
-                              severity=s, rail=crack_rail(model, r, x0))
-    if kind == "pad_deterioration":
-        return fl.pad_fault(model, j, s, rail=r)
-    if kind == "loose_fastening":
-        return fl.loose_fastening_fault(model, j, s, rail=r)
-    if kind == "voided_sleeper":
-        return fl.voided_sleeper_fault(model, j, s)
-    raise ValueError(f"not a structural fault kind: {kind!r}")
-
-
-def _flat_irregularity(x_start_m: float, direction: float, flat_length_m: float, radius_m: float,
-                       start_m: float):
-    from pipeline.sensors.scenarios import flat_profile_m
-
-    def r(x):
-        rolled = direction * (np.asarray(x, dtype=float) - x_start_m)
-        return -flat_profile_m(rolled, flat_length_m, radius_m, start_m=start_m)
-    return r
-
-
-def fe_scenario_provider(provider: FEResponseProvider, speed_mps: float | None = None):
-    """Callable Scenario -> FEResponseProvider with its structural fault or wheel flat.
-
-    Structural faults: one re-analysis per scenario from the healthy provider's
-    structure. Wheel flat: the flat's geometry on wheel ``params["wheel"]`` (index into
-    ``provider.wheels``), starting a quarter revolution after the wheel's first position
-    in the record (as :func:`pipeline.sensors.scenarios.apply_wheel_flat`).
-    """
-    def make(scenario):
-        if scenario.category == "structural":
-            return provider.modified(change=fe_fault_change(provider.model, scenario))
-        if scenario.category == "vehicle":
-            c = int(scenario.params.get("wheel", 0))
-            if not 0 <= c < len(provider.wheels):
-                raise ValueError(f"wheel must be an index into the FE wheels [0, {len(provider.wheels)}), got {c}")
-            w = provider.wheels[c]
-            x = np.asarray(w.wheel_input.x_m)
-            R = w.wheel_input.wheel.rolling_radius_m
-            sgn = 1.0 if x[-1] >= x[0] else -1.0
-            fn = _flat_irregularity(float(x[0]), sgn, float(scenario.params["flat_length_m"]), R, 0.5 * np.pi * R)
-            # the same physical wheel on the switch rail (fe_wheels_from_mbs) gets the flat too
-            wheels = [replace(v, irregularity=fn) if (i == c or v.label == w.label + "_switch") else v
-                      for i, v in enumerate(provider.wheels)]
-            return provider.modified(wheels=wheels)
-        return provider
-    return make
 
 
 def fe_setup(config, fe_result, mbs_result=None, layout=None, *, n_wheelsets: int = 2,

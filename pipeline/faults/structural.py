@@ -1,0 +1,315 @@
+"""Structural faults: each kind a local change of the FE track's stiffness and damping.
+
+A structural fault kind of :mod:`pipeline.faults.kinds` has its change builder here,
+registered with :func:`structural_change_of`; :func:`structural_change` turns a
+scenario into the :class:`~pipeline.fe.reanalysis.StiffnessChange` the FE response
+provider re-analyses (:meth:`pipeline.fe.provider.FEResponseProvider.modified`). Each
+change is stored as dense blocks dK, dC on the few DOFs it touches:
+
+- switch-rail crack: E of the rail elements in a region (position, depth below the
+  running surface, length along the rail, optional width) scaled by 1 - severity; on
+  rail 0, 1 or, in the switch panel, the planed switch rail itself (:func:`crack_rail`);
+- railpad deterioration: E of the railpad elements at a rail seat scaled by 1 - severity
+  (on the switch rail: the pad under its slide chair at that sleeper);
+- hanging / voided sleeper: the ballast springs and dashpots of a sleeper scaled by
+  1 - severity (1 removes them);
+- loose fastening: the rail-pad coupling reduced, i.e. the transverse shear moduli
+  (xz, yz) of the railpad layer touching the rail foot scaled by 1 - severity (the
+  clamping that holds the rail on the pad is lost; the rail still bears on the pad).
+
+Element changes are (f - 1) K_e (K_e is linear in E at fixed nu, also after condensing
+the incompatible modes) or K_e(D') - K_e(D); stiffness-proportional damping changes by
+beta_material dK. Spring changes are read from the assembled matrices: a grounded
+spring is what the diagonal holds beyond the element contributions.
+
+Pad, fastening and sleeper faults snap to the sleeper nearest the scenario's location, so
+their DOF sets recur across severities (``recurring_dofs``: the re-analysis caches the
+healthy solves on them); a crack's region is continuous and never recurs.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from pipeline.faults.kinds import fault_kind
+from pipeline.fe import hex8
+from pipeline.fe.assembly import element_dofs, material_arrays
+from pipeline.fe.reanalysis import StiffnessChange
+from pipeline.fe.structure import named_nodes, rail_part, rail_seat_nodes
+
+__all__ = ["crack_fault", "pad_fault", "loose_fastening_fault", "voided_sleeper_fault", "crack_rail",
+           "structural_change", "structural_change_of", "STRUCTURAL_CHANGES", "nearest_sleeper"]
+
+#: kind name -> builder (model, params) -> StiffnessChange
+STRUCTURAL_CHANGES: dict[str, Callable] = {}
+
+
+def structural_change_of(name: str):
+    """Decorator: the change builder ``(model, params) -> StiffnessChange`` of structural
+    fault kind ``name`` (a registered kind of category "structural")."""
+    def register(fn):
+        if fault_kind(name).category != "structural":
+            raise ValueError(f"{name!r} is not a structural fault kind")
+        STRUCTURAL_CHANGES[name] = fn
+        return fn
+    return register
+
+
+def structural_change(model, scenario) -> StiffnessChange:
+    """The :class:`StiffnessChange` of a structural scenario on the FE model ``model``."""
+    try:
+        build = STRUCTURAL_CHANGES[scenario.fault_kind]
+    except KeyError:
+        raise ValueError(f"no structural change registered for fault kind {scenario.fault_kind!r}") from None
+    return build(model, scenario.params)
+
+
+def nearest_sleeper(model, x_m: float) -> int:
+    """Index of the model's sleeper (bearer) nearest x (m)."""
+    return int(np.argmin(np.abs(np.asarray(model.sleeper_x_m) - x_m)))
+
+
+def _severity(severity):
+    s = float(severity)
+    if not 0.0 <= s <= 1.0:
+        raise ValueError(f"severity must be in [0, 1], got {severity!r}")
+    return s
+
+
+def _element_change(model, eids, D_new, kind, params, formulation="incompatible", recurring_dofs=True):
+    """dK = K_e(D_new) - K_e(D) assembled on the elements' DOFs; dC = beta dK."""
+    eids = np.unique(np.asarray(eids, dtype=np.int64))
+    if eids.size == 0:
+        raise ValueError(f"{kind}: no elements selected by {params}")
+    mesh = model.mesh
+    E, nu, _, beta = material_arrays(mesh, model.materials)
+    X = mesh.nodes_m[mesh.elements[eids]]
+    D_old = hex8.isotropic_elasticity(E[eids], nu[eids])
+    dKe = hex8.stiffness(X, D_new(D_old), formulation) - hex8.stiffness(X, D_old, formulation)
+    edofs = element_dofs(mesh.elements[eids])
+    dofs = np.unique(edofs)
+    loc = np.searchsorted(dofs, edofs)
+    m = len(dofs)
+    dK = np.zeros((m, m))
+    dC = np.zeros((m, m))
+    r = np.repeat(loc, 24, axis=1).reshape(len(eids), 24, 24)
+    c = np.tile(loc, (1, 24)).reshape(len(eids), 24, 24)
+    np.add.at(dK, (r, c), dKe)
+    np.add.at(dC, (r, c), dKe * beta[eids][:, None, None])
+    return StiffnessChange(kind, params, dofs, 0.5 * (dK + dK.T), 0.5 * (dC + dC.T), eids,
+                           recurring_dofs=recurring_dofs)
+
+
+def _rail_elements(model, rail):
+    """Elements of one rail body: its element set ("rail0", "rail1", "switch_rail") when
+    the model names it; else (a model without element sets) the elements of the
+    material(s) touching its running-surface nodes.
+
+    The named set matters: both rails and the switch rail share one steel material, so
+    the material rule alone would also crack the other rails' heads at the same x."""
+    part = rail_part(model, rail)
+    named = (getattr(model, "element_sets", None) or {}).get(part.element_set)
+    if named is not None:
+        return np.asarray(named, dtype=np.int64)
+    top = named_nodes(model, part.running_top)
+    mesh = model.mesh
+    touch = np.isin(mesh.elements, top).any(axis=1)
+    mats = np.unique(mesh.material_ids[touch])
+    return np.flatnonzero(np.isin(mesh.material_ids, mats))
+
+
+def _seat_x(model, sleeper):
+    sx = np.asarray(model.sleeper_x_m, dtype=float)
+    if not 0 <= sleeper < len(sx):
+        raise ValueError(f"sleeper must be in 0..{len(sx) - 1}, got {sleeper!r}")
+    half = 0.5 * np.min(np.diff(sx)) if len(sx) > 1 else np.inf
+    return sx[sleeper], half
+
+
+def _pad_elements(model, sleeper, rail, top_layer_only=False):
+    """Railpad elements under rail ``rail`` at ``sleeper``: the elements touching the
+    rail seat from below, and (unless top_layer_only) all elements of their material in
+    that seat's footprint."""
+    x0, half = _seat_x(model, sleeper)
+    named = (getattr(model, "element_sets", None) or {}).get(f"railpad{rail}_s{sleeper}")
+    mesh = model.mesh
+    seats = rail_seat_nodes(model, rail)
+    if named is not None and not top_layer_only:
+        return np.asarray(named, dtype=np.int64)
+    X = mesh.nodes_m
+    seats = seats[np.abs(X[seats, 0] - x0) < half]
+    c = X[mesh.elements].mean(axis=1)
+    z_foot = X[seats, 2].min()
+    touch = np.flatnonzero(np.isin(mesh.elements, seats).any(axis=1) & (c[:, 2] < z_foot))
+    if top_layer_only or touch.size == 0:
+        return touch
+    mats = np.unique(mesh.material_ids[touch])
+    y0, y1 = X[seats, 1].min(), X[seats, 1].max()
+    foot = (np.abs(c[:, 0] - x0) < half) & (c[:, 1] > y0) & (c[:, 1] < y1)
+    return np.flatnonzero(np.isin(mesh.material_ids, mats) & foot & (c[:, 2] < z_foot))
+
+
+def crack_fault(model, x_m: float, depth_m: float, length_m: float, severity: float,
+                rail=0, width_m: float | None = None, y_m: float | None = None) -> StiffnessChange:
+    """Switch-rail crack as local stiffness loss: E of rail elements scaled by 1 - severity.
+
+    Elements of rail ``rail`` (0, 1 or "switch": the planed switch rail) whose centroid
+    lies within ``length_m / 2`` of ``x_m``, less than ``depth_m`` below the running
+    surface and (if given) within ``width_m / 2`` of the lateral position ``y_m`` get
+    E (1 - s). A crack that contains no element centroid (smaller than the elements) is
+    smeared into the elements it overlaps: E / (1 + f_x (1 / (1 - s f_z) - 1)), f_x and
+    f_z the element's length and depth fractions inside the cracked box (the cracked
+    layer in parallel with the sound one, the cracked length in series with the rest)
+    (default: the rail's running-surface line; on the switch rail both its height and
+    lateral position are taken at ``x_m``: the head is lowered and narrower near the toe).
+    """
+    s = _severity(severity)
+    for n, v in (("depth_m", depth_m), ("length_m", length_m)):
+        if not v > 0:
+            raise ValueError(f"{n} must be > 0, got {v!r}")
+    mesh = model.mesh
+    X = mesh.nodes_m
+    part = rail_part(model, rail)
+    top = named_nodes(model, part.running_top)
+    if part.is_switch:
+        top = top[np.argsort(X[top, 0], kind="stable")]
+        if not X[top[0], 0] - 1e-9 <= x_m <= X[top[-1], 0] + 1e-9:
+            raise ValueError(f"x_m = {x_m!r} m is outside the switch rail's meshed range "
+                             f"[{X[top[0], 0]:.4g}, {X[top[-1], 0]:.4g}] m")
+        z_top = float(np.interp(x_m, X[top, 0], X[top, 2]))
+        y_c = float(np.interp(x_m, X[top, 0], X[top, 1])) if y_m is None else y_m
+    else:
+        z_top, y_c = X[top, 2].max(), (np.median(X[top, 1]) if y_m is None else y_m)
+    el = np.sort(_rail_elements(model, rail))
+    Xe = X[mesh.elements[el]]
+    c = Xe.mean(axis=1)
+    lateral = np.ones(len(el), bool) if width_m is None else np.abs(c[:, 1] - y_c) < width_m / 2
+    sel = (np.abs(c[:, 0] - x_m) < length_m / 2) & (c[:, 2] > z_top - depth_m) & lateral
+    factor = np.full(int(sel.sum()), 1.0 - s)
+    if not sel.any():
+        # a crack smaller than the elements (default: 50 mm x 10 mm against 75 mm x
+        # 25 mm at the hotspot) contains no centroid: smear it into the elements it
+        # overlaps, the cracked depth fraction f_z in parallel with the sound one and
+        # the cracked length fraction f_x in series with the rest of the element
+        lo, hi = Xe.min(axis=1), Xe.max(axis=1)
+        fx = np.clip((np.minimum(hi[:, 0], x_m + length_m / 2) - np.maximum(lo[:, 0], x_m - length_m / 2))
+                     / (hi[:, 0] - lo[:, 0]), 0.0, 1.0)
+        fz = np.clip((hi[:, 2] - np.maximum(lo[:, 2], z_top - depth_m)) / (hi[:, 2] - lo[:, 2]), 0.0, 1.0)
+        sel = (fx > 0) & (fz > 0) & lateral
+        factor = 1.0 / (1.0 + fx[sel] * (1.0 / np.maximum(1.0 - s * fz[sel], 1e-12) - 1.0))
+    params = dict(x_m=x_m, depth_m=depth_m, length_m=length_m, severity=s, rail=rail, width_m=width_m)
+    return _element_change(model, el[sel], lambda D: factor[:, None, None] * D, "switch_rail_crack", params,
+                           recurring_dofs=False)
+
+
+def pad_fault(model, sleeper: int, severity: float, rail=0) -> StiffnessChange:
+    """Railpad deterioration: pad E at one rail seat scaled by 1 - severity."""
+    s = _severity(severity)
+    params = dict(sleeper=sleeper, severity=s, rail=rail)
+    if rail_part(model, rail).is_switch:
+        # the pad under the slide chair (track_model: "chair_pad_s{j}"); only seats whose
+        # pad length lies wholly under the meshed switch rail carry a chair
+        _seat_x(model, sleeper)
+        el = (getattr(model, "element_sets", None) or {}).get(f"chair_pad_s{sleeper}")
+        if el is None:
+            chairs = sorted(int(k[len("chair_pad_s"):]) for k in (model.element_sets or {})
+                            if k.startswith("chair_pad_s"))
+            raise ValueError(f"pad_deterioration: no slide chair under the switch rail at sleeper {sleeper} "
+                             f"(chair seats: {chairs})")
+        return _element_change(model, el, lambda D: (1 - s) * D, "pad_deterioration", params)
+    return _element_change(model, _pad_elements(model, sleeper, rail), lambda D: (1 - s) * D,
+                           "pad_deterioration", params)
+
+
+def loose_fastening_fault(model, sleeper: int, severity: float, rail=0) -> StiffnessChange:
+    """Loose fastening: transverse shear (xz, yz) of the pad layer under the rail foot
+    scaled by 1 - severity (rail-pad coupling reduced, normal bearing kept).
+
+    Not for ``rail="switch"``: a switch rail is not fastened to its slide chairs (it
+    slides on them), so there is no fastening to loosen (ValueError)."""
+    s = _severity(severity)
+    if rail_part(model, rail).is_switch:
+        raise ValueError("loose_fastening: the switch rail slides on its slide chairs, it has no fastening "
+                         "(rail must be 0 or 1)")
+
+    def soften(D):
+        D = D.copy()
+        D[:, 4, 4] *= 1 - s
+        D[:, 5, 5] *= 1 - s
+        return D
+    params = dict(sleeper=sleeper, severity=s, rail=rail)
+    return _element_change(model, _pad_elements(model, sleeper, rail, top_layer_only=True), soften,
+                           "loose_fastening", params)
+
+
+def voided_sleeper_fault(model, sleeper: int, severity: float) -> StiffnessChange:
+    """Hanging / voided sleeper: ballast springs and dashpots of one sleeper scaled by
+    1 - severity (1: the sleeper hangs from the rails).
+
+    The ballast springs are the diagonal of K (and C) at the ``sleeper_bottom`` nodes of
+    that sleeper beyond the element contributions.
+    """
+    s = _severity(severity)
+    mesh = model.mesh
+    X = mesh.nodes_m
+    x0, half = _seat_x(model, sleeper)
+    bot = named_nodes(model, "sleeper_bottom")
+    bot = bot[np.abs(X[bot, 0] - x0) < half]
+    dofs = (3 * bot[:, None] + np.arange(3)).reshape(-1)
+    touch = np.flatnonzero(np.isin(mesh.elements, bot).any(axis=1))
+    E, nu, _, beta = material_arrays(mesh, model.materials)
+    Xe = mesh.nodes_m[mesh.elements[touch]]
+    Ke = hex8.stiffness(Xe, hex8.isotropic_elasticity(E[touch], nu[touch]))
+    edofs = element_dofs(mesh.elements[touch])
+    diag_k = np.zeros(mesh.n_dof)
+    diag_c = np.zeros(mesh.n_dof)
+    kd = np.einsum("eii->ei", Ke)
+    np.add.at(diag_k, edofs, kd)
+    np.add.at(diag_c, edofs, kd * beta[touch][:, None])
+    k_spring = np.asarray(model.K.diagonal())[dofs] - diag_k[dofs]
+    c_spring = np.asarray(model.C.diagonal())[dofs] - diag_c[dofs]
+    scale = max(np.abs(diag_k[dofs]).max(), 1.0)
+    k_spring = np.where(np.abs(k_spring) > 1e-9 * scale, k_spring, 0.0)
+    c_spring = np.where(np.abs(c_spring) > 1e-9 * max(np.abs(c_spring).max(), 1e-300), c_spring, 0.0)
+    keep = (k_spring != 0) | (c_spring != 0)
+    if not keep.any():
+        raise ValueError(f"voided_sleeper: no ballast springs found under sleeper {sleeper}")
+    d = dofs[keep]
+    o = np.argsort(d)
+    params = dict(sleeper=sleeper, severity=s)
+    return StiffnessChange("voided_sleeper", params, d[o], np.diag(-s * k_spring[keep][o]),
+                           np.diag(-s * c_spring[keep][o]))
+
+
+def crack_rail(model, rail, x_m: float):
+    """The FE rail body a switch-rail crack on ``rail`` at ``x_m`` goes in: the planed
+    switch rail where the model has one on that side and its running surface covers
+    x_m (the crack is in the switch rail's head), else ``rail`` itself."""
+    sw = getattr(model, "switch_rail", None)
+    if rail == "switch" or sw is None or int(sw["rail"]) != rail:
+        return rail
+    part = rail_part(model, "switch")
+    return "switch" if part.running_x_min_m <= x_m <= part.station_x_m[-1] else rail
+
+
+@structural_change_of("switch_rail_crack")
+def _crack(model, p):
+    return crack_fault(model, p.location_m, depth_m=p.depth_m, length_m=p.size_m, severity=p.severity,
+                       rail=crack_rail(model, p.rail, p.location_m))
+
+
+@structural_change_of("pad_deterioration")
+def _pad(model, p):
+    return pad_fault(model, nearest_sleeper(model, p.location_m), p.severity, rail=p.rail)
+
+
+@structural_change_of("loose_fastening")
+def _loose(model, p):
+    return loose_fastening_fault(model, nearest_sleeper(model, p.location_m), p.severity, rail=p.rail)
+
+
+@structural_change_of("voided_sleeper")
+def _void(model, p):
+    return voided_sleeper_fault(model, nearest_sleeper(model, p.location_m), p.severity)

@@ -273,7 +273,7 @@ def switch_rail_candidates(model, centre_x_m: float, half_length_m: float, spaci
 
     Parameters as :func:`generate_candidates`; ``model`` a TrackFEModel.
     """
-    from pipeline.fe.passage import rail_part
+    from pipeline.fe.structure import rail_part
     from pipeline.fe.switch_rail import FOOT_BOTTOM_Z_M, FOOT_GAUGE_M, FOOT_THICKNESS_M
 
     if getattr(model, "switch_rail", None) is None:

@@ -1,12 +1,25 @@
 """MCAP scenario log writer (one ``logs/<scenario>.mcap`` per scenario).
 
-File contents (all JSON-encoded messages on channels with a JSON schema, so the
-Foxglove app decodes them without plug-ins):
+Two message encodings, both decoded by the Foxglove app without plug-ins:
+
+``encoding="protobuf"`` (default)
+    protobuf messages with their schemas embedded as FileDescriptorSets
+    (:mod:`pipeline.io.protobuf_codec`: ``snc.SensorBlock`` with the samples as a packed
+    float array, ``snc.PreviewSample``, ``snc.WheelRailForces_<names>``, and foxglove-sdk's
+    official ``foxglove.Log``); timestamps are ``google.protobuf.Timestamp``. Written by
+    :class:`pipeline.io.mcap_format.ChunkedWriter`, which assembles the records of many
+    messages at once (scripts/bench_io.py: above 10 M samples/s, under 4.5 bytes a sample).
+``encoding="json"``
+    JSON messages on channels with a JSON schema (for reading logs with jq), written by
+    the ``mcap`` package's writer exactly as before the protobuf encoding existed.
+
+The topics, field names and values are the same in both; a replay
+(:func:`pipeline.io.replay.replay`) of either gives the same records. Topics:
 
 ``/sensors/<sensor_id>``
     blocks ``{"timestamp": {"sec", "nsec"}, "sample_rate_hz", "unit", "values": [...]}``;
     ``timestamp`` and the message log time are the time of the block's first
-    sample; a missing sample (NaN, dropout) is JSON ``null``.
+    sample; a missing sample (NaN, dropout) is JSON ``null`` (a NaN float in protobuf).
 ``/preview/<sensor_id>``
     one decimated sample per message ``{"timestamp", "value"}`` (every k-th
     sample, k = round(fs / preview_rate_hz); a picture for Foxglove's Plot panel,
@@ -38,7 +51,9 @@ import numpy as np
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, IndexType, Writer
 
+from pipeline.io import protobuf_codec as pb
 from pipeline.io.atomic import atomic_path
+from pipeline.io.mcap_format import ChunkedWriter
 
 __all__ = [
     "ScenarioLog",
@@ -47,7 +62,13 @@ __all__ = [
     "SENSOR_BLOCK_SCHEMA",
     "PREVIEW_SCHEMA",
     "FOXGLOVE_LOG_SCHEMA",
+    "MCAP_ENCODINGS",
 ]
+
+#: Message encodings of :class:`ScenarioLog`: the fast binary one first (the default).
+MCAP_ENCODINGS = ("protobuf", "json")
+# Bytes of samples assembled per batch of /sensors messages (bounds the batch's memory).
+_SLAB_BYTES = 1 << 20
 
 _TIME = {
     "type": "object",
@@ -148,6 +169,8 @@ class ScenarioLog:
         Duration of one ``/sensors`` block message (default 0.1 s).
     preview_rate_hz : float
         Rate of the ``/preview`` samples (default 50 Hz); 0 disables previews.
+    encoding : {"protobuf", "json"}
+        Message encoding (default "protobuf", see the module docstring).
     """
 
     def __init__(
@@ -162,7 +185,11 @@ class ScenarioLog:
         chunk_size_bytes: int = 4 * 1024 * 1024,
         block_s: float = 0.1,
         preview_rate_hz: float = 50.0,
+        encoding: str = "protobuf",
     ):
+        if encoding not in MCAP_ENCODINGS:
+            raise ValueError(f"encoding must be one of {MCAP_ENCODINGS}, got {encoding!r}")
+        self.encoding = encoding
         self.scenario_id = _check_name("scenario_id", scenario_id)
         if not (block_s > 0 and np.isfinite(block_s)):
             raise ValueError(f"block_s must be finite and > 0, got {block_s!r}")
@@ -171,18 +198,22 @@ class ScenarioLog:
         if int(start_time_ns) < 0:
             raise ValueError(f"start_time_ns must be >= 0, got {start_time_ns!r}")
         self.path = Path(path)
+        self._chunk_size = int(chunk_size_bytes)
         self.start_time_ns = int(start_time_ns)
         self.block_s = float(block_s)
         self.preview_rate_hz = float(preview_rate_hz)
         self._atomic = atomic_path(self.path)
         tmp = self._atomic.__enter__()
         self._fh: BinaryIO = open(tmp, "wb", buffering=1024 * 1024)
-        self._w = Writer(
-            self._fh,
-            chunk_size=int(chunk_size_bytes),
-            compression=CompressionType.ZSTD,
-            index_types=IndexType.ALL,
-        )
+        if encoding == "json":
+            self._w = Writer(
+                self._fh,
+                chunk_size=int(chunk_size_bytes),
+                compression=CompressionType.ZSTD,
+                index_types=IndexType.ALL,
+            )
+        else:
+            self._w = ChunkedWriter(self._fh, chunk_size=int(chunk_size_bytes))
         self._w.start(profile="", library="snc-pipeline")
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, int] = {}
@@ -221,6 +252,26 @@ class ScenarioLog:
             self._channels[topic] = cid
             self._seq[cid] = 0
         return cid
+
+    def _pb_channel(self, topic: str, schema: tuple[str, bytes]) -> int:
+        cid = self._channels.get(topic)
+        if cid is None:
+            name, data = schema
+            sid = self._schemas.get(name)
+            if sid is None:
+                sid = self._w.register_schema(name, "protobuf", data)
+                self._schemas[name] = sid
+            cid = self._w.register_channel(topic, "protobuf", sid)
+            self._channels[topic] = cid
+            self._seq[cid] = 0
+        return cid
+
+    def _sequences(self, cids: np.ndarray, repeats: int) -> np.ndarray:
+        """Sequence numbers of ``repeats`` rounds of messages on ``cids`` (round-major)."""
+        base = np.array([self._seq[c] for c in cids.tolist()], dtype=np.int64)
+        for c in cids.tolist():
+            self._seq[c] += repeats
+        return (base[None, :] + np.arange(repeats, dtype=np.int64)[:, None]).reshape(-1)
 
     def _add(self, cid: int, t_ns: int, payload: str) -> None:
         seq = self._seq[cid]
@@ -282,6 +333,9 @@ class ScenarioLog:
         t_ns = _times_ns(self.start_time_ns, t0_s + np.arange(n) / fs)
         block = max(1, int(round(self.block_s * fs)))
         starts = np.arange(0, n, block)
+        if self.encoding == "protobuf":
+            self._pb_signals(t0_s, fs, cols, t_ns, block, sensor_ids, units, preview)
+            return
         cids = [self._channel(f"/sensors/{_check_name('sensor id', s)}", "snc.SensorBlock", SENSOR_BLOCK_SCHEMA) for s in sensor_ids]
         heads = [',"sample_rate_hz":%r,"unit":%s,"values":' % (fs, json.dumps(u)) for u in units]
         if preview and self.preview_rate_hz > 0:
@@ -301,6 +355,51 @@ class ScenarioLog:
                 for j, pid in enumerate(pids):
                     v = cols[j, i]
                     self._add(pid, t_ns[i], '{"timestamp":%s,"value":%s}' % (stamp_i, "null" if v != v else repr(float(v))))
+
+    def _pb_signals(self, t0_s, fs, cols, t_ns, block, sensor_ids, units, preview) -> None:
+        """The protobuf /sensors and /preview messages of :meth:`add_signals`, in batches.
+
+        A batch is K whole blocks of every sensor followed by the previews in their time
+        span, so messages of equal log time come in the order of the JSON writer (blocks,
+        then previews, each in sensor order).
+        """
+        n_ch, n = cols.shape
+        cids = np.array([self._pb_channel(f"/sensors/{_check_name('sensor id', s)}", pb.sensor_block_schema(cols.dtype))
+                         for s in sensor_ids], dtype=np.int64)
+        unit_parts = pb.bytes_rows(3, [u.encode() for u in units])
+        fs_parts = pb.double_rows(2, np.array([fs]))
+        pick = None
+        if preview and self.preview_rate_hz > 0:
+            k = max(1, int(round(fs / self.preview_rate_hz)))
+            i0 = int(round(t0_s * fs))
+            pick = np.nonzero((i0 + np.arange(n)) % k == 0)[0]
+            pids = np.array([self._pb_channel(f"/preview/{s}", pb.preview_schema()) for s in sensor_ids], dtype=np.int64)
+        itemsize = cols.dtype.itemsize
+        per_slab = max(1, min(_SLAB_BYTES, self._chunk_size) // max(1, n_ch * block * itemsize))
+        a = 0
+        while a < n:
+            nb = min(block, n - a)
+            n_blocks = 1 if nb < block else min(per_slab, (n - a) // block)
+            b = a + n_blocks * nb
+            heads = t_ns[a:b:nb]
+            rows = n_blocks * n_ch
+            raw = cols[:, a:b].reshape(n_ch, n_blocks, nb).transpose(1, 0, 2).reshape(rows, nb)
+            raw = np.ascontiguousarray(raw, dtype=cols.dtype.newbyteorder("<")).view(np.uint8)
+            parts = [(np.repeat(m, n_ch, axis=0), None if ln is None else np.repeat(ln, n_ch))
+                     for m, ln in pb.timestamp_rows(1, heads)]
+            parts += [(np.broadcast_to(m[:1], (rows, m.shape[1])), None if ln is None else np.broadcast_to(ln[:1], (rows,)))
+                      for m, ln in fs_parts]
+            parts += [(np.tile(m, (n_blocks, 1)), None if ln is None else np.tile(ln, n_blocks)) for m, ln in unit_parts]
+            parts += pb.packed_rows(4, raw)
+            self._w.add_messages(np.tile(cids, n_blocks), np.repeat(heads, n_ch), self._sequences(cids, n_blocks), parts)
+            if pick is not None:
+                p = pick[(pick >= a) & (pick < b)]
+                if p.size:
+                    parts = [(np.repeat(m, n_ch, axis=0), None if ln is None else np.repeat(ln, n_ch))
+                             for m, ln in pb.timestamp_rows(1, t_ns[p])]
+                    parts += pb.double_rows(2, cols[:, p].T.astype(np.float64))
+                    self._w.add_messages(np.tile(pids, p.size), np.repeat(t_ns[p], n_ch), self._sequences(pids, p.size), parts)
+            a = b
 
     def add_wheel_rail(self, wheel: str, time_s: np.ndarray, **forces_N: np.ndarray) -> None:
         """Write wheel-rail contact forces, one message per time step.
@@ -327,6 +426,17 @@ class ScenarioLog:
         data = np.stack([np.asarray(forces_N[k], dtype=np.float64) for k in names], axis=1)
         if data.shape[0] != time_s.size:
             raise ValueError(f"force histories must have {time_s.size} samples, got {data.shape[0]}")
+        if self.encoding == "protobuf":
+            cid = self._pb_channel(f"/wheel_rail/{_check_name('wheel', wheel)}", pb.wheel_rail_schema(tuple(names)))
+            t_ns = _times_ns(self.start_time_ns, time_s)
+            step = 65536
+            for a in range(0, t_ns.size, step):
+                b = min(a + step, t_ns.size)
+                parts = pb.timestamp_rows(1, t_ns[a:b])
+                for k in range(len(names)):
+                    parts += pb.double_rows(k + 2, data[a:b, k])
+                self._w.add_messages(np.full(b - a, cid), t_ns[a:b], self._sequences(np.array([cid]), b - a), parts)
+            return
         schema = {
             "title": "snc.WheelRailForces",
             "type": "object",
@@ -344,8 +454,15 @@ class ScenarioLog:
         self._check_open()
         if level not in LOG_LEVELS:
             raise ValueError(f"level must be one of {sorted(LOG_LEVELS)}, got {level!r}")
-        cid = self._channel("/events", "foxglove.Log", FOXGLOVE_LOG_SCHEMA)
         t_ns = int(_times_ns(self.start_time_ns, np.array([time_s]))[0])
+        if self.encoding == "protobuf":
+            cid = self._pb_channel("/events", pb.log_schema())
+            seq = self._seq[cid]
+            self._seq[cid] = seq + 1
+            data = pb.encode_log(t_ns, LOG_LEVELS[level], str(message), name, file, int(line))
+            self._w.add_message(cid, log_time=t_ns, data=data, publish_time=t_ns, sequence=seq)
+            return
+        cid = self._channel("/events", "foxglove.Log", FOXGLOVE_LOG_SCHEMA)
         msg = {"level": LOG_LEVELS[level], "message": str(message), "name": name, "file": file, "line": int(line)}
         self._add(cid, t_ns, '{"timestamp":%s,%s' % (_stamp(t_ns), json.dumps(msg)[1:]))
 

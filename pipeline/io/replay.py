@@ -1,26 +1,37 @@
-"""Replay an MCAP log as a stream of records, in log-time order.
+"""Replay an MCAP log as a stream of records, in log-time order, keeping what a damaged log still holds.
 
-``replay(path)`` yields ``{"topic", "log_time_ns", "data"}`` dicts (``data`` is the
-decoded JSON message; non-JSON payloads come as ``{"base64": ...}``), so a fault
-detector can consume a log as if it were live; :func:`paced` spaces them at X
-times real time. ``start``/``end`` are seconds from the log's first message.
+``replay(path)`` yields ``{"topic", "log_time_ns", "data"}`` dicts, so a fault detector
+can consume a log as if it were live; :func:`paced` spaces them at X times real time.
+``start``/``end`` are seconds from the log's first message. ``data`` is the decoded
+message: JSON as parsed, protobuf as a dict of every field (timestamps as ``{"sec",
+"nsec"}``, NaN as None: :class:`pipeline.io.protobuf_codec.ProtobufDecoder`), so both
+encodings of :class:`pipeline.io.mcap_log.ScenarioLog` replay to the same records; a
+message of another encoding comes as ``{"base64": ...}``.
 
-Two read paths:
+Reading (:class:`LogReader` parses the records itself; :mod:`pipeline.io.mcap_format`
+reads a chunk in bounded pieces, never beyond its declared size or
+:data:`pipeline.io.mcap_format.MAX_CHUNK_BYTES`):
 
-* intact file (summary with chunk indexes present): the indexed reader of the
-  ``mcap`` package seeks only the chunks that hold the requested topics and time
-  range and merges them in log-time order, in bounded memory;
-* truncated or corrupt file (no footer or summary, a record that runs past the
-  end, bad magic, a bad CRC or undecodable chunk): a linear scan of the records
-  from the start of the file. It keeps every complete message, including those at
-  the start of a cut chunk (the zstd stream is decoded as far as it goes), sorts
-  them by log time (this path holds the surviving messages in memory), yields
-  them, and then raises :class:`TruncatedLogError` with the byte offset of the
-  record where the file broke.
+* **Index path.** The footer points at a summary whose CRC holds and that has chunk
+  indexes: a chunk is read where its index says, only if it holds a requested channel
+  and overlaps the time window; chunks are merged in log-time order, holding only the
+  chunks that overlap in time.
+* **Linear scan**, when the index path fails (no footer or summary, a bad summary CRC,
+  a summary without chunk indexes): the records are walked from the start; past a
+  record whose header does not parse, the scan resumes at the next chunk or message
+  index record whose header is consistent. Every chunk is read once first for the
+  channel definitions it holds and its true time range, then merged as above.
 
-The command line (``snc replay``) is registered by :func:`add_replay_parser`; it
-exits with status 3 and a one-line message on stderr for a truncated or corrupt
-file, after writing every complete message.
+Damage costs only what it touches: a chunk that does not decompress, fails its CRC,
+or exceeds its declared size or the bound is skipped (its messages counted from its
+message index records) and replay goes on with the next chunk; the cut chunk of a
+truncated file gives its complete leading records; a payload that does not decode
+drops only itself. After the last message, :class:`TruncatedLogError` gives the first
+problem's byte offset, the number of problems and of skipped messages.
+
+The command line (``snc replay``) is registered by :func:`add_replay_parser`; it exits
+with status 3 and one line on stderr for a damaged or truncated file, after writing
+every recoverable message, and with 2 for bad input (no such file, bad arguments).
 """
 
 from __future__ import annotations
@@ -28,186 +39,125 @@ from __future__ import annotations
 import argparse
 import base64
 import csv
+import heapq
 import io
 import json
 import os
+import re
 import struct
 import sys
 import time
 import zlib
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable, Iterator, Sequence
+from typing import Any, BinaryIO, Callable, Iterable, Iterator, Sequence
 
+from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.reader import SeekingReader
-from mcap.records import Channel, Message, Schema
+from mcap.records import Channel, ChunkIndex, Schema, Statistics
 
-__all__ = ["TruncatedLogError", "replay", "paced", "write_records", "add_replay_parser", "run_replay", "main"]
+from pipeline.io.mcap_format import MAGIC, MAX_CHUNK_BYTES, ChunkError, read_chunk_records
+from pipeline.io.protobuf_codec import ProtobufDecoder
 
-MAGIC = b"\x89MCAP0\r\n"
+__all__ = [
+    "TruncatedLogError", "LogMessage", "LogReader", "read_messages", "replay", "paced",
+    "write_records", "add_replay_parser", "run_replay", "main",
+]
+
 EXIT_TRUNCATED = 3
+# Largest summary section read (bytes); an hour of 100 channels has about 4 MB of indexes.
+_MAX_SUMMARY_BYTES = 256 * 1024 * 1024
+# Top-level (unchunked) message records are read in segments of about this size.
+_SEGMENT_BYTES = 4 * 1024 * 1024
+_RESYNC_WINDOW = 1 << 20
+_MESSAGE_HEAD = struct.Struct("<HIQQ")
+_KNOWN_COMPRESSION = ("", "zstd", "lz4")
+_SYNC_BYTES = re.compile(b"[\x06\x07]")
 
 
 class TruncatedLogError(Exception):
-    """The log is cut or corrupt; every complete message before it was replayed.
+    """The log is cut or damaged; every recoverable message was replayed before this.
 
     Attributes
     ----------
     path : str
         File name.
     offset : int
-        Byte offset of the record (or magic) where reading broke.
+        Byte offset of the first problem in the file (a record, a chunk; 0 for bad magic).
     reason : str
         What was wrong there.
-    messages : int or None
-        Number of complete messages recovered from the file (before filtering),
-        None when a damaged chunk was met behind an intact index.
+    messages : int
+        Messages replayed (within the topic and time filters).
+    skipped : int
+        Messages known to be lost within the filters: those of skipped chunks (counted
+        from their message indexes) and single bad payloads.
+    problems : int
+        Number of problems met (damaged records, chunks, payloads).
+    unknown : bool
+        Some lost messages could not be counted (past the cut of a truncated file, a
+        damaged chunk without a readable message index): ``skipped`` is a lower bound.
     """
 
-    def __init__(self, path: str, offset: int, reason: str, messages: int | None = None):
-        self.path, self.offset, self.reason, self.messages = str(path), int(offset), reason, messages
-        tail = "" if messages is None else f"; {messages} complete messages recovered"
-        super().__init__(f"{self.path}: truncated or corrupt MCAP at byte {self.offset}: {reason}{tail}")
+    def __init__(self, path: str, offset: int, reason: str, messages: int = 0, skipped: int = 0,
+                 problems: int = 1, unknown: bool = False):
+        self.path, self.offset, self.reason = str(path), int(offset), reason
+        self.messages, self.skipped = int(messages), int(skipped)
+        self.problems, self.unknown = int(problems), bool(unknown)
+        more = f"; {problems - 1} more problem{'s' if problems > 2 else ''} after it" if problems > 1 else ""
+        lost = f"at least {skipped}" if unknown else f"{skipped}"
+        super().__init__(f"{self.path}: truncated or corrupt MCAP at byte {self.offset}: {reason}{more}; "
+                         f"{lost} messages skipped, {messages} replayed")
 
 
-# -- decoding ------------------------------------------------------------------
-def _decode(channel: Channel, data: bytes) -> Any:
-    if channel.message_encoding == "json":
-        return json.loads(data)
-    return {"base64": base64.b64encode(data).decode()}
+@dataclass
+class LogMessage:
+    """One raw message: its topic, log time (ns), channel and schema records, payload."""
+
+    topic: str
+    log_time_ns: int
+    channel: Channel
+    schema: Schema | None
+    data: bytes
+    offset: int  # byte offset of the chunk (or top-level record run) that holds it
 
 
-def _record(channel: Channel, message: Message) -> dict[str, Any]:
-    return {"topic": channel.topic, "log_time_ns": message.log_time, "data": _decode(channel, message.data)}
+@dataclass
+class _Chunk:
+    offset: int                 # record start in the file
+    data_offset: int            # (compressed) records
+    data_length: int
+    compression: str
+    uncompressed_size: int
+    crc: int
+    start: int                  # log time range of its messages
+    end: int
+    loose: bool = False         # a run of top-level records, not a chunk record
+    cut: bool = False           # runs past the end of the file
+    damaged: str | None = None  # why it cannot be read, once known
+    channels: set[int] | None = None
+    index: dict[int, list[int]] = field(default_factory=dict)  # scan path: channel -> log times
+    index_offsets: dict[int, int] = field(default_factory=dict)  # index path: channel -> record offset
 
 
-# -- linear scan of a damaged file ---------------------------------------------
-class _Broken(Exception):
-    def __init__(self, offset: int, reason: str):
-        super().__init__(reason)
-        self.offset, self.reason = offset, reason
+def _stream(body) -> ReadDataStream:
+    return ReadDataStream(io.BytesIO(bytes(body)))
 
 
-def _parse_records(buf: bytes, base: int, sink: Callable[[int, bytes], None], partial_ok: bool) -> None:
-    """Call ``sink(opcode, body)`` for every complete record in ``buf``.
-
-    Raises _Broken at the first record that is cut, unless ``partial_ok`` (a cut
-    chunk's decoded prefix, whose tail is expected to be incomplete).
-    """
-    pos, n = 0, len(buf)
-    while pos < n:
-        if n - pos < 9:
-            if partial_ok:
-                return
-            raise _Broken(base + pos, "record header cut")
-        opcode, length = struct.unpack_from("<BQ", buf, pos)
-        if pos + 9 + length > n:
-            if partial_ok:
-                return
-            raise _Broken(base + pos, f"record (opcode {opcode:#04x}, {length} bytes) runs past the end")
-        sink(opcode, buf[pos + 9 : pos + 9 + length])
-        pos += 9 + length
+def _chunk_head(body) -> tuple[int, int, int, int, str, int, int]:
+    """Chunk record body -> (start, end, uncompressed size, crc, compression, records offset, records length)."""
+    if len(body) < 32:
+        raise ValueError("chunk header cut")
+    start, end, usize, crc, clen = struct.unpack_from("<QQQII", body, 0)
+    if clen > 16 or len(body) < 32 + clen + 8:
+        raise ValueError("chunk header has no room for its compression name")
+    compression = bytes(body[32 : 32 + clen]).decode("utf-8")
+    (rlen,) = struct.unpack_from("<Q", body, 32 + clen)
+    return start, end, usize, crc, compression, 40 + clen, rlen
 
 
-def _chunk_records(body: bytes, offset: int, complete: bool) -> tuple[bytes, bool]:
-    """Decompressed records of a chunk body; for a cut chunk, the decodable prefix."""
-    head = 8 + 8 + 8 + 4
-    if len(body) < head + 4:
-        return b"", False
-    _, _, usize, ucrc = struct.unpack_from("<QQQI", body, 0)
-    (clen,) = struct.unpack_from("<I", body, head)
-    pos = head + 4 + clen
-    compression = body[head + 4 : pos].decode("utf-8", "replace")
-    if len(body) < pos + 8:
-        return b"", False
-    (dlen,) = struct.unpack_from("<Q", body, pos)
-    data = body[pos + 8 : pos + 8 + dlen]
-    if compression == "zstd":
-        import zstandard
-
-        try:
-            if complete:
-                out = zstandard.ZstdDecompressor().decompress(data, max_output_size=usize)
-            else:
-                out = zstandard.ZstdDecompressor().decompressobj().decompress(data)
-        except zstandard.ZstdError as exc:
-            raise _Broken(offset, f"chunk does not decompress ({exc})") from None
-    elif compression == "lz4":
-        import lz4.frame  # optional, as in the mcap package
-
-        out = lz4.frame.decompress(data)
-    elif compression == "":
-        out = data
-    else:
-        raise _Broken(offset, f"chunk has unknown compression {compression!r}")
-    if complete and ucrc != 0 and zlib.crc32(out) != ucrc:
-        raise _Broken(offset, "chunk CRC mismatch")
-    return out, complete
-
-
-def _scan(path: str) -> tuple[list[tuple[int, int, Channel, Message]], _Broken | None]:
-    """All complete messages of a file by a linear record scan, and where it broke."""
-    with open(path, "rb") as fh:
-        raw = fh.read()
-    if raw[:8] != MAGIC:
-        return [], _Broken(0, "not an MCAP file (bad magic)")
-    channels: dict[int, Channel] = {}
-    found: list[tuple[int, int, Channel, Message]] = []
-    state = {"data_end": False}
-
-    def inner(opcode: int, body: bytes) -> None:
-        if opcode == Opcode.CHANNEL:
-            ch = Channel.read(_stream(body))
-            channels[ch.id] = ch
-        elif opcode == Opcode.MESSAGE and not state["data_end"]:
-            msg = Message.read(_stream(body), len(body))
-            if msg.channel_id in channels:
-                found.append((msg.log_time, len(found), channels[msg.channel_id], msg))
-        elif opcode == Opcode.SCHEMA:
-            Schema.read(_stream(body))
-
-    pos, n = 8, len(raw)
-    while True:
-        if pos == n:
-            return found, _Broken(pos, "file ends without a footer")
-        if n - pos < 9:
-            return found, _Broken(pos, "record header cut")
-        opcode, length = struct.unpack_from("<BQ", raw, pos)
-        cut = pos + 9 + length > n
-        body = raw[pos + 9 : pos + 9 + length]
-        try:
-            if opcode == Opcode.CHUNK:
-                records, complete = _chunk_records(body, pos, not cut)
-                _parse_records(records, pos, inner, partial_ok=not complete)
-            elif cut:
-                pass
-            elif opcode == Opcode.DATA_END:
-                state["data_end"] = True
-            elif opcode == Opcode.FOOTER:
-                if raw[pos + 9 + length : pos + 9 + length + 8] != MAGIC:
-                    return found, _Broken(pos + 9 + length, "closing magic missing or wrong")
-                return found, None
-            else:
-                inner(opcode, body)
-        except _Broken as exc:
-            return found, exc
-        except Exception as exc:  # a record that does not parse is corruption
-            return found, _Broken(pos, f"record (opcode {opcode:#04x}) does not parse ({type(exc).__name__})")
-        if cut:
-            return found, _Broken(pos, f"record (opcode {opcode:#04x}, {length} bytes) runs past the end of the file ({n} bytes)")
-        pos += 9 + length
-
-
-def _stream(body: bytes):
-    from mcap.data_stream import ReadDataStream
-
-    return ReadDataStream(io.BytesIO(body))
-
-
-# -- public iterator -----------------------------------------------------------
 def _window(t0_ns: int, start: float | None, end: float | None) -> tuple[int | None, int | None]:
     for name, v in (("start", start), ("end", end)):
-        if v is not None and not (isinstance(v, (int, float)) and v == v):
+        if v is not None and not (isinstance(v, (int, float)) and v == v and abs(v) < 1e10):
             raise ValueError(f"{name} must be a number of seconds, got {v!r}")
     lo = None if start is None else t0_ns + int(round(start * 1e9))
     hi = None if end is None else t0_ns + int(round(end * 1e9))
@@ -216,22 +166,496 @@ def _window(t0_ns: int, start: float | None, end: float | None) -> tuple[int | N
     return lo, hi
 
 
-def _indexed(path: str):
-    """(reader, summary, file handle) for an intact indexed file, else None."""
-    fh = open(path, "rb")
-    try:
-        fh.seek(-8, os.SEEK_END)
-        if fh.read(8) != MAGIC:
-            raise ValueError("no closing magic")
+class LogReader:
+    """The recoverable messages of one MCAP file (see the module docstring for how).
+
+    Parameters
+    ----------
+    path : str or PathLike
+        MCAP file.
+
+    :meth:`messages` iterates once; problems found on the way (and those a consumer
+    adds with :meth:`drop`) are raised as :class:`TruncatedLogError` at the end.
+    """
+
+    def __init__(self, path):
+        self.path = os.fspath(path)
+        self.size = 0
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.chunks: list[_Chunk] = []
+        self.t0_ns = 0
+        self.indexed = False
+        self.count = 0
+        self._problems: list[tuple[int, str]] = []
+        self._skipped = 0
+        self._unknown = False
+
+    def _problem(self, offset: int, reason: str, skipped: int = 0, unknown: bool = False) -> None:
+        self._problems.append((int(offset), reason))
+        self._skipped += skipped
+        self._unknown = self._unknown or unknown
+
+    def drop(self, message: LogMessage, reason: str) -> None:
+        """Count a delivered message as skipped (a payload that does not decode)."""
+        self.count -= 1
+        self._problem(message.offset, f"{reason} ({message.topic} at log time {message.log_time_ns} ns)", skipped=1)
+
+    def raise_problems(self) -> None:
+        """Raise :class:`TruncatedLogError` if any problem was recorded."""
+        if self._problems:
+            off, reason = min(self._problems, key=lambda p: p[0])
+            raise TruncatedLogError(self.path, off, reason, messages=self.count, skipped=self._skipped,
+                                    problems=len(self._problems), unknown=self._unknown)
+
+    # -- opening ----------------------------------------------------------------
+    def _open(self, fh: BinaryIO) -> None:
+        fh.seek(0, os.SEEK_END)
+        self.size = fh.tell()
         fh.seek(0)
-        reader = SeekingReader(fh, validate_crcs=True)
-        summary = reader.get_summary()
-        if summary is None or not summary.chunk_indexes or summary.statistics is None:
-            raise ValueError("no summary")
-        return reader, summary, fh
-    except Exception:
-        fh.close()
+        if fh.read(8) != MAGIC:
+            self._problem(0, "not an MCAP file (bad magic)", unknown=True)
+            return
+        summary, why = self._summary(fh)
+        if summary is not None and summary["chunks"]:
+            self.indexed = True
+            self.schemas.update(summary["schemas"])
+            self.channels.update(summary["channels"])
+            self.chunks = [self._indexed_chunk(fh, ci) for ci in summary["chunks"]]
+            st = summary["statistics"]
+            self.t0_ns = st.message_start_time if st is not None else min(c.start for c in self.chunks)
+            if not summary["channels"]:  # channel definitions only inside the chunks
+                self._prepass(fh, set_t0=False)
+            return
+        if summary is not None:
+            self.schemas.update(summary["schemas"])
+            self.channels.update(summary["channels"])
+        cut = self._scan(fh)
+        if why is not None and not cut:  # a cut file has no summary by consequence, not by a second defect
+            self._problem(*why)
+        self._prepass(fh, set_t0=True)
+
+    def _summary(self, fh: BinaryIO):
+        """(summary records or None, (offset, reason) why not)."""
+        footer_pos = self.size - 8 - 29
+        if footer_pos < 8:
+            return None, (self.size, "file too short for a footer")
+        fh.seek(footer_pos)
+        tail = fh.read(29 + 8)
+        if tail[29:] != MAGIC:
+            return None, (self.size - 8, "closing magic missing or wrong")
+        op, length, s_start, so_start, s_crc = struct.unpack_from("<BQQQI", tail, 0)
+        if op != Opcode.FOOTER or length != 20:
+            return None, (footer_pos, "footer record does not parse")
+        out = {"schemas": {}, "channels": {}, "chunks": [], "statistics": None}
+        if s_start == 0:
+            return out, None
+        if not (8 <= s_start <= footer_pos) or footer_pos - s_start > _MAX_SUMMARY_BYTES:
+            return None, (footer_pos, f"footer points at a summary outside the file (byte {s_start})")
+        fh.seek(s_start)
+        data = fh.read(footer_pos - s_start)
+        if s_crc:
+            crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, s_start, so_start), zlib.crc32(data))
+            if crc != s_crc:
+                return None, (s_start, "summary CRC mismatch")
+        pos = 0
+        try:
+            while pos < len(data):
+                op, length = struct.unpack_from("<BQ", data, pos)
+                body = data[pos + 9 : pos + 9 + length]
+                if len(body) != length:
+                    raise ValueError("record runs past the summary")
+                if op == Opcode.SCHEMA:
+                    s = Schema.read(_stream(body))
+                    out["schemas"][s.id] = s
+                elif op == Opcode.CHANNEL:
+                    c = Channel.read(_stream(body))
+                    out["channels"][c.id] = c
+                elif op == Opcode.CHUNK_INDEX:
+                    out["chunks"].append(ChunkIndex.read(_stream(body)))
+                elif op == Opcode.STATISTICS:
+                    out["statistics"] = Statistics.read(_stream(body))
+                pos += 9 + length
+        except Exception as exc:
+            return None, (s_start + pos, f"summary record does not parse ({type(exc).__name__})")
+        return out, None
+
+    def _indexed_chunk(self, fh: BinaryIO, ci: ChunkIndex) -> _Chunk:
+        c = _Chunk(offset=ci.chunk_start_offset, data_offset=0, data_length=0, compression=ci.compression,
+                   uncompressed_size=ci.uncompressed_size, crc=0, start=ci.message_start_time,
+                   end=ci.message_end_time, channels=set(ci.message_index_offsets) or None,
+                   index_offsets=dict(ci.message_index_offsets))
+        pos = ci.chunk_start_offset
+        try:
+            if pos + ci.chunk_length > self.size or ci.chunk_length < 9 + 40:
+                raise ValueError(f"chunk index points past the end of the file ({self.size} bytes)")
+            fh.seek(pos)
+            head = fh.read(9 + 56)
+            op, length = struct.unpack_from("<BQ", head, 0)
+            if op != Opcode.CHUNK or length + 9 != ci.chunk_length:
+                raise ValueError("chunk record header does not match its index")
+            start, end, usize, crc, comp, roff, rlen = _chunk_head(head[9:])
+            if (start, end, usize, comp, rlen) != (ci.message_start_time, ci.message_end_time,
+                                                   ci.uncompressed_size, ci.compression, ci.compressed_size) \
+                    or roff + rlen != length:
+                raise ValueError("chunk header does not match its index")
+            c.data_offset, c.data_length, c.crc = pos + 9 + roff, rlen, crc
+        except Exception as exc:
+            c.damaged = str(exc) if isinstance(exc, ValueError) else f"chunk header does not parse ({type(exc).__name__})"
+        return c
+
+    # -- linear scan ----------------------------------------------------------------
+    def _chunk_at(self, fh: BinaryIO, pos: int, length: int) -> _Chunk:
+        fh.seek(pos + 9)
+        start, end, usize, crc, comp, roff, rlen = _chunk_head(fh.read(min(length, 56)))
+        if comp not in _KNOWN_COMPRESSION:
+            raise ValueError(f"unknown compression {comp[:16]!r}")
+        if roff + rlen != length or start > end:
+            raise ValueError("inconsistent lengths or times")
+        return _Chunk(offset=pos, data_offset=pos + 9 + roff, data_length=rlen, compression=comp,
+                      uncompressed_size=usize, crc=crc, start=start, end=end)
+
+    def _plausible(self, head: bytes, q: int) -> bool:
+        """Is ``head`` (bytes from offset q) the start of a consistent chunk or message index record?"""
+        if len(head) < 15:
+            return False
+        op, length = struct.unpack_from("<BQ", head, 0)
+        if op == Opcode.MESSAGE_INDEX:
+            _, rlen = struct.unpack_from("<HI", head, 9)
+            return 6 <= length and q + 9 + length <= self.size and rlen == length - 6 and rlen % 16 == 0
+        if op != Opcode.CHUNK or length > self.size:
+            return False
+        try:
+            start, end, usize, _, comp, roff, rlen = _chunk_head(head[9:])
+        except (ValueError, UnicodeDecodeError):
+            return False
+        return comp in _KNOWN_COMPRESSION and roff + rlen == length and start <= end and usize <= MAX_CHUNK_BYTES
+
+    def _resync(self, fh: BinaryIO, pos: int) -> int | None:
+        """Offset of the next consistent chunk or message index record at or after ``pos``."""
+        while pos < self.size - 9:
+            fh.seek(pos)
+            buf = fh.read(_RESYNC_WINDOW + 64)
+            for m in _SYNC_BYTES.finditer(buf, 0, _RESYNC_WINDOW):
+                k = m.start()
+                if self._plausible(buf[k : k + 65], pos + k):
+                    return pos + k
+            pos += _RESYNC_WINDOW
         return None
+
+    def _placeholder(self, pos: int, reason: str) -> _Chunk:
+        """A damaged region at ``pos``: reported with the messages of the index records after it."""
+        c = _Chunk(offset=pos, data_offset=0, data_length=0, compression="", uncompressed_size=0,
+                   crc=0, start=0, end=0, damaged=reason)
+        self.chunks.append(c)
+        return c
+
+    def _scan(self, fh: BinaryIO) -> bool:
+        """Walk the data section's records; returns True if the file is cut."""
+        pos = 8
+        last: _Chunk | None = None  # the chunk that message index records belong to
+        seg: _Chunk | None = None   # the current run of top-level records
+
+        def close_segment():
+            nonlocal seg
+            if seg is not None:
+                self.chunks.append(seg)
+                seg = None
+
+        while True:
+            if pos >= self.size:
+                close_segment()
+                self._problem(pos, "file ends without a footer", unknown=True)
+                return True
+            if self.size - pos < 9:
+                close_segment()
+                self._problem(pos, "record header cut", unknown=True)
+                return True
+            fh.seek(pos)
+            op, length = struct.unpack("<BQ", fh.read(9))
+            end = pos + 9 + length
+            if op == 0 or 0x0F < op < 0x80:
+                damage = f"record with unknown opcode {op:#04x} (damaged record header)"
+            elif end > self.size:
+                damage = f"record (opcode {op:#04x}, {length} bytes) runs past the end of the file ({self.size} bytes)"
+            else:
+                damage = None
+            nxt = self._resync(fh, pos + 1) if damage is not None else None
+            if nxt is not None or (damage is not None and end <= self.size):
+                # a damaged header, not a cut: skip to the next consistent record (if any)
+                close_segment()
+                last = self._placeholder(pos, damage)
+                if nxt is None:
+                    return False
+                pos = nxt
+                continue
+            if damage is not None:  # the file is cut inside this record
+                close_segment()
+                if op == Opcode.CHUNK:
+                    try:
+                        c = self._chunk_at(fh, pos, length)
+                        c.cut = True
+                        c.data_length = max(0, self.size - c.data_offset)
+                        self.chunks.append(c)
+                    except (ValueError, UnicodeDecodeError, struct.error):
+                        pass
+                self._problem(pos, damage, unknown=True)
+                return True
+            if op == Opcode.MESSAGE:
+                last = None
+                if not (22 <= length <= MAX_CHUNK_BYTES):
+                    close_segment()
+                    self._problem(pos, f"top-level message record of {length} bytes not read", skipped=1)
+                else:
+                    fh.seek(pos + 9)
+                    _, _, log, _ = _MESSAGE_HEAD.unpack(fh.read(22))
+                    if seg is None or end - seg.offset > _SEGMENT_BYTES:
+                        close_segment()
+                        seg = _Chunk(offset=pos, data_offset=pos, data_length=0, compression="",
+                                     uncompressed_size=0, crc=0, start=log, end=log, loose=True)
+                    seg.start, seg.end = min(seg.start, log), max(seg.end, log)
+                    seg.data_length = seg.uncompressed_size = end - seg.offset
+                pos = end
+                continue
+            if op in (Opcode.SCHEMA, Opcode.CHANNEL):
+                last = None
+                fh.seek(pos + 9)
+                try:
+                    if length > MAX_CHUNK_BYTES:
+                        raise ValueError("too long")
+                    body = fh.read(length)
+                    if op == Opcode.SCHEMA:
+                        s = Schema.read(_stream(body))
+                        self.schemas.setdefault(s.id, s)
+                    else:
+                        ch = Channel.read(_stream(body))
+                        self.channels.setdefault(ch.id, ch)
+                except Exception as exc:
+                    self._problem(pos, f"{'schema' if op == Opcode.SCHEMA else 'channel'} record does not parse "
+                                       f"({type(exc).__name__})")
+                if seg is not None:
+                    seg.data_length = seg.uncompressed_size = end - seg.offset
+                pos = end
+                continue
+            close_segment()
+            if op == Opcode.CHUNK:
+                try:
+                    last = self._chunk_at(fh, pos, length)
+                    self.chunks.append(last)
+                except (ValueError, UnicodeDecodeError, struct.error) as exc:
+                    last = self._placeholder(pos, f"chunk header does not parse ({exc})")
+                    nxt = self._resync(fh, pos + 1)
+                    if nxt is None:
+                        return False
+                    pos = nxt
+                    continue
+            elif op == Opcode.MESSAGE_INDEX:
+                if last is not None and length <= MAX_CHUNK_BYTES:
+                    fh.seek(pos + 9)
+                    body = fh.read(length)
+                    try:
+                        cid, rlen = struct.unpack_from("<HI", body, 0)
+                        last.index.setdefault(cid, []).extend(t for t, _ in struct.iter_unpack("<QQ", body[6 : 6 + rlen]))
+                    except struct.error:
+                        pass
+            elif op == Opcode.DATA_END:
+                return False
+            elif op == Opcode.FOOTER:
+                fh.seek(end)
+                if fh.read(8) != MAGIC:
+                    self._problem(end, "closing magic missing or wrong")
+                return False
+            else:
+                last = None
+            pos = end
+
+    # -- chunk contents -----------------------------------------------------------
+    def _records(self, fh: BinaryIO, c: _Chunk) -> tuple[list[tuple[int, int, bytes]], str | None]:
+        """(messages as (log time, channel id, data), why reading stopped early or None)."""
+        if c.damaged is not None:
+            return [], c.damaged
+        if c.loose:
+            fh.seek(c.data_offset)
+            buf = fh.read(c.data_length)
+        else:
+            try:
+                buf = read_chunk_records(fh, c.data_offset, c.data_length, c.compression, c.uncompressed_size,
+                                         c.crc, cut=c.cut)
+            except ChunkError as exc:
+                return [], str(exc)
+        out: list[tuple[int, int, bytes]] = []
+        pos, n = 0, len(buf)
+        view = memoryview(buf)
+        while pos < n:
+            if n - pos < 9:
+                return out, None if c.cut else "record header cut inside the chunk"
+            op, length = struct.unpack_from("<BQ", buf, pos)
+            end = pos + 9 + length
+            if end > n:
+                return out, None if c.cut else "record runs past the end of the chunk"
+            if op == Opcode.MESSAGE and length >= 22:
+                cid, _, log, _ = _MESSAGE_HEAD.unpack_from(buf, pos + 9)
+                out.append((log, cid, bytes(view[pos + 31 : end])))
+            elif op in (Opcode.SCHEMA, Opcode.CHANNEL):
+                try:
+                    if op == Opcode.SCHEMA:
+                        s = Schema.read(_stream(view[pos + 9 : end]))
+                        self.schemas.setdefault(s.id, s)
+                    else:
+                        ch = Channel.read(_stream(view[pos + 9 : end]))
+                        self.channels.setdefault(ch.id, ch)
+                except Exception as exc:
+                    return out, f"a record in the chunk does not parse ({type(exc).__name__})"
+            elif not c.loose:
+                return out, f"chunk holds a record of opcode {op:#04x}"
+            pos = end
+        return out, None
+
+    def _prepass(self, fh: BinaryIO, set_t0: bool) -> None:
+        """Read every chunk once: its channel definitions, true time range and damage."""
+        for c in self.chunks:
+            if c.damaged is not None:
+                continue
+            msgs, reason = self._records(fh, c)
+            if reason is not None and not msgs:
+                c.damaged = reason
+                continue
+            c.channels = {m[1] for m in msgs}
+            if msgs:
+                c.start, c.end = min(m[0] for m in msgs), max(m[0] for m in msgs)
+        if set_t0:
+            starts = [c.start for c in self.chunks if c.damaged is None and c.channels]
+            self.t0_ns = min(starts) if starts else 0
+
+    def _index_count(self, fh: BinaryIO, c: _Chunk, wanted: set[int] | None, lo, hi) -> int | None:
+        """Messages of a chunk within the filters, from its message index records (None: unreadable)."""
+        if self.indexed:
+            if not c.index_offsets:
+                return None
+            times: dict[int, list[int]] = {}
+            try:
+                for cid, off in c.index_offsets.items():
+                    if wanted is not None and cid not in wanted:
+                        continue
+                    fh.seek(off)
+                    op, length = struct.unpack("<BQ", fh.read(9))
+                    if op != Opcode.MESSAGE_INDEX or not 6 <= length <= MAX_CHUNK_BYTES:
+                        return None
+                    body = fh.read(length)
+                    rcid, rlen = struct.unpack_from("<HI", body, 0)
+                    if rcid != cid or rlen + 6 != length or rlen % 16:
+                        return None
+                    times[cid] = [t for t, _ in struct.iter_unpack("<QQ", body[6:])]
+            except (struct.error, OSError):
+                return None
+        else:
+            if not c.index:
+                return None
+            times = c.index
+        return sum(1 for cid, ts in times.items() if wanted is None or cid in wanted
+                   for t in ts if (lo is None or t >= lo) and (hi is None or t < hi))
+
+    def _lost(self, fh, c: _Chunk, reason: str, kept: int, wanted, lo, hi) -> None:
+        n = self._index_count(fh, c, wanted, lo, hi)
+        self._problem(c.offset, reason, skipped=max(0, (n or 0) - kept), unknown=n is None)
+
+    # -- iteration ----------------------------------------------------------------
+    def messages(self, topics: Iterable[str] | None = None, start: float | None = None,
+                 end: float | None = None) -> Iterator[LogMessage]:
+        """Recoverable messages in log-time order (ties in file order) within the filters.
+
+        Raises :class:`TruncatedLogError` after the last one if anything was skipped.
+        """
+        topic_set = None if topics is None else set(topics)
+        with open(self.path, "rb") as fh:
+            self._open(fh)
+            lo, hi = _window(self.t0_ns, start, end)
+            wanted = None if topic_set is None else {i for i, ch in self.channels.items() if ch.topic in topic_set}
+            if not self.indexed:  # damage found by the scan is reported whatever the filters
+                for c in self.chunks:
+                    if c.damaged is not None:
+                        self._lost(fh, c, c.damaged, 0, wanted, lo, hi)
+            chunks = sorted((c for c in self.chunks if self.indexed or c.damaged is None),
+                            key=lambda c: (c.start, c.offset))
+            heap: list = []
+            i = 0
+            while i < len(chunks) or heap:
+                while i < len(chunks) and (not heap or chunks[i].start <= heap[0][0]):
+                    self._load(fh, chunks[i], heap, wanted, lo, hi)
+                    i += 1
+                if not heap:
+                    continue
+                log, off, _, cid, data = heapq.heappop(heap)
+                ch = self.channels.get(cid)
+                if ch is None:
+                    if wanted is None:
+                        self._problem(off, f"message on undefined channel {cid}", skipped=1)
+                    continue
+                if wanted is not None and cid not in wanted:
+                    continue
+                self.count += 1
+                yield LogMessage(ch.topic, log, ch, self.schemas.get(ch.schema_id), data, off)
+        self.raise_problems()
+
+    def _load(self, fh: BinaryIO, c: _Chunk, heap: list, wanted, lo, hi) -> None:
+        if (hi is not None and c.start >= hi) or (lo is not None and c.end < lo):
+            return
+        if wanted is not None and c.channels is not None and not (c.channels & wanted):
+            return
+        msgs, reason = self._records(fh, c)
+        kept = 0
+        for k, (log, cid, data) in enumerate(msgs):
+            if (lo is not None and log < lo) or (hi is not None and log >= hi):
+                continue
+            if wanted is not None and cid not in wanted and cid in self.channels:
+                continue
+            if not c.start <= log <= c.end:
+                self._problem(c.offset, f"message log time {log} ns outside its chunk's range", skipped=1)
+                continue
+            kept += 1
+            heapq.heappush(heap, (log, c.offset, k, cid, data))
+        if reason is not None:
+            self._lost(fh, c, reason, kept, wanted, lo, hi)
+
+
+def read_messages(path: str | os.PathLike, topics: Sequence[str] | str | None = None,
+                  start: float | None = None, end: float | None = None) -> Iterator[LogMessage]:
+    """Raw messages of an MCAP log in log-time order (see :func:`replay` for the arguments).
+
+    Yields :class:`LogMessage` (payload bytes undecoded); raises :class:`TruncatedLogError`
+    after the last one for a damaged or cut file, FileNotFoundError if there is no file.
+    """
+    path = os.fspath(path)
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"path does not exist or is not a file: {path!r}")
+    if isinstance(topics, str):
+        topics = [topics]
+    _window(0, start, end)  # bad arguments fail here, not at the first next()
+    return LogReader(path).messages(topics, start, end)
+
+
+# -- decoding --------------------------------------------------------------------
+def _reject_constant(name: str):
+    raise ValueError(f"JSON constant {name} is not allowed")
+
+
+def _json(data: bytes) -> Any:
+    return json.loads(data, parse_constant=_reject_constant)
+
+
+def _raw(data: bytes) -> Any:
+    return {"base64": base64.b64encode(data).decode()}
+
+
+def _decoder_for(channel: Channel, schema: Schema | None) -> Callable[[bytes], Any]:
+    """Payload decoder of a channel; raises ValueError if its schema does not load."""
+    if channel.message_encoding == "json":
+        return _json
+    if channel.message_encoding == "protobuf":
+        if schema is None or schema.encoding != "protobuf":
+            raise ValueError(f"protobuf channel {channel.topic!r} has no protobuf schema")
+        return ProtobufDecoder(schema.name, schema.data)
+    return _raw
 
 
 def replay(
@@ -241,8 +665,9 @@ def replay(
     end: float | None = None,
     *,
     speed: float | None = None,
+    payload: bool = False,
 ) -> Iterator[dict[str, Any]]:
-    """Yield the messages of an MCAP log in log-time order.
+    """Yield the messages of an MCAP log in log-time order, decoded.
 
     Parameters
     ----------
@@ -256,74 +681,60 @@ def replay(
     speed : float, optional
         Pace the records at ``speed`` times real time (see :func:`paced`);
         None replays as fast as possible.
+    payload : bool
+        Also give each record the message as stored: ``payload`` (bytes),
+        ``message_encoding`` and ``schema`` ((name, encoding, data) or None), for
+        re-publishing it (``snc replay --serve``).
 
     Yields
     ------
     dict
-        ``{"topic": str, "log_time_ns": int, "data": decoded JSON}``; ties in
+        ``{"topic": str, "log_time_ns": int, "data": decoded message}``; ties in
         log time keep file order.
 
     Raises
     ------
     TruncatedLogError
-        After the last complete message, for a cut or corrupt file.
+        After the last recoverable message, for a cut or damaged file or payload.
     FileNotFoundError
         If ``path`` does not exist.
     """
+    if speed is not None and not (speed > 0 and speed < float("inf")):
+        raise ValueError(f"speed must be finite and > 0, got {speed!r}")
     path = os.fspath(path)
     if not Path(path).is_file():
         raise FileNotFoundError(f"path does not exist or is not a file: {path!r}")
     if isinstance(topics, str):
         topics = [topics]
-    topic_set = None if topics is None else set(topics)
-    if speed is not None and not (speed > 0 and speed < float("inf")):
-        raise ValueError(f"speed must be finite and > 0, got {speed!r}")
-    records = _replay(path, topic_set, start, end)
+    _window(0, start, end)
+    records = _decoded(LogReader(path), topics, start, end, payload)
     return records if speed is None else paced(records, speed)
 
 
-def _replay(path: str, topic_set, start, end) -> Iterator[dict[str, Any]]:
-    indexed = _indexed(path)
-    if indexed is not None:
-        reader, summary, fh = indexed
-        with fh:
-            lo, hi = _window(summary.statistics.message_start_time, start, end)
+def _decoded(reader: LogReader, topics, start, end, payload: bool = False) -> Iterator[dict[str, Any]]:
+    decoders: dict[int, Callable[[bytes], Any] | str] = {}
+    for msg in reader.messages(topics, start, end):
+        dec = decoders.get(msg.channel.id)
+        if dec is None:
             try:
-                for _, channel, message in reader.iter_messages(
-                    topics=None if topic_set is None else sorted(topic_set),
-                    starting_at=lo,
-                    ending_before=hi,
-                    log_time_order=True,
-                ):
-                    yield _record(channel, message)
-            except Exception as exc:  # damaged chunk behind an intact summary
-                raise TruncatedLogError(path, _first_bad_chunk(path, summary), f"{type(exc).__name__}: {exc}") from None
-        return
-    found, broken = _scan(path)
-    found.sort(key=lambda item: (item[0], item[1]))
-    t0 = found[0][0] if found else 0
-    lo, hi = _window(t0, start, end)
-    for log_time, _, channel, message in found:
-        if topic_set is not None and channel.topic not in topic_set:
+                dec = _decoder_for(msg.channel, msg.schema)
+            except ValueError as exc:
+                dec = str(exc)
+            decoders[msg.channel.id] = dec
+        if isinstance(dec, str):
+            reader.drop(msg, dec)
             continue
-        if (lo is not None and log_time < lo) or (hi is not None and log_time >= hi):
-            continue
-        yield _record(channel, message)
-    if broken is not None:
-        raise TruncatedLogError(path, broken.offset, broken.reason, len(found))
-
-
-def _first_bad_chunk(path: str, summary) -> int:
-    with open(path, "rb") as fh:
-        raw = fh.read()
-    for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
-        pos = ci.chunk_start_offset
-        body = raw[pos + 9 : pos + ci.chunk_length]
         try:
-            _chunk_records(body, pos, True)
-        except _Broken:
-            return pos
-    return 0
+            data = dec(msg.data)
+        except Exception as exc:  # any payload defect drops that message only
+            reader.drop(msg, f"payload does not decode ({type(exc).__name__})")
+            continue
+        rec = {"topic": msg.topic, "log_time_ns": msg.log_time_ns, "data": data}
+        if payload:
+            sch = msg.schema
+            rec.update(payload=msg.data, message_encoding=msg.channel.message_encoding,
+                       schema=None if sch is None else (sch.name, sch.encoding, sch.data))
+        yield rec
 
 
 def paced(
@@ -417,11 +828,11 @@ def run_replay(args: argparse.Namespace, stdout=None, stderr=None) -> int:
         stdout.flush()
         print(f"snc replay: {exc}", file=stderr)
         return EXIT_TRUNCATED
-    except (FileNotFoundError, ValueError, ImportError) as exc:
-        print(f"snc replay: error: {exc}", file=stderr)
-        return 2
     except BrokenPipeError:
         return 0
+    except (OSError, ValueError, ImportError) as exc:
+        print(f"snc replay: error: {exc}", file=stderr)
+        return 2
     return 0
 
 

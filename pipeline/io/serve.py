@@ -14,13 +14,10 @@ wall clock (injectable), so it is tested without a network.
 
 from __future__ import annotations
 
-import json
 import threading
 import time
 from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence
-
-from mcap.reader import make_reader
 
 from pipeline.io.replay import TruncatedLogError, replay
 
@@ -50,11 +47,14 @@ class LogPlayer:
         self.path, self.topics, self.end = str(path), topics, end
         self.clock = clock
         self.error: TruncatedLogError | None = None
+        #: topic -> (message encoding, (schema name, encoding, data) or None), in first-message order
+        self.channels: dict[str, tuple[str, tuple[str, str, bytes] | None]] = {}
         first_ns = last_ns = None
-        for rec in self._iter(start):  # one pass for the time range of the chosen topics
+        for rec in self._iter(start):  # one pass for the time range and channels of the chosen topics
             if first_ns is None:
                 first_ns = rec["log_time_ns"]
             last_ns = rec["log_time_ns"]
+            self.channels.setdefault(rec["topic"], (rec["message_encoding"], rec["schema"]))
         if first_ns is None:
             raise ValueError(f"path has no messages to play (topics={topics!r}): {self.path!r}")
         self.first_ns, self.t_end_ns = first_ns, last_ns
@@ -67,7 +67,7 @@ class LogPlayer:
     # -- set-up helpers --------------------------------------------------------
     def _iter(self, start_s) -> Iterator[dict[str, Any]]:
         try:
-            yield from replay(self.path, self.topics, start_s, self.end)
+            yield from replay(self.path, self.topics, start_s, self.end, payload=True)
         except TruncatedLogError as exc:
             self.error = exc
 
@@ -141,7 +141,8 @@ def serve_log(
 
     Open the app, "Open connection", ``ws://<host>:<port>``; the playback bar's
     play, pause, speed and seek act on the log. Schemas and channels are those of
-    the MCAP file; messages are re-sent as JSON with their original log times.
+    the MCAP file; messages are re-sent as stored (JSON or protobuf bytes) with their
+    original log times.
     """
     try:
         import foxglove
@@ -151,16 +152,10 @@ def serve_log(
     player = LogPlayer(path, topics, start, end, speed)
     lock = threading.Lock()
     ctx = foxglove.Context()
-    with open(path, "rb") as fh:
-        summary = make_reader(fh).get_summary()
     channels: dict[str, Any] = {}
-    if summary is not None:
-        for ch in summary.channels.values():
-            if topics is not None and ch.topic not in topics:
-                continue
-            sch = summary.schemas.get(ch.schema_id)
-            schema = None if sch is None else foxglove.Schema(name=sch.name, encoding=sch.encoding, data=sch.data)
-            channels[ch.topic] = foxglove.Channel(ch.topic, schema=schema, message_encoding=ch.message_encoding, context=ctx)
+    for topic, (encoding, sch) in player.channels.items():
+        schema = None if sch is None else foxglove.Schema(name=sch[0], encoding=sch[1], data=sch[2])
+        channels[topic] = foxglove.Channel(topic, schema=schema, message_encoding=encoding, context=ctx)
 
     def state(request_id=None, did_seek=False):
         status = PlaybackStatus.Ended if player.ended else (PlaybackStatus.Playing if player.playing else PlaybackStatus.Paused)
@@ -196,10 +191,7 @@ def serve_log(
         while t_stop is None or time.monotonic() < t_stop:
             with lock:
                 for rec in player.due():
-                    ch = channels.get(rec["topic"])
-                    if ch is None:
-                        ch = channels[rec["topic"]] = foxglove.Channel(rec["topic"], context=ctx)
-                    ch.log(json.dumps(rec["data"]).encode(), log_time=rec["log_time_ns"])
+                    channels[rec["topic"]].log(rec["payload"], log_time=rec["log_time_ns"])
                 server.broadcast_time(player.now_ns())
                 if player.ended and not was_ended:
                     server.broadcast_playback_state(state(""))

@@ -1,4 +1,6 @@
-"""Replay: order, filters, pacing, truncated/corrupt files, command line."""
+"""Replay: order, filters, pacing, the same records from both encodings, cut and damaged
+files (every message of each intact chunk recovered, through the index and the scan),
+command line."""
 
 import argparse
 import io
@@ -10,25 +12,31 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
-from mcap.stream_reader import breakup_chunk
-from mcap.records import Chunk, Message
 from mcap.data_stream import ReadDataStream
+from mcap.reader import make_reader
+from mcap.records import Chunk, Message
+from mcap.stream_reader import breakup_chunk
 
 from pipeline.io import ScenarioLog, TruncatedLogError, add_replay_parser, paced, replay
-from pipeline.io.replay import run_replay
+from pipeline.io.replay import read_messages, run_replay
 
 REPO = Path(__file__).resolve().parents[2]
 CLI = "import sys; from pipeline.io.replay import main; sys.exit(main())"
+ENCODINGS = ["protobuf", "json"]
 
 
-def _make_log(path, seconds=4.0, fs=500.0, chunk=4096):
+def _make_log(path, seconds=4.0, fs=500.0, chunk=4096, encoding="protobuf"):
     rng = np.random.default_rng(11)
     x = rng.standard_normal((int(seconds * fs), 3)).astype(np.float32)
-    with ScenarioLog(path, "S1", labels=[{"kind": "dropout"}], config="seed = 1\n", config_name="config.toml", chunk_size_bytes=chunk) as log:
+    x[50:60, 2] = np.nan
+    with ScenarioLog(path, "S1", labels=[{"kind": "dropout"}], config="seed = 1\n", config_name="config.toml",
+                     chunk_size_bytes=chunk, encoding=encoding) as log:
         # sensor a written first for the whole record, then b and c: file order != time order
         log.add_signals(0.0, fs, x[:, :1], ["a"], "1")
         log.add_signals(0.0, fs, x[:, 1:], ["b", "c"], ["1", "m/s^2"])
+        q = np.linspace(6e4, 8e4, 40)
+        q[3] = np.nan
+        log.add_wheel_rail("w1L", np.arange(40) * 0.1, Q_N=q, Y_N=np.full(40, -1.5e3))
         for k in range(4):
             log.add_event(k * 1.0 + 0.25, f"axle {k} passes")
     return x
@@ -38,19 +46,24 @@ def _key(rec):
     return (rec["topic"], rec["log_time_ns"], json.dumps(rec["data"], sort_keys=True))
 
 
-def test_order_filters_and_exact_values(tmp_path):
+def _raw_key(msg):
+    return (msg.topic, msg.log_time_ns, msg.data)
+
+
+@pytest.mark.parametrize("encoding", ENCODINGS)
+def test_order_filters_and_exact_values(tmp_path, encoding):
     """Reference: the written data. Records come in non-decreasing log time although the
     file was written sensor by sensor; topic and [start, end) filters keep exactly the
-    matching messages; the replayed blocks rebuild the samples bit-exactly."""
+    matching messages; the replayed blocks rebuild the samples bit-exactly (NaN as None)."""
     p = tmp_path / "S1.mcap"
-    x = _make_log(p)
+    x = _make_log(p, encoding=encoding)
     recs = list(replay(p))
     times = [r["log_time_ns"] for r in recs]
-    assert times == sorted(times) and len(recs) == 3 * 40 + 3 * 200 + 4
-    b = [r for r in replay(p, topics=["/sensors/b"])]
-    assert {r["topic"] for r in b} == {"/sensors/b"} and len(b) == 40
-    vals = np.concatenate([np.array(r["data"]["values"], dtype=np.float64) for r in b]).astype(np.float32)
-    assert np.array_equal(vals, x[:, 1])
+    assert times == sorted(times) and len(recs) == 3 * 40 + 3 * 200 + 40 + 4
+    c = [r for r in replay(p, topics=["/sensors/c"])]
+    assert {r["topic"] for r in c} == {"/sensors/c"} and len(c) == 40
+    vals = np.array([np.nan if v is None else v for r in c for v in r["data"]["values"]]).astype(np.float32)
+    assert vals.tobytes() == x[:, 2].tobytes()
     win = list(replay(p, topics="/events", start=1.0, end=3.25))
     assert [r["data"]["message"] for r in win] == ["axle 1 passes", "axle 2 passes"]
     win2 = list(replay(p, start=1.0, end=2.0))
@@ -60,6 +73,25 @@ def test_order_filters_and_exact_values(tmp_path):
         list(replay(p, start=2.0, end=1.0))
     with pytest.raises(FileNotFoundError):
         replay(tmp_path / "missing.mcap")
+
+
+def test_both_encodings_replay_to_the_same_output(tmp_path):
+    """Reference: the JSON log's replay. The protobuf log of the same data gives the same
+    ndjson and csv bytes from the command line (NaN samples and forces as null, events,
+    previews, every tie in log time in the same order)."""
+    for enc in ENCODINGS:
+        _make_log(tmp_path / f"{enc}.mcap", seconds=2.0, encoding=enc)
+    outs = {}
+    for enc in ENCODINGS:
+        for fmt in ("ndjson", "csv"):
+            proc = subprocess.run([sys.executable, "-c", CLI, str(tmp_path / f"{enc}.mcap"), "--fast", "--format", fmt],
+                                  cwd=REPO, capture_output=True, timeout=120)
+            assert proc.returncode == 0 and proc.stderr == b"", proc.stderr
+            outs[enc, fmt] = proc.stdout
+    assert outs["protobuf", "ndjson"] == outs["json", "ndjson"]
+    assert outs["protobuf", "csv"] == outs["json", "csv"]
+    lines = outs["json", "ndjson"].decode().splitlines()
+    assert len(lines) == 3 * 20 + 3 * 100 + 40 + 4 and b"null" in outs["json", "ndjson"]
 
 
 def test_pacing_exact_with_injected_clock():
@@ -95,73 +127,137 @@ def test_pacing_wall_clock_within_5_percent(tmp_path):
     assert wall == pytest.approx(span / 2.0, rel=0.05)
 
 
-def _chunk_messages(raw):
-    """(end offset, message keys) per chunk of an intact file, from its chunk index."""
+def _chunks(raw):
+    """Per chunk of an intact file, from its chunk index and the mcap package's chunk
+    parser: (start offset, end offset, raw message keys)."""
     with io.BytesIO(raw) as fh:
         summary = make_reader(fh).get_summary()
     topics = {c.id: c.topic for c in summary.channels.values()}
     out = []
     for ci in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
         chunk = Chunk.read(ReadDataStream(io.BytesIO(raw[ci.chunk_start_offset + 9 : ci.chunk_start_offset + ci.chunk_length])))
-        keys = [
-            (topics[r.channel_id], r.log_time, json.dumps(json.loads(r.data), sort_keys=True))
-            for r in breakup_chunk(chunk)
-            if isinstance(r, Message)
-        ]
-        out.append((ci.chunk_start_offset + ci.chunk_length, keys))
-    return out
+        keys = [(topics[r.channel_id], r.log_time, r.data) for r in breakup_chunk(chunk) if isinstance(r, Message)]
+        out.append((ci.chunk_start_offset, ci.chunk_start_offset + ci.chunk_length, keys))
+    return out, summary
 
 
-def test_cut_at_random_offsets_replays_all_complete_messages(tmp_path):
-    """Reference: the intact file's chunk index. For 25 random cut offsets, every message
-    of each chunk that ends before the cut is replayed, nothing is invented (all replayed
-    messages are in the original), order is by log time, and TruncatedLogError gives an
-    offset inside the file at or after the end of the last complete chunk."""
+def _drain(path, **kw):
+    got, err = [], None
+    try:
+        for m in read_messages(path, **kw):
+            got.append(m)
+    except TruncatedLogError as exc:
+        err = exc
+    return got, err
+
+
+@pytest.mark.parametrize("encoding", ENCODINGS)
+def test_cut_at_random_offsets_replays_all_complete_messages(tmp_path, encoding):
+    """Reference: the intact file's chunks. For 25 random cut offsets, every message of each
+    chunk that ends before the cut is replayed, nothing is invented (all replayed messages
+    are in the original), order is by log time, and TruncatedLogError gives an offset
+    inside the file at or after the end of the last complete chunk; the lost count is
+    marked unknown exactly when the cut is before the summary."""
     p = tmp_path / "S1.mcap"
-    _make_log(p)
+    _make_log(p, encoding=encoding)
     raw = p.read_bytes()
-    chunks = _chunk_messages(raw)
-    assert len(chunks) > 20
-    every = {_key(r) for r in replay(p)}
+    chunks, _ = _chunks(raw)
+    assert len(chunks) > 10
+    every = {_raw_key(m) for m in read_messages(p)}
+    footer = len(raw) - 8 - 29
+    s_start = int.from_bytes(raw[footer + 9 : footer + 17], "little")
     rng = np.random.default_rng(2024)
     cuts = np.concatenate([rng.integers(1, len(raw) - 1, 25), [8, len(raw) - 1]])
     for cut in cuts:
         q = tmp_path / "cut.mcap"
         q.write_bytes(raw[:cut])
-        got = []
-        with pytest.raises(TruncatedLogError) as info:
-            for rec in replay(q):
-                got.append(rec)
-        keys = [_key(r) for r in got]
-        complete = {k for end, ks in chunks if end <= cut for k in ks}
-        assert complete <= set(keys), cut
+        got, err = _drain(q)
+        keys = [_raw_key(m) for m in got]
+        complete = {k for _, end, ks in chunks if end <= cut for k in ks}
+        assert err is not None and complete <= set(keys), cut
         assert set(keys) <= every
-        assert [r["log_time_ns"] for r in got] == sorted(r["log_time_ns"] for r in got)
-        last_end = max([end for end, _ in chunks if end <= cut], default=0)
-        assert min(last_end, cut) <= info.value.offset <= cut
-        assert f"at byte {info.value.offset}" in str(info.value)
+        assert [m.log_time_ns for m in got] == sorted(m.log_time_ns for m in got)
+        last_end = max([end for _, end, _ in chunks if end <= cut], default=0)
+        assert min(last_end, cut) <= err.offset <= cut
+        assert f"at byte {err.offset}" in str(err)
+        # a cut in the data section may hide messages; one in the summary hides none
+        assert err.unknown == (cut < s_start) and (err.unknown or set(keys) == every), cut
 
 
-def test_corrupt_chunk_and_bad_magic(tmp_path):
-    """A flipped byte inside a chunk of an otherwise intact file is reported (CRC or zstd
-    error) at that chunk's offset; a non-MCAP file is reported at byte 0."""
+@pytest.mark.parametrize("encoding", ENCODINGS)
+def test_one_damaged_chunk_loses_only_that_chunk(tmp_path, encoding):
+    """Reference: the intact file's chunks. A byte flipped inside chunk k (header, middle or
+    end of its compressed data), for every k: replay yields exactly the messages of all the
+    other chunks, in log-time order, and reports chunk k's offset with the count of its
+    messages as skipped (from its message index)."""
+    p = tmp_path / "S1.mcap"
+    _make_log(p, encoding=encoding)
+    raw = p.read_bytes()
+    chunks, _ = _chunks(raw)
+    for k, (start, end, keys) in enumerate(chunks):
+        for where in (start + 20, (start + end) // 2, end - 5):
+            bad = bytearray(raw)
+            bad[where] ^= 0x5A
+            q = tmp_path / "bad.mcap"
+            q.write_bytes(bytes(bad))
+            got, err = _drain(q)
+            expect = [key for j, (_, _, ks) in enumerate(chunks) if j != k for key in ks]
+            assert sorted(map(_raw_key, got)) == sorted(expect), (k, where)
+            assert [m.log_time_ns for m in got] == sorted(m.log_time_ns for m in got)
+            assert err is not None and err.offset == start and err.skipped == len(keys) and not err.unknown, (k, where, str(err))
+
+
+def test_damaged_chunk_and_summary_recovered_by_the_scan(tmp_path):
+    """With the summary's CRC broken too, the index path fails and the linear scan recovers
+    every message of the intact chunks (channels are top-level records in protobuf logs),
+    counting the damaged chunk's messages from the message index records after it; a
+    damaged record length (pointing inside the file or past its end) is passed by
+    resuming at the next consistent record."""
     p = tmp_path / "S1.mcap"
     _make_log(p)
-    raw = bytearray(p.read_bytes())
-    with open(p, "rb") as fh:
-        summary = make_reader(fh).get_summary()
-    ci = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)[5]
-    raw[ci.chunk_start_offset + ci.chunk_length - 50] ^= 0xFF
-    q = tmp_path / "corrupt.mcap"
-    q.write_bytes(bytes(raw))
-    with pytest.raises(TruncatedLogError) as info:
-        list(replay(q))
-    assert info.value.offset == ci.chunk_start_offset
-    bad = tmp_path / "bad.mcap"
-    bad.write_bytes(b"definitely not an mcap file")
-    with pytest.raises(TruncatedLogError) as info:
-        list(replay(bad))
-    assert info.value.offset == 0 and "magic" in info.value.reason
+    raw = p.read_bytes()
+    chunks, _ = _chunks(raw)
+    footer = len(raw) - 8 - 29
+    s_start = int.from_bytes(raw[footer + 9 : footer + 17], "little")
+    for k in (0, len(chunks) // 2, len(chunks) - 1):
+        start, end, keys = chunks[k]
+        for where, flip in (((start + end) // 2, 0x5A), (start + 3, 0x5A), (start + 1, 0x01)):
+            bad = bytearray(raw)
+            bad[where] ^= flip
+            bad[s_start + 30] ^= 0x01
+            q = tmp_path / "bad.mcap"
+            q.write_bytes(bytes(bad))
+            got, err = _drain(q)
+            expect = [key for j, (_, _, ks) in enumerate(chunks) if j != k for key in ks]
+            assert sorted(map(_raw_key, got)) == sorted(expect), (k, where)
+            assert [m.log_time_ns for m in got] == sorted(m.log_time_ns for m in got)
+            assert err.offset == start and err.problems == 2 and "more problem" in str(err), str(err)
+            assert err.skipped == len(keys) and not err.unknown, (k, where, str(err))
+
+
+def test_bad_payload_drops_only_itself(tmp_path):
+    """A JSON message that does not parse (stored uncompressed so the chunk CRC is fixed up
+    by rewriting the log) is dropped alone: the message after it on the same channel and
+    all others are replayed; the error names the topic and counts 1 skipped message."""
+    from mcap.writer import CompressionType, Writer
+
+    p = tmp_path / "bad.mcap"
+    with open(p, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.NONE)
+        w.start()
+        sid = w.register_schema("x", "jsonschema", b"{}")
+        cid = w.register_channel("/x", "json", sid)
+        for i, data in enumerate([b'{"i": 0}', b'{"i": 1', b'{"i": 2}', b"NaN", b'{"i": 4}']):
+            w.add_message(cid, log_time=i, data=data, publish_time=i)
+        w.finish()
+    recs, err = [], None
+    try:
+        for r in replay(p):
+            recs.append(r)
+    except TruncatedLogError as exc:
+        err = exc
+    assert [r["data"]["i"] for r in recs] == [0, 2, 4]
+    assert err.skipped == 2 and err.problems == 2 and "/x at log time 1 ns" in str(err) and err.messages == 3
 
 
 def test_cli_formats_and_exit_3_on_truncated_file(tmp_path):
@@ -193,7 +289,7 @@ def test_cli_formats_and_exit_3_on_truncated_file(tmp_path):
     proc = subprocess.run([sys.executable, "-c", CLI, str(q), "--fast"], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 3
     err = proc.stderr.strip().splitlines()
-    assert len(err) == 1 and "truncated or corrupt MCAP at byte" in err[0]
+    assert len(err) == 1 and "truncated or corrupt MCAP at byte" in err[0] and "messages skipped" in err[0]
     assert [json.loads(s) for s in proc.stdout.splitlines()] == expected and len(expected) > 10
     proc = subprocess.run([sys.executable, "-c", CLI, str(tmp_path / "none.mcap")], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "does not exist" in proc.stderr

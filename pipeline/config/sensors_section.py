@@ -118,6 +118,9 @@ class SensorsConfig:
     mcap_block_s: float = field(0.1, unit="s", gt=0.001, le=10.0,
                                 doc="duration of one MCAP /sensors block message")
     write_mcap: bool = field(True, doc="write logs/<scenario>.mcap per scenario")
+    mcap_encoding: str = field("protobuf", choices=("protobuf", "json"),
+                               doc="message encoding of the MCAP logs: 'protobuf' (packed float "
+                                   "blocks, ~25 M samples/s, scripts/bench_io.py) or 'json' (for jq)")
     write_figures: bool = field(True, doc="draw figures/sensor_candidates.png and sensor_signals.png "
                                           "(about 0.6 s; sweeps turn it off)")
     fe_wheelsets: int = field(2, ge=1, le=16,

@@ -192,12 +192,13 @@ def _sensor_meta(candidates: pd.DataFrame, ids, unit: str) -> dict:
 def write_scenario(run_dir, scenario, groups: Sequence[SignalGroup], candidates: pd.DataFrame, *,
                    dtype: str = "float32", run: dict | None = None, wheels: WheelRailInput | None = None,
                    events: Sequence[tuple[float, str]] = (), config: Any = None, write_mcap: bool = True,
-                   block_s: float = 0.1, preview_rate_hz: float = 50.0) -> dict:
+                   block_s: float = 0.1, preview_rate_hz: float = 50.0, mcap_encoding: str = "protobuf") -> dict:
     """Write one scenario's signal partitions (one per sample rate) and its MCAP log.
 
     Both get the same samples, cast to ``dtype`` once. MCAP: /sensors and /preview per
     channel, /wheel_rail per contact (decimated to at most 1 kHz), /events (axle
-    passing, fault onset), the labels in the metadata record, the config attached.
+    passing, fault onset), the labels in the metadata record, the config attached;
+    ``mcap_encoding`` "protobuf" or "json" (pipeline.io.ScenarioLog).
     Returns {"parquet": [partition dirs], "mcap": path or None}.
     """
 
@@ -218,7 +219,7 @@ def write_scenario(run_dir, scenario, groups: Sequence[SignalGroup], candidates:
         mcap.parent.mkdir(parents=True, exist_ok=True)
         cfg = config if config is not None else {}
         with ScenarioLog(mcap, scenario.scenario_id, labels=json.loads(json.dumps(labels, default=json_default)),
-                         config=cfg, block_s=block_s, preview_rate_hz=preview_rate_hz) as log:
+                         config=cfg, block_s=block_s, preview_rate_hz=preview_rate_hz, encoding=mcap_encoding) as log:
             for g in groups:
                 log.add_signals(float(g.time_s[0]), g.sample_rate_hz, g.values.T.astype(dtype), g.sensor_ids, g.units)
             if wheels is not None:
@@ -307,7 +308,8 @@ def write_sensor_dataset(run_dir, candidates: pd.DataFrame, scenarios, provider_
         run_meta = dict(run or {}, seed=int(seed))
         out["paths"][sc.scenario_id] = write_scenario(
             run_dir, sc, groups, candidates, dtype=sec.signal_dtype, run=run_meta, wheels=wheels, events=events,
-            config=config, write_mcap=sec.write_mcap, block_s=sec.mcap_block_s, preview_rate_hz=sec.preview_rate_hz)
+            config=config, write_mcap=sec.write_mcap, block_s=sec.mcap_block_s, preview_rate_hz=sec.preview_rate_hz,
+            mcap_encoding=sec.mcap_encoding)
         out["groups"][sc.scenario_id] = groups
         feats = np.zeros(len(candidates))
         for g in groups:

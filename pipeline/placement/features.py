@@ -41,6 +41,8 @@ import pyarrow.parquet as pq
 import scipy.signal
 
 from pipeline.io.arrow_schema import field_metadata, field_unit, run_metadata
+from pipeline.sensors.candidates import spec_kind
+from pipeline.sensors.models import default_spec
 
 __all__ = [
     "DEFAULT_BANDS_HZ", "PASSAGE_PARAM_KEYS", "DEFAULT_FEATURE_BY_KIND", "FeatureSet",
@@ -313,7 +315,6 @@ class FeatureSet:
 
 
 def _spec_kind(kind: str, meta: dict, run: dict, specs: Mapping) -> str:
-    from pipeline.sensors.candidates import spec_kind
 
     if "spec_kind" in meta:
         return meta["spec_kind"]
@@ -325,7 +326,6 @@ def _spec_kind(kind: str, meta: dict, run: dict, specs: Mapping) -> str:
 def _noise_params(kind: str, meta: dict, run: dict, specs: Mapping) -> tuple[float, float, float]:
     """(white PSD, corner Hz, ADC step) of one channel: field metadata, else ``specs``
     (the run's sensor specs), else :func:`pipeline.sensors.models.default_spec`."""
-    from pipeline.sensors.models import default_spec
 
     sk = _spec_kind(kind, meta, run, specs)
     spec = specs[sk] if sk in specs else default_spec(sk)

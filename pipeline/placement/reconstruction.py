@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.linalg
+from sklearn.utils.extmath import randomized_svd
 
 from pipeline.placement.information import LogDetObjective
 
@@ -59,7 +60,6 @@ def svd_basis(snapshots, n_modes: int | None = None, noise_std=None, center: boo
     if center:
         x = x - x.mean(axis=0)
     if n_modes is not None and 4 * int(n_modes) < min(x.shape) and min(x.shape) > 1000:
-        from sklearn.utils.extmath import randomized_svd
         seed = random_state if not isinstance(random_state, np.random.Generator) else \
             int(random_state.integers(2**31))
         _, s, vt = randomized_svd(x, int(n_modes), random_state=seed)

@@ -31,11 +31,17 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from pipeline.config import load_config
+from pipeline.config.loader import config_from_dict
 from pipeline.placement.estimator import CRITERIA, SensorPlacement
 from pipeline.placement.features import (DEFAULT_BANDS_HZ, FeatureSet, extract_features,
                                          features_from_table, run_features, signal_tables)
 from pipeline.placement.tables import detection_table, ranking_table
+from pipeline.runner.outputs import write_figure, write_table
 from pipeline.runner.stage import Stage, StageInputs, StageResult
+from pipeline.sensors.dataset import sensor_specs
+from pipeline.track.figures import rail_lines
+from pipeline.track.turnout import build_turnout
 
 __all__ = ["RankResult", "rank_features", "rank_run", "plot_placement_plan",
            "plot_detection_vs_k", "placement_stage", "PLACEMENT_STAGE", "DEFAULT_K"]
@@ -162,7 +168,6 @@ def rank_features(features: FeatureSet, candidates: pd.DataFrame, criterion: str
 
 def _run_config(run_dir: Path):
     """The run's resolved config from manifest.json, else None (no or unreadable manifest)."""
-    from pipeline.config.loader import config_from_dict
 
     manifest = run_dir / "manifest.json"
     if not manifest.is_file():
@@ -175,8 +180,6 @@ def _run_config(run_dir: Path):
 
 def _layout_for(run_dir: Path):
     """The run's turnout layout: from manifest.json's resolved config, else the default."""
-    from pipeline.config import load_config
-    from pipeline.track.turnout import build_turnout
 
     config = _run_config(run_dir)
     return build_turnout(config if config is not None else load_config(None))
@@ -187,7 +190,6 @@ def _specs_for(config) -> dict:
     section = getattr(config, "sensors", None)
     if section is None:
         return {}
-    from pipeline.sensors.dataset import sensor_specs
 
     return sensor_specs(section)
 
@@ -215,7 +217,6 @@ def rank_run(run_dir: str | Path, criterion: str = "detection", k: int | None = 
     -------
     RankResult (``paths``: output name -> written Path)
     """
-    from pipeline.runner.outputs import write_figure, write_table
 
     dirs = [Path(run_dir)] if isinstance(run_dir, (str, Path)) else [Path(d) for d in run_dir]
     for d in dirs:
@@ -247,11 +248,8 @@ def plot_placement_plan(ranking: pd.DataFrame, layout=None, n_selected: int | No
     its track-frame position; without it the sensor is drawn on its rail's line
     (rail 0 = left, +y).
     """
-    from pipeline.track.figures import rail_lines
 
     if layout is None:
-        from pipeline.config import load_config
-        from pipeline.track.turnout import build_turnout
 
         layout = build_turnout(load_config(None))
     lines = rail_lines(layout)
@@ -306,7 +304,6 @@ def plan_y_m(ranking: pd.DataFrame, layout) -> np.ndarray:
     """
     if "y_m" in ranking and np.all(np.isfinite(ranking["y_m"].to_numpy(float))):
         return ranking["y_m"].to_numpy(float)
-    from pipeline.track.figures import rail_lines
 
     lines = rail_lines(layout)
     x = ranking["x_m"].to_numpy(float)
@@ -383,7 +380,6 @@ def placement_stage(inputs: StageInputs) -> StageResult:
             if section is not None and hasattr(section, name)}
     layout = inputs.upstream.get("track")
     if layout is None:
-        from pipeline.track.turnout import build_turnout
 
         layout = build_turnout(inputs.config)
     result = rank_features(features, candidates, layout=layout, **opts)

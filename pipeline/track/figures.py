@@ -6,6 +6,7 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
+from pipeline.track.section import rail_section
 from pipeline.track.turnout import RAIL_HEAD_HALF_WIDTH_M, TurnoutLayout
 
 __all__ = ["rail_lines", "plot_turnout_layout"]
@@ -86,7 +87,6 @@ def plot_switch_slices(layout: TurnoutLayout, track, stations_m=(0.0, 1.0, 2.0, 
     z from the stock rail top; the switch rail head is shown planed to the slice's head
     width on the side facing the stock rail and lowered by its height below the stock rail.
     """
-    from pipeline.track.section import rail_section
 
     section = rail_section(track.rail)
     head = _head_outline(section)

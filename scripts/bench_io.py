@@ -1,21 +1,27 @@
-"""Benchmark the dataset writers against raw pyarrow and raw mcap writers.
+"""Benchmark the dataset writers against raw pyarrow, raw mcap writers and the disk.
 
 Prints, for the same samples (float32, n_sensors channels at fs):
   1. throughput (million samples/s) of pipeline.io.SignalWriter vs a raw
-     pyarrow.parquet.ParquetWriter (same zstd level, same row groups), and of
-     pipeline.io.ScenarioLog.add_signals vs a raw mcap Writer fed json.dumps blocks;
-     the ratio must be >= 0.5;
+     pyarrow.parquet.ParquetWriter (same zstd level, same row groups); of
+     pipeline.io.ScenarioLog.add_signals in the protobuf encoding (the default) vs a raw
+     mcap Writer fed blocks serialised by the protobuf library (same schema, block and
+     chunk size) and vs writing the samples' bytes to a file (the disk's speed, the upper
+     bound); and of the JSON encoding vs a raw mcap Writer fed json.dumps blocks; each
+     MCAP log's size in bytes per sample. Targets: ratios >= 0.5, the protobuf log
+     >= 10 M samples/s and <= 4.5 bytes/sample (issue 20);
   2. peak memory while streaming a record of T and 10 T seconds in 1 s pieces, each
      case in a fresh process: tracemalloc peak (Python + numpy) and the Arrow memory
      pool's peak; flat means the 10x record does not need ~10x memory.
 
 Run: OMP_NUM_THREADS=1 python scripts/bench_io.py [--seconds 20] [--sensors 32] [--fs 2000]
+     (issue 20's case: --seconds 20 --sensors 100 --fs 10000)
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -29,9 +35,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import pyarrow as pa  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
+from google.protobuf import descriptor_pool, message_factory  # noqa: E402
+from google.protobuf.descriptor_pb2 import FileDescriptorSet  # noqa: E402
 from mcap.writer import CompressionType, Writer  # noqa: E402
 
 from pipeline.io import ScenarioLog, SignalWriter  # noqa: E402
+from pipeline.io.protobuf_codec import sensor_block_schema  # noqa: E402
 
 
 def _pieces(seconds, fs, n_sensors, seed=0):
@@ -69,11 +78,45 @@ def parquet_raw(root, seconds, fs, n_sensors, row_group_rows):
             w.write_table(pa.concat_tables(buf), row_group_size=row_group_rows)
 
 
-def mcap_ours(path, seconds, fs, n_sensors):
+def mcap_ours(path, seconds, fs, n_sensors, encoding="protobuf"):
     ids = [f"s{j:03d}" for j in range(n_sensors)]
-    with ScenarioLog(path, "S1", preview_rate_hz=0.0) as log:
+    with ScenarioLog(path, "S1", preview_rate_hz=0.0, encoding=encoding) as log:
         for k, x in _pieces(seconds, fs, n_sensors):
             log.add_signals(float(k), fs, x, ids, "1")
+
+
+def mcap_raw_protobuf(path, seconds, fs, n_sensors, block_s=0.1):
+    """The mcap package's writer fed snc.SensorBlock messages serialised by the protobuf library."""
+    name, data = sensor_block_schema(np.float32)
+    pool = descriptor_pool.DescriptorPool()
+    for fd in FileDescriptorSet.FromString(data).file:
+        pool.Add(fd)
+    Block = message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
+    block = int(round(block_s * fs))
+    with open(path, "wb") as fh:
+        w = Writer(fh, compression=CompressionType.ZSTD, chunk_size=4 * 1024 * 1024)
+        w.start()
+        sid = w.register_schema(name, "protobuf", data)
+        cids = [w.register_channel(f"/sensors/s{j:03d}", "protobuf", sid) for j in range(n_sensors)]
+        for k, x in _pieces(seconds, fs, n_sensors):
+            cols = np.ascontiguousarray(x.T)
+            for a in range(0, x.shape[0], block):
+                t_ns = int(round((k + a / fs) * 1e9))
+                for j, cid in enumerate(cids):
+                    msg = Block(sample_rate_hz=fs, unit="1")
+                    msg.timestamp.seconds, msg.timestamp.nanos = divmod(t_ns, 10**9)
+                    msg.values.extend(cols[j, a : a + block])
+                    w.add_message(cid, log_time=t_ns, data=msg.SerializeToString(), publish_time=t_ns)
+        w.finish()
+
+
+def disk_raw(path, seconds, fs, n_sensors):
+    """The samples' bytes written to a file and fsynced (what the disk takes)."""
+    with open(path, "wb") as fh:
+        for _, x in _pieces(seconds, fs, n_sensors):
+            fh.write(x.tobytes())
+        fh.flush()
+        os.fsync(fh.fileno())
 
 
 def mcap_raw(path, seconds, fs, n_sensors, block_s=0.1):
@@ -108,13 +151,25 @@ def throughput(seconds, fs, n_sensors):
         print(f"Parquet  {n / 1e6:.1f} M samples, row group {rg} rows:")
         print(f"  SignalWriter      {n / t_ours / 1e6:8.2f} M samples/s")
         print(f"  raw pyarrow       {n / t_raw / 1e6:8.2f} M samples/s   ratio {t_raw / t_ours:.2f} (need >= 0.5)")
+        m = seconds * fs * n_sensors
+        t_ours, _ = _timed(mcap_ours, Path(d) / "ours.mcap", seconds, fs, n_sensors)
+        size = (Path(d) / "ours.mcap").stat().st_size
+        t_raw, _ = _timed(mcap_raw_protobuf, Path(d) / "raw_pb.mcap", seconds, fs, n_sensors)
+        raw_size = (Path(d) / "raw_pb.mcap").stat().st_size
+        t_disk, _ = _timed(disk_raw, Path(d) / "raw.f32", seconds, fs, n_sensors)
+        ok = "ok" if m / t_ours >= 10e6 and size / m <= 4.5 else "MISSED"
+        print(f"MCAP     {m / 1e6:.1f} M samples as protobuf blocks:")
+        print(f"  ScenarioLog       {m / t_ours / 1e6:8.2f} M samples/s   {size / m:5.2f} bytes/sample "
+              f"(need >= 10 M samples/s, <= 4.5 bytes/sample: {ok})")
+        print(f"  raw mcap+protobuf {m / t_raw / 1e6:8.2f} M samples/s   {raw_size / m:5.2f} bytes/sample   ratio {t_raw / t_ours:.2f} (need >= 0.5)")
+        print(f"  raw file (disk)   {m / t_disk / 1e6:8.2f} M samples/s   4.00 bytes/sample   ScenarioLog at {t_disk / t_ours:.2f} of it")
         m_seconds = max(1, seconds // 4)
         m = m_seconds * fs * n_sensors
-        t_ours, _ = _timed(mcap_ours, Path(d) / "ours.mcap", m_seconds, fs, n_sensors)
+        t_ours, _ = _timed(mcap_ours, Path(d) / "ours.json.mcap", m_seconds, fs, n_sensors, "json")
         t_raw, _ = _timed(mcap_raw, Path(d) / "raw.mcap", m_seconds, fs, n_sensors)
-        size = (Path(d) / "ours.mcap").stat().st_size
+        size = (Path(d) / "ours.json.mcap").stat().st_size
         print(f"MCAP     {m / 1e6:.1f} M samples as JSON blocks ({size / m:.1f} bytes/sample after zstd):")
-        print(f"  ScenarioLog       {m / t_ours / 1e6:8.2f} M samples/s")
+        print(f"  ScenarioLog json  {m / t_ours / 1e6:8.2f} M samples/s")
         print(f"  raw mcap+json     {m / t_raw / 1e6:8.2f} M samples/s   ratio {t_raw / t_ours:.2f} (need >= 0.5)")
 
 
@@ -132,7 +187,7 @@ def _memory_case(kind, seconds, fs, n_sensors):
 def memory(seconds, fs, n_sensors):
     print(f"Peak memory streaming 1 s pieces ({n_sensors} sensors at {fs:g} Hz), fresh process per case:")
     # the shorter Parquet record already spans several row groups (the writer's buffer)
-    for kind, base in (("parquet", 10 * seconds), ("mcap", max(1, seconds // 2))):
+    for kind, base in (("parquet", 10 * seconds), ("mcap", max(1, seconds))):
         for length in (base, 10 * base):
             out = subprocess.run(
                 [sys.executable, __file__, "--memory-case", kind, "--seconds", str(length), "--fs", str(fs), "--sensors", str(n_sensors)],
@@ -148,13 +203,15 @@ def main():
     ap.add_argument("--seconds", type=int, default=20)
     ap.add_argument("--sensors", type=int, default=32)
     ap.add_argument("--fs", type=float, default=2000.0)
+    ap.add_argument("--skip-memory", action="store_true", help="throughput only (the memory cases stream 10x longer records)")
     ap.add_argument("--memory-case", choices=("parquet", "mcap"), default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.memory_case:
         _memory_case(a.memory_case, a.seconds, a.fs, a.sensors)
         return
     throughput(a.seconds, a.fs, a.sensors)
-    memory(a.seconds, a.fs, a.sensors)
+    if not a.skip_memory:
+        memory(a.seconds, a.fs, a.sensors)
 
 
 if __name__ == "__main__":

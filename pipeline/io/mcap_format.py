@@ -6,7 +6,9 @@ with message indexes, attachment and metadata indexes, statistics, repeated sche
 channels, summary offsets, footer CRC), with two differences:
 
 * messages are added in batches whose records are assembled by numpy
-  (:meth:`ChunkedWriter.add_messages`), about 1 us a message instead of about 7;
+  (:meth:`ChunkedWriter.add_messages`), about 1 us a message instead of about 7, and a
+  closed chunk is compressed on one helper thread while the next one is assembled
+  (zstd releases the GIL; the bytes are the same as compressing in line);
 * schema and channel records are written in the data section outside the chunks, so a
   damaged chunk never takes a channel definition with it (the specification allows
   both places).
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import struct
 import zlib
+from concurrent.futures import ThreadPoolExecutor
 from typing import BinaryIO, Mapping, Sequence
 
 import numpy as np
@@ -76,6 +79,8 @@ class ChunkedWriter:
         self._attachment_indexes: list[AttachmentIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._counts = np.zeros(1, dtype=np.int64)
+        self._pool: ThreadPoolExecutor | None = None
+        self._pending = None  # the closed chunk being compressed: (future, index arrays)
         self._n_messages = 0
         self._t_min: int | None = None
         self._t_max = 0
@@ -195,16 +200,31 @@ class ChunkedWriter:
         if self._chunk_len >= self._chunk_size:
             self._finish_chunk()
 
+    def _compress(self, data: bytes) -> tuple[bytes, int]:
+        return self._zstd.compress(data), zlib.crc32(data)
+
     def _finish_chunk(self) -> None:
+        """Close the current chunk: hand it to the compression thread, write the one before."""
         if not self._parts:
             return
         data = b"".join(memoryview(p) for p in self._parts)
-        comp = self._zstd.compress(data)
-        cids = np.concatenate(self._idx_cid)
-        logs = np.concatenate(self._idx_log)
-        offs = np.concatenate(self._idx_off)
+        index = (np.concatenate(self._idx_cid), np.concatenate(self._idx_log), np.concatenate(self._idx_off))
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mcap-zstd")
+        future = self._pool.submit(self._compress, data)
+        self._write_pending()
+        self._pending = (future, len(data), index)
+        self._reset_chunk()
+
+    def _write_pending(self) -> None:
+        """Write the compressed chunk waiting in the thread, its message indexes and chunk index."""
+        if self._pending is None:
+            return
+        future, usize, (cids, logs, offs) = self._pending
+        self._pending = None
+        comp, crc = future.result()
         t0, t1 = int(logs.min()), int(logs.max())
-        head = struct.pack("<QQQI", t0, t1, len(data), zlib.crc32(data)) + struct.pack("<I", 4) + b"zstd"
+        head = struct.pack("<QQQI", t0, t1, usize, crc) + struct.pack("<I", 4) + b"zstd"
         head += struct.pack("<Q", len(comp))
         chunk_start = self._pos
         self._write(struct.pack("<BQ", Opcode.CHUNK, len(head) + len(comp)) + head)
@@ -231,13 +251,21 @@ class ChunkedWriter:
             message_start_time=t0, message_end_time=t1, chunk_start_offset=chunk_start,
             chunk_length=chunk_length, message_index_offsets=index_offsets,
             message_index_length=self._pos - index_start, compression="zstd",
-            compressed_size=len(comp), uncompressed_size=len(data)))
-        self._reset_chunk()
+            compressed_size=len(comp), uncompressed_size=usize))
+
+    def abandon(self) -> None:
+        """Stop the compression thread without writing anything more (an aborted file)."""
+        self._pending = None
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
 
     # -- closing ---------------------------------------------------------------
     def finish(self) -> None:
         """Close the last chunk; write DataEnd, the summary, the footer and the magic."""
         self._finish_chunk()
+        self._write_pending()
+        self.abandon()
         # no data section CRC (0, as mcap's writer by default): the chunks carry their own
         self._write_record(DataEnd(data_section_crc=0))
         summary_start = self._pos

@@ -484,6 +484,8 @@ class ScenarioLog:
         """Discard the log being written (the final path is not touched)."""
         if not self._closed:
             self._closed = True
+            if isinstance(self._w, ChunkedWriter):
+                self._w.abandon()
             self._fh.close()
             try:
                 self._atomic.__exit__(RuntimeError, RuntimeError("aborted"), None)

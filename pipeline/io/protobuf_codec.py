@@ -217,13 +217,13 @@ def packed_rows(field_number: int, raw: np.ndarray) -> list[tuple[np.ndarray, np
 def ragged_rows(parts: Sequence[tuple[np.ndarray, np.ndarray | None]]) -> tuple[np.ndarray, np.ndarray]:
     """Concatenate row parts into one byte array, row after row.
 
-    Returns (flat uint8 array, bytes per row). Parts with the same length in every row
-    are sliced to it, so rows of one layout (a block of one sensor group) are a plain
-    concatenation without masking.
+    Returns (flat uint8 array, bytes per row). A part with the same length in every row
+    is sliced to it; rows are then joined by a plain concatenation, and wide rows whose
+    layout changes only between runs of rows (blocks of different timestamps) run by
+    run, so that the samples are copied once and never through a mask.
     """
-    mats, masks, m = [], [], None
-    total = None
-    ragged = False
+    norm = []
+    m = None
     for mat, lengths in parts:
         mat = np.asarray(mat, dtype=np.uint8)
         m = mat.shape[0] if m is None else m
@@ -231,24 +231,29 @@ def ragged_rows(parts: Sequence[tuple[np.ndarray, np.ndarray | None]]) -> tuple[
             lengths = np.asarray(lengths, dtype=np.int64)
             if lengths.size and (lengths == lengths[0]).all():
                 mat, lengths = mat[:, : int(lengths[0])], None
-        if lengths is None:
-            n = np.full(m, mat.shape[1], dtype=np.int64)
-            mask = None
-        else:
-            n = lengths
-            mask = np.arange(mat.shape[1])[None, :] < lengths[:, None]
-            ragged = True
-        if mat.shape[1] == 0:
-            continue
-        total = n if total is None else total + n
-        mats.append(mat)
-        masks.append(mask)
-    if m is None or not mats:
+        if mat.shape[1]:
+            norm.append((mat, lengths))
+    if m is None or not norm:
         return np.empty(0, np.uint8), np.zeros(m or 0, np.int64)
-    full = np.concatenate(mats, axis=1) if len(mats) > 1 else np.ascontiguousarray(mats[0])
+    total = np.zeros(m, dtype=np.int64)
+    for mat, lengths in norm:
+        total += mat.shape[1] if lengths is None else lengths
+    ragged = [lengths for _, lengths in norm if lengths is not None]
     if not ragged:
+        full = np.concatenate([mat for mat, _ in norm], axis=1) if len(norm) > 1 else np.ascontiguousarray(norm[0][0])
         return full.reshape(-1), total
-    mask = np.concatenate([np.ones(mat.shape, bool) if k is None else k for mat, k in zip(mats, masks)], axis=1)
+    width = sum(mat.shape[1] for mat, _ in norm)
+    if width > 256:
+        sig = np.stack(ragged, axis=1)
+        cuts = np.flatnonzero((sig[1:] != sig[:-1]).any(axis=1)) + 1
+        if cuts.size < 64:
+            edges = np.concatenate([[0], cuts, [m]])
+            flats = [ragged_rows([(mat[a:b], None if ln is None else ln[a:b]) for mat, ln in norm])[0]
+                     for a, b in zip(edges[:-1], edges[1:])]
+            return np.concatenate(flats), total
+    full = np.concatenate([mat for mat, _ in norm], axis=1)
+    mask = np.concatenate([np.ones(mat.shape, bool) if ln is None else np.arange(mat.shape[1])[None, :] < ln[:, None]
+                           for mat, ln in norm], axis=1)
     return full[mask], total
 
 

@@ -1,1 +1,67 @@
-"""pipeline.mbs"""
+"""pipeline.mbs: the multibody passage of a vehicle through the turnout, in exudyn.
+
+Vehicle (:mod:`pipeline.mbs.vehicle_model`), wheel-rail contact
+(:mod:`pipeline.mbs.wheel_rail`, :mod:`pipeline.mbs.simple_contact`), flexible track
+(:mod:`pipeline.mbs.track_coupling`), track irregularities
+(:mod:`pipeline.mbs.irregularities`), the passage (:mod:`pipeline.mbs.passage`), RCF
+damage and hotspots (:mod:`pipeline.mbs.damage`), figures and the stage
+(:mod:`pipeline.mbs.stage`). Names are imported on first use
+(:func:`pipeline.lazy.lazy_exports`): most modules import exudyn.
+"""
+
+from pipeline.lazy import lazy_exports
+
+#: public name -> the module defining it
+_EXPORTS = {
+    # damage
+    "damage_along_track": "damage",
+    "find_hotspots": "damage",
+    "DAMAGE_BIN_M": "damage",
+    # figures
+    "plot_forces": "figures",
+    "plot_wheelset_lateral": "figures",
+    "plot_damage": "figures",
+    "plot_receptance": "figures",
+    # irregularities
+    "GERMAN_SPECTRA": "irregularities",
+    "german_psd": "irregularities",
+    "TrackIrregularity": "irregularities",
+    "track_irregularity": "irregularities",
+    # passage
+    "PassageResult": "passage",
+    "simulate_passage": "passage",
+    "passage_extent": "passage",
+    # simple_contact
+    "LinearWheelRail": "simple_contact",
+    "klingel_wavelength_m": "simple_contact",
+    # stage
+    "MBSResult": "stage",
+    "mbs_stage": "stage",
+    "MBS_STAGE": "stage",
+    "vehicle_data": "stage",
+    # track_coupling
+    "TrackCoupling": "track_coupling",
+    "attach_flexible_track": "track_coupling",
+    "solve_static_sparse": "track_coupling",
+    "NoWheelRailForces": "track_coupling",
+    # vehicle_model
+    "WheelsetState": "vehicle_model",
+    "WheelRailForces": "vehicle_model",
+    "VehicleModel": "vehicle_model",
+    "SimulationResult": "vehicle_model",
+    "build_vehicle_model": "vehicle_model",
+    "build_free_wheelset": "vehicle_model",
+    "rotxyz_matrix": "vehicle_model",
+    "rotxyz_g": "vehicle_model",
+    # wheel_rail
+    "RouteFrame": "wheel_rail",
+    "ContactTables": "wheel_rail",
+    "WheelRailContact": "wheel_rail",
+    "build_contact_tables": "wheel_rail",
+    "straight_route": "wheel_rail",
+    "with_hertz": "wheel_rail",
+    "HERTZ_FIELDS": "wheel_rail",
+}
+
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

@@ -221,3 +221,26 @@ def test_imports_at_module_top(area):
     bad = {n: _function_imports(p) for n, p in mods.items() if n not in DEFERRED_IMPORTS}
     bad = {n: lines for n, lines in bad.items() if lines}
     assert not bad, f"imports inside functions: {bad}"
+
+
+SUBPACKAGES = sorted(p.parent.name for p in PACKAGE.glob("*/__init__.py") if p.parent.name != "data")
+
+
+@pytest.mark.parametrize("name", SUBPACKAGES)
+def test_every_subpackage_lists_its_public_names(name):
+    """Each subpackage's ``__init__`` has a non-empty ``__all__`` whose names all resolve;
+    a package exporting lazily (``_EXPORTS``, :mod:`pipeline.lazy`) lists every name of
+    its modules' own ``__all__``, each from the module that defines it."""
+    import importlib
+
+    pkg = importlib.import_module(f"pipeline.{name}")
+    names = getattr(pkg, "__all__", None)
+    assert names, f"pipeline.{name} lists no public names"
+    for n in names:
+        assert getattr(pkg, n) is not None, n
+    exports = getattr(pkg, "_EXPORTS", None)
+    if exports is not None:
+        for mod in sorted(set(exports.values())):
+            m = importlib.import_module(f"pipeline.{name}.{mod}")
+            missing = [n for n in m.__all__ if exports.get(n) != mod]
+            assert not missing, f"pipeline.{name}.{mod}: {missing} not listed in pipeline.{name}"

@@ -28,6 +28,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg.lapack import dtrtri
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 ORDERINGS = ("mmd", "rcm", "colamd")
@@ -127,8 +128,6 @@ class SupernodalSubstitution:
     """
 
     def __init__(self, lu):
-        from scipy.linalg.lapack import dtrtri
-
         L = sp.csc_matrix(lu.L)
         U = sp.csr_matrix(lu.U)
         for A in (L, U):
@@ -246,6 +245,18 @@ class SupernodalSubstitution:
 def factorize(A, ordering: str = "mmd") -> Factor:
     """Factorise a sparse matrix once for repeated solves; see :class:`Factor`."""
     return Factor(A, ordering)
+
+
+def arpack_start(n: int) -> np.ndarray:
+    """A fixed start vector (length n) for ARPACK's Lanczos iteration.
+
+    ARPACK's default start vector is random, from a generator whose state persists
+    between calls in a process (dgetv0), so the same eigenproblem solved after other
+    eigenproblems gave modes differing by ~1e-11 from one run to the next; a fixed
+    pseudo-random vector (no structure that could be orthogonal to a mode) makes the
+    eigensolution the same in every run.
+    """
+    return np.random.default_rng(20261220).standard_normal(n)
 
 
 def free_dofs(n_dof: int, fixed_dofs=()) -> np.ndarray:
@@ -382,7 +393,8 @@ def modal(K, M, n_modes: int | None = None, f_max_hz: float | None = None, fixed
     k = n_modes if n_modes is not None else 20
     while True:
         k = min(k, len(free) - 2)
-        lam, vec = spla.eigsh(Kf, k=k, M=Mf, sigma=sigma, which="LM", OPinv=fac.operator(), tol=tol)
+        lam, vec = spla.eigsh(Kf, k=k, M=Mf, sigma=sigma, which="LM", OPinv=fac.operator(), tol=tol,
+                              v0=arpack_start(Kf.shape[0]))
         order = np.argsort(lam)
         lam, vec = lam[order], vec[:, order]
         if f_max_hz is None or _freq(lam[-1]) > f_max_hz or k >= len(free) - 2:

@@ -1,0 +1,36 @@
+"""The eigensolution is the same in every run: it does not depend on what the process
+solved before.
+
+Reference: the determinism contract (same config and seed, same bytes). ARPACK's own
+start vector comes from a generator whose state persists between calls, so without a
+fixed start vector (:func:`pipeline.fe.solve.arpack_start`) the second solve of the
+same problem in a process differs from the first in the last bits of its modes (the FE
+stage recomputed after other eigenproblems changed every FE output by ~1e-11 relative).
+Tolerance: bit-identical.
+"""
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from pipeline.fe.assembly import Material, assemble
+from pipeline.fe.mesh import box_mesh
+from pipeline.fe.solve import modal
+
+
+def _cantilever():
+    mesh = box_mesh((1.0, 0.1, 0.1), (10, 2, 2))
+    K, M, _ = assemble(mesh, [Material(210e9, 0.3, 7850.0, 1e-5)])
+    fixed = np.flatnonzero(np.repeat(mesh.nodes_m[:, 0] < 1e-9, 3))
+    return K, M, fixed
+
+
+def test_modes_do_not_depend_on_earlier_eigensolutions():
+    K, M, fixed = _cantilever()
+    first = modal(K, M, n_modes=8, fixed_dofs=fixed)
+    # an unrelated ARPACK solve in between advances ARPACK's own random generator
+    A = sp.diags(np.arange(1.0, 201.0)).tocsr()
+    spla.eigsh(A, k=4, sigma=0.0)
+    second = modal(K, M, n_modes=8, fixed_dofs=fixed)
+    assert np.array_equal(first.omega_rad_per_s, second.omega_rad_per_s)
+    assert np.array_equal(first.modes, second.modes)

@@ -1,7 +1,7 @@
 """pipeline.io: dataset I/O for snc-pipeline.
 
 Public face (imported lazily except replay, so ``pipeline.io.atomic`` pulls in
-no pyarrow; replay needs only the ``mcap`` package):
+no pyarrow; replay needs mcap, numpy and protobuf, not pyarrow):
 
 Atomic writes
     atomic_path, atomic_dir, atomic_write_bytes, atomic_write_text
@@ -10,9 +10,9 @@ Arrow schema helpers
 Parquet signal tables
     SignalWriter, signals_dataset, read_signals, read_signal_schema
 MCAP scenario logs
-    ScenarioLog, read_summary
+    ScenarioLog, read_summary, MCAP_ENCODINGS ("protobuf", the default, or "json")
 Replay
-    replay, paced, TruncatedLogError, add_replay_parser
+    replay, read_messages, LogReader, paced, TruncatedLogError, add_replay_parser
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import importlib
 
 # Bound eagerly: the function ``replay`` shares its name with its module, and a
 # lazy lookup would be shadowed by the submodule attribute once it is imported.
-from pipeline.io.replay import TruncatedLogError, add_replay_parser, paced, replay
+from pipeline.io.replay import LogReader, TruncatedLogError, add_replay_parser, paced, read_messages, replay
 
 __all__ = [
     "atomic_path",
@@ -40,7 +40,10 @@ __all__ = [
     "read_signal_schema",
     "ScenarioLog",
     "read_summary",
+    "MCAP_ENCODINGS",
     "replay",
+    "read_messages",
+    "LogReader",
     "paced",
     "TruncatedLogError",
     "add_replay_parser",
@@ -63,6 +66,7 @@ _HOME = {
     "read_signal_schema": "parquet",
     "ScenarioLog": "mcap_log",
     "read_summary": "mcap_log",
+    "MCAP_ENCODINGS": "mcap_log",
 }
 
 

@@ -48,10 +48,12 @@ import struct
 import sys
 import time
 import zlib
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Callable, Iterable, Iterator, Sequence
 
+import numpy as np
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
 from mcap.records import Channel, ChunkIndex, Schema, Statistics
@@ -139,6 +141,17 @@ class _Chunk:
     index_offsets: dict[int, int] = field(default_factory=dict)  # index path: channel -> record offset
 
 
+@dataclass
+class _Messages:
+    """A chunk's messages: its record bytes and, per message, log time, channel and payload span."""
+
+    buf: Any
+    log: np.ndarray   # uint64
+    cid: np.ndarray   # int64
+    head: np.ndarray  # payload start in buf
+    end: np.ndarray   # payload end in buf
+
+
 def _stream(body) -> ReadDataStream:
     return ReadDataStream(io.BytesIO(bytes(body)))
 
@@ -187,12 +200,16 @@ class LogReader:
         self.t0_ns = 0
         self.indexed = False
         self.count = 0
-        self._problems: list[tuple[int, str]] = []
+        self._first: tuple[int, str] | None = None  # the problem first in the file
+        self._n_problems = 0
         self._skipped = 0
         self._unknown = False
 
     def _problem(self, offset: int, reason: str, skipped: int = 0, unknown: bool = False) -> None:
-        self._problems.append((int(offset), reason))
+        # counts only, and the first problem's text: a crafted file may hold millions
+        if self._first is None or offset < self._first[0]:
+            self._first = (int(offset), reason)
+        self._n_problems += 1
         self._skipped += skipped
         self._unknown = self._unknown or unknown
 
@@ -203,10 +220,10 @@ class LogReader:
 
     def raise_problems(self) -> None:
         """Raise :class:`TruncatedLogError` if any problem was recorded."""
-        if self._problems:
-            off, reason = min(self._problems, key=lambda p: p[0])
+        if self._first is not None:
+            off, reason = self._first
             raise TruncatedLogError(self.path, off, reason, messages=self.count, skipped=self._skipped,
-                                    problems=len(self._problems), unknown=self._unknown)
+                                    problems=self._n_problems, unknown=self._unknown)
 
     # -- opening ----------------------------------------------------------------
     def _open(self, fh: BinaryIO) -> None:
@@ -470,10 +487,10 @@ class LogReader:
             pos = end
 
     # -- chunk contents -----------------------------------------------------------
-    def _records(self, fh: BinaryIO, c: _Chunk) -> tuple[list[tuple[int, int, bytes]], str | None]:
-        """(messages as (log time, channel id, data), why reading stopped early or None)."""
+    def _records(self, fh: BinaryIO, c: _Chunk) -> tuple[_Messages | None, str | None]:
+        """(the chunk's messages or None, why reading stopped early or None)."""
         if c.damaged is not None:
-            return [], c.damaged
+            return None, c.damaged
         if c.loose:
             fh.seek(c.data_offset)
             buf = fh.read(c.data_length)
@@ -482,34 +499,47 @@ class LogReader:
                 buf = read_chunk_records(fh, c.data_offset, c.data_length, c.compression, c.uncompressed_size,
                                          c.crc, cut=c.cut)
             except ChunkError as exc:
-                return [], str(exc)
-        out: list[tuple[int, int, bytes]] = []
+                return None, str(exc)
+        # per message 8 + 2 + 8 + 8 bytes in arrays, not Python objects: a crafted chunk of
+        # tiny messages costs about its own size again
+        logs, cids, heads, ends = array("Q"), array("H"), array("q"), array("q")
+        reason = None
         pos, n = 0, len(buf)
-        view = memoryview(buf)
+        unpack_head, unpack_msg = struct.Struct("<BQ").unpack_from, _MESSAGE_HEAD.unpack_from
         while pos < n:
             if n - pos < 9:
-                return out, None if c.cut else "record header cut inside the chunk"
-            op, length = struct.unpack_from("<BQ", buf, pos)
+                reason = None if c.cut else "record header cut inside the chunk"
+                break
+            op, length = unpack_head(buf, pos)
             end = pos + 9 + length
             if end > n:
-                return out, None if c.cut else "record runs past the end of the chunk"
+                reason = None if c.cut else "record runs past the end of the chunk"
+                break
             if op == Opcode.MESSAGE and length >= 22:
-                cid, _, log, _ = _MESSAGE_HEAD.unpack_from(buf, pos + 9)
-                out.append((log, cid, bytes(view[pos + 31 : end])))
+                cid, _, log, _ = unpack_msg(buf, pos + 9)
+                logs.append(log)
+                cids.append(cid)
+                heads.append(pos + 31)
+                ends.append(end)
             elif op in (Opcode.SCHEMA, Opcode.CHANNEL):
                 try:
                     if op == Opcode.SCHEMA:
-                        s = Schema.read(_stream(view[pos + 9 : end]))
+                        s = Schema.read(_stream(memoryview(buf)[pos + 9 : end]))
                         self.schemas.setdefault(s.id, s)
                     else:
-                        ch = Channel.read(_stream(view[pos + 9 : end]))
+                        ch = Channel.read(_stream(memoryview(buf)[pos + 9 : end]))
                         self.channels.setdefault(ch.id, ch)
                 except Exception as exc:
-                    return out, f"a record in the chunk does not parse ({type(exc).__name__})"
+                    reason = f"a record in the chunk does not parse ({type(exc).__name__})"
+                    break
             elif not c.loose:
-                return out, f"chunk holds a record of opcode {op:#04x}"
+                reason = f"chunk holds a record of opcode {op:#04x}"
+                break
             pos = end
-        return out, None
+        if not logs:
+            return None, reason
+        return _Messages(buf, np.frombuffer(logs, np.uint64), np.frombuffer(cids, np.uint16).astype(np.int64),
+                         np.frombuffer(heads, np.int64), np.frombuffer(ends, np.int64)), reason
 
     def _prepass(self, fh: BinaryIO, set_t0: bool) -> None:
         """Read every chunk once: its channel definitions, true time range and damage."""
@@ -517,12 +547,13 @@ class LogReader:
             if c.damaged is not None:
                 continue
             msgs, reason = self._records(fh, c)
-            if reason is not None and not msgs:
-                c.damaged = reason
+            if msgs is None:
+                if reason is not None:
+                    c.damaged = reason
+                c.channels = set()
                 continue
-            c.channels = {m[1] for m in msgs}
-            if msgs:
-                c.start, c.end = min(m[0] for m in msgs), max(m[0] for m in msgs)
+            c.channels = set(np.unique(msgs.cid).tolist())
+            c.start, c.end = int(msgs.log.min()), int(msgs.log.max())
         if set_t0:
             starts = [c.start for c in self.chunks if c.damaged is None and c.channels]
             self.t0_ns = min(starts) if starts else 0
@@ -577,45 +608,67 @@ class LogReader:
                         self._lost(fh, c, c.damaged, 0, wanted, lo, hi)
             chunks = sorted((c for c in self.chunks if self.indexed or c.damaged is None),
                             key=lambda c: (c.start, c.offset))
-            heap: list = []
+            # k-way merge of the loaded chunks: one heap entry per chunk (its next message)
+            heap: list[tuple[int, int, int, int]] = []
+            loaded: dict[int, _Messages] = {}
             i = 0
             while i < len(chunks) or heap:
                 while i < len(chunks) and (not heap or chunks[i].start <= heap[0][0]):
-                    self._load(fh, chunks[i], heap, wanted, lo, hi)
+                    msgs = self._load(fh, chunks[i], wanted, lo, hi)
+                    if msgs is not None:
+                        loaded[i] = msgs
+                        heapq.heappush(heap, (int(msgs.log[0]), chunks[i].offset, 0, i))
                     i += 1
                 if not heap:
                     continue
-                log, off, _, cid, data = heapq.heappop(heap)
-                ch = self.channels.get(cid)
-                if ch is None:
-                    if wanted is None:
-                        self._problem(off, f"message on undefined channel {cid}", skipped=1)
-                    continue
-                if wanted is not None and cid not in wanted:
-                    continue
+                _, off, k, slot = heapq.heappop(heap)
+                msgs = loaded[slot]
+                if k + 1 < msgs.log.size:
+                    heapq.heappush(heap, (int(msgs.log[k + 1]), off, k + 1, slot))
+                else:
+                    del loaded[slot]
+                cid = int(msgs.cid[k])
+                ch = self.channels[cid]
                 self.count += 1
-                yield LogMessage(ch.topic, log, ch, self.schemas.get(ch.schema_id), data, off)
+                yield LogMessage(ch.topic, int(msgs.log[k]), ch, self.schemas.get(ch.schema_id),
+                                 bytes(msgs.buf[msgs.head[k] : msgs.end[k]]), off)
         self.raise_problems()
 
-    def _load(self, fh: BinaryIO, c: _Chunk, heap: list, wanted, lo, hi) -> None:
+    def _load(self, fh: BinaryIO, c: _Chunk, wanted, lo, hi) -> _Messages | None:
+        """A chunk's messages within the filters, sorted by log time (stable), or None."""
         if (hi is not None and c.start >= hi) or (lo is not None and c.end < lo):
-            return
+            return None
         if wanted is not None and c.channels is not None and not (c.channels & wanted):
-            return
+            return None
         msgs, reason = self._records(fh, c)
         kept = 0
-        for k, (log, cid, data) in enumerate(msgs):
-            if (lo is not None and log < lo) or (hi is not None and log >= hi):
-                continue
-            if wanted is not None and cid not in wanted and cid in self.channels:
-                continue
-            if not c.start <= log <= c.end:
-                self._problem(c.offset, f"message log time {log} ns outside its chunk's range", skipped=1)
-                continue
-            kept += 1
-            heapq.heappush(heap, (log, c.offset, k, cid, data))
+        out = None
+        if msgs is not None:
+            keep = np.ones(msgs.log.size, bool)
+            if lo is not None:
+                keep &= msgs.log >= np.uint64(lo)
+            if hi is not None:
+                keep &= msgs.log < np.uint64(hi)
+            known = np.isin(msgs.cid, np.fromiter(self.channels, np.int64, len(self.channels)))
+            if wanted is not None:
+                keep &= np.isin(msgs.cid, np.fromiter(wanted, np.int64, len(wanted))) | ~known
+            n_undefined = int((keep & ~known).sum())
+            if n_undefined and wanted is None:
+                self._problem(c.offset, f"{n_undefined} messages on undefined channels", skipped=n_undefined)
+            keep &= known
+            outside = keep & ((msgs.log < np.uint64(c.start)) | (msgs.log > np.uint64(c.end)))
+            if outside.any():
+                n = int(outside.sum())
+                self._problem(c.offset, f"{n} messages with log times outside their chunk's range", skipped=n)
+                keep &= ~outside
+            idx = np.flatnonzero(keep)
+            kept = idx.size
+            if kept:
+                idx = idx[np.argsort(msgs.log[idx], kind="stable")]
+                out = _Messages(msgs.buf, msgs.log[idx], msgs.cid[idx], msgs.head[idx], msgs.end[idx])
         if reason is not None:
             self._lost(fh, c, reason, kept, wanted, lo, hi)
+        return out
 
 
 def read_messages(path: str | os.PathLike, topics: Sequence[str] | str | None = None,

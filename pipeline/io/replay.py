@@ -862,7 +862,13 @@ def add_replay_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=8765, help="WebSocket port for --serve (default 8765)")
     p.add_argument("--host", default="127.0.0.1", help="bind address for --serve (default 127.0.0.1)")
     p.set_defaults(func=run_replay)
+    p.error = _one_line_error  # argparse would print the usage too: bad input is one line, exit 2
     return p
+
+
+def _one_line_error(message: str):
+    print(f"snc replay: error: {message}", file=sys.stderr)
+    sys.exit(2)
 
 
 def run_replay(args: argparse.Namespace, stdout=None, stderr=None) -> int:

@@ -15,6 +15,7 @@ from pathlib import Path
 from pipeline.config.fe_section import FEConfig
 from pipeline.config.fields import ConfigError, field
 from pipeline.config.sensors_section import SensorsConfig
+from pipeline.faults.kinds import FaultConfigError, check_fault_places
 
 __all__ = [
     "RunConfig", "RailMaterial", "ResilientLayer", "Baseplate", "Sleeper", "Ballast",
@@ -62,6 +63,21 @@ class ResilientLayer:
     length_m: float = field(0.15, unit="m", gt=0.0, le=1.0, doc="pad length along the rail")
     width_m: float = field(0.15, unit="m", gt=0.0, le=1.0, doc="pad width across the rail")
 
+    def check(self, prefix: str) -> None:
+        _check_support_stiffness(self, prefix)
+
+
+def _check_support_stiffness(layer, prefix: str) -> None:
+    """Vertical and lateral stiffness per rail seat at least MIN_SUPPORT_STIFFNESS_N_PER_M
+    (pipeline.config.limits: below it the track is not a track)."""
+    from pipeline.config.limits import MIN_SUPPORT_STIFFNESS_N_PER_M as k_min
+
+    for name in ("stiffness_N_per_m", "lateral_stiffness_N_per_m"):
+        value = getattr(layer, name)
+        if value < k_min:
+            raise ConfigError(f"{prefix}.{name}", f"must be >= {k_min:g} N/m per rail seat (an "
+                              f"order of magnitude below the softest in use), got {value:g}")
+
 
 def _default_baseplate_pad() -> ResilientLayer:
     return ResilientLayer(length_m=0.20, width_m=0.38)
@@ -101,6 +117,9 @@ class Ballast:
     loss_factor: float = field(1.0, ge=0.0, le=5.0, doc="hysteretic loss factor eta")
     lateral_stiffness_N_per_m: float = field(20e6, unit="N/m", gt=0.0, lt=1e11,
                                              doc="lateral stiffness per rail seat")
+
+    def check(self, prefix: str) -> None:
+        _check_support_stiffness(self, prefix)
 
 
 def _rail_pad() -> ResilientLayer:
@@ -277,9 +296,14 @@ class Config:
                                        doc="sensor-placement ranking")
 
     def check(self, prefix: str) -> None:
-        """Cross-section checks: the switch fits before the crossing; slices CSV is valid."""
-        from pipeline.track.turnout import (RAIL_HEAD_HALF_WIDTH_M, crossing_geometry,
-                                            switch_slices)
+        """Cross-section checks: the switch fits before the crossing; the slices and
+        candidates CSVs are valid; the limits of :mod:`pipeline.config.limits` (curving
+        speed, MBS step count, FE region on the turnout, placement k and budget) hold on
+        the turnout's layout; the faults' places exist (pipeline.faults.kinds)."""
+        # imported here: pipeline.track and pipeline.sensors import this module
+        from pipeline.config.limits import check_config_limits
+        from pipeline.sensors.candidates import load_candidates_csv
+        from pipeline.track.turnout import build_turnout, crossing_geometry
 
         t = self.turnout
         nose, _ = crossing_geometry(t.switch_radius_m, self.track.gauge_m)
@@ -288,5 +312,17 @@ class Config:
                               f"switch heel ({t.switch.switch_rail_length_m:g} m) must lie before "
                               f"the crossing panel (nose at {nose:.2f} m for radius "
                               f"{t.switch_radius_m:g} m)")
-        if t.switch.slices_csv is not None:
-            switch_slices(t.switch, 2 * RAIL_HEAD_HALF_WIDTH_M)
+        layout = build_turnout(self)  # reads and checks turnout.switch.slices_csv
+        costs = None
+        if self.sensors.candidates_csv is not None:
+            path = self.sensors.candidates_csv
+            try:  # columns and values, on the sensors stage's 2 rails (its x range: the FE's)
+                costs = load_candidates_csv(path, n_rails=2)["cost"].to_numpy(float)
+            except (ValueError, OSError) as err:  # pandas' parser errors are ValueErrors
+                raise ConfigError("sensors.candidates_csv",
+                                  f"{path}: not a candidates CSV: {str(err).splitlines()[0]}") from None
+        check_config_limits(self, layout, costs)
+        try:
+            check_fault_places(self)
+        except FaultConfigError as err:
+            raise ConfigError(err.key, err.message) from None

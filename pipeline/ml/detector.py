@@ -266,12 +266,28 @@ def add_train_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+def _check_train_arguments(args: argparse.Namespace) -> None:
+    """Raise ValueError (one line naming the flag) for arguments that cannot give a
+    detector: --top < 1, a window or hop that is not a finite positive time, a test
+    fraction outside (0, 1), or a window longer than every record of the run."""
+    if args.top < 1:
+        raise ValueError(f"--top must be >= 1, got {args.top}")
+    for flag, value in (("--window", args.window), ("--hop", args.hop)):
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{flag} must be a finite time > 0 (s), got {value:g}")
+    if not 0 < args.test_fraction < 1:
+        raise ValueError(f"--test-fraction must lie in (0, 1), got {args.test_fraction:g}")
+    windows = SensorWindows(args.run_dir, args.window, args.hop)
+    if windows.starts.size == 0:
+        raise ValueError(f"--window {args.window:g} s is longer than every record of the run "
+                         f"({args.run_dir}); no window fits")
+
+
 def run_train(args: argparse.Namespace, stderr=None) -> int:
     """``snc train``: exit 0 on success, 2 on bad input; rewrites ``<run>/report.html``."""
     stderr = stderr or sys.stderr
     try:
-        if args.top < 1:
-            raise ValueError(f"--top must be >= 1, got {args.top}")
+        _check_train_arguments(args)
         results = [train_detector(args.run_dir, args.window, args.hop, None,
                                   args.test_fraction, args.seed)]
         if args.sensors:
@@ -288,7 +304,7 @@ def run_train(args: argparse.Namespace, stderr=None) -> int:
                                           name=f"top {len(chosen)} ranked", table=table))
         paths = write_detection(args.run_dir, results)
     except (ValueError, OSError) as err:
-        print(f"snc train: error: {err}", file=stderr)
+        print(f"snc train: error: {str(err).splitlines()[0]}", file=stderr)
         return 2
     for r in results:
         print(f"{r.name}: balanced accuracy {r.balanced_accuracy:.3f} (chance "

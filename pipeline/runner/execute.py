@@ -47,6 +47,7 @@ from pipeline.io.atomic import atomic_dir, atomic_path
 from pipeline.runner import cache_auth
 from pipeline.runner.hashing import derive_seed, file_sha256, stage_code_fingerprint, stage_hash
 from pipeline.runner.outputs import publish_file, write_document, write_figure, write_table
+from pipeline.runner.plausibility import check_tables_finite
 from pipeline.runner.rundir import (RunRefusedError, UnsafeRunPathError, check_run_tree,
                                     confined_path, prune, recognise, relative_output_path)
 from pipeline.runner.stage import Stage, StageError, StageInputs, StageResult
@@ -193,6 +194,7 @@ def _compute(stage: Stage, inputs: StageInputs, entry_dir: Path, run_meta: dict)
             # run (the FE modal basis, a faulted structure's near-degenerate Ritz pair)
             with threadpool_limits(limits=1, user_api="blas"):
                 result = stage.func(dataclasses.replace(inputs, output_dir=files))
+            check_tables_finite(stage.name, result.tables)
             for rel in [*result.tables, *result.documents, *result.figures]:
                 relative_output_path(rel)
         except Exception as err:  # the stage's own failure: reported with its name

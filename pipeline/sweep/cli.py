@@ -7,10 +7,16 @@ Exit status: 0 all scenarios finished, 1 some scenarios failed (recorded in
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-__all__ = ["add_sweep_parser", "run_sweep_command", "main"]
+from pipeline.cli_args import check_scheduler_reachable, writable_dir
+
+__all__ = ["add_sweep_parser", "run_sweep_command", "main", "MAX_WORKERS"]
+
+#: Most local worker processes `--workers` may start (each holds a model in memory).
+MAX_WORKERS = 64
 
 
 def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
@@ -42,14 +48,22 @@ def run_sweep_command(args: argparse.Namespace, stderr=None) -> int:
     def say(msg: str) -> None:
         print(msg, file=stderr, flush=True)
 
-    if args.workers < 1:
-        say(f"snc sweep: error: --workers must be >= 1, got {args.workers}")
+    if not 1 <= args.workers <= MAX_WORKERS:
+        say(f"snc sweep: error: --workers must be in [1, {MAX_WORKERS}], got {args.workers}")
         return 2
     try:
         design = load_sweep(args.sweep_file)
-        out = Path(args.out) if args.out else Path("datasets") / "sweeps" / design.name
-        if out.exists() and not out.is_dir():
-            raise ValueError(f"--out {out}: exists and is not a directory")
+        if args.out is not None:
+            out = writable_dir(args.out, "--out")
+        else:
+            out = writable_dir(str(Path("datasets") / "sweeps" / design.name), "sweep folder")
+        writable_dir(args.cache, "--cache")
+        # fail fast, before the sweep folder is written: dask's client waits 30 s and the
+        # sweep would have created its folder by then
+        address = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS")
+        if address:
+            check_scheduler_reachable(address, "--scheduler" if args.scheduler
+                                      else "DASK_SCHEDULER_ADDRESS")
         report = run_sweep(design, out, workers=args.workers, scheduler=args.scheduler,
                            cache_dir=args.cache, progress=False if args.quiet else stderr,
                            say=None if args.quiet else say)

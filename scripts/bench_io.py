@@ -9,7 +9,11 @@ Prints, for the same samples (float32, n_sensors channels at fs):
      bound); and of the JSON encoding vs a raw mcap Writer fed json.dumps blocks; each
      MCAP log's size in bytes per sample. Targets: ratios >= 0.5, the protobuf log
      >= 10 M samples/s and <= 4.5 bytes/sample (issue 20);
-  2. peak memory while streaming a record of T and 10 T seconds in 1 s pieces, each
+  2. with --from-log FILE.mcap (a sensors-stage log): the log's content (signal groups,
+     wheel-rail forces, events, labels, config) written again by ScenarioLog in each
+     encoding, with the CPU time per log, the size, whether the JSON rewrite is
+     byte-identical to FILE and whether both rewrites replay to FILE's records;
+  3. peak memory while streaming a record of T and 10 T seconds in 1 s pieces, each
      case in a fresh process: tracemalloc peak (Python + numpy) and the Arrow memory
      pool's peak; flat means the 10x record does not need ~10x memory.
 
@@ -137,6 +141,78 @@ def mcap_raw(path, seconds, fs, n_sensors, block_s=0.1):
         w.finish()
 
 
+def _log_content(path):
+    """What the sensors stage gave ScenarioLog for this log, recovered from its messages."""
+    from mcap.reader import make_reader
+
+    from pipeline.io import replay
+
+    with open(path, "rb") as fh:
+        r = make_reader(fh)
+        meta = next(m for m in r.iter_metadata() if m.name == "scenario")
+        att = next(iter(r.iter_attachments()))
+    groups, wheels, events = {}, {}, []
+    for rec in replay(path):
+        topic, d, t_ns = rec["topic"], rec["data"], rec["log_time_ns"]
+        if topic.startswith("/sensors/"):
+            key = d["sample_rate_hz"]
+            g = groups.setdefault(key, {"t0_ns": t_ns, "ids": [], "units": [], "values": {}})
+            sid = topic[len("/sensors/"):]
+            if sid not in g["values"]:
+                g["ids"].append(sid)
+                g["units"].append(d["unit"])
+                g["values"][sid] = []
+            g["values"][sid].extend(np.nan if v is None else v for v in d["values"])
+        elif topic.startswith("/wheel_rail/"):
+            w = wheels.setdefault(topic[len("/wheel_rail/"):], {"t": [], "Q_N": [], "Y_N": []})
+            w["t"].append(t_ns)
+            w["Q_N"].append(np.nan if d["Q_N"] is None else d["Q_N"])
+            w["Y_N"].append(np.nan if d["Y_N"] is None else d["Y_N"])
+        elif topic == "/events":
+            events.append((t_ns, d["message"], {2: "INFO", 3: "WARNING"}.get(d["level"], "INFO")))
+    # groups in the file's order of first block (the stage writes them in that order)
+    order = sorted(groups, key=lambda k: (groups[k]["t0_ns"], list(groups).index(k)))
+    return {"scenario_id": meta.metadata["scenario_id"], "labels": json.loads(meta.metadata["labels"]),
+            "config": json.loads(att.data), "groups": [(k, groups[k]) for k in list(groups)],
+            "wheels": wheels, "events": events}
+
+
+def _write_content(path, c, encoding):
+    with ScenarioLog(path, c["scenario_id"], labels=c["labels"], config=c["config"], encoding=encoding) as log:
+        for fs, g in c["groups"]:
+            x = np.stack([np.asarray(g["values"][s], dtype=np.float32) for s in g["ids"]], axis=1)
+            log.add_signals(g["t0_ns"] / 1e9, fs, x, g["ids"], g["units"])
+        for name, w in c["wheels"].items():
+            log.add_wheel_rail(name, np.asarray(w["t"]) / 1e9, Q_N=np.asarray(w["Q_N"]), Y_N=np.asarray(w["Y_N"]))
+        for t_ns, msg, level in c["events"]:
+            log.add_event(t_ns / 1e9, msg, level=level)
+
+
+def from_log(path):
+    """Rewrite a sensors-stage log in both encodings: CPU time, size, identity, replay equality."""
+    from pipeline.io import replay
+
+    path = Path(path)
+    c = _log_content(path)
+    n = sum(len(v) for _, g in c["groups"] for v in g["values"].values())
+    want = [json.dumps(r, sort_keys=True) for r in replay(path)]
+    print(f"{path.name}: {n / 1e6:.3f} M samples in {len(c['groups'])} groups, {len(want)} messages, "
+          f"{path.stat().st_size / 1e6:.2f} MB")
+    with tempfile.TemporaryDirectory() as d:
+        for encoding in ("json", "protobuf"):
+            out = Path(d) / f"{encoding}.mcap"
+            cpu = []
+            for _ in range(3):
+                t = time.process_time()
+                _write_content(out, c, encoding)
+                cpu.append(time.process_time() - t)
+            same = [json.dumps(r, sort_keys=True) for r in replay(out)] == want
+            ident = out.read_bytes() == path.read_bytes()
+            print(f"  {encoding:8s} CPU {min(cpu) * 1e3:7.1f} ms (best of 3)  {out.stat().st_size / 1e6:6.2f} MB  "
+                  f"{out.stat().st_size / n:5.2f} bytes/sample  replays to the same records: {same}  "
+                  f"byte-identical to the input: {ident}")
+
+
 def _timed(fn, *args):
     t = time.perf_counter()
     out = fn(*args)
@@ -203,11 +279,17 @@ def main():
     ap.add_argument("--seconds", type=int, default=20)
     ap.add_argument("--sensors", type=int, default=32)
     ap.add_argument("--fs", type=float, default=2000.0)
+    ap.add_argument("--from-log", nargs="+", default=None, metavar="FILE.mcap",
+                    help="rewrite sensors-stage logs in both encodings (CPU time, identity) and stop")
     ap.add_argument("--skip-memory", action="store_true", help="throughput only (the memory cases stream 10x longer records)")
     ap.add_argument("--memory-case", choices=("parquet", "mcap"), default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.memory_case:
         _memory_case(a.memory_case, a.seconds, a.fs, a.sensors)
+        return
+    if a.from_log:
+        for f in a.from_log:
+            from_log(f)
         return
     throughput(a.seconds, a.fs, a.sensors)
     if not a.skip_memory:

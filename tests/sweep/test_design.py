@@ -101,7 +101,7 @@ def test_factor_into_a_fixed_list_of_tables_leaves_the_fixed_value_alone():
     fixed = [{"kind": "pad_deterioration", "location_m": 0.0, "severities": [0.5]}]
     assert design.fixed["sensors.faults"] == fixed
     scenarios = expand(design)
-    seen = set()
+    seen = {s.factors["fault_kind"] for s in scenarios}  # the first 20 need not draw all 4
     for s in scenarios[:20]:
         config = design.config_for(s)
         fault = config.sensors.faults[0]
@@ -111,7 +111,6 @@ def test_factor_into_a_fixed_list_of_tables_leaves_the_fixed_value_alone():
             s.factors["fault_rail"])
         assert config.sensors.noise_seed == s.factors["noise_seed"]
         assert s.overrides["sensors.faults"] == fixed
-        seen.add(fault.kind)
     assert design.fixed["sensors.faults"] == fixed and len(seen) == 4
     assert [s.scenario_id for s in expand(design)] == [s.scenario_id for s in scenarios]
 

@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 from pipeline.config import load_config
-from pipeline.fe.calibration import reference_receptance_table
+from pipeline.fe.reference import reference_receptance_table
 from pipeline.fe.receptance import point_receptance
 from pipeline.fe.solve import Factor
 from pipeline.fe.track_model import build_track_fe
@@ -36,7 +36,9 @@ COARSE = {"fe.section_element_size_m": 0.03, "fe.length_element_min_m": 0.1,
 
 def stage_receptance(coarse: bool, centre_x: float):
     import pandas as pd
-    from pipeline.fe.calibration import calibrated_track_fe, local_reference_receptance
+    from pipeline.fe.calibration import calibrated_track_fe
+    from pipeline.fe.reference import local_reference_receptance
+    from pipeline.track.model import route_reference_omegas
     from pipeline.fe.modes import mode_table
     from pipeline.fe.receptance import ModalReceptanceCache, receptance_comparison
     from pipeline.fe.stage import _figure_etas
@@ -44,8 +46,11 @@ def stage_receptance(coarse: bool, centre_x: float):
     layout = build_turnout(cfg)
     rail = 0  # fe.centre_x_m set: rail 0 (pipeline.fe.stage.fe_region)
     cache = ModalReceptanceCache()
+    # the MBS route track's reference omega, as the MBS stage hands them to the FE stage
+    omegas = route_reference_omegas(cfg, layout, cfg.scenario.route, cfg.mbs.elements_per_bay)
     t = time.perf_counter()
-    model, record, study = calibrated_track_fe(cfg, layout, centre_x, hotspot_rail=rail, receptance_cache=cache)
+    model, record, study = calibrated_track_fe(cfg, layout, centre_x, hotspot_rail=rail,
+                                               mbs_omega_ref_rad_per_s=omegas, receptance_cache=cache)
     basis = model.modal_basis()
     t_cal = time.perf_counter() - t
     print(f"DOFs {model.n_dof}, {len(basis.freqs_hz)} modes; calibration (build, modes, eta study of "
@@ -55,7 +60,7 @@ def stage_receptance(coarse: bool, centre_x: float):
     points = model.receptance_points_m()
     t = time.perf_counter()
     refs = dict(reference=local_reference_receptance(cfg, layout, points, rail, "hysteretic"),
-                time_domain_reference=local_reference_receptance(cfg, layout, points, rail, "viscous"))
+                time_domain_reference=local_reference_receptance(cfg, layout, points, rail, "viscous", omegas))
     modes = mode_table(model, basis)
     t_common = time.perf_counter() - t
     print(f"receptance part, shared: local MBS references + mode table {t_common:.1f} s; etas {etas}")

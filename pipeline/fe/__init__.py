@@ -15,17 +15,29 @@ Solvers (:mod:`pipeline.fe.solve`)
     newmark, modal_time_history.
 Post-processing (:mod:`pipeline.fe.strain`)
     locate, strain_at, stress_at, voigt_to_tensor.
-Passage, responses, faults (:mod:`pipeline.fe.passage`, :mod:`pipeline.fe.response`,
-:mod:`pipeline.fe.faults`)
-    WheelParams, WheelInput, FEPassage, simulate_fe_passage, wheel_input_from_mbs,
+Track model (:mod:`pipeline.fe.track_model`, :mod:`pipeline.fe.reference`,
+:mod:`pipeline.fe.calibration`)
+    TrackFEModel, Calibration, build_track_fe (mesh_track_fe, calibrate_track_fe,
+    assemble_track_fe); the MBS reference receptances it is calibrated to; the η
+    study, calibrated_track_fe.
+Structure and wheel passage (:mod:`pipeline.fe.structure`, :mod:`pipeline.fe.wheel_input`,
+:mod:`pipeline.fe.passage`)
+    LinearStructure, structure_of, RailPart, rail_part, contact_weights; WheelParams,
+    WheelInput, wheel_input_from_mbs; FEPassage, simulate_fe_passage,
+    superposed_modal_passages.
+Responses (:mod:`pipeline.fe.response`)
     response_points, point_responses, subsurface_under_wheel.
 Re-analysis of a structural change (:mod:`pipeline.fe.reanalysis`; the faults that make
 the changes are :mod:`pipeline.faults.structural`)
-    StiffnessChange, reanalysis, full_reanalysis.
-Response provider of the sensors stage (:mod:`pipeline.fe.provider`)
+    StiffnessChange, full_reanalysis (and reanalysis.reanalysis: the function is not
+    re-exported, its name is the module's).
+Response provider of the sensors stage (:mod:`pipeline.fe.provider`, not imported here:
+it takes the sensors' provider interface)
     FEResponseProvider, FEWheel, fe_setup.
-Stage (:mod:`pipeline.fe.stage`; imported lazily, it pulls in the runner)
-    FEStageResult, fe_stage, FE_STAGE.
+Stage (:mod:`pipeline.fe.stage`)
+    FEStageResult, fe_stage, FE_STAGE. Imported with the package: it imports
+    :mod:`pipeline.runner.stage`, and the runner imports no stage module at import
+    time (its registry loads them on demand), so there is no cycle.
 """
 
 from pipeline.fe.assembly import (Material, assemble, element_dofs, element_matrices,
@@ -38,10 +50,19 @@ from pipeline.fe.solve import (Factor, ModalBasis, StaticSolver, TimeHistory, fa
                                frf_direct, frf_modal, free_dofs, modal, modal_damping_ratios,
                                modal_time_history, newmark)
 from pipeline.fe.strain import locate, strain_at, stress_at, voigt_to_tensor
-from pipeline.fe.passage import FEPassage, simulate_fe_passage
+from pipeline.fe.structure import (SWITCH_RAIL, LinearStructure, RailPart, contact_weights, rail_part,
+                                   rail_parts, structure_of)
 from pipeline.fe.wheel_input import WheelInput, WheelParams, wheel_input_from_mbs
+from pipeline.fe.passage import FEPassage, PassageJob, simulate_fe_passage, superposed_modal_passages
 from pipeline.fe.response import point_responses, response_points, subsurface_under_wheel
-from pipeline.fe.reanalysis import StiffnessChange, full_reanalysis, reanalysis
+# not the function reanalysis: it would shadow the module pipeline.fe.reanalysis here
+from pipeline.fe.reanalysis import StiffnessChange, full_reanalysis
+from pipeline.fe.reference import (local_reference_receptance, reference_receptance_table,
+                                   track_resonances_hz)
+from pipeline.fe.track_model import (Calibration, DampingChange, TrackFEModel, assemble_track_fe,
+                                     build_track_fe, calibrate_track_fe, mesh_track_fe, pad_modulus_Pa)
+from pipeline.fe.calibration import calibrated_track_fe, eta_study
+from pipeline.fe.stage import FE_STAGE, FEStageResult, fe_stage
 
 __all__ = [
     "Factor", "HexMesh", "Material", "MeshQuality", "ModalBasis", "QuadMesh", "StaticSolver",
@@ -51,15 +72,13 @@ __all__ = [
     "merge_quad_meshes", "mesh_quality", "modal", "modal_damping_ratios",
     "modal_time_history", "newmark", "rail_section_quads", "rayleigh_beta",
     "rectangle_quads", "spring_matrix", "strain_at", "stress_at", "voigt_to_tensor",
-    "FEPassage", "WheelInput", "WheelParams", "simulate_fe_passage", "wheel_input_from_mbs",
+    "SWITCH_RAIL", "LinearStructure", "RailPart", "contact_weights", "rail_part", "rail_parts",
+    "structure_of", "WheelInput", "WheelParams", "wheel_input_from_mbs",
+    "FEPassage", "PassageJob", "simulate_fe_passage", "superposed_modal_passages",
     "point_responses", "response_points", "subsurface_under_wheel",
-    "StiffnessChange", "full_reanalysis", "reanalysis",
+    "StiffnessChange", "full_reanalysis",
+    "local_reference_receptance", "reference_receptance_table", "track_resonances_hz",
+    "Calibration", "DampingChange", "TrackFEModel", "assemble_track_fe", "build_track_fe",
+    "calibrate_track_fe", "mesh_track_fe", "pad_modulus_Pa", "calibrated_track_fe", "eta_study",
     "FEStageResult", "fe_stage", "FE_STAGE",
 ]
-
-
-def __getattr__(name):
-    if name in ("FEStageResult", "fe_stage", "FE_STAGE"):
-        from pipeline.fe import stage
-        return getattr(stage, name)
-    raise AttributeError(f"module 'pipeline.fe' has no attribute {name!r}")

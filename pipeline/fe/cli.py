@@ -10,32 +10,39 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from pipeline.config import load_config
+from pipeline.fe.calibration import calibrated_track_fe
+from pipeline.fe.export_inp import write_inp
+from pipeline.fe.modes import natural_frequencies_hz
+from pipeline.fe.receptance import plot_receptance, receptance_comparison
+from pipeline.fe.reference import reference_receptance_table
+from pipeline.fe.track_model import build_track_fe
+from pipeline.track import build_turnout
+from pipeline.track.model import route_reference_omegas
+
 __all__ = ["add_fe_parsers"]
 
 
 def _model(args, calibrate: bool = False):
-    from pipeline.config import load_config
-    from pipeline.fe.calibration import calibrated_track_fe
-    from pipeline.fe.track_model import build_track_fe
-    from pipeline.track import build_turnout
     cfg = load_config(args.config)
     layout = build_turnout(cfg)
     x = args.centre_x if args.centre_x is not None else cfg.fe.centre_x_m
     x = -cfg.turnout.approach_length_m / 2 if x is None else x
     if calibrate:
-        return (cfg,) + calibrated_track_fe(cfg, layout, x)
+        # no MBS stage here: the route track's reference omega from its one home, as the
+        # MBS stage computes it for the FE stage
+        omegas = route_reference_omegas(cfg, layout, cfg.scenario.route, cfg.mbs.elements_per_bay)
+        return (cfg,) + calibrated_track_fe(cfg, layout, x, mbs_omega_ref_rad_per_s=omegas)
     return cfg, build_track_fe(cfg, layout, x)
 
 
 def _export(args) -> int:
-    from pipeline.fe.export_inp import write_inp
     _, m = _model(args)
     write_inp(m, args.out, n_modes=args.n)
     return 0
 
 
 def _modes(args) -> int:
-    from pipeline.fe.modes import natural_frequencies_hz
     _, m = _model(args)
     f = natural_frequencies_hz(m, args.n)
     print(json.dumps([float(v) for v in f]) if args.json else "\n".join(f"{v:.4f}" for v in f))
@@ -43,8 +50,6 @@ def _modes(args) -> int:
 
 
 def _receptance(args) -> int:
-    from pipeline.fe.calibration import reference_receptance_table
-    from pipeline.fe.receptance import plot_receptance, receptance_comparison
     cfg, m, record, study = _model(args, calibrate=True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

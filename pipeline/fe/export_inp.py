@@ -75,7 +75,7 @@ def write_inp(model, path, n_modes: int = 20, title: str = "snc-pipeline FE trac
                    f"*DENSITY\n{mat.rho_kg_per_m3:.12e}\n** Rayleigh alpha = 0, beta = {mat.beta_s:.12e} s\n"
                    f"*SOLID SECTION, ELSET=M{m_id}, MATERIAL=MAT{m_id}\n\n")
     # grounded springs: SPRING1 per DOF component and value
-    Kb = model.parts["K_ballast"]
+    Kb = model.parts.K_ballast
     for g, (dof, k) in enumerate(_diag_groups(Kb)):
         for comp in range(3):
             sel = dof[dof % 3 == comp]
@@ -86,7 +86,7 @@ def write_inp(model, path, n_modes: int = 20, title: str = "snc-pipeline FE trac
             out.append(f"*SPRING, ELSET=KB{g}_{comp + 1}\n{comp + 1}\n{k:.12e}\n")
             eid += len(sel)
     # dashpots to fixed ground nodes (one ground node per damped node)
-    Cd = (model.parts["C_ballast"] + model.parts["C_ends"]).tocsr()
+    Cd = (model.parts.C_ballast + model.parts.C_ends).tocsr()
     groups = _diag_groups(Cd)
     damped = np.unique(np.concatenate([d // 3 for d, _ in groups])) if groups else np.zeros(0, int)
     ground = {n: mesh.n_nodes + 1 + i for i, n in enumerate(damped)}

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 
 __all__ = ["plot_passage", "plot_eta_study", "plot_subsurface"]
 
@@ -13,13 +14,6 @@ _STYLE = {"calibrated/mbs": dict(color="tab:blue", lw=1.3, label="FE, calibrated
           "rigid/static": dict(color="tab:red", lw=1.3, ls="--", label="FE, rigid substructure, static load"),
           "calibrated/mbs_primary_split": dict(color="tab:green", lw=0.9, ls=":",
                                                label="FE, calibrated, half the wheelset's primary force")}
-
-
-def _plt():
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    return plt
 
 
 def plot_passage(table: pd.DataFrame, summary: dict | None = None):
@@ -34,8 +28,8 @@ def plot_passage(table: pd.DataFrame, summary: dict | None = None):
         RMS errors (keys rms_force_error_<variant>_N, rms_wheel_dz_error_<variant>_m)
         shown in the legend.
     """
-    plt = _plt()
-    fig, (a1, a2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    fig = Figure(figsize=(10, 6.5))
+    a1, a2 = fig.subplots(2, 1, sharex=True)
     first = table[table.variant == table.variant.iloc[0]]
     a1.plot(first.s_m, first.Q_mbs_N / 1e3, "k-", lw=2.0, label="MBS (exudyn)")
     a2.plot(first.s_m, first.wheel_dz_mbs_m * 1e3, "k-", lw=2.0, label="MBS (exudyn)")
@@ -70,8 +64,8 @@ def plot_passage(table: pd.DataFrame, summary: dict | None = None):
 
 def plot_eta_study(study: pd.DataFrame, chosen_eta: float):
     """Receptance misfit (dB) against the pad loss factor η; the chosen η marked."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
     ax.plot(study.eta, study.misfit_db, "o-", label="both points")
     for col, lab in (("misfit_sleeper_db", "over a sleeper"), ("misfit_midspan_db", "mid-span")):
         if col in study:
@@ -87,8 +81,8 @@ def plot_eta_study(study: pd.DataFrame, chosen_eta: float):
 
 def plot_subsurface(table: pd.DataFrame, info: dict | None = None):
     """Principal shear stress against depth under the wheel: FE + Hertz and Hertz alone."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(5.5, 5))
+    fig = Figure(figsize=(5.5, 5))
+    ax = fig.subplots()
     d = table.depth_m.to_numpy() * 1e3
     ax.plot(table.tau_max_Pa / 1e6, d, "-", color="tab:blue", label="FE global + Hertz local")
     ax.plot(table.tau_max_hertz_Pa / 1e6, d, "--", color="tab:orange", label="Hertz half-space only")

@@ -27,6 +27,8 @@ import numpy as np
 import pandas as pd
 import scipy.linalg as sla
 import scipy.sparse as sp
+from matplotlib import colormaps
+from matplotlib.figure import Figure
 
 from pipeline.fe.solve import Factor
 
@@ -244,7 +246,7 @@ def receptance_comparison(model, reference: pd.DataFrame, etas=None, basis=None,
         Pad loss factors to evaluate (default: the model's η only).
     time_domain_reference : DataFrame, optional
         The MBS track with its time-domain (viscous) damping, the like-with-like reference
-        of the viscous FE (:func:`pipeline.fe.calibration.reference_receptance_table` with
+        of the viscous FE (:func:`pipeline.fe.reference.reference_receptance_table` with
         ``damping="viscous"``): rows with model "mbs_time_domain". Default: the one the
         model was built with (``model.reference_tables["viscous"]``), if any.
 
@@ -283,13 +285,11 @@ def receptance_comparison(model, reference: pd.DataFrame, etas=None, basis=None,
 def plot_receptance(table: pd.DataFrame, path=None, chosen_eta: float | None = None):
     """Figure like Pillai et al. (2022) Fig. 2: |receptance| of FE (several η) and MBS,
     vertical and lateral, over a sleeper and at mid-span. Returns the matplotlib Figure."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    fig = Figure(figsize=(11, 7))
+    axes = fig.subplots(2, 2, sharex=True)
     fe_rows = table[table.model == "fe"]
     etas = np.sort(fe_rows.eta.unique())
-    cmap = plt.get_cmap("viridis")
+    cmap = colormaps["viridis"]
     for i, direction in enumerate(("vertical", "lateral")):
         for j, loc in enumerate(("sleeper", "midspan")):
             ax = axes[i, j]

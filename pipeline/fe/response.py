@@ -26,7 +26,8 @@ import scipy.sparse as sp
 
 from pipeline.contact.subsurface import subsurface_stress
 from pipeline.fe import hex8
-from pipeline.fe.assembly import material_arrays, element_dofs
+from pipeline.fe.assembly import element_dofs, material_arrays
+from pipeline.fe.mesh import HexMesh
 from pipeline.fe.strain import _kinematics_at, locate
 from pipeline.fe.structure import rail_part
 
@@ -100,7 +101,6 @@ def response_points(mesh, materials, points_m, names=None,
     if element_ids is None:
         eid, xi = locate(mesh, p)
     else:
-        from pipeline.fe.mesh import HexMesh
         sub = np.asarray(element_ids, dtype=np.int64)
         eid, xi = locate(HexMesh(mesh.nodes_m, mesh.elements[sub], mesh.material_ids[sub]), p)
         eid = sub[eid]

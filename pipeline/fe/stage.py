@@ -48,7 +48,15 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from pipeline.fe.calibration import calibrated_track_fe
+from pipeline.fe.export_inp import write_inp
+from pipeline.fe.figures import plot_eta_study, plot_passage, plot_subsurface
+from pipeline.fe.modes import mode_table
 from pipeline.fe.passage import FEPassage, simulate_fe_passage
+from pipeline.fe.receptance import ModalReceptanceCache, plot_receptance, receptance_comparison
+from pipeline.fe.reference import local_reference_receptance
+from pipeline.fe.response import subsurface_under_wheel
+from pipeline.fe.solve import ModalBasis
 from pipeline.fe.structure import LinearStructure, contact_weights, rail_part, structure_of
 from pipeline.fe.wheel_input import GRAVITY_MPS2, WheelInput, WheelParams, unique_times, wheel_input_from_mbs
 from pipeline.runner.stage import Stage, StageInputs, StageResult
@@ -120,10 +128,9 @@ class FEStageResult:
         if self.passage.structure is not None:
             return self.passage.structure
         return structure_of(self.model, "calibrated", self.rail,
-                            f_max_hz=self.model.calibration["modes_max_frequency_hz"])
+                            f_max_hz=self.model.modes_max_frequency_hz)
 
     def __getstate__(self):
-        from pipeline.fe.solve import ModalBasis
         state = dict(self.__dict__)
         m = self.model
         if hasattr(m, "_cache"):
@@ -210,12 +217,12 @@ def fe_rail_part(model, hotspot: dict, rail: int):
     return rail_part(model, rail)
 
 
-def wheel_params(config) -> WheelParams:
-    """One wheel of the config's vehicle: half the wheelset mass, one axlebox's primary
-    k_z and c_z, the nominal wheel radius, the rail steel (60E1 crown R300)."""
-    from pipeline.mbs.stage import vehicle_data
-    v = vehicle_data(config)
-    steel = config.track.rail_material
+def wheel_params(vehicle, rail_material) -> WheelParams:
+    """One wheel of ``vehicle`` (pipeline.vehicle.VehicleData, the MBS stage's
+    ``MBSResult.vehicle``): half the wheelset mass, one axlebox's primary k_z and c_z,
+    the nominal wheel radius; the rail steel ``rail_material`` (``config.track.rail_material``,
+    60E1 crown R300)."""
+    v, steel = vehicle, rail_material
     return WheelParams(mass_kg=0.5 * v.wheelset.mass_kg,
                        primary_stiffness_N_per_m=v.primary.k_z_N_per_m,
                        primary_damping_N_s_per_m=v.primary.c_z_N_s_per_m,
@@ -448,7 +455,6 @@ def _subsurface(model, passage: FEPassage, x_hot_m: float, rail, wheel: WheelPar
     with the wheel in contact (Q above a tenth of its median): FE field of the
     quasi-static solve under that step's contact loads, plus the Hertz field. ``rail``:
     0, 1 or "switch" (:func:`pipeline.fe.structure.rail_part`)."""
-    from pipeline.fe.response import subsurface_under_wheel
     q = np.asarray(passage.contact_force_N, dtype=float)
     loaded = np.flatnonzero(q > 0.1 * np.median(q))
     if len(loaded) == 0:
@@ -491,12 +497,11 @@ def _subsurface(model, passage: FEPassage, x_hot_m: float, rail, wheel: WheelPar
 # --------------------------------------------------------------------------- stage
 def fe_stage(inputs: StageInputs) -> StageResult:
     """Calibrated FE model at the top MBS hotspot, receptance check, wheel passages
-    (calibrated/MBS vs rigid/static against MBS), subsurface stress, deck export."""
-    from pipeline.fe.calibration import calibrated_track_fe, local_reference_receptance
-    from pipeline.fe.figures import plot_eta_study, plot_passage, plot_subsurface
-    from pipeline.fe.modes import mode_table
-    from pipeline.fe.receptance import ModalReceptanceCache, plot_receptance, receptance_comparison
+    (calibrated/MBS vs rigid/static against MBS), subsurface stress, deck export.
 
+    Reads from the MBS stage's value (``inputs.upstream["mbs"]``, :class:`pipeline.mbs.stage.MBSResult`)
+    its passage tables, hotspots, static wheel loads, the vehicle (the FE wheel) and the
+    route track's reference ω (the time-domain reference receptance)."""
     config, fe = inputs.config, inputs.config.fe
     layout, mbs = inputs.upstream["track"], inputs.upstream["mbs"]
     timings = {}
@@ -504,7 +509,9 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     centre_x, hotspot, rail = fe_region(config, layout, mbs)
     # the η study's modal decompositions serve the receptance table (same η, both directions)
     receptance_cache = ModalReceptanceCache()
+    omegas = mbs.track_omega_ref_rad_per_s
     model, record, study = calibrated_track_fe(config, layout, centre_x, hotspot_rail=rail,
+                                               mbs_omega_ref_rad_per_s=omegas,
                                                receptance_cache=receptance_cache)
     basis = model.modal_basis()
     timings["calibration_s"] = time.perf_counter() - t0
@@ -515,7 +522,8 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     points = model.receptance_points_m()
     receptance = receptance_comparison(
         model, local_reference_receptance(config, layout, points, rail, "hysteretic"), etas=etas,
-        basis=basis, time_domain_reference=local_reference_receptance(config, layout, points, rail, "viscous"),
+        basis=basis, time_domain_reference=local_reference_receptance(config, layout, points, rail, "viscous",
+                                                                      omegas),
         cache=receptance_cache)
     del receptance_cache  # ~34 MB per η
     timings["receptance_s"] = time.perf_counter() - t
@@ -525,7 +533,7 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     t = time.perf_counter()
     direction = move_direction(mbs.move)
     side = rail if direction == 1 else 1 - rail          # vehicle side of the FE rail
-    wheel = wheel_params(config)
+    wheel = wheel_params(mbs.vehicle, config.track.rail_material)
     ws_id = leading_wheelset(mbs.wheelsets, direction)
     part = fe_rail_part(model, hotspot, rail)
     bay = float(np.mean(np.diff(model.sleeper_x_m)))
@@ -585,7 +593,6 @@ def fe_stage(inputs: StageInputs) -> StageResult:
 
     t = time.perf_counter()
     if inputs.output_dir is not None:
-        from pipeline.fe.export_inp import write_inp
         path = inputs.output_dir / "fe" / "model.inp"
         path.parent.mkdir(parents=True, exist_ok=True)
         write_inp(model, path, n_modes=20, title=f"snc-pipeline calibrated FE track at x = {centre_x:.3f} m")

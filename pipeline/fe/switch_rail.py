@@ -64,6 +64,7 @@ import numpy as np
 from pipeline.fe.mesh import QuadMesh, mapped_block
 from pipeline.fe.mesh import _coincident  # same merge rule as merge_quad_meshes
 from pipeline.fe.section_mesh import _hcut, _subpath, _vcut
+from pipeline.track.section import rail_section
 
 __all__ = ["SwitchGeometry", "switch_geometry", "switch_rail_outline", "switch_section_counts",
            "switch_rail_section_quads", "switch_merge_map", "min_head_width_m", "FOOT_BOTTOM_Z_M", "FOOT_THICKNESS_M",
@@ -131,7 +132,6 @@ class SwitchGeometry:
 def switch_geometry(section=None) -> SwitchGeometry:
     """The switch-rail building pieces of a rail section (default 60E1)."""
     if section is None:
-        from pipeline.track.section import rail_section
         section = rail_section("60E1")
     return SwitchGeometry(section)
 

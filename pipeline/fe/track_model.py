@@ -53,6 +53,14 @@ damping over 6 bays each side the end reflections at the centre are small
 Damping: C = Σ_m β_m K_m (β = η/ω_i on the pad materials, 0 on steel and concrete) +
 ballast dashpots + end dashpots.
 
+Build (:func:`build_track_fe`) in three steps: :func:`mesh_track_fe` (geometry only,
+a :class:`TrackMesh`), :func:`calibrate_track_fe` (pad moduli, seat calibration,
+Rayleigh β, sleeper densities, ballast reference: :class:`TrackMaterials`),
+:func:`assemble_track_fe` (K, M, the damping parts, the :class:`TrackFEModel` with its
+typed :class:`Calibration` record, fe/calibration.json's model part). The model's C is
+always composed from its parts at its β (:class:`TrackParts`); a change of C is an
+explicit :class:`DampingChange`.
+
 Mesh quality limits (checked on build, :data:`QUALITY_LIMITS`): det J > 0 at every
 Gauss point (not inverted), scaled Jacobian >= 0.5 (not badly skewed), edge aspect
 ratio <= 50 (the smallest rail-section cells, 2.5 mm at the foot fillets, against 100 mm
@@ -68,16 +76,25 @@ import numpy as np
 import pandas as pd
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.spatial import cKDTree
 
-from pipeline.fe.assembly import Material, assemble, face_load, spring_matrix
-from pipeline.fe.calibration import (mbs_time_domain_omegas, pad_modulus_Pa, rayleigh_beta,
-                                     reference_receptance_table, track_resonances_hz)
+from pipeline.fe import hex8
+from pipeline.fe import switch_rail as swr
+from pipeline.fe.assembly import Material, assemble, face_load, rayleigh_beta, spring_matrix
 from pipeline.fe.mesh import HexMesh, QuadMesh, dofs, graded_spacing, merge_coincident_nodes, mesh_quality
-from pipeline.fe.section_mesh import rail_section_quads
-from pipeline.fe.solve import ModalBasis, StaticSolver, modal
+from pipeline.fe.reference import plain_line_omegas_rad_per_s, reference_receptance_table, track_resonances_hz
+from pipeline.fe.section_mesh import polygon_second_moments, rail_section_quads
+from pipeline.fe.solve import ModalBasis, StaticSolver, arpack_start, modal
+from pipeline.track.model import route_supports
+from pipeline.track.section import rail_section
 
-__all__ = ["TrackFEModel", "build_track_fe", "select_sleepers", "grid_block", "QUALITY_LIMITS", "switch_side_rail",
-           "DEFAULT_ETA", "MATERIAL_NAMES", "sliced_modal"]
+__all__ = ["TrackFEModel", "Calibration", "TrackParts", "DampingChange", "TrackMesh", "TrackMaterials",
+           "RailpadCalibration", "BaseplatePadCalibration", "SeatCalibration", "SeatIteration",
+           "SleeperCalibration", "RailEnds", "MeshRecord", "SwitchRailCalibration", "ChairSeatCalibration",
+           "build_track_fe", "mesh_track_fe", "calibrate_track_fe", "assemble_track_fe", "pad_modulus_Pa",
+           "seat_stiffness_N_per_m", "select_sleepers", "grid_block", "QUALITY_LIMITS", "switch_side_rail",
+           "DEFAULT_ETA", "MATERIAL_NAMES", "sliced_modal", "CHAIR_CLEARANCE_M", "SHELF_BOTTOM_Z_M",
+           "RIGID_SLEEPER_YOUNG_SCALE"]
 
 #: Mesh quality limits checked on build.
 QUALITY_LIMITS = {"min_detJ_gauss": 0.0, "min_scaled_jacobian": 0.5, "max_aspect_ratio": 50.0}
@@ -97,6 +114,208 @@ _SWITCH_STUB = True
 
 
 @dataclass(frozen=True)
+class SeatIteration:
+    """One secant step of a seat calibration: pad modulus scale and the FE seat's
+    stiffness at it, N/m."""
+
+    scale: float
+    k_N_per_m: float
+
+
+@dataclass(frozen=True)
+class RailpadCalibration:
+    """The railpads as calibrated (E = k L / A on the as-meshed footprint of each rail,
+    times the seat calibration's scale); per-rail values are (rail 0, rail 1)."""
+
+    stiffness_N_per_m: float
+    thickness_m: float
+    length_m: float
+    nominal_width_m: float
+    meshed_width_m: tuple
+    meshed_area_m2: tuple
+    young_kLA_Pa: tuple
+    young_Pa: tuple
+    poisson: float
+    shear_stiffness_N_per_m: tuple
+    mbs_lateral_stiffness_N_per_m: float
+
+
+@dataclass(frozen=True)
+class BaseplatePadCalibration:
+    """The baseplate pads as calibrated (E = k L / A, times the seat calibration's scale)."""
+
+    stiffness_N_per_m: float
+    thickness_m: float
+    area_m2: float
+    young_kLA_Pa: float
+    young_Pa: float
+    poisson: float
+    shear_stiffness_N_per_m: float
+    mbs_lateral_stiffness_N_per_m: float
+
+
+@dataclass(frozen=True)
+class SeatCalibration:
+    """The plain rail seat's calibration: both pad moduli scaled by ``pad_modulus_scale``
+    so that one assembled FE seat on a rigid sleeper has the MBS rail-seat stiffness."""
+
+    enabled: bool
+    pad_modulus_scale: float
+    target_rail_seat_stiffness_N_per_m: float
+    iterations: tuple          # of SeatIteration
+    method: str
+
+
+@dataclass(frozen=True)
+class SleeperCalibration:
+    """Per sleeper of the region (layout order): position, the route's share of the
+    bearer mass and ballast (:func:`pipeline.track.model.route_supports`, both rail
+    seats), the block density giving that mass, and the ballast dashpots' reference."""
+
+    x_m: tuple
+    mass_kg: tuple
+    density_kg_per_m3: tuple
+    ballast_vertical_N_per_m: tuple
+    ballast_lateral_N_per_m: tuple
+    ballast_loss_factor: float
+    ballast_dashpot_omega_rad_per_s: float
+    ballast_dashpot_note: str
+    layout_sleeper_ids: tuple
+
+
+@dataclass(frozen=True)
+class RailEnds:
+    """The non-reflecting boundary on the rail end faces (:func:`_end_dashpots`)."""
+
+    treatment: str
+    c_p_m_per_s: float
+    c_s_m_per_s: float
+    end_face_area_total_m2: float
+
+
+@dataclass(frozen=True)
+class MeshRecord:
+    """Size and quality of the assembled mesh (quality per :func:`pipeline.fe.mesh_quality`)."""
+
+    n_nodes: int
+    n_elements: int
+    n_dof: int
+    section_element_size_m: tuple
+    rail_section_nodes: tuple
+    n_rail_stations: int
+    x_range_m: tuple
+    quality: dict
+    quality_limits: dict
+
+
+@dataclass(frozen=True)
+class ChairSeatCalibration:
+    """The second seat-calibration stage of the switch panel (slide-chair seats)."""
+
+    seat: int | None
+    railpad_modulus_scale: float
+    iterations: tuple          # of SeatIteration
+    target_rail_seat_stiffness_N_per_m: float
+    method: str
+
+
+@dataclass(frozen=True)
+class SwitchRailCalibration:
+    """The planed switch rail of the switch panel and its slide-chair seats (per-seat
+    moduli keyed by the seat index as a string, as in fe/calibration.json)."""
+
+    rail: int
+    stock_shift_m: float
+    x_range_m: tuple
+    running_x_min_m: float
+    min_head_width_m: float
+    section_nodes: int
+    chair_seats: tuple
+    chair_seat_railpad_young_kLA_Pa: dict
+    chair_seat_railpad_young_Pa: dict
+    chair_seat_calibration: ChairSeatCalibration
+    body: str
+    seats: str
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Every value the build derived, with its inputs: the model part of
+    fe/calibration.json (:meth:`to_dict`, same keys and order).
+
+    ``eta`` / ``pad_beta_s`` / ``pad_zeta_at_omega_pad`` are the pad damping the model's
+    C is built with (β = η / ω_pad, ζ(ω_pad) = β ω_pad / 2; :meth:`with_eta`); the
+    resonances and ω are those of the MBS plain-line reference receptance
+    (:mod:`pipeline.fe.reference`). Reference for the whole calibration:
+    :mod:`pipeline.fe.calibration`.
+    """
+
+    eta: float
+    pad_beta_s: float
+    pad_zeta_at_omega_pad: float
+    reference_full_track_resonance_hz: float
+    reference_rail_on_pad_resonance_hz: float
+    omega_pad_rad_per_s: float
+    omega_track_rad_per_s: float
+    rail_seat_stiffness_N_per_m: float
+    railpad: RailpadCalibration
+    baseplate_pad: BaseplatePadCalibration
+    seat_calibration: SeatCalibration
+    series_pads: str
+    sleepers: SleeperCalibration
+    rail_ends: RailEnds
+    mesh: MeshRecord
+    modes_max_frequency_hz: float
+    sleeper_model: str
+    sleeper_young_Pa: float
+    centre_x_m: float
+    hotspot_rail: int
+    route: str
+    switch_rail: SwitchRailCalibration | None = None
+
+    def with_eta(self, eta: float) -> "Calibration":
+        """The same calibration with pad loss factor ``eta``: β = η / ω_pad (s) and the
+        damping ratio at ω_pad, β ω_pad / 2 (Rayleigh, :func:`rayleigh_beta`)."""
+        beta = rayleigh_beta(eta, self.omega_pad_rad_per_s)
+        return dataclasses.replace(self, eta=float(eta), pad_beta_s=beta,
+                                   pad_zeta_at_omega_pad=beta * self.omega_pad_rad_per_s / 2)
+
+    def to_dict(self) -> dict:
+        """The record as fe/calibration.json holds it: nested dicts in field order, no
+        ``switch_rail`` key outside the switch panel."""
+        d = dataclasses.asdict(self)
+        if d["switch_rail"] is None:
+            del d["switch_rail"]
+        return d
+
+
+@dataclass(frozen=True)
+class TrackParts:
+    """The assembled matrices the damping and the deck export are composed of: pad
+    stiffness K_pad (N/m; the pads' damping is β K_pad), ballast springs (N/m) and
+    dashpots (N s/m), the rail ends' dashpots (N s/m); csr (n_dof, n_dof)."""
+
+    K_pad: sp.csr_matrix
+    K_ballast: sp.csr_matrix
+    C_ballast: sp.csr_matrix
+    C_ends: sp.csr_matrix
+
+    def damping(self, pad_beta_s: float) -> sp.csr_matrix:
+        """C = β K_pad + C_ballast + C_ends, N s/m."""
+        return (pad_beta_s * self.K_pad + self.C_ballast + self.C_ends).tocsr()
+
+
+@dataclass(frozen=True)
+class DampingChange:
+    """An explicit change of a track model's damping (a fault's, a study's): C gains
+    ``matrix`` (N s/m, csr) on top of β K_pad + C_ballast + C_ends. ``description``
+    says what made it."""
+
+    matrix: sp.csr_matrix
+    description: str
+
+
+@dataclass(frozen=True)
 class TrackFEModel:
     """Assembled FE track model.
 
@@ -107,8 +326,11 @@ class TrackFEModel:
     materials : list of Material
         Indexed by ``mesh.material_ids`` (0 rail, 1 railpad, 2 baseplate,
         3 baseplate pad, 4 + j sleeper j).
-    K, M, C : csr_matrix (n_dof, n_dof)
-        Stiffness (N/m, incl. ballast springs), consistent mass (kg), damping (N·s/m).
+    K, M : csr_matrix (n_dof, n_dof)
+        Stiffness (N/m, incl. ballast springs), consistent mass (kg).
+    C : csr_matrix (n_dof, n_dof)
+        Damping (N·s/m), not an argument: ``parts.damping(calibration.pad_beta_s)``
+        plus the :attr:`damping_change` if there is one (:meth:`with_damping_change`).
     n_dof : int
     fixed_dofs : ndarray of int
         Constrained DOFs (none: the ballast springs hold the model).
@@ -119,8 +341,8 @@ class TrackFEModel:
     rail_y_m : ndarray (2,)
     centre_x_m : float
     hotspot_rail : int
-    calibration : dict
-        Every derived value with its inputs (JSON-serialisable).
+    calibration : Calibration
+        Every derived value with its inputs, the pad damping (η, β) included.
     rail_station_x_m : tuple of 2 arrays
         Extrusion stations of each rail, m.
     rail_station_nodes : tuple of 2 int arrays (n_stations, n_section_nodes)
@@ -130,9 +352,8 @@ class TrackFEModel:
         section-averaged load or response.
     ballast : DataFrame
         One row per grounded spring: sleeper, node, dof, direction, k_N_per_m, c_N_s_per_m.
-    parts : dict of csr_matrix
-        "K_pad": stiffness of the pad elements (C_pad = β·K_pad), "K_ballast",
-        "C_ballast", "C_ends".
+    parts : TrackParts
+        K_pad (C_pad = β·K_pad), K_ballast, C_ballast, C_ends.
     reference_tables : dict of DataFrame
         The MBS reference receptances the model was calibrated with: "hysteretic"
         (frequency domain) and "viscous" (the MBS track's time-domain damping).
@@ -149,13 +370,15 @@ class TrackFEModel:
         "switch_rail_web_neutral_axis", "switch_rail_head_side_gauge",
         "switch_rail_head_side_field" (the planed face), "switch_rail_end_min/max";
         element sets "switch_rail", "slide_chair", "slide_chair_s{j}", "chair_pad_s{j}".
+    damping_change : DampingChange or None
+        The explicit record of a damping that is not the calibrated composition; None
+        for the model as built (and :meth:`with_eta`).
     """
 
     mesh: HexMesh
     materials: list
     K: sp.csr_matrix
     M: sp.csr_matrix
-    C: sp.csr_matrix
     n_dof: int
     fixed_dofs: np.ndarray
     element_sets: dict
@@ -163,15 +386,23 @@ class TrackFEModel:
     rail_y_m: np.ndarray
     centre_x_m: float
     hotspot_rail: int
-    calibration: dict
+    calibration: Calibration
     rail_station_x_m: tuple
     rail_station_nodes: tuple
     rail_section_weights: tuple
     ballast: pd.DataFrame
-    parts: dict = field(repr=False)
+    parts: TrackParts = field(repr=False)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
     reference_tables: dict = field(default_factory=dict, repr=False, compare=False)
     switch_rail: dict | None = field(default=None, repr=False, compare=False)
+    damping_change: DampingChange | None = field(default=None, repr=False, compare=False)
+    C: sp.csr_matrix = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        C = self.parts.damping(self.calibration.pad_beta_s)
+        if self.damping_change is not None:
+            C = (C + self.damping_change.matrix).tocsr()
+        object.__setattr__(self, "C", C)
 
     @property
     def node_sets(self) -> dict:
@@ -185,20 +416,26 @@ class TrackFEModel:
     @property
     def eta(self) -> float:
         """Pad loss factor the damping was built with."""
-        return float(self.calibration["eta"])
+        return float(self.calibration.eta)
+
+    @property
+    def modes_max_frequency_hz(self) -> float:
+        """Default modal cut-off of :meth:`modal_basis` (``fe.modes_max_frequency_hz``), Hz."""
+        return self.calibration.modes_max_frequency_hz
 
     def with_eta(self, eta: float) -> "TrackFEModel":
         """The same model with pad damping β = η/ω_i (K, M and cached K/M factorisations
         and modal bases are shared)."""
-        omega_i = self.calibration["omega_pad_rad_per_s"]
-        beta = rayleigh_beta(eta, omega_i)
+        cal = self.calibration.with_eta(eta)
+        beta = cal.pad_beta_s
         mats = [dataclasses.replace(m, beta_s=beta) if i in (_RAILPAD, _BPAD) else m
                 for i, m in enumerate(self.materials)]
-        C = (beta * self.parts["K_pad"] + self.parts["C_ballast"] + self.parts["C_ends"]).tocsr()
-        cal = {**self.calibration, "eta": float(eta), "pad_beta_s": beta,
-               "pad_zeta_at_omega_pad": beta * omega_i / 2}
-        return dataclasses.replace(self, materials=mats, C=C, calibration=cal,
-                                   _cache=self._cache)
+        return dataclasses.replace(self, materials=mats, calibration=cal, _cache=self._cache)
+
+    def with_damping_change(self, change: DampingChange) -> "TrackFEModel":
+        """The same model with C = β K_pad + C_ballast + C_ends + ``change.matrix``
+        (K, M and their cached factorisations and bases are shared)."""
+        return dataclasses.replace(self, damping_change=change, _cache=self._cache)
 
     def static_solver(self) -> StaticSolver:
         """Factorised K (cached): static solves and residual flexibility."""
@@ -210,7 +447,7 @@ class TrackFEModel:
         """Undamped modes up to ``f_max_hz`` (default ``fe.modes_max_frequency_hz``) or
         the first ``n_modes`` (cached; shift-invert Lanczos, :func:`pipeline.fe.modal`)."""
         if n_modes is None and f_max_hz is None:
-            f_max_hz = self.calibration["modes_max_frequency_hz"]
+            f_max_hz = self.modes_max_frequency_hz
         key = ("modal", f_max_hz, n_modes)
         if key not in self._cache:
             self._cache[key] = _modal(self, f_max_hz, n_modes)
@@ -221,18 +458,17 @@ class TrackFEModel:
 
         C = β·K_pad + C_ballast + C_ends: Φᵀ K_pad Φ and Φᵀ (C_ballast + C_ends) Φ are
         projected once per basis (cached, shared by :meth:`with_eta`), so another η costs
-        one (n_modes, n_modes) sum."""
+        one (n_modes, n_modes) sum; a :attr:`damping_change` adds Φᵀ ΔC Φ."""
         key = ("modal_damping_parts", id(basis))
         if key not in self._cache or self._cache[key][0] is not basis:
             phi = basis.modes
-            rest = (self.parts["C_ballast"] + self.parts["C_ends"]).tocsr()
-            self._cache[key] = (basis, phi.T @ (self.parts["K_pad"] @ phi), phi.T @ (rest @ phi))
+            rest = (self.parts.C_ballast + self.parts.C_ends).tocsr()
+            self._cache[key] = (basis, phi.T @ (self.parts.K_pad @ phi), phi.T @ (rest @ phi))
         _, kp, rest = self._cache[key]
-        beta = self.calibration["pad_beta_s"]
-        diff = self.C - (beta * self.parts["K_pad"] + self.parts["C_ballast"] + self.parts["C_ends"])
-        if diff.nnz and np.max(np.abs(diff.data)) > 1e-12 * max(np.max(np.abs(self.C.data)), 1e-300):
-            return basis.modes.T @ (self.C @ basis.modes)  # C was changed (e.g. a fault)
-        return beta * kp + rest
+        out = self.calibration.pad_beta_s * kp + rest
+        if self.damping_change is not None:
+            out = out + basis.modes.T @ (self.damping_change.matrix @ basis.modes)
+        return out
 
     def receptance_points_m(self) -> tuple[float, float]:
         """(x over the sleeper nearest the centre, x at the mid-span after it), m."""
@@ -302,7 +538,7 @@ def sliced_modal(K, M, f_max_hz: float, modes_per_slice: int = 120, tol: float =
     while True:
         lu, below = _shifted_factor(K, M, sigma)
         op = spla.LinearOperator((n, n), matvec=lu.solve, matmat=lu.solve, dtype=float)
-        lam, vec = spla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op, tol=tol)
+        lam, vec = spla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op, tol=tol, v0=arpack_start(n))
         r = float(np.max(np.abs(lam - sigma)))
         hi = sigma + r * (1 - 1e-9)
         if sigma - r > lo and np.isfinite(lo):
@@ -459,9 +695,118 @@ class _Assembler:
         return raw
 
 
+@dataclass(frozen=True)
+class TrackMesh:
+    """The meshed FE region before materials (:func:`mesh_track_fe`), with what the
+    calibration and the assembly need of its geometry. Node numbers are the merged
+    mesh's except where noted.
+
+    Attributes
+    ----------
+    mesh : HexMesh
+        Coincident nodes merged, ``*_running_top`` sets sorted by x; material ids 0..3
+        by part, 4 + j for sleeper j (the pad materials are assigned by
+        :func:`calibrate_track_fe`).
+    assembler : _Assembler
+        The blocks before the merge: element sets (element numbers are not changed by
+        the merge) and the pre-merge node numbering.
+    node_map : ndarray of int
+        Pre-merge -> merged node numbers.
+    centre_x_m : float
+    hotspot_rail : int
+    sleeper_index : ndarray of int
+        Rows of ``layout.sleepers`` in the region.
+    sleepers : DataFrame
+        Those rows, re-indexed from 0.
+    sleeper_x_m : ndarray
+    section : RailSection
+    rail_y_m : ndarray (2,)
+        Nominal rail centre lines (the baseplates'), m.
+    rail_centre_y_m : ndarray (2,)
+        Meshed rail centre lines (the stock rail of the switch panel moved towards the
+        field by the head width), m.
+    section_element_size_m : list of 2 floats
+    section_quads : list of 2 QuadMesh
+    z_railpad_m, z_baseplate_m, z_baseplate_pad_m, z_sleeper_m : ndarray
+        Layer coordinates, m (z = 0 at the rail-foot bottom).
+    station_x_m : ndarray
+        Rail extrusion stations, m.
+    x_range_m : (float, float)
+    station_nodes : tuple of 2 int arrays (n_stations, n_section_nodes)
+    section_weights : tuple of 2 arrays
+    seat_y_m : list of 2 arrays
+        Lateral node positions of each rail's seat (the flat foot bottom), m.
+    railpad_width_m : list of 2 floats
+        Meshed railpad width per rail, m.
+    seat_grids : dict j -> (x_pad, x_baseplate, [y_baseplate per rail])
+    sleeper_nodes : list of (bottom, side) pre-merge node arrays per sleeper
+    switch : dict or None
+        The switch-rail plan (:func:`_switch_plan`; its "chair_width_m" filled per
+        chair seat), None outside the switch panel.
+    switch_offset : int or None
+        Pre-merge number of the switch rail block's first node.
+    """
+
+    mesh: HexMesh
+    assembler: "_Assembler"
+    node_map: np.ndarray
+    centre_x_m: float
+    hotspot_rail: int
+    sleeper_index: np.ndarray
+    sleepers: pd.DataFrame
+    sleeper_x_m: np.ndarray
+    section: object
+    rail_y_m: np.ndarray
+    rail_centre_y_m: np.ndarray
+    section_element_size_m: list
+    section_quads: list
+    z_railpad_m: np.ndarray
+    z_baseplate_m: np.ndarray
+    z_baseplate_pad_m: np.ndarray
+    z_sleeper_m: np.ndarray
+    station_x_m: np.ndarray
+    x_range_m: tuple
+    station_nodes: tuple
+    section_weights: tuple
+    seat_y_m: list
+    railpad_width_m: list
+    seat_grids: dict
+    sleeper_nodes: list
+    switch: dict | None
+    switch_offset: int | None
+
+
+@dataclass(frozen=True)
+class TrackMaterials:
+    """What :func:`calibrate_track_fe` derives (SI units): the materials (indexed by
+    ``mesh.material_ids``), the mesh with the pad materials assigned, the pad material
+    ids (their damping is β K_pad), and the calibration's values, which
+    :func:`assemble_track_fe` completes into the :class:`Calibration` record (adding
+    the assembly's rail ends and mesh record)."""
+
+    materials: list
+    mesh: HexMesh
+    pad_material_ids: tuple
+    eta: float
+    pad_beta_s: float
+    reference_full_track_resonance_hz: float
+    reference_rail_on_pad_resonance_hz: float
+    omega_pad_rad_per_s: float
+    omega_track_rad_per_s: float
+    rail_seat_stiffness_N_per_m: float
+    railpad: RailpadCalibration
+    baseplate_pad: BaseplatePadCalibration
+    seat_calibration: SeatCalibration
+    sleepers: SleeperCalibration
+    sleeper_young_Pa: float
+    switch_rail: SwitchRailCalibration | None
+    reference_receptance: pd.DataFrame = field(repr=False)
+
+
 def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = None,
                    hotspot_rail: int = 0) -> TrackFEModel:
-    """Build and assemble the calibrated FE track model around ``centre_x_m``.
+    """Build and assemble the calibrated FE track model around ``centre_x_m``:
+    :func:`mesh_track_fe`, :func:`calibrate_track_fe`, :func:`assemble_track_fe`.
 
     Parameters
     ----------
@@ -483,10 +828,7 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
     TrackFEModel
         Reference for the calibration: :mod:`pipeline.fe.calibration`.
     """
-    from pipeline.track.model import route_supports
-    from pipeline.track.section import rail_section
-
-    fe, track = config.fe, config.track
+    fe = config.fe
     if hotspot_rail not in (0, 1):
         raise ValueError(f"hotspot_rail must be 0 or 1, got {hotspot_rail}")
     if not np.isfinite(centre_x_m):
@@ -495,6 +837,14 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
     eta = DEFAULT_ETA if eta is None else float(eta)
     if not eta > 0:
         raise ValueError(f"eta must be > 0, got {eta}")
+    _check_seat_dimensions(config.track)
+    tm = mesh_track_fe(config, layout, centre_x_m, hotspot_rail=hotspot_rail)
+    return assemble_track_fe(config, tm, calibrate_track_fe(config, tm, eta))
+
+
+def _check_seat_dimensions(track) -> None:
+    """ValueError unless railpad < baseplate = baseplate pad < sleeper width along x and
+    the baseplate pad is as wide as the baseplate (the seat's blocks nest in that order)."""
     rp, bp, bpp, sl = track.railpad, track.baseplate, track.baseplate_pad, track.sleeper
     if bp.length_m <= rp.length_m or bpp.length_m < bp.length_m - 1e-12 or sl.width_m <= bp.length_m:
         raise ValueError(f"track: need railpad length ({rp.length_m}) < baseplate length ({bp.length_m}) "
@@ -503,19 +853,19 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
         raise ValueError(f"track.baseplate_pad.width_m ({bpp.width_m}) must equal "
                          f"track.baseplate.width_m ({bp.width_m})")
 
+
+def mesh_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0) -> TrackMesh:
+    """The FE region's mesh (geometry only, SI units): both rails extruded through the
+    graded stations, per rail seat railpad, baseplate and baseplate pad, per sleeper a
+    block, in the switch panel the switch rail and its slide chairs; coincident nodes
+    merged. Parameters as :func:`build_track_fe`."""
+    fe, track = config.fe, config.track
+    _check_seat_dimensions(track)
+    rp, bp, bpp, sl = track.railpad, track.baseplate, track.baseplate_pad, track.sleeper
+
     sel = select_sleepers(layout.sleepers.x_m.to_numpy(), centre_x_m, fe.n_bays)
     sleepers = layout.sleepers.iloc[sel].reset_index(drop=True)
     xs = sleepers.x_m.to_numpy(dtype=float)
-    sup = route_supports(track, sleepers)
-    mass_kg = np.broadcast_to(np.asarray(sup.sleeper_mass_kg, float), xs.shape)
-    kbv = 2.0 * np.broadcast_to(np.asarray(sup.ballast_vertical_N_per_m, float), xs.shape)
-    kbl = 2.0 * np.broadcast_to(np.asarray(sup.ballast_lateral_N_per_m, float), xs.shape)
-
-    ref = reference_receptance_table(config)
-    f_track_hz, f_pad_hz = track_resonances_hz(ref)
-    omega_1, omega_i = 2 * np.pi * f_track_hz, 2 * np.pi * f_pad_hz
-    # ballast dashpots as in the MBS track's time-domain damping (like with like)
-    omega_b = mbs_time_domain_omegas(config)["ballast"]
 
     section = rail_section(track.rail)
     y_r = track.gauge_m / 2 + section.head_width_m / 2
@@ -557,6 +907,7 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
         A.add_nodes(f"rail{r}_end_max", ids[-1])
         y_bot = np.sort(q.nodes_m[np.abs(q.nodes_m[:, 1]) < 1e-9, 0])
         seat_y.append(y_bot + rail_c[r])
+    sw_off = None
     if sw is not None:
         sw_off = A.add(sw["block"], ["switch_rail"])
         sw_ids = sw_off + sw["local_ids"]
@@ -603,6 +954,37 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
     inv = _merge_map(raw, mesh)
     station_nodes = tuple(inv[s] for s in station_nodes)
     mesh = _sort_running_top(mesh, station_nodes)
+    return TrackMesh(mesh=mesh, assembler=A, node_map=inv, centre_x_m=float(centre_x_m),
+                     hotspot_rail=hotspot_rail, sleeper_index=sel, sleepers=sleepers, sleeper_x_m=xs,
+                     section=section, rail_y_m=rail_y, rail_centre_y_m=rail_c, section_element_size_m=h_sec,
+                     section_quads=quads, z_railpad_m=z_rp, z_baseplate_m=z_bp, z_baseplate_pad_m=z_bpp,
+                     z_sleeper_m=z_sl, station_x_m=x_st, x_range_m=(x_lo, x_hi), station_nodes=station_nodes,
+                     section_weights=tuple(weights), seat_y_m=seat_y, railpad_width_m=pad_width,
+                     seat_grids=seat_grids, sleeper_nodes=sleeper_nodes, switch=sw, switch_offset=sw_off)
+
+
+def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
+    """Materials of the meshed region calibrated to the MBS track (reference:
+    :mod:`pipeline.fe.calibration`): the MBS plain-line reference's resonances ω_1, ω_i
+    and the ballast dashpots' ω_b (:mod:`pipeline.fe.reference`), pad moduli E = k L / A
+    on the as-meshed footprints, Rayleigh β = η / ω_i on the pads, the seat calibration
+    (both pad moduli scaled so that one FE rail seat on a rigid sleeper has the MBS
+    rail-seat stiffness) and, in the switch panel, the slide-chair seats' second stage;
+    sleeper densities from the route's share of the bearer mass."""
+    fe, track = config.fe, config.track
+    rp, bp, bpp, sl = track.railpad, track.baseplate, track.baseplate_pad, track.sleeper
+    xs, sw, A, mesh = tm.sleeper_x_m, tm.switch, tm.assembler, tm.mesh
+    pad_width, centre_x_m = tm.railpad_width_m, tm.centre_x_m
+    sup = route_supports(track, tm.sleepers)
+    mass_kg = np.broadcast_to(np.asarray(sup.sleeper_mass_kg, float), xs.shape)
+    kbv = 2.0 * np.broadcast_to(np.asarray(sup.ballast_vertical_N_per_m, float), xs.shape)
+    kbl = 2.0 * np.broadcast_to(np.asarray(sup.ballast_lateral_N_per_m, float), xs.shape)
+
+    ref = reference_receptance_table(config)
+    f_track_hz, f_pad_hz = track_resonances_hz(ref)
+    omega_1, omega_i = 2 * np.pi * f_track_hz, 2 * np.pi * f_pad_hz
+    # ballast dashpots as in the MBS track's time-domain damping (like with like)
+    omega_b = plain_line_omegas_rad_per_s(config)["ballast"]
 
     # materials: pads from E = k L / A with the as-meshed footprints
     area_bpp = bpp.length_m * bpp.width_m
@@ -626,9 +1008,12 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
     # railpad, baseplate, baseplate pad on a rigid sleeper) has the MBS rail-seat stiffness
     k_seat = track.rail_seat_stiffness_N_per_m()
     j_c = int(np.argmin(np.abs(xs - centre_x_m)))
-    xp_c, xb_c, yb_c = seat_grids[j_c]
-    r_c = hotspot_rail
-    seat_args = (quads[r_c], xp_c, seat_y[r_c] - rail_c[r_c], yb_c[r_c] - rail_c[r_c], xb_c, z_rp, z_bp, z_bpp)
+    xp_c, xb_c, yb_c = tm.seat_grids[j_c]
+    r_c = tm.hotspot_rail
+    rail_c = tm.rail_centre_y_m
+    seat_args = (tm.section_quads[r_c], xp_c, tm.seat_y_m[r_c] - rail_c[r_c], yb_c[r_c] - rail_c[r_c], xb_c,
+                 tm.z_railpad_m, tm.z_baseplate_m, tm.z_baseplate_pad_m)
+
     def k_of(scale, E0=E_rp[r_c]):
         m4 = [mats[0], dataclasses.replace(mats[1], E_Pa=scale * E0), mats[2],
               dataclasses.replace(mats[3], E_Pa=scale * E_bpp)]
@@ -647,11 +1032,12 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
         # that such a seat with both rails on it has the MBS rail-seat stiffness (the
         # baseplate pad keeps the plain calibration; other seats are unchanged)
         sw_seat = j_c if j_c in sw_seat_E else min(sw_seat_E, key=lambda jj: abs(xs[jj] - centre_x_m))
-        sub = _switch_seat_submesh(mesh, A, sw, sw_seat, seat_grids[sw_seat][0], sw["rail"])
+        sub = _switch_seat_submesh(mesh, A, sw, sw_seat, tm.seat_grids[sw_seat][0], sw["rail"])
+
         def k_sw(scale, E0=sw_seat_E[sw_seat]):
             m4 = [mats[0], dataclasses.replace(mats[1], E_Pa=scale * pad_scale * E0), mats[2],
                   dataclasses.replace(mats[3], E_Pa=pad_scale * E_bpp)]
-            return _submesh_seat_stiffness(sub, m4, z_bpp[0])
+            return _submesh_seat_stiffness(sub, m4, tm.z_baseplate_pad_m[0])
         sw_scale, sw_hist = _pad_scale(k_seat, k_sw)
     E_rp = [pad_scale * e for e in E_rp]
     E_bpp = pad_scale * E_bpp
@@ -674,106 +1060,138 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
             pad_mat_ids.append(len(mats) - 1)
         mesh = HexMesh(mesh.nodes_m, mesh.elements, mat_ids, mesh.node_sets)
 
+    sleepers = tm.sleepers
+    railpad = RailpadCalibration(
+        stiffness_N_per_m=rp.stiffness_N_per_m, thickness_m=rp.thickness_m, length_m=rp.length_m,
+        nominal_width_m=rp.width_m, meshed_width_m=tuple(pad_width),
+        meshed_area_m2=tuple(w * rp.length_m for w in pad_width), young_kLA_Pa=tuple(E_rp_kLA),
+        young_Pa=tuple(E_rp), poisson=fe.pad_poisson,
+        shear_stiffness_N_per_m=tuple(e / (2 * (1 + fe.pad_poisson)) * w * rp.length_m / rp.thickness_m
+                                      for e, w in zip(E_rp, pad_width)),
+        mbs_lateral_stiffness_N_per_m=rp.lateral_stiffness_N_per_m)
+    baseplate_pad = BaseplatePadCalibration(
+        stiffness_N_per_m=bpp.stiffness_N_per_m, thickness_m=bpp.thickness_m, area_m2=area_bpp,
+        young_kLA_Pa=E_bpp_kLA, young_Pa=E_bpp, poisson=fe.pad_poisson,
+        shear_stiffness_N_per_m=E_bpp / (2 * (1 + fe.pad_poisson)) * area_bpp / bpp.thickness_m,
+        mbs_lateral_stiffness_N_per_m=bpp.lateral_stiffness_N_per_m)
+    seat = SeatCalibration(
+        enabled=bool(fe.seat_calibration), pad_modulus_scale=pad_scale,
+        target_rail_seat_stiffness_N_per_m=k_seat, iterations=tuple(SeatIteration(**h) for h in seat_hist),
+        method="both pad moduli scaled so that one assembled FE rail seat on a rigid "
+               "sleeper has the MBS rail-seat stiffness (static sub-model)")
+    sleeper_record = SleeperCalibration(
+        x_m=tuple(xs.tolist()), mass_kg=tuple(mass_kg.tolist()), density_kg_per_m3=tuple(rho_sl.tolist()),
+        ballast_vertical_N_per_m=tuple(kbv.tolist()), ballast_lateral_N_per_m=tuple(kbl.tolist()),
+        ballast_loss_factor=track.ballast.loss_factor, ballast_dashpot_omega_rad_per_s=omega_b,
+        ballast_dashpot_note="c = loss_factor * k / omega with the MBS track's time-domain "
+                             "ballast reference frequency (pipeline.mbs.track_coupling."
+                             "reference_omegas), so FE and MBS ballast dashpots are equal",
+        layout_sleeper_ids=tuple(sleepers.sleeper_id.tolist() if "sleeper_id" in sleepers
+                                 else tm.sleeper_index.tolist()))
+    switch_record = None
+    if sw is not None:
+        switch_record = SwitchRailCalibration(
+            rail=sw["rail"], stock_shift_m=sw["stock_shift_m"],
+            x_range_m=(float(sw["x_m"][0]), float(sw["x_m"][-1])), running_x_min_m=sw["running_x_min_m"],
+            min_head_width_m=sw["w_min_m"], section_nodes=int(sw["local_ids"].shape[1]),
+            chair_seats=tuple(sorted(int(k) for k in sw["chair_width_m"])),
+            chair_seat_railpad_young_kLA_Pa={str(k): e for k, e in sw_seat_E.items()},
+            chair_seat_railpad_young_Pa={str(k): sw_scale * pad_scale * e for k, e in sw_seat_E.items()},
+            chair_seat_calibration=ChairSeatCalibration(
+                seat=sw_seat, railpad_modulus_scale=sw_scale, iterations=tuple(SeatIteration(**h) for h in sw_hist),
+                target_rail_seat_stiffness_N_per_m=k_seat,
+                method="railpad and chair pad moduli of the chair seats scaled (after "
+                       "the plain seat calibration) so that one such seat, both rails "
+                       "loaded by volume, on a rigid sleeper has the MBS rail-seat stiffness"),
+            body="pipeline.fe.switch_rail: planed 60E1 head, 60E1 web, 20 mm foot on a steel slide chair "
+                 "with a shelf over the stock rail's foot flange; toe-side of running_x_min_m (head narrower "
+                 "than min_head_width_m) the body continues with the head clamped to min_head_width_m, "
+                 "not loaded by the wheel",
+            seats="switch rail on a steel slide chair over its own railpad on the stock rail's baseplate; "
+                  "stock railpad and chair pad share the MBS railpad stiffness (E = k L / sum A)")
+    return TrackMaterials(materials=mats, mesh=mesh, pad_material_ids=tuple(pad_mat_ids), eta=eta, pad_beta_s=beta,
+                          reference_full_track_resonance_hz=f_track_hz, reference_rail_on_pad_resonance_hz=f_pad_hz,
+                          omega_pad_rad_per_s=omega_i, omega_track_rad_per_s=omega_1,
+                          rail_seat_stiffness_N_per_m=track.rail_seat_stiffness_N_per_m(),
+                          railpad=railpad, baseplate_pad=baseplate_pad, seat_calibration=seat,
+                          sleepers=sleeper_record, sleeper_young_Pa=float(E_sl), switch_rail=switch_record,
+                          reference_receptance=ref)
+
+
+def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEModel:
+    """The track model from the mesh and its calibrated materials: mesh quality checked
+    (:data:`QUALITY_LIMITS`), K, M and K_pad assembled, ballast springs and dashpots
+    c = η_b k / ω_b divided among each sleeper's bottom (vertical, longitudinal) and
+    side (lateral) nodes, the rail ends' viscous boundary, C = β K_pad + C_ballast +
+    C_ends; the :class:`Calibration` record."""
+    track = config.track
+    mesh, mats, sw, inv = cal.mesh, cal.materials, tm.switch, tm.node_map
     quality = mesh_quality(mesh)
     qsum = quality.summary()
-    if not _QUALITY_OFF: _check_quality(qsum)
+    if not _QUALITY_OFF:
+        _check_quality(qsum)
 
-    unit = [dataclasses.replace(m, beta_s=1.0 if i in pad_mat_ids else 0.0) for i, m in enumerate(mats)]
+    unit = [dataclasses.replace(m, beta_s=1.0 if i in cal.pad_material_ids else 0.0) for i, m in enumerate(mats)]
     K_solid, M, K_pad = assemble(mesh, unit)
     n_dof = mesh.n_dof
+    kbv = np.asarray(cal.sleepers.ballast_vertical_N_per_m, dtype=float)
+    kbl = np.asarray(cal.sleepers.ballast_lateral_N_per_m, dtype=float)
 
     # ballast springs and dashpots
     rows = []
-    for j, (bottom, side) in enumerate(sleeper_nodes):
+    for j, (bottom, side) in enumerate(tm.sleeper_nodes):
         b, s = np.unique(inv[bottom]), np.unique(inv[side])
         for nodes_j, comp, k_tot, name in ((b, 2, kbv[j], "vertical"), (s, 1, kbl[j], "lateral"),
                                            (b, 0, kbl[j], "longitudinal")):
             rows.append(pd.DataFrame({"sleeper": j, "node": nodes_j, "dof": 3 * nodes_j + comp,
                                       "direction": name, "k_N_per_m": k_tot / len(nodes_j)}))
     ballast = pd.concat(rows, ignore_index=True)
-    ballast["c_N_s_per_m"] = track.ballast.loss_factor * ballast.k_N_per_m / omega_b
+    ballast["c_N_s_per_m"] = track.ballast.loss_factor * ballast.k_N_per_m / cal.sleepers.ballast_dashpot_omega_rad_per_s
     K_b = spring_matrix(n_dof, ballast.dof.to_numpy(), ballast.k_N_per_m.to_numpy())
     C_b = spring_matrix(n_dof, ballast.dof.to_numpy(), ballast.c_N_s_per_m.to_numpy())
     # the switch rail's toe-side end face: a cut through the blade at the region's end
     # (viscous boundary like the rails') unless the toe itself lies in the region (a free end)
     free_ends = ("switch_rail_end_min",) if sw is not None and sw["toe_in_region"] else ()
-    C_end, end_info = _end_dashpots(mesh, steel, free_ends)
+    C_end, end_info = _end_dashpots(mesh, track.rail_material, free_ends)
     K = (K_solid + K_b).tocsr()
-    C = (beta * K_pad + C_b + C_end).tocsr()
 
-    element_sets = {k: np.concatenate(v) for k, v in A.element_sets.items()}
-    calibration = {
-        "eta": eta, "pad_beta_s": beta, "pad_zeta_at_omega_pad": beta * omega_i / 2,
-        "reference_full_track_resonance_hz": f_track_hz, "reference_rail_on_pad_resonance_hz": f_pad_hz,
-        "omega_pad_rad_per_s": omega_i, "omega_track_rad_per_s": omega_1,
-        "rail_seat_stiffness_N_per_m": track.rail_seat_stiffness_N_per_m(),
-        "railpad": {"stiffness_N_per_m": rp.stiffness_N_per_m, "thickness_m": rp.thickness_m,
-                    "length_m": rp.length_m, "nominal_width_m": rp.width_m,
-                    "meshed_width_m": pad_width, "meshed_area_m2": [w * rp.length_m for w in pad_width],
-                    "young_kLA_Pa": E_rp_kLA, "young_Pa": E_rp, "poisson": fe.pad_poisson,
-                    "shear_stiffness_N_per_m": [e / (2 * (1 + fe.pad_poisson)) * w * rp.length_m / rp.thickness_m
-                                                for e, w in zip(E_rp, pad_width)],
-                    "mbs_lateral_stiffness_N_per_m": rp.lateral_stiffness_N_per_m},
-        "baseplate_pad": {"stiffness_N_per_m": bpp.stiffness_N_per_m, "thickness_m": bpp.thickness_m,
-                          "area_m2": area_bpp, "young_kLA_Pa": E_bpp_kLA, "young_Pa": E_bpp, "poisson": fe.pad_poisson,
-                          "shear_stiffness_N_per_m": E_bpp / (2 * (1 + fe.pad_poisson)) * area_bpp / bpp.thickness_m,
-                          "mbs_lateral_stiffness_N_per_m": bpp.lateral_stiffness_N_per_m},
-        "seat_calibration": {"enabled": bool(fe.seat_calibration), "pad_modulus_scale": pad_scale,
-                             "target_rail_seat_stiffness_N_per_m": k_seat, "iterations": seat_hist,
-                             "method": "both pad moduli scaled so that one assembled FE rail seat on a rigid "
-                                       "sleeper has the MBS rail-seat stiffness (static sub-model)"},
-        "series_pads": "railpad and baseplate pad as separate blocks, steel baseplate between; "
-                       "in series they give the MBS rail-seat spring 1/(1/k_railpad + 1/k_baseplate_pad)",
-        "sleepers": {"x_m": xs.tolist(), "mass_kg": mass_kg.tolist(), "density_kg_per_m3": rho_sl.tolist(),
-                     "ballast_vertical_N_per_m": kbv.tolist(), "ballast_lateral_N_per_m": kbl.tolist(),
-                     "ballast_loss_factor": track.ballast.loss_factor,
-                     "ballast_dashpot_omega_rad_per_s": omega_b,
-                     "ballast_dashpot_note": "c = loss_factor * k / omega with the MBS track's time-domain "
-                                             "ballast reference frequency (pipeline.mbs.track_coupling."
-                                             "reference_omegas), so FE and MBS ballast dashpots are equal",
-                     "layout_sleeper_ids": sleepers.sleeper_id.tolist() if "sleeper_id" in sleepers else sel.tolist()},
-        "rail_ends": end_info,
-        "mesh": {"n_nodes": mesh.n_nodes, "n_elements": len(mesh.elements), "n_dof": n_dof,
-                 "section_element_size_m": h_sec, "rail_section_nodes": [len(q.nodes_m) for q in quads],
-                 "n_rail_stations": len(x_st), "x_range_m": [float(x_lo), float(x_hi)],
-                 "quality": qsum, "quality_limits": QUALITY_LIMITS},
-        "modes_max_frequency_hz": fe.modes_max_frequency_hz,
-        "sleeper_model": fe.sleeper_model, "sleeper_young_Pa": float(E_sl),
-        "centre_x_m": float(centre_x_m), "hotspot_rail": hotspot_rail,
-        "route": config.scenario.route,
-    }
+    element_sets = {k: np.concatenate(v) for k, v in tm.assembler.element_sets.items()}
+    x_lo, x_hi = tm.x_range_m
+    record = MeshRecord(n_nodes=mesh.n_nodes, n_elements=len(mesh.elements), n_dof=n_dof,
+                        section_element_size_m=tuple(tm.section_element_size_m),
+                        rail_section_nodes=tuple(len(q.nodes_m) for q in tm.section_quads),
+                        n_rail_stations=len(tm.station_x_m), x_range_m=(float(x_lo), float(x_hi)),
+                        quality=qsum, quality_limits=QUALITY_LIMITS)
+    fe = config.fe
+    calibration = Calibration(
+        eta=cal.eta, pad_beta_s=cal.pad_beta_s, pad_zeta_at_omega_pad=cal.pad_beta_s * cal.omega_pad_rad_per_s / 2,
+        reference_full_track_resonance_hz=cal.reference_full_track_resonance_hz,
+        reference_rail_on_pad_resonance_hz=cal.reference_rail_on_pad_resonance_hz,
+        omega_pad_rad_per_s=cal.omega_pad_rad_per_s, omega_track_rad_per_s=cal.omega_track_rad_per_s,
+        rail_seat_stiffness_N_per_m=cal.rail_seat_stiffness_N_per_m, railpad=cal.railpad,
+        baseplate_pad=cal.baseplate_pad, seat_calibration=cal.seat_calibration,
+        series_pads="railpad and baseplate pad as separate blocks, steel baseplate between; "
+                    "in series they give the MBS rail-seat spring 1/(1/k_railpad + 1/k_baseplate_pad)",
+        sleepers=cal.sleepers, rail_ends=RailEnds(**end_info), mesh=record,
+        modes_max_frequency_hz=fe.modes_max_frequency_hz, sleeper_model=fe.sleeper_model,
+        sleeper_young_Pa=cal.sleeper_young_Pa, centre_x_m=tm.centre_x_m, hotspot_rail=tm.hotspot_rail,
+        route=config.scenario.route, switch_rail=cal.switch_rail)
     switch_info = None
     if sw is not None:
-        sw_nodes = inv[sw_off + sw["local_ids"]]
+        sw_nodes = inv[tm.switch_offset + sw["local_ids"]]
         switch_info = {"rail": sw["rail"], "station_x_m": sw["x_m"].copy(), "station_nodes": sw_nodes,
                        "section_weights": sw["weights"], "head_width_m": sw["w_m"], "height_below_stock_m": sw["dz_m"],
                        "stock_shift_m": sw["stock_shift_m"], "running_x_min_m": sw["running_x_min_m"]}
-        calibration["switch_rail"] = {
-            "rail": sw["rail"], "stock_shift_m": sw["stock_shift_m"], "x_range_m": [float(sw["x_m"][0]), float(sw["x_m"][-1])],
-            "running_x_min_m": sw["running_x_min_m"],
-            "min_head_width_m": sw["w_min_m"], "section_nodes": int(sw["local_ids"].shape[1]),
-            "chair_seats": sorted(int(k) for k in sw["chair_width_m"]),
-            "chair_seat_railpad_young_kLA_Pa": {str(k): e for k, e in sw_seat_E.items()},
-            "chair_seat_railpad_young_Pa": {str(k): sw_scale * pad_scale * e for k, e in sw_seat_E.items()},
-            "chair_seat_calibration": {"seat": sw_seat, "railpad_modulus_scale": sw_scale, "iterations": sw_hist,
-                                       "target_rail_seat_stiffness_N_per_m": k_seat,
-                                       "method": "railpad and chair pad moduli of the chair seats scaled (after "
-                                                 "the plain seat calibration) so that one such seat, both rails "
-                                                 "loaded by volume, on a rigid sleeper has the MBS rail-seat stiffness"},
-            "body": "pipeline.fe.switch_rail: planed 60E1 head, 60E1 web, 20 mm foot on a steel slide chair "
-                    "with a shelf over the stock rail's foot flange; toe-side of running_x_min_m (head narrower "
-                    "than min_head_width_m) the body continues with the head clamped to min_head_width_m, "
-                    "not loaded by the wheel",
-            "seats": "switch rail on a steel slide chair over its own railpad on the stock rail's baseplate; "
-                     "stock railpad and chair pad share the MBS railpad stiffness (E = k L / sum A)"}
-    return TrackFEModel(mesh=mesh, materials=mats, K=K, M=M.tocsr(), C=C, n_dof=n_dof,
+    x_st = tm.station_x_m
+    return TrackFEModel(mesh=mesh, materials=mats, K=K, M=M.tocsr(), n_dof=n_dof,
                         fixed_dofs=np.zeros(0, dtype=np.int64), element_sets=element_sets,
-                        sleeper_x_m=xs, rail_y_m=rail_c, centre_x_m=float(centre_x_m),
-                        hotspot_rail=hotspot_rail, calibration=calibration,
-                        rail_station_x_m=(x_st.copy(), x_st.copy()), rail_station_nodes=station_nodes,
-                        rail_section_weights=tuple(weights), ballast=ballast,
-                        parts={"K_pad": K_pad.tocsr(), "K_ballast": K_b, "C_ballast": C_b, "C_ends": C_end},
-                        reference_tables={"hysteretic": ref, "viscous": reference_receptance_table(config, "viscous")},
+                        sleeper_x_m=tm.sleeper_x_m, rail_y_m=tm.rail_centre_y_m, centre_x_m=tm.centre_x_m,
+                        hotspot_rail=tm.hotspot_rail, calibration=calibration,
+                        rail_station_x_m=(x_st.copy(), x_st.copy()), rail_station_nodes=tm.station_nodes,
+                        rail_section_weights=tm.section_weights, ballast=ballast,
+                        parts=TrackParts(K_pad=K_pad.tocsr(), K_ballast=K_b, C_ballast=C_b, C_ends=C_end),
+                        reference_tables={"hysteretic": cal.reference_receptance,
+                                          "viscous": reference_receptance_table(config, "viscous")},
                         switch_rail=switch_info)
 
 
@@ -785,6 +1203,30 @@ def _rail_block(q: QuadMesh, y_m: float, x_m: np.ndarray) -> HexMesh:
     base = (np.arange(len(x_m) - 1) * ns)[:, None, None]
     el = np.concatenate([q.quads[None] + base, q.quads[None] + base + ns], axis=2).reshape(-1, 8)
     return HexMesh(nodes, el, np.full(len(el), _RAIL))
+
+
+def pad_modulus_Pa(stiffness_N_per_m: float, thickness_m: float, area_m2: float) -> float:
+    """Equivalent Young's modulus of a pad block, E = k·L/A (Pa).
+
+    Parameters
+    ----------
+    stiffness_N_per_m : float
+        Compressive stiffness k of the pad, N/m.
+    thickness_m : float
+        Pad thickness L, m.
+    area_m2 : float
+        Loaded area A, m².
+
+    Returns
+    -------
+    float
+        E in Pa. Reference: f = k·δ and δ = f·L/(A·E) (Pillai et al. 2022).
+    """
+    for name, v in (("stiffness_N_per_m", stiffness_N_per_m), ("thickness_m", thickness_m),
+                    ("area_m2", area_m2)):
+        if not (np.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {v}")
+    return float(stiffness_N_per_m * thickness_m / area_m2)
 
 
 def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, materials) -> float:
@@ -810,7 +1252,6 @@ def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, m
     rail_nodes = np.unique(mesh.elements[rail])
     w = np.zeros(mesh.n_nodes)
     # weight of each rail node: its share of the rail segment's volume (lumped)
-    from pipeline.fe import hex8
     X = mesh.nodes_m[mesh.elements[rail]]
     xi, wg = hex8.gauss_points(2)
     detJ = np.linalg.det(hex8.jacobian(X, hex8.shape_derivatives(xi)))
@@ -868,8 +1309,6 @@ def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):
     this is exactly
     :func:`pipeline.contact.profiles.switch_station_parts`.
     """
-    from pipeline.fe import switch_rail as swr
-
     r = switch_side_rail(layout, config.scenario.route)
     sl = getattr(layout, "switch_slices", None)
     if r is None or sl is None or len(sl) < 2:
@@ -952,7 +1391,6 @@ def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):
 def _quad_section_props(q: QuadMesh):
     """Area, centroid (y, z) and second moments of a quad section mesh (exact for
     straight-sided quads: each quad is its 4-node polygon), m units."""
-    from pipeline.fe.section_mesh import polygon_second_moments
     props = np.array([polygon_second_moments(q.nodes_m[k]) for k in q.quads])
     a, yc, zc, iyy, izz = props.T
     A = a.sum()
@@ -966,7 +1404,6 @@ def _add_chair(A, sw, j, x0, xp, z_rp, sw_off):
     x = sw["x_m"]
     if xp[0] < x[0] - 1e-9 or xp[-1] > x[-1] + 1e-9:
         return None
-    from pipeline.fe.switch_rail import FOOT_BOTTOM_Z_M
     f_lim = sw["chair_limit"](x0)
     low = sw["foot_f_m"] <= f_lim + 1e-9
     shelf = ~low & (sw["foot_f_m"] <= sw["shelf_f_max_m"] + 1e-9)
@@ -978,10 +1415,10 @@ def _add_chair(A, sw, j, x0, xp, z_rp, sw_off):
     # lower part (z 0 .. FOOT_BOTTOM_Z_M) gauge-side of the stock rail's foot edge; the
     # shelf (SHELF_BOTTOM_Z_M .. FOOT_BOTTOM_Z_M) reaches over the stock foot flange to
     # under the switch-rail web, so the switch rail is not carried eccentrically
-    parts = [(np.flatnonzero(low), [0.0, SHELF_BOTTOM_Z_M, FOOT_BOTTOM_Z_M])]
+    parts = [(np.flatnonzero(low), [0.0, SHELF_BOTTOM_Z_M, swr.FOOT_BOTTOM_Z_M])]
     if np.any(shelf):
         edge = np.flatnonzero(low)[np.argmax(sw["foot_f_m"][low])]
-        parts.append((np.concatenate([[edge], np.flatnonzero(shelf)]), [SHELF_BOTTOM_Z_M, FOOT_BOTTOM_Z_M]))
+        parts.append((np.concatenate([[edge], np.flatnonzero(shelf)]), [SHELF_BOTTOM_Z_M, swr.FOOT_BOTTOM_Z_M]))
     y_pad = None
     for k, (idx, zz) in enumerate(parts):
         sel = sw["foot_nodes"][idx]
@@ -1025,7 +1462,6 @@ def _submesh_seat_stiffness(sub: HexMesh, materials, z_fix_m: float) -> float:
     z_fix_m fixed, a uniform load of 1 N on the rail elements (material 0) distributed
     by volume, stiffness = 1 / (volume-weighted mean rail displacement); the same
     definition as :func:`seat_stiffness_N_per_m`, for the rails of the seat together."""
-    from pipeline.fe import hex8
     K, _, _ = assemble(sub, materials[:4])
     fixed = dofs(np.flatnonzero(np.abs(sub.nodes_m[:, 2] - z_fix_m) < 1e-9))
     rail = np.flatnonzero(sub.material_ids == 0)
@@ -1064,7 +1500,6 @@ def _pad_scale(k_target: float, k_of_scale, n_iter: int = 6, rtol: float = 1e-6)
 
 def _merge_map(raw: HexMesh, merged: HexMesh) -> np.ndarray:
     """Old -> new node numbers of merge_coincident_nodes (recovered from coordinates)."""
-    from scipy.spatial import cKDTree
     _, idx = cKDTree(merged.nodes_m).query(raw.nodes_m)
     return idx
 

@@ -18,6 +18,7 @@ import pandas as pd
 from pipeline.mbs.damage import damage_along_track, find_hotspots
 from pipeline.mbs.figures import plot_damage, plot_forces, plot_receptance, plot_wheelset_lateral
 from pipeline.runner.stage import Stage, StageInputs, StageResult
+from pipeline.vehicle import VehicleData
 
 __all__ = ["MBSResult", "mbs_stage", "MBS_STAGE", "vehicle_data"]
 
@@ -36,6 +37,13 @@ class MBSResult:
     receptance: pd.DataFrame
     static_wheel_loads_N: np.ndarray
     verification: dict
+    #: The vehicle the passage ran (the FE wheel is one wheel of it).
+    vehicle: VehicleData
+    #: Reference angular frequencies (rad/s) per damping group ("rail", "pad",
+    #: "ballast") of the viscous damping of the route track on the stage's layout
+    #: (pipeline.track.model.route_reference_omegas, mbs.elements_per_bay): the FE
+    #: stage's time-domain reference receptance uses them.
+    track_omega_ref_rad_per_s: dict
 
 
 def vehicle_data(config):
@@ -92,7 +100,7 @@ def _verification(passage, vehicle) -> dict:
 def mbs_stage(inputs: StageInputs) -> StageResult:
     """Simulate the passage; tables of contacts, wheelsets, damage, hotspots, receptance."""
     from pipeline.mbs.passage import simulate_passage
-    from pipeline.track.model import reference_receptance
+    from pipeline.track.model import reference_receptance, route_reference_omegas
 
     config = inputs.config
     # Irregularities are drawn from this stage's own seed (scenario- and stage-specific),
@@ -113,7 +121,10 @@ def mbs_stage(inputs: StageInputs) -> StageResult:
     receptance.insert(0, "model", "mbs_plain_line")
     verification = _verification(passage, vehicle)
     result = MBSResult(sc.route, sc.move, sc.speed_mps, passage.wheel_rail, passage.wheelsets,
-                       damage, hotspots, receptance, passage.static_wheel_loads_N, verification)
+                       damage, hotspots, receptance, passage.static_wheel_loads_N, verification,
+                       vehicle=vehicle,
+                       track_omega_ref_rad_per_s=route_reference_omegas(config, layout, sc.route,
+                                                                        mc.elements_per_bay))
     top = hotspots.iloc[0] if len(hotspots) else None
     metrics = {k: v for k, v in verification.items() if not k.startswith("time_")}
     metrics.update(n_hotspots=int(len(hotspots)),

@@ -33,10 +33,9 @@ import scipy.sparse as sp
 
 from pipeline.mbs.vehicle_model import (WHEELSET_REF_ANGLES, VehicleModel, WheelsetState,
                                         rotxyz_g)
-from pipeline.track.dynamics import _BENDING_DOFS, TrackModel
+from pipeline.track.dynamics import BENDING_DOFS, TrackModel, reference_omegas
 
-__all__ = ["TrackCoupling", "attach_flexible_track", "solve_static_sparse", "reference_omegas",
-           "NoWheelRailForces"]
+__all__ = ["TrackCoupling", "attach_flexible_track", "solve_static_sparse", "NoWheelRailForces"]
 
 #: batch layout per wheelset: base, +-h_q e_k (12), +-h_v e_k (12), +-h_r (8 rail inputs)
 _NB = 1 + 12 + 12 + 8
@@ -52,35 +51,6 @@ class NoWheelRailForces:
     def __call__(self, state: WheelsetState):
         z = np.zeros((state.n, 3))
         return z, z.copy()
-
-
-def reference_omegas(track: TrackModel) -> dict:
-    """Reference angular frequencies (rad/s) for the viscous equivalent of each damping group.
-
-    pad: rail on pads, sqrt(k_pad / (m' d)); ballast: whole track on ballast,
-    sqrt(k_b k_p/(k_b + k_p) / (m' d + m_s)); rail: the pad value. m' rail mass per
-    length, d mean sleeper spacing, k from the stiffness matrix's support blocks.
-    """
-    d = float(np.mean(np.diff(track.sleeper_x_m)))
-    mr = track.rail.mass_per_m_kg * d
-    kp = float(np.median(_support_stiffness(track, "pad")))
-    kb = float(np.median(_support_stiffness(track, "ballast")))
-    ms = float(np.median(track.M.diagonal()[track.sleeper_dofs[:, 0]])) / track.rail_dofs.shape[0]
-    w_pad = np.sqrt(kp / mr)
-    w_bal = np.sqrt(kb * kp / (kb + kp) / (mr + ms))
-    return {"rail": w_pad, "pad": w_pad, "ballast": w_bal}
-
-
-def _support_stiffness(track: TrackModel, group: str) -> np.ndarray:
-    """Vertical stiffness per rail seat of a group from K: pad = -K[w_rail, z_sleeper];
-    ballast = K[z,z] of the sleeper minus the pads (per rail)."""
-    w = track.rail_dofs[0, track.sleeper_node, 0]
-    z = track.sleeper_dofs[:, 0]
-    kp = -np.asarray(track.K[w, z]).ravel()
-    if group == "pad":
-        return kp
-    nr = track.rail_dofs.shape[0]
-    return (np.asarray(track.K[z, z]).ravel() - nr * kp) / nr
 
 
 @dataclass
@@ -132,7 +102,7 @@ class TrackCoupling:
         dofs = np.empty((nr, 2, tr.node_x_m.size - 1, 4), np.int64)
         for r in range(nr):
             d = tr.rail_dofs[r]
-            for k, (i0, i1) in enumerate((_BENDING_DOFS["vertical"], _BENDING_DOFS["lateral"])):
+            for k, (i0, i1) in enumerate((BENDING_DOFS["vertical"], BENDING_DOFS["lateral"])):
                 dofs[r, k] = np.stack([d[:-1, i0], d[:-1, i1], d[1:, i0], d[1:, i1]], axis=1)
         phi = np.stack([np.broadcast_to(tr.shear_parameter[k], (tr.node_x_m.size - 1,))
                         for k in ("vertical", "lateral")])
@@ -312,7 +282,8 @@ def attach_flexible_track(model: VehicleModel, track: TrackModel, law,
         E.g. ``pipeline.track.model.route_track_model(...)``; its x is the route's s.
     law : WheelRailContact
     omega_ref_rad_per_s : float or dict, optional
-        Reference frequency of the viscous equivalent of H (default `reference_omegas`).
+        Reference frequency of the viscous equivalent of H (default
+        `pipeline.track.dynamics.reference_omegas`).
     **kwargs
         Finite-difference steps of `TrackCoupling`.
 

@@ -55,10 +55,13 @@ __all__ = [
     "extend_sleepers",
     "rail_section_forces",
     "RAIL_DOF_NAMES",
+    "BENDING_DOFS",
+    "reference_omegas",
 ]
 
 RAIL_DOF_NAMES = ("w", "psi_w", "v", "psi_v", "phi", "u")
-_BENDING_DOFS = {"vertical": (0, 1), "lateral": (2, 3)}
+#: bending plane -> (deflection, rotation) indices among a rail node's RAIL_DOF_NAMES
+BENDING_DOFS = {"vertical": (0, 1), "lateral": (2, 3)}
 
 
 @dataclass(frozen=True)
@@ -573,7 +576,7 @@ def _assemble_rails(rail, node_x, rail_dofs, K, M, H, C, abs_len, abs_alpha, abs
     rho = rail.density_kg_per_m3
     phis = {}
     blocks = []
-    for direction, (i0, i1) in _BENDING_DOFS.items():
+    for direction, (i0, i1) in BENDING_DOFS.items():
         EI, kGA = rail.bending(direction)
         inertia = rail.I_vertical_m4 if direction == "vertical" else rail.I_lateral_m4
         Ke, Me, phis[direction] = timoshenko_element_matrices(L, EI, kGA, rail.mass_per_m_kg, rho * inertia)
@@ -633,6 +636,35 @@ def _assemble_supports(par, seat_dofs, sleeper_dofs, rail_y, K, M, C, H):
         M.add((sleeper_dofs[:, j], sleeper_dofs[:, j], mass))
 
 
+def reference_omegas(track: TrackModel) -> dict:
+    """Reference angular frequencies (rad/s) for the viscous equivalent of each damping group.
+
+    pad: rail on pads, sqrt(k_pad / (m' d)); ballast: whole track on ballast,
+    sqrt(k_b k_p/(k_b + k_p) / (m' d + m_s)); rail: the pad value. m' rail mass per
+    length, d mean sleeper spacing, k from the stiffness matrix's support blocks.
+    """
+    d = float(np.mean(np.diff(track.sleeper_x_m)))
+    mr = track.rail.mass_per_m_kg * d
+    kp = float(np.median(_support_stiffness(track, "pad")))
+    kb = float(np.median(_support_stiffness(track, "ballast")))
+    ms = float(np.median(track.M.diagonal()[track.sleeper_dofs[:, 0]])) / track.rail_dofs.shape[0]
+    w_pad = np.sqrt(kp / mr)
+    w_bal = np.sqrt(kb * kp / (kb + kp) / (mr + ms))
+    return {"rail": w_pad, "pad": w_pad, "ballast": w_bal}
+
+
+def _support_stiffness(track: TrackModel, group: str) -> np.ndarray:
+    """Vertical stiffness per rail seat of a group from K: pad = -K[w_rail, z_sleeper];
+    ballast = K[z,z] of the sleeper minus the pads (per rail)."""
+    w = track.rail_dofs[0, track.sleeper_node, 0]
+    z = track.sleeper_dofs[:, 0]
+    kp = -np.asarray(track.K[w, z]).ravel()
+    if group == "pad":
+        return kp
+    nr = track.rail_dofs.shape[0]
+    return (np.asarray(track.K[z, z]).ravel() - nr * kp) / nr
+
+
 def rail_section_forces(track: TrackModel, u, direction: str = "vertical", rail: int = 0):
     """Bending moment and shear force in each rail element from nodal displacements.
 
@@ -654,12 +686,12 @@ def rail_section_forces(track: TrackModel, u, direction: str = "vertical", rail:
     moment_N_m : ndarray (n_elements, 2[, n_cases])  at the element start and end
     shear_N : ndarray (n_elements[, n_cases])
     """
-    if direction not in _BENDING_DOFS:
+    if direction not in BENDING_DOFS:
         raise ValueError(f"direction must be 'vertical' or 'lateral', got {direction!r}")
     u = np.asarray(u)
     if u.shape[0] != track.n_dof:
         raise ValueError(f"u must have {track.n_dof} rows, got shape {u.shape}")
-    i0, i1 = _BENDING_DOFS[direction]
+    i0, i1 = BENDING_DOFS[direction]
     d = track.rail_dofs[rail]
     dofs = np.stack([d[:-1, i0], d[:-1, i1], d[1:, i0], d[1:, i1]], axis=1)
     EI, kGA = track.rail.bending(direction)
@@ -693,7 +725,7 @@ def load_vector_indices_weights(track: TrackModel, x_m, direction: str = "vertic
     indices : ndarray (n, 4) of int
     weights : ndarray (n, 4) of float   (-, m, -, m)
     """
-    if direction not in _BENDING_DOFS:
+    if direction not in BENDING_DOFS:
         raise ValueError(f"direction must be 'vertical' or 'lateral', got {direction!r}")
     if not 0 <= rail < track.rail_dofs.shape[0]:
         raise ValueError(f"rail must be in [0, {track.rail_dofs.shape[0] - 1}], got {rail!r}")
@@ -705,7 +737,7 @@ def load_vector_indices_weights(track: TrackModel, x_m, direction: str = "vertic
     L = xn[e + 1] - xn[e]
     xi = np.clip((x - xn[e]) / L, 0.0, 1.0)
     weights = beam_shape_functions(xi, L, track.shear_parameter[direction][e])
-    i0, i1 = _BENDING_DOFS[direction]
+    i0, i1 = BENDING_DOFS[direction]
     d = track.rail_dofs[rail]
     indices = np.stack([d[e, i0], d[e, i1], d[e + 1, i0], d[e + 1, i1]], axis=1)
     return indices, weights

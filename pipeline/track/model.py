@@ -18,13 +18,13 @@ import pandas as pd
 
 from pipeline.config.schema import Config, TrackConfig
 from pipeline.track.dynamics import RailSection as RailBeam
-from pipeline.track.dynamics import SupportParams, TrackModel, assemble_track
+from pipeline.track.dynamics import SupportParams, TrackModel, assemble_track, reference_omegas
 from pipeline.track.receptance import receptance_table
 from pipeline.track.section import rail_section
 from pipeline.track.turnout import TurnoutLayout
 
 __all__ = ["rail_beam", "plain_line_supports", "route_supports", "plain_track_model",
-           "route_track_model", "reference_receptance", "RECEPTANCE_FREQUENCIES_HZ"]
+           "route_track_model", "route_reference_omegas", "reference_receptance", "RECEPTANCE_FREQUENCIES_HZ"]
 
 #: 10 to 3000 Hz, log-spaced: the receptance band of the verification (DESIGN.md).
 RECEPTANCE_FREQUENCIES_HZ = np.geomspace(10.0, 3000.0, 241)
@@ -130,6 +130,20 @@ def route_track_model(config: Config, layout: TurnoutLayout, route: str,
                           n_rails=2, rail_spacing_m=config.track.gauge_m + 0.072,
                           elements_per_bay=elements_per_bay,
                           absorbing_length_m=extra_length_m, absorbing_alpha_per_s=2000.0)
+
+
+def route_reference_omegas(config: Config, layout: TurnoutLayout, route: str,
+                           elements_per_bay: int) -> dict:
+    """Reference angular frequencies (rad/s) of the viscous damping groups ("rail",
+    "pad", "ballast") of :func:`route_track_model` on ``layout`` with
+    ``elements_per_bay`` (:func:`pipeline.track.dynamics.reference_omegas`): the
+    dashpots c = eta k / omega_ref of the route track in the time domain.
+
+    The MBS stage hands these to the FE stage (``MBSResult.track_omega_ref_rad_per_s``);
+    FE entry points without an MBS stage call this with the same arguments.
+    """
+    track = route_track_model(config, layout, route, elements_per_bay=elements_per_bay)
+    return {k: float(v) for k, v in reference_omegas(track).items()}
 
 
 def reference_receptance(config: Config, frequency_hz=RECEPTANCE_FREQUENCIES_HZ) -> pd.DataFrame:

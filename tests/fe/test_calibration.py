@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 from pipeline.config import load_config
-from pipeline.fe.calibration import (choose_eta, pad_modulus_Pa, receptance_misfit_db,
-                                     reference_receptance_table, track_resonances_hz)
+from pipeline.fe.calibration import choose_eta, eta_study, receptance_misfit_db
+from pipeline.fe.reference import local_reference_receptance, reference_receptance_table, track_resonances_hz
+from pipeline.fe.track_model import pad_modulus_Pa
+from pipeline.track import build_turnout
 
 
 def test_pad_modulus_closed_form():
@@ -50,7 +52,6 @@ def test_eta_study_choose_eta_is_the_minimum_of_the_misfit():
     1.2 kHz): choose_eta returns the η of the smallest misfit, and a finer grid around it
     (±0.05) gives no smaller misfit than the chosen one by more than 0.05 dB (the curve's
     minimum lies at the chosen grid point to within the grid spacing)."""
-    from pipeline.fe.calibration import eta_study
     from tests.fe.test_track_model import coarse_model
     m, cfg = coarse_model()
     ref = reference_receptance_table(cfg, "viscous")
@@ -68,8 +69,6 @@ def test_local_reference_on_plain_line_equals_plain_reference():
     separately assembled model. On the plain line before the toe (x = -15 m) the route
     track of the MBS passage (two rails, bearers of the layout) has the same vertical
     receptance over a sleeper: 10 Hz within 1 %, both resonances within 1 %."""
-    from pipeline.fe.calibration import local_reference_receptance
-    from pipeline.track import build_turnout
     cfg = load_config()
     layout = build_turnout(cfg)
     x = layout.sleepers.x_m.to_numpy()

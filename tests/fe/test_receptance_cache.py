@@ -11,7 +11,9 @@ import numpy as np
 import pandas as pd
 import scipy.linalg as sla
 
-from pipeline.fe.calibration import eta_study, reference_receptance_table
+from pipeline.fe.calibration import eta_study
+from pipeline.fe.reference import reference_receptance_table
+from pipeline.fe.track_model import DampingChange
 from pipeline.fe.receptance import ModalReceptanceCache, load_weights, point_receptance, receptance_comparison
 from tests.fe.test_track_model import coarse_model
 
@@ -60,8 +62,7 @@ def test_cached_point_receptance_equals_uncached():
            _reference_modal(m3, basis, f, x, "vertical"))
     assert cache.misses == 3
     # a changed damping matrix (as a fault would make it) is a new entry
-    import dataclasses
-    mc = dataclasses.replace(m3, C=(m3.C * 1.5).tocsr())
+    mc = m3.with_damping_change(DampingChange((0.5 * m3.C).tocsr(), "test: C scaled by 1.5"))
     _close(point_receptance(mc, f, x, "vertical", basis=basis, cache=cache),
            _reference_modal(mc, basis, f, x, "vertical"))
     assert cache.misses == 4

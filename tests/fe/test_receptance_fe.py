@@ -9,7 +9,7 @@ within 10 % at 10 Hz and the resonance frequencies within 5 % (validation: full 
 import numpy as np
 import pytest
 
-from pipeline.fe.calibration import reference_receptance_table
+from pipeline.fe.reference import reference_receptance_table
 from pipeline.fe.receptance import point_receptance, receptance_comparison
 from pipeline.track.receptance import peak_frequencies_hz
 from tests.fe.test_track_model import coarse_model
@@ -72,8 +72,11 @@ def test_fe_against_mbs_full_size():
     from pipeline.config import load_config
     from pipeline.fe.calibration import calibrated_track_fe
     from pipeline.track import build_turnout
+    from pipeline.track.model import route_reference_omegas
     cfg = load_config()
-    m, rec, study = calibrated_track_fe(cfg, build_turnout(cfg), -15.0)
+    layout = build_turnout(cfg)
+    m, rec, study = calibrated_track_fe(cfg, layout, -15.0, mbs_omega_ref_rad_per_s=route_reference_omegas(
+        cfg, layout, cfg.scenario.route, cfg.mbs.elements_per_bay))
     ref = reference_receptance_table(cfg, "viscous")
     f = np.sort(ref.frequency_hz.unique())
     h = point_receptance(m, f, m.receptance_points_m(), "vertical")

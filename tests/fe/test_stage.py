@@ -20,12 +20,13 @@ import pytest
 
 from pipeline.config import load_config
 from pipeline.fe import passage as ps
+from pipeline.fe.reference import local_reference_receptance
 from pipeline.fe.stage import (FEStageResult, fe_region, fe_stage, leading_wheelset, mbs_wheel_input,
                                passage_window)
-from pipeline.mbs.stage import MBSResult
+from pipeline.mbs.stage import MBSResult, vehicle_data
 from pipeline.runner.stage import StageInputs
 from pipeline.track import build_turnout
-from pipeline.track.model import plain_track_model, reference_receptance
+from pipeline.track.model import plain_track_model, reference_receptance, route_reference_omegas
 
 COARSE = {"fe.section_element_size_m": 0.03, "fe.length_element_min_m": 0.1,
           "fe.length_element_max_m": 0.15, "fe.far_rail_section_element_size_m": 0.04,
@@ -65,7 +66,9 @@ def synthetic_mbs_result(config, layout, *, hotspot_side: str = "left") -> MBSRe
     rec = reference_receptance(config)
     rec.insert(0, "model", "mbs_plain_line")
     return MBSResult(config.scenario.route, config.scenario.move, v, wr, ws, pd.DataFrame(), hotspots, rec,
-                     np.full((1, 2), STATIC_LOAD_N), {})
+                     np.full((1, 2), STATIC_LOAD_N), {}, vehicle=vehicle_data(config),
+                     track_omega_ref_rad_per_s=route_reference_omegas(config, layout, config.scenario.route,
+                                                                      config.mbs.elements_per_bay))
 
 
 @lru_cache(maxsize=None)
@@ -132,6 +135,27 @@ def test_outputs_columns_units_and_headline(run):
     cal = res.documents["fe/calibration.json"]
     assert cal["eta_chosen"] in (0.25, 0.5, 1.0) and cal["fe_region"]["fe_rail"] == 0
     assert "passage" in cal and "eta_study" in cal
+
+
+def test_stage_takes_vehicle_and_track_omegas_from_the_mbs_value(run):
+    """What MBS hands to FE travels in the MBS value: the FE wheel is one wheel of
+    ``mbs.vehicle`` (half the wheelset mass, one axlebox's primary spring), and the
+    time-domain reference rows of fe/receptance.parquet are the route track's receptance
+    with ``mbs.track_omega_ref_rad_per_s`` (a direct call's, to 1e-12; the table forms
+    the magnitude again from the complex value)."""
+    res, _ = run
+    config, layout, mbs = case()
+    w = res.documents["fe/calibration.json"]["wheel"]
+    assert w["mass_kg"] == 0.5 * mbs.vehicle.wheelset.mass_kg
+    assert w["primary_stiffness_N_per_m"] == mbs.vehicle.primary.k_z_N_per_m
+    r = res.tables["fe/receptance.parquet"]
+    td = r[r.model == "mbs_time_domain"]
+    ref = local_reference_receptance(config, layout, res.value.model.receptance_points_m(), res.value.rail,
+                                     "viscous", mbs.track_omega_ref_rad_per_s)
+    for (d, loc), g in td.groupby(["direction", "location"]):
+        e = ref[(ref.direction == d) & (ref.location == loc)]
+        np.testing.assert_allclose(g.sort_values("frequency_hz").receptance_abs_m_per_N.to_numpy(),
+                                   e.sort_values("frequency_hz").receptance_abs_m_per_N.to_numpy(), rtol=1e-12)
 
 
 def test_passage_starts_from_the_mbs_static_wheel_load(run):

@@ -133,7 +133,7 @@ def test_switch_panel_model_quality_equilibrium_and_head_height():
     minimum head width; its planed face at the stock rail's gauge point
     (switch_station_parts) within 0.1 mm at every station."""
     m, cfg, layout = switch_model()
-    q = m.calibration["mesh"]["quality"]
+    q = m.calibration.mesh.quality
     assert q["min_detJ_gauss"] > QUALITY_LIMITS["min_detJ_gauss"]
     assert q["min_scaled_jacobian"] >= QUALITY_LIMITS["min_scaled_jacobian"]
     assert q["max_aspect_ratio"] <= QUALITY_LIMITS["max_aspect_ratio"]
@@ -155,7 +155,7 @@ def test_switch_panel_model_quality_equilibrium_and_head_height():
     np.testing.assert_allclose(planed, m.rail_y_m[0] + sg().f_gauge_m, atol=1e-4)
     # static load over the sleeper nearest the centre (it carries a slide chair)
     j = int(np.argmin(np.abs(m.sleeper_x_m - SWITCH_X_M)))
-    assert j in m.calibration["switch_rail"]["chair_seats"]
+    assert j in m.calibration.switch_rail.chair_seats
     n_load = top[np.argmin(np.abs(X[top, 0] - m.sleeper_x_m[j]))]
     P = 1e4
     F = np.zeros(m.n_dof)
@@ -179,8 +179,8 @@ def test_chair_seat_calibration_reaches_mbs_seat_stiffness():
     after the second calibration stage equals the MBS rail-seat stiffness within 0.1 %
     (the secant iteration's last evaluation; reference cfg.track.rail_seat_stiffness)."""
     m, cfg, _ = switch_model()
-    c = m.calibration["switch_rail"]["chair_seat_calibration"]
-    assert c["iterations"][-1]["k_N_per_m"] == pytest.approx(cfg.track.rail_seat_stiffness_N_per_m(), rel=1e-3)
+    c = m.calibration.switch_rail.chair_seat_calibration
+    assert c.iterations[-1].k_N_per_m == pytest.approx(cfg.track.rail_seat_stiffness_N_per_m(), rel=1e-3)
 
 
 def test_plain_line_and_switch_off_models_unchanged():
@@ -190,7 +190,7 @@ def test_plain_line_and_switch_off_models_unchanged():
     cfg = load_config(overrides=COARSE)
     m = build_track_fe(cfg, build_turnout(cfg), PLAIN_X_M)
     assert m.n_dof == PLAIN_COARSE_N_DOF
-    assert m.switch_rail is None and "switch_rail" not in m.calibration
+    assert m.switch_rail is None and m.calibration.switch_rail is None and "switch_rail" not in m.calibration.to_dict()
     assert not any(k.startswith("switch_rail") for k in m.node_sets)
     off = switch_model(switch_rail=False)[0]
     assert off.n_dof == PLAIN_COARSE_N_DOF and off.switch_rail is None
@@ -322,7 +322,7 @@ def test_switch_rail_stub_geometry_chairs_and_clearances():
     np.testing.assert_allclose(sw["height_below_stock_m"], np.interp(xs, sl.x_m, sl.height_below_stock_m), atol=1e-12)
     ns = sw["station_nodes"].shape[1]
     assert sw["station_nodes"].shape == (len(xs), ns) and len(np.unique(sw["station_nodes"])) == len(xs) * ns
-    assert m.calibration["switch_rail"]["chair_seats"] == list(range(len(m.sleeper_x_m)))
+    assert m.calibration.switch_rail.chair_seats == tuple(range(len(m.sleeper_x_m)))
     sec = rail_section(cfg.track.rail)
     r = sw["rail"]
     s = 1.0 if r == 0 else -1.0                      # towards the field of rail r
@@ -337,7 +337,7 @@ def test_switch_rail_stub_geometry_chairs_and_clearances():
         body = nodes[:, 2] < z_head - sw["height_below_stock_m"][i] - 1e-9
         assert d[body].max() <= 1e-4 and d.max() <= 7e-4, (xs[i], d[body].max(), d.max())
     half_foot = float(np.max(np.abs(sec.outline_m[:, 0])))
-    for j in m.calibration["switch_rail"]["chair_seats"]:
+    for j in m.calibration.switch_rail.chair_seats:
         chair = X[np.unique(m.mesh.elements[m.element_sets[f"slide_chair_s{j}"]])]
         f = s * (chair[:, 1] - y_st)                 # stock-rail local, towards the field
         assert max(_penetration_m(outline, fi, z) for fi, z in zip(f, chair[:, 2])) <= 1e-4, j
@@ -359,7 +359,7 @@ def test_toe_inside_the_region_is_a_free_end():
     x0 = float(layout.switch_slices.x_m.iloc[0])
     assert x_st[0] < x0 and sw["station_x_m"][0] == x_st[x_st >= x0 - 1e-9][0]
     assert sw["running_x_min_m"] == pytest.approx(3.925)
-    C = m.parts["C_ends"].tocsr()
+    C = m.parts.C_ends.tocsr()
     toe, heel = (node_dofs(m.node_sets[f"switch_rail_end_{k}"]) for k in ("min", "max"))
     assert C[toe].nnz == 0 and C[heel].nnz > 0
-    assert m.calibration["mesh"]["quality"]["max_aspect_ratio"] <= QUALITY_LIMITS["max_aspect_ratio"]
+    assert m.calibration.mesh.quality["max_aspect_ratio"] <= QUALITY_LIMITS["max_aspect_ratio"]

@@ -192,7 +192,7 @@ def test_faults_on_a_model_with_a_switch_rail():
     c0 = fl.crack_fault(m, 4.825, depth_m=0.02, length_m=0.2, severity=0.5, rail=0)
     assert c0.element_ids.size and not (set(c0.element_ids.tolist()) & sw)
     assert set(c0.element_ids.tolist()) <= set(m.element_sets["rail0"].tolist())
-    j = m.calibration["switch_rail"]["chair_seats"][0]
+    j = m.calibration.switch_rail.chair_seats[0]
     pf = fl.pad_fault(m, j, 0.5, rail="switch")
     np.testing.assert_array_equal(np.sort(pf.element_ids), np.sort(m.element_sets[f"chair_pad_s{j}"]))
     with pytest.raises(ValueError, match="slide"):

@@ -54,11 +54,11 @@ def test_railpad_block_between_rigid_plates_reproduces_k():
     reaction = s.reactions(u, np.zeros(mesh.n_dof))
     f_top = -reaction[np.isin(fixed[order], 3 * top + 2)].sum()
     rp = cfg.track.railpad
-    area = m.calibration["railpad"]["meshed_area_m2"][0]
+    area = m.calibration.railpad.meshed_area_m2[0]
     k_expected = mat.E_Pa * area / rp.thickness_m
     assert f_top / delta == pytest.approx(k_expected, rel=0.01)
     # and E is k L / A times the one seat-calibration factor
-    assert mat.E_Pa == pytest.approx(m.calibration["seat_calibration"]["pad_modulus_scale"]
+    assert mat.E_Pa == pytest.approx(m.calibration.seat_calibration.pad_modulus_scale
                                      * rp.stiffness_N_per_m * rp.thickness_m / area, rel=1e-12)
 
 
@@ -67,13 +67,13 @@ def test_pad_beta_gives_half_eta_damping_at_pad_resonance():
     damping) have ζ_n = β·ω_n/2 (to 1e-9), so ζ = η/2 exactly at ω_i (1e-12)."""
     m, _ = coarse_model(eta=0.4)
     cal = m.calibration
-    assert cal["pad_beta_s"] * cal["omega_pad_rad_per_s"] / 2 == pytest.approx(0.4 / 2, rel=1e-12)
+    assert cal.pad_beta_s * cal.omega_pad_rad_per_s / 2 == pytest.approx(0.4 / 2, rel=1e-12)
     mesh = _sub_mesh(m.mesh, m.element_sets["railpad0_s2"])
     K, M, C = assemble(mesh, [m.materials[1]])
     bot = np.flatnonzero(np.isclose(mesh.nodes_m[:, 2], mesh.nodes_m[:, 2].min()))
     b = modal(K, M, n_modes=4, fixed_dofs=dofs(bot))
     zeta = modal_damping_ratios(b, C)
-    np.testing.assert_allclose(zeta, cal["pad_beta_s"] * b.omega_rad_per_s / 2, rtol=1e-9)
+    np.testing.assert_allclose(zeta, cal.pad_beta_s * b.omega_rad_per_s / 2, rtol=1e-9)
 
 
 def test_seat_calibration_reaches_mbs_rail_seat_stiffness():
@@ -82,16 +82,16 @@ def test_seat_calibration_reaches_mbs_rail_seat_stiffness():
     (the secant iteration's last evaluation); E = k·L/A alone gives a softer seat
     (the baseplate bends), measured ~20 % softer."""
     m, cfg = coarse_model()
-    it = m.calibration["seat_calibration"]["iterations"]
+    it = m.calibration.seat_calibration.iterations
     k_seat = cfg.track.rail_seat_stiffness_N_per_m()
-    assert it[-1]["k_N_per_m"] == pytest.approx(k_seat, rel=1e-3)
-    assert it[0]["k_N_per_m"] < 0.95 * k_seat
+    assert it[-1].k_N_per_m == pytest.approx(k_seat, rel=1e-3)
+    assert it[0].k_N_per_m < 0.95 * k_seat
 
 
 def test_mesh_quality_within_limits():
     """No inverted element (det J > 0 at all Gauss points), scaled Jacobian >= 0.5,
     aspect ratio <= 50 (QUALITY_LIMITS)."""
-    q = coarse_model()[0].calibration["mesh"]["quality"]
+    q = coarse_model()[0].calibration.mesh.quality
     assert q["min_detJ_gauss"] > QUALITY_LIMITS["min_detJ_gauss"]
     assert q["min_scaled_jacobian"] >= QUALITY_LIMITS["min_scaled_jacobian"]
     assert q["max_aspect_ratio"] <= QUALITY_LIMITS["max_aspect_ratio"]

@@ -41,9 +41,10 @@ import pyarrow as pa  # noqa: E402
 import pyarrow.parquet as pq  # noqa: E402
 from google.protobuf import descriptor_pool, message_factory  # noqa: E402
 from google.protobuf.descriptor_pb2 import FileDescriptorSet  # noqa: E402
+from mcap.reader import make_reader  # noqa: E402
 from mcap.writer import CompressionType, Writer  # noqa: E402
 
-from pipeline.io import ScenarioLog, SignalWriter  # noqa: E402
+from pipeline.io import ScenarioLog, SignalWriter, replay  # noqa: E402
 from pipeline.io.protobuf_codec import sensor_block_schema  # noqa: E402
 
 
@@ -143,10 +144,6 @@ def mcap_raw(path, seconds, fs, n_sensors, block_s=0.1):
 
 def _log_content(path):
     """What the sensors stage gave ScenarioLog for this log, recovered from its messages."""
-    from mcap.reader import make_reader
-
-    from pipeline.io import replay
-
     with open(path, "rb") as fh:
         r = make_reader(fh)
         meta = next(m for m in r.iter_metadata() if m.name == "scenario")
@@ -170,8 +167,7 @@ def _log_content(path):
             w["Y_N"].append(np.nan if d["Y_N"] is None else d["Y_N"])
         elif topic == "/events":
             events.append((t_ns, d["message"], {2: "INFO", 3: "WARNING"}.get(d["level"], "INFO")))
-    # groups in the file's order of first block (the stage writes them in that order)
-    order = sorted(groups, key=lambda k: (groups[k]["t0_ns"], list(groups).index(k)))
+    # groups in the order of their first block in the log (the order the stage wrote them)
     return {"scenario_id": meta.metadata["scenario_id"], "labels": json.loads(meta.metadata["labels"]),
             "config": json.loads(att.data), "groups": [(k, groups[k]) for k in list(groups)],
             "wheels": wheels, "events": events}
@@ -190,8 +186,6 @@ def _write_content(path, c, encoding):
 
 def from_log(path):
     """Rewrite a sensors-stage log in both encodings: CPU time, size, identity, replay equality."""
-    from pipeline.io import replay
-
     path = Path(path)
     c = _log_content(path)
     n = sum(len(v) for _, g in c["groups"] for v in g["values"].values())

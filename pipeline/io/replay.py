@@ -415,7 +415,7 @@ class LogReader:
                         c.data_length = max(0, self.size - c.data_offset)
                         self.chunks.append(c)
                     except (ValueError, UnicodeDecodeError, struct.error):
-                        pass
+                        pass  # its header is cut too: nothing of it can be read
                 self._problem(pos, damage, unknown=True)
                 return True
             if op == Opcode.MESSAGE:
@@ -474,7 +474,7 @@ class LogReader:
                         cid, rlen = struct.unpack_from("<HI", body, 0)
                         last.index.setdefault(cid, []).extend(t for t, _ in struct.iter_unpack("<QQ", body[6 : 6 + rlen]))
                     except struct.error:
-                        pass
+                        pass  # an unreadable index only leaves that chunk's loss uncounted
             elif op == Opcode.DATA_END:
                 return False
             elif op == Opcode.FOOTER:

@@ -5,7 +5,7 @@ damaged log after every recoverable message, 2 for bad input, 0 for an empty log
 line on stderr, no traceback, and that nothing was written beside the input; for a
 damaged log, the stdout lines are the replayed messages the stderr line counts, and for
 a bit flip in chunk k every message of the other chunks is replayed. The zstd bombs
-(1 GiB of output from a 30 KB chunk) run with their peak RSS measured (os.wait4) under
+(1 GiB of output from a 30 KB chunk) run with their peak RSS (VmHWM) measured under
 200 MB.
 """
 
@@ -22,11 +22,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 import zstandard
-from mcap.data_stream import RecordBuilder
+from mcap.data_stream import ReadDataStream, RecordBuilder
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
-from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Message, MessageIndex, Schema,
+from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Message, MessageIndex, Schema,
                           Statistics)
+from mcap.stream_reader import breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from pipeline.io import ScenarioLog
@@ -55,10 +56,6 @@ def _chunks(raw):
 
 def _count_in_chunk(raw, offset):
     """Messages in the chunk at ``offset`` (the mcap package's own reader, intact file)."""
-    from mcap.records import Chunk
-    from mcap.data_stream import ReadDataStream
-    from mcap.stream_reader import breakup_chunk
-
     (length,) = struct.unpack_from("<Q", raw, offset + 1)
     chunk = Chunk.read(ReadDataStream(io.BytesIO(raw[offset + 9 : offset + 9 + length])))
     return sum(isinstance(r, Message) for r in breakup_chunk(chunk))
@@ -406,18 +403,26 @@ def test_bit_flip_in_chunk_k_keeps_every_other_chunk(tmp_path, k):
     assert len(got) == len(want) - n_k and set(got) <= set(want)
 
 
+# The replay entry, then the process's own peak resident set (VmHWM of its address space)
+# written to a file: getrusage's ru_maxrss would also count the forking test process, whose
+# high-water mark the kernel carries into the child at exec.
+REPLAY_HWM = ["-c", "import os, sys\nfrom pipeline.io.replay import main\nrc = main()\n"
+              "hwm = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0]\n"
+              "open(os.environ['SNC_HWM_FILE'], 'w').write(hwm)\nsys.exit(rc)"]
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").is_file(), reason="peak RSS read from /proc (Linux)")
 @pytest.mark.parametrize("declared, summary", [(GIB, True), (4 << 20, True), (32 << 20, True), (100, False)])
 def test_zstd_bomb_stays_under_200_MB(tmp_path, declared, summary):
     """A chunk whose 30 KB of zstd data expand to 1 GiB (the frame header says so too):
-    replay reports it (exit 3, one line) with a peak RSS under 200 MB, measured by
-    os.wait4 on the replay process, whatever size the chunk declares (over the bound,
-    below the output, at the 32 MiB bound) and through the index or the scan path."""
+    replay reports it (exit 3, one line) with a peak RSS (VmHWM of the replay process)
+    under 200 MB, whatever size the chunk declares (over the bound, below the output, at
+    the 32 MiB bound) and through the index or the scan path."""
     f = _crafted(tmp_path / "bomb.mcap", _zstd_bomb(), usize=declared, summary=summary)
     assert f.stat().st_size < 100_000
-    p = subprocess.Popen([sys.executable, *REPLAY, str(f), "--fast"], cwd=REPO,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    err = p.stderr.read().decode()
-    _, status, usage = os.wait4(p.pid, 0)
-    peak_mb = usage.ru_maxrss / 1024  # kB on Linux
-    assert os.waitstatus_to_exitcode(status) == 3 and len(err.splitlines()) == 1, err
+    hwm = tmp_path / "hwm.txt"
+    p = subprocess.run([sys.executable, *REPLAY_HWM, str(f), "--fast"], cwd=REPO, capture_output=True, text=True,
+                       timeout=300, env=dict(os.environ, SNC_HWM_FILE=str(hwm)))
+    assert p.returncode == 3 and len(p.stderr.splitlines()) == 1, p.stderr
+    peak_mb = int(hwm.read_text().split()[1]) / 1024  # "VmHWM:  57860 kB"
     assert peak_mb < 200, peak_mb

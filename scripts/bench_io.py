@@ -222,7 +222,9 @@ def throughput(seconds, fs, n_sensors):
         print(f"  SignalWriter      {n / t_ours / 1e6:8.2f} M samples/s")
         print(f"  raw pyarrow       {n / t_raw / 1e6:8.2f} M samples/s   ratio {t_raw / t_ours:.2f} (need >= 0.5)")
         m = seconds * fs * n_sensors
+        cpu = time.process_time()
         t_ours, _ = _timed(mcap_ours, Path(d) / "ours.mcap", seconds, fs, n_sensors)
+        cpu = time.process_time() - cpu  # both threads (the chunks are compressed on a helper)
         size = (Path(d) / "ours.mcap").stat().st_size
         t_raw, _ = _timed(mcap_raw_protobuf, Path(d) / "raw_pb.mcap", seconds, fs, n_sensors)
         raw_size = (Path(d) / "raw_pb.mcap").stat().st_size
@@ -230,7 +232,7 @@ def throughput(seconds, fs, n_sensors):
         ok = "ok" if m / t_ours >= 10e6 and size / m <= 4.5 else "MISSED"
         print(f"MCAP     {m / 1e6:.1f} M samples as protobuf blocks:")
         print(f"  ScenarioLog       {m / t_ours / 1e6:8.2f} M samples/s   {size / m:5.2f} bytes/sample "
-              f"(need >= 10 M samples/s, <= 4.5 bytes/sample: {ok})")
+              f"(need >= 10 M samples/s, <= 4.5 bytes/sample: {ok}); {m / cpu / 1e6:.1f} M samples per CPU second")
         print(f"  raw mcap+protobuf {m / t_raw / 1e6:8.2f} M samples/s   {raw_size / m:5.2f} bytes/sample   ratio {t_raw / t_ours:.2f} (need >= 0.5)")
         print(f"  raw file (disk)   {m / t_disk / 1e6:8.2f} M samples/s   4.00 bytes/sample   ScenarioLog at {t_disk / t_ours:.2f} of it")
         m_seconds = max(1, seconds // 4)

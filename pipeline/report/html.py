@@ -200,10 +200,19 @@ def _sweep_scenarios(run: Path) -> str:
                             [[k, v["computed"], v["cached"], f"{v['seconds'] / n:.3f}"]
                              for k, v in _in_pipeline_order(stages).items()], {1, 2, 3}))
     labels = run / "sensors" / "labels.parquet"
+    kinds = []
     if labels.is_file():
+        # imported here: only a sweep folder's page needs pyarrow (heavy to import)
+        import pyarrow as pa
         import pyarrow.parquet as pq
 
-        kinds = pq.read_table(labels, columns=["fault_kind"]).column("fault_kind").to_pylist()
+        try:  # a labels table without fault kinds (or unreadable) shows no label counts
+            if "fault_kind" in pq.read_schema(labels).names:
+                kinds = pq.read_table(labels, columns=["fault_kind"]).column(
+                    "fault_kind").to_pylist()
+        except (OSError, pa.ArrowException):
+            kinds = []
+    if kinds:
         counts = {k: kinds.count(k) for k in sorted(set(kinds), key=str)}
         parts.append(_table(["label", "passages"], [[k, v] for k, v in counts.items()], {1}))
     try:

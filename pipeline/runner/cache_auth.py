@@ -164,7 +164,9 @@ def read_entry(folder: Path, stage: str, entry_hash: str) -> dict | None:
         entry = json.loads(text)
     except (UnicodeDecodeError, json.JSONDecodeError):
         return None
-    if not isinstance(entry, dict) or entry.get("stage") != stage or entry.get("hash") != entry_hash:
+    if not isinstance(entry, dict):
+        return None
+    if (entry.get("stage"), entry.get("hash")) != (stage, entry_hash):
         return None
     return entry
 

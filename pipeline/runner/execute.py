@@ -172,7 +172,7 @@ def _listed_outputs(files: Path) -> list[dict]:
             path = Path(folder) / name
             st = os.lstat(path)
             rel = path.relative_to(files).as_posix()
-            if stat.S_ISLNK(st.st_mode) or not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+            if not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):  # links included
                 raise UnsafeRunPathError(f"output {rel}: is a symbolic link or a special file")
             if stat.S_ISREG(st.st_mode):
                 relative_output_path(rel)

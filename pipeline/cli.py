@@ -40,10 +40,14 @@ def _say(args: argparse.Namespace):
 
 
 def _load(config_path: str | None, seed: int | None = None):
+    """The validated config, its input files checked too (pipeline.preflight)."""
     from pipeline.config import load_config
+    from pipeline.preflight import check_inputs
 
     overrides = {"run.seed": seed} if seed is not None else None
-    return load_config(config_path, overrides)
+    config = load_config(config_path, overrides)
+    check_inputs(config, str(config_path) if config_path else "default.toml")
+    return config
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -240,7 +244,7 @@ def _selected_command(argv: list[str] | None) -> str | None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `snc`; returns the exit status."""
     from pipeline.config import ConfigError
-    from pipeline.runner.execute import RunBusyError
+    from pipeline.runner.rundir import RunRefusedError  # busy, linked or not a run dir
 
     parser = build_parser(argv)
     try:
@@ -249,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
         return done.code if isinstance(done.code, int) else EXIT_BAD_INPUT
     try:
         return args.func(args)
-    except (ConfigError, BadInput, RunBusyError, ArgumentProblem) as err:
+    except (ConfigError, BadInput, RunRefusedError, ArgumentProblem) as err:
         print(f"snc: error: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:

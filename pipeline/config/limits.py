@@ -25,7 +25,6 @@ import math
 import numpy as np
 
 from pipeline.config.fields import ConfigError, number_text
-from pipeline.sensors.candidates import DEFAULT_COSTS
 from pipeline.vehicle import manchester_passenger
 
 __all__ = ["G_MPS2", "CANT_RAIL_CENTRES_M", "MAX_UNCOMPENSATED_ACCELERATION_MPS2",
@@ -166,30 +165,10 @@ def _check_fe_centre(config, layout) -> None:
                           f"got {number_text(x)}")
 
 
-def _check_placement(config, layout, csv_costs: np.ndarray | None) -> None:
-    p = config.placement
-    rows = 0 if csv_costs is None else len(csv_costs)
-    bound = candidate_count_bound(config, layout, rows)
-    if p.k > bound:
-        raise ConfigError("placement.k", f"must be <= {bound}, the most candidates the [sensors] "
-                          f"settings can give, got {p.k}")
-    if p.budget is None:
-        return
-    costs = [] if csv_costs is None else [float(c) for c in csv_costs]
-    if config.sensors.generate_candidates:
-        costs.append(min(DEFAULT_COSTS.values()))
-    cheapest = min(costs)
-    if p.budget < p.k * cheapest * (1 - 1e-12):
-        raise ConfigError("placement.budget", f"{p.budget:g} cannot buy placement.k = {p.k} "
-                          f"sensors: the cheapest candidate costs {cheapest:g}, so k of them "
-                          f"need >= {p.k * cheapest:g}")
-
-
-def check_config_limits(config, layout, csv_costs: np.ndarray | None = None) -> None:
-    """Every limit of this module for ``config`` on its turnout ``layout``
-    (``csv_costs``: the cost of each row of ``sensors.candidates_csv``, if one is set).
+def check_config_limits(config, layout) -> None:
+    """The curving speed, MBS step count and FE centre limits for ``config`` on its
+    turnout ``layout`` (the placement limits need the candidates: pipeline.preflight).
     Raises ConfigError naming the first key that breaks one."""
     _check_curving(config)
     _check_steps(config, layout)
     _check_fe_centre(config, layout)
-    _check_placement(config, layout, csv_costs)

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from pipeline.config.fe_section import FEConfig
 from pipeline.config.fields import ConfigError, field
+from pipeline.config.limits import MIN_SUPPORT_STIFFNESS_N_PER_M, check_config_limits
 from pipeline.config.sensors_section import SensorsConfig
 from pipeline.faults.kinds import FaultConfigError, check_fault_places
 
@@ -70,8 +71,7 @@ class ResilientLayer:
 def _check_support_stiffness(layer, prefix: str) -> None:
     """Vertical and lateral stiffness per rail seat at least MIN_SUPPORT_STIFFNESS_N_PER_M
     (pipeline.config.limits: below it the track is not a track)."""
-    from pipeline.config.limits import MIN_SUPPORT_STIFFNESS_N_PER_M as k_min
-
+    k_min = MIN_SUPPORT_STIFFNESS_N_PER_M
     for name in ("stiffness_N_per_m", "lateral_stiffness_N_per_m"):
         value = getattr(layer, name)
         if value < k_min:
@@ -296,13 +296,12 @@ class Config:
                                        doc="sensor-placement ranking")
 
     def check(self, prefix: str) -> None:
-        """Cross-section checks: the switch fits before the crossing; the slices and
-        candidates CSVs are valid; the limits of :mod:`pipeline.config.limits` (curving
-        speed, MBS step count, FE region on the turnout, placement k and budget) hold on
-        the turnout's layout; the faults' places exist (pipeline.faults.kinds)."""
-        # imported here: pipeline.track and pipeline.sensors import this module
-        from pipeline.config.limits import check_config_limits
-        from pipeline.sensors.candidates import load_candidates_csv
+        """Cross-section checks: the switch fits before the crossing; the slices CSV is
+        valid; the limits of :mod:`pipeline.config.limits` (curving speed, MBS step
+        count, FE region on the turnout) hold on the turnout's layout; the faults' places
+        exist (pipeline.faults.kinds). The candidates CSV and the placement limits that
+        depend on it are checked by :func:`pipeline.preflight.check_inputs`."""
+        # imported here: pipeline.track imports this module
         from pipeline.track.turnout import build_turnout, crossing_geometry
 
         t = self.turnout
@@ -313,15 +312,7 @@ class Config:
                               f"the crossing panel (nose at {nose:.2f} m for radius "
                               f"{t.switch_radius_m:g} m)")
         layout = build_turnout(self)  # reads and checks turnout.switch.slices_csv
-        costs = None
-        if self.sensors.candidates_csv is not None:
-            path = self.sensors.candidates_csv
-            try:  # columns and values, on the sensors stage's 2 rails (its x range: the FE's)
-                costs = load_candidates_csv(path, n_rails=2)["cost"].to_numpy(float)
-            except (ValueError, OSError) as err:  # pandas' parser errors are ValueErrors
-                raise ConfigError("sensors.candidates_csv",
-                                  f"{path}: not a candidates CSV: {str(err).splitlines()[0]}") from None
-        check_config_limits(self, layout, costs)
+        check_config_limits(self, layout)
         try:
             check_fault_places(self)
         except FaultConfigError as err:

@@ -37,6 +37,27 @@ def add_sweep_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
+#: Config keys (prefixes) that pipeline.preflight.check_inputs reads.
+_PREFLIGHT_KEYS = ("sensors.candidates_csv", "sensors.generate_candidates",
+                   "sensors.candidate_", "placement.", "turnout.", "track.gauge_m")
+
+
+def _check_scenario_inputs(design, source: str) -> None:
+    """pipeline.preflight.check_inputs for each distinct setting of the keys it reads
+    among the scenarios (usually one: the base config with the fixed overrides)."""
+    from pipeline.preflight import check_inputs
+    from pipeline.sweep.design import build_config, expand
+
+    seen = set()
+    for scenario in expand(design):
+        keep = {k: v for k, v in scenario.overrides.items() if k.startswith(_PREFLIGHT_KEYS)}
+        key = repr(sorted(keep.items()))
+        if key not in seen:
+            seen.add(key)
+            check_inputs(build_config(design.base_table, {**design.fixed, **keep},
+                                      design.config_class, design.base_dir), source)
+
+
 def run_sweep_command(args: argparse.Namespace, stderr=None) -> int:
     """Run ``snc sweep`` for parsed ``args``; returns the exit status (0, 1, 2)."""
     from pipeline.config import ConfigError
@@ -53,6 +74,7 @@ def run_sweep_command(args: argparse.Namespace, stderr=None) -> int:
         return 2
     try:
         design = load_sweep(args.sweep_file)
+        _check_scenario_inputs(design, str(args.sweep_file))
         if args.out is not None:
             out = writable_dir(args.out, "--out")
         else:

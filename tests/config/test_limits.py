@@ -20,6 +20,7 @@ from pipeline.config.limits import (MAX_MBS_STEPS, MAX_UNCOMPENSATED_ACCELERATIO
                                     MIN_SUPPORT_STIFFNESS_N_PER_M, candidate_count_bound,
                                     curving_speed_limit_mps, fe_centre_range_m,
                                     mbs_passage_length_m, uncompensated_acceleration_mps2)
+from pipeline.preflight import check_inputs
 from pipeline.track import build_turnout
 
 
@@ -30,8 +31,10 @@ def default():
 
 
 def _error(overrides: dict) -> ConfigError:
+    """The error of a config with ``overrides``: from Config.check or, for the limits
+    that depend on the candidates, from pipeline.preflight.check_inputs."""
     with pytest.raises(ConfigError) as err:
-        load_config(overrides=overrides)
+        check_inputs(load_config(overrides=overrides))
     return err.value
 
 
@@ -117,14 +120,14 @@ def test_candidate_bound_covers_the_generated_set(default):
                                 s.candidate_spacing_m)
     bound = candidate_count_bound(cfg, layout)
     assert len(cands) <= bound and 272 <= bound
-    load_config(overrides={"placement.k": bound})
+    check_inputs(load_config(overrides={"placement.k": bound}))
     err = _error({"placement.k": bound + 1})
     assert err.key_path == "placement.k" and f"must be <= {bound}" in err.message
 
 
 def test_budget_must_buy_k_of_the_cheapest(default):
     """Generated candidates: the cheapest (a strain gauge) costs 1, so k = 8 needs >= 8."""
-    load_config(overrides={"placement.budget": 8.0})
+    check_inputs(load_config(overrides={"placement.budget": 8.0}))
     err = _error({"placement.budget": 7.99})
     assert err.key_path == "placement.budget" and "need >= 8" in err.message
 

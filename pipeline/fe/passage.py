@@ -49,6 +49,7 @@ from pipeline.fe.stepping import hertz_solve as _hertz_solve
 from pipeline.fe.stepping import modal_wheel_passage, wheel_constants
 from pipeline.fe.structure import SUBSTRUCTURES, LinearStructure, as_csr, contact_weights, structure_of
 from pipeline.fe.wheel_input import GRAVITY_MPS2, WheelInput, WheelParams
+from pipeline.track.dynamics import reference_omegas
 
 __all__ = ["FEPassage", "simulate_fe_passage", "PassageJob", "superposed_modal_passages",
            "synthetic_mbs_tables", "LOADS", "METHODS"]
@@ -620,21 +621,6 @@ def superposed_modal_passages(model, jobs, n_t: int, *, dt_s: float, observe, st
 
 
 # --------------------------------------------------------------------------- synthetic MBS
-def _beam_reference_omegas(track) -> dict:
-    """Viscous-equivalent reference frequencies (rad/s) of the two-layer beam track:
-    rail on pads sqrt(k_p / (m' d)), track on ballast sqrt(k_b k_p / (k_b + k_p) / (m' d + m_s))."""
-    K, M = track.K.tocsr(), track.M.tocsr()
-    w = track.rail_dofs[0, track.sleeper_node, 0]
-    zs = track.sleeper_dofs[:, 0]
-    kp = float(np.median(-np.asarray(K[w, zs]).ravel()))
-    kb = float(np.median(np.asarray(K[zs, zs]).ravel())) - kp * track.rail_dofs.shape[0]
-    d = float(np.mean(np.diff(track.sleeper_x_m)))
-    mr = track.rail.mass_per_m_kg * d
-    ms = float(np.median(M.diagonal()[zs])) / track.rail_dofs.shape[0]
-    w_pad = np.sqrt(kp / mr)
-    return {"rail": w_pad, "pad": w_pad, "ballast": np.sqrt(kb * kp / (kb + kp) / (mr + ms))}
-
-
 def synthetic_mbs_tables(track, *, speed_mps: float, x_start_m: float, duration_s: float,
                          dt_s: float = 1e-4, static_load_N: float = 75e3,
                          wheel: WheelParams | None = None, irregularity=None, rail: int = 0,
@@ -645,7 +631,8 @@ def synthetic_mbs_tables(track, *, speed_mps: float, x_start_m: float, duration_
     held at constant height, Hertz contact, Newmark average acceleration, one implicit
     Hertz solve per step) on the discretely supported Timoshenko track of
     :mod:`pipeline.track.dynamics` (the MBS stage's flexible track), with its hysteretic
-    damping replaced by the viscous equivalent at the rail-on-pad / track resonances.
+    damping replaced by the viscous equivalent at the rail-on-pad / track resonances
+    (:func:`pipeline.track.dynamics.reference_omegas`, as the exudyn track).
     Both wheels of the wheelset see the same rail (symmetric).
 
     Parameters
@@ -680,7 +667,7 @@ def synthetic_mbs_tables(track, *, speed_mps: float, x_start_m: float, duration_
     z0 = np.zeros_like(t)
     inp = WheelInput(t, x, z0, np.full_like(t, Fs0), z0, z0, z0, np.full_like(t, lateral_force_N), wp)
     r = np.zeros_like(x) if irregularity is None else np.asarray(irregularity(x), dtype=float)
-    st = LinearStructure(track.K, track.M, track.time_domain_damping(_beam_reference_omegas(track)))
+    st = LinearStructure(track.K, track.M, track.time_domain_damping(reference_omegas(track)))
     c = _Contact(idx, wts, None, inp.lateral_force_N, r)  # lateral bending is uncoupled from Q
     res = _run_newmark(st, c, inp, dt_s, None, False)
     z = res["z"] - res["z"][0]

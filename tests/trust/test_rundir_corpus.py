@@ -603,6 +603,19 @@ def test_sweep_name_must_be_a_plain_folder_name(setting, capsys, name):
     assert_refused(capsys, setting, ["sweep", path, "-q"], "sweep.name")
 
 
+@pytest.mark.parametrize("link", ["sensors", "logs", "scenarios/s0", ".sweep.lock"])
+def test_sweep_folder_with_a_link_is_refused(setting, capsys, link):
+    """`snc sweep --out` at a folder holding a link (where consolidation or the lock would
+    write through it): exit 2, one line, nothing written anywhere."""
+    out = setting / "sweep"
+    (out / "scenarios").mkdir(parents=True)
+    os.symlink(setting / "sentinel" / ("victim.txt" if link.endswith("lock") else "figures"),
+               out / link)
+    path = setting / "cwd" / "ok.toml"
+    path.write_text('[sweep]\nname = "ok"\ndesign = "grid"\n\n[factors.speed]\nvalues = [10.0]\n')
+    assert_refused(capsys, setting, ["sweep", path, "--out", out, "-q"], "symbolic link")
+
+
 def test_sweep_name_of_another_type_is_refused(setting, capsys):
     path = setting / "cwd" / "bad.toml"
     path.write_text('[sweep]\nname = 5\n\n[factors.speed]\nvalues = [10.0]\n')

@@ -3,14 +3,20 @@
 The FE region is centred on ``fe.centre_x_m`` or, if unset (these commands do not run
 the MBS stage to find the hotspot), ``--centre-x``, default the middle of the approach
 plain line (where the plain-line MBS reference receptance applies).
+
+Arguments are checked before the model is built (exit status 2, one line): ``--n`` in
+[1, MAX_MODES], ``--centre-x`` finite and where the FE region fits on the turnout's
+sleepers (pipeline.config.limits.fe_centre_range_m), ``--out`` a writable file
+(export-inp) or folder (receptance).
 """
 
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
+from pipeline.cli_args import ArgumentProblem, finite_number, int_in_range, writable_dir, writable_file
 from pipeline.config import load_config
+from pipeline.config.limits import fe_centre_range_m
 from pipeline.fe.calibration import calibrated_track_fe
 from pipeline.fe.export_inp import write_inp
 from pipeline.fe.modes import natural_frequencies_hz
@@ -20,14 +26,24 @@ from pipeline.fe.track_model import build_track_fe
 from pipeline.track import build_turnout
 from pipeline.track.model import route_reference_omegas
 
-__all__ = ["add_fe_parsers"]
+__all__ = ["add_fe_parsers", "MAX_MODES"]
+
+#: Most modes `snc modes` / `snc export-inp` may request (the default model has 795 below
+#: 3 kHz; each mode costs a Lanczos vector of the 28 236-DOF model).
+MAX_MODES = 1000
 
 
 def _model(args, calibrate: bool = False):
+    centre = finite_number(args.centre_x, "--centre-x", unit=" m")
     cfg = load_config(args.config)
     layout = build_turnout(cfg)
-    x = args.centre_x if args.centre_x is not None else cfg.fe.centre_x_m
+    x = centre if centre is not None else cfg.fe.centre_x_m
     x = -cfg.turnout.approach_length_m / 2 if x is None else x
+    lo, hi = fe_centre_range_m(cfg, layout)
+    if not lo <= x <= hi:
+        flag = "--centre-x" if centre is not None else "FE region centre"
+        raise ArgumentProblem(f"{flag}: must lie in [{lo:.2f}, {hi:.2f}] m (the FE region's "
+                              f"{cfg.fe.n_bays} bays on the turnout's sleepers), got {x:g}")
     if calibrate:
         # no MBS stage here: the route track's reference omega from its one home, as the
         # MBS stage computes it for the FE stage
@@ -37,12 +53,15 @@ def _model(args, calibrate: bool = False):
 
 
 def _export(args) -> int:
+    int_in_range(args.n, "--n", 1, MAX_MODES)
+    writable_file(args.out, "--out")
     _, m = _model(args)
     write_inp(m, args.out, n_modes=args.n)
     return 0
 
 
 def _modes(args) -> int:
+    int_in_range(args.n, "--n", 1, MAX_MODES)
     _, m = _model(args)
     f = natural_frequencies_hz(m, args.n)
     print(json.dumps([float(v) for v in f]) if args.json else "\n".join(f"{v:.4f}" for v in f))
@@ -50,8 +69,8 @@ def _modes(args) -> int:
 
 
 def _receptance(args) -> int:
+    out = writable_dir(args.out, "--out")
     cfg, m, record, study = _model(args, calibrate=True)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     table = receptance_comparison(m, reference_receptance_table(cfg), etas=sorted(set(cfg.fe.eta_candidates) | {m.eta}))
     table.to_parquet(out / "receptance.parquet")

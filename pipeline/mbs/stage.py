@@ -17,10 +17,20 @@ import pandas as pd
 
 from pipeline.mbs.damage import damage_along_track, find_hotspots
 from pipeline.mbs.figures import plot_damage, plot_forces, plot_receptance, plot_wheelset_lateral
+from pipeline.mbs.plausibility import check_passage, derailment_shift_m
+from pipeline.runner.plausibility import declare_not_applicable
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 from pipeline.vehicle import VehicleData
 
 __all__ = ["MBSResult", "mbs_stage", "MBS_STAGE", "vehicle_data"]
+
+# The wheel-rail table keeps each wheel's first contact slot at every step, in contact or
+# not (pipeline.mbs.passage._tables): a slot without a contact point has no contact
+# position or rolling radius. Every other column of every MBS table is finite.
+declare_not_applicable("mbs/wheel_rail.parquet", {
+    "y_contact_m": "no contact point on the wheel's first slot (wheel lifted off the rail)",
+    "rolling_radius_m": "no contact point on the wheel's first slot, so no rolling radius",
+})
 
 
 @dataclass
@@ -98,7 +108,11 @@ def _verification(passage, vehicle) -> dict:
 
 
 def mbs_stage(inputs: StageInputs) -> StageResult:
-    """Simulate the passage; tables of contacts, wheelsets, damage, hotspots, receptance."""
+    """Simulate the passage; tables of contacts, wheelsets, damage, hotspots, receptance.
+
+    Raises :class:`pipeline.mbs.plausibility.ImplausiblePassage` for a passage that
+    derails, shows absurd contact forces or blows up in energy.
+    """
     from pipeline.mbs.passage import simulate_passage
     from pipeline.track.model import reference_receptance, route_reference_omegas
 
@@ -113,6 +127,11 @@ def mbs_stage(inputs: StageInputs) -> StageResult:
     passage = simulate_passage(seeded, layout, vehicle, t_step_s=mc.time_step_s,
                                record_every=mc.record_every,
                                elements_per_bay=mc.elements_per_bay)
+    # a derailed or blown-up passage is a failed stage, not a result (pipeline.mbs.plausibility)
+    tc = config.track
+    check_passage(passage.wheelsets, passage.wheel_rail, passage.static_wheel_loads_N,
+                  passage.energy, shift_limit_m=derailment_shift_m(
+                      tc.rail, tc.inclination, tc.gauge_m, config.vehicle.flange_back_m))
     damage = damage_along_track(passage.wheel_rail, bin_m=mc.damage_bin_m)
     damage.insert(1, "zone", _zone(layout, sc.route, damage.x_m.to_numpy()))
     hotspots = find_hotspots(damage, min_separation_m=mc.hotspot_separation_m)

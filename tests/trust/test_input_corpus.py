@@ -224,9 +224,9 @@ def _signals_run(folder: Path, seconds: float = 2.0) -> str:
     return "sigrun"
 
 
-def _sweep_file(folder: Path) -> str:
-    (folder / "s.toml").write_text("[sweep]\nname = \"corpus\"\ndesign = \"grid\"\n"
-                                   "[factors.friction]\nvalues = [0.2, 0.4]\n")
+def _sweep_file(folder: Path, fixed: str = "") -> str:
+    (folder / "s.toml").write_text("[sweep]\nname = \"corpus\"\ndesign = \"grid\"\n" + fixed
+                                   + "[factors.friction]\nvalues = [0.2, 0.4]\n")
     return "s.toml"
 
 
@@ -294,6 +294,10 @@ ARGS = [
     ("sweep --workers 100000", "sweep", ["sweep", "s.toml", "--workers", "100000", "--out", "sw"],
      ["--workers"]),
     ("sweep --out afile/sub", "sweep+afile", ["sweep", "s.toml", "--out", "afile/sub"], ["not a directory"]),
+    ("sweep with placement.k = 10000", "sweep_k", ["sweep", "s.toml", "--out", "sw"],
+     ["s.toml", "placement.k: must be <= 347"]),
+    ("sweep over speeds above the curving limit", "sweep_fast", ["sweep", "s.toml", "--out", "sw"],
+     ["factors.speed.max", "scenario.speed_mps"]),
     ("rank --k 0", None, ["rank", "nowhere", "--k", "0"], ["--k must be > 0"]),
 ]
 
@@ -316,6 +320,10 @@ def _setup(folder: Path, what: str | None) -> None:
             _signals_run(folder)
         elif part == "sweep":
             _sweep_file(folder)
+        elif part == "sweep_k":
+            _sweep_file(folder, "[fixed]\n\"placement.k\" = 10000\n")
+        elif part == "sweep_fast":
+            _sweep_file(folder, "[factors.speed]\nmin = 8.0\nmax = 30.0\nlevels = 3\n")
 
 
 @pytest.mark.parametrize("case, setup, argv, fragments", ARGS, ids=[c[0] for c in ARGS])

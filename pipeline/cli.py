@@ -18,6 +18,8 @@ from pipeline import __version__
 from pipeline.cli_args import ArgumentProblem, writable_dir
 
 EXIT_OK, EXIT_STAGE_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+#: `snc ... | head`: the reader closed the pipe (128 + SIGPIPE)
+EXIT_BROKEN_PIPE = 141
 
 
 class BadInput(Exception):
@@ -132,14 +134,57 @@ def _cmd_info(args: argparse.Namespace) -> int:
     print(f"seed:     {manifest.get('seed')}   scenario: {manifest.get('scenario_id')}")
     print(f"version:  snc-pipeline {manifest.get('versions', {}).get('snc-pipeline')}")
     print(f"{'stage':<12}{'status':<10}{'hash':<18}{'files':>6}{'size':>12}{'seconds':>10}")
-    for name, st in manifest.get("stages", {}).items():
+    stages = _in_pipeline_order(manifest.get("stages", {}))
+    for name, st in stages.items():
         size = sum(o.get("bytes", 0) for o in st.get("outputs", []))
         print(f"{name:<12}{str(st.get('status', '?')):<10}{str(st.get('hash', '')):<18}"
               f"{len(st.get('outputs', [])):>6}{_human_bytes(size):>12}{st.get('seconds', 0):>10.2f}")
         for key, value in sorted(st.get("metrics", {}).items()):
             text = f"{value:.6g}" if isinstance(value, float) else str(value)
             print(f"    {key} = {text}")
+    for line in _chosen_sensor_lines(run_dir, stages.get("placement")):
+        print(line)
     return EXIT_OK
+
+
+def _in_pipeline_order(stages: dict) -> dict:
+    """The manifest's stages (stored by name) in the pipeline's order, others after."""
+    targets = _default_targets()
+    rank = {n: i for i, n in enumerate(targets)}
+    return dict(sorted(stages.items(), key=lambda kv: (rank.get(kv[0], len(rank)), str(kv[0]))))
+
+
+def _chosen_sensor_lines(run_dir: Path, placement: dict | None) -> list[str]:
+    """`snc info`'s table of the sensors the placement stage chose: the first
+    ``n_selected`` rows of placement/ranking.parquet (none without that stage)."""
+    ranking = run_dir / "placement" / "ranking.parquet"
+    if not placement or not ranking.is_file():
+        return []
+    n = placement.get("metrics", {}).get("n_selected")
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        return []
+    # pyarrow only here: `snc info` on a run without placement, and every other light
+    # command, start without it
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    columns = ["rank", "sensor_id", "kind", "x_m", "rail_label", "face"]
+    try:
+        names = pq.read_schema(ranking).names
+        table = pq.read_table(ranking, columns=[c for c in columns if c in names])
+    except (OSError, pa.ArrowException) as err:
+        raise BadInput(f"{ranking}: unreadable: {str(err).splitlines()[0]}") from None
+    rows = sorted(table.to_pylist(), key=lambda r: r.get("rank", 0))[:n]
+    criterion = placement.get("metrics", {}).get("criterion", "?")
+    lines = [f"chosen sensors ({len(rows)}, {criterion} criterion, placement/ranking.parquet):",
+             f"    {'rank':>4}  {'sensor_id':<32}{'kind':<15}{'x_m':>9}  {'rail':<8}face"]
+    for r in rows:
+        x = r.get("x_m")
+        x_text = f"{x:9.3f}" if isinstance(x, float) else f"{'?':>9}"
+        lines.append(f"    {r.get('rank', '?'):>4}  {str(r.get('sensor_id', '?')):<32}"
+                     f"{str(r.get('kind', '?')):<15}{x_text}  {str(r.get('rail_label', '?')):<8}"
+                     f"{r.get('face', '?')}")
+    return lines
 
 
 def _manifest_problem(manifest) -> str | None:
@@ -167,6 +212,8 @@ def _manifest_problem(manifest) -> str | None:
 
 
 def _default_targets() -> tuple[str, ...]:
+    """The stages `snc run` computes by default, in pipeline order (imports the runner:
+    called only by the commands that need it, so `snc --version` stays fast)."""
     from pipeline.runner.registry import DEFAULT_TARGETS
 
     return DEFAULT_TARGETS
@@ -185,8 +232,9 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     run.add_argument("--out", help="run directory (default: datasets/<run.name>)")
     which = run.add_mutually_exclusive_group()
     which.add_argument("--only", metavar="STAGE", help="run only this stage (and what it needs)")
-    which.add_argument("--all", action="store_true",
-                       help="run every stage (default: " + ", ".join(_default_targets()) + ")")
+    # the default targets come from the runner, imported only when `snc run` is parsed
+    defaults = ", ".join(_default_targets()) if _selected_command(argv) == "run" else "see snc run --help"
+    which.add_argument("--all", action="store_true", help=f"run every stage (default: {defaults})")
     run.add_argument("--force", metavar="STAGE", action="append", default=[],
                      help="recompute this stage even if cached (repeatable)")
     run.add_argument("--seed", type=int, help="override run.seed")
@@ -209,30 +257,34 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     info.set_defaults(func=_cmd_info)
 
     selected = _selected_command(argv)
-    for names, module, function, help_text in LAZY_COMMANDS:
-        if selected in names:
+    for commands, module, function in LAZY_COMMANDS:
+        if selected in commands:
             getattr(importlib.import_module(module), function)(sub)
         else:
-            for name in names:
+            for name, help_text in commands.items():
                 sub.add_parser(name, help=help_text)
     return parser
 
 
 #: Subcommands whose modules import heavy libraries (sklearn, dask, exudyn): their own
-#: parsers are built only when the command is used, so `snc --help` and `snc run` start fast.
+#: parsers are built only when the command is used, so `snc --help` and `snc run` start
+#: fast. Each command's help line here is the one its own parser declares (a test
+#: compares them).
 LAZY_COMMANDS = (
-    (("export-inp", "modes", "receptance"), "pipeline.fe.cli", "add_fe_parsers",
-     "FE track model: Abaqus/CalculiX deck, natural frequencies, receptance"),
-    (("rank",), "pipeline.placement.cli", "add_rank_parser",
-     "rank a run's candidate sensors (placement tables, figures)"),
-    (("replay",), "pipeline.io.replay", "add_replay_parser",
-     "stream an MCAP log in log-time order (or serve it to Foxglove)"),
-    (("sweep",), "pipeline.sweep.cli", "add_sweep_parser",
-     "run a scenario sweep (grid or Latin hypercube) on Dask"),
-    (("train",), "pipeline.ml.detector", "add_train_parser",
-     "fit the baseline fault detector on a run's signals"),
-    (("report",), "pipeline.report.html", "add_report_parser",
-     "write RUN_DIR/report.html (self-contained)"),
+    ({"export-inp": "write the FE track model as an Abaqus/CalculiX deck",
+      "modes": "first N natural frequencies of the FE track model (Hz)",
+      "receptance": "FE vs MBS receptance, eta study, figure"},
+     "pipeline.fe.cli", "add_fe_parsers"),
+    ({"rank": "rank a run's candidate sensors (placement tables, figures)"},
+     "pipeline.placement.cli", "add_rank_parser"),
+    ({"replay": "stream an MCAP log in log-time order (or serve it to Foxglove)"},
+     "pipeline.io.replay", "add_replay_parser"),
+    ({"sweep": "run a scenario sweep (grid or Latin hypercube) on Dask"},
+     "pipeline.sweep.cli", "add_sweep_parser"),
+    ({"train": "fit the baseline fault detector on a run's signals"},
+     "pipeline.ml.detector", "add_train_parser"),
+    ({"report": "write RUN_DIR/report.html (self-contained)"},
+     "pipeline.report.html", "add_report_parser"),
 )
 
 
@@ -242,23 +294,45 @@ def _selected_command(argv: list[str] | None) -> str | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of `snc`; returns the exit status."""
-    from pipeline.config import ConfigError
-    from pipeline.runner.rundir import RunRefusedError  # busy, linked or not a run dir
+    """Entry point of `snc`; returns the exit status.
 
+    A reader that closes the output early (``snc info --json | head``) ends the command
+    quietly with status 141 (128 + SIGPIPE, as a Unix tool killed by the signal).
+    """
     parser = build_parser(argv)
     try:
         args = parser.parse_args(argv)
     except SystemExit as done:  # --help, --version, or a usage error (already printed)
         return done.code if isinstance(done.code, int) else EXIT_BAD_INPUT
     try:
-        return args.func(args)
-    except (ConfigError, BadInput, RunRefusedError, ArgumentProblem) as err:
-        print(f"snc: error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        status = args.func(args)
+        sys.stdout.flush()
+        return status
+    except BrokenPipeError:
+        # the rest of the output has nowhere to go: point stdout at /dev/null so the
+        # interpreter's final flush does not report the same broken pipe again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return EXIT_BROKEN_PIPE
     except KeyboardInterrupt:
         print("snc: interrupted", file=sys.stderr)
         return 130
+    except Exception as err:
+        if isinstance(err, (BadInput, ArgumentProblem) + _bad_input_errors()):
+            print(f"snc: error: {err}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        raise
+
+
+def _bad_input_errors() -> tuple[type, ...]:
+    """Exceptions of the config and the runner that are the user's input (exit 2);
+    imported when an error is being handled, so that `snc --version` and `snc info`
+    do not load the config schema and the runner (pandas) to start."""
+    from pipeline.config import ConfigError
+    from pipeline.runner.rundir import RunRefusedError  # busy, linked or not a run dir
+
+    return ConfigError, RunRefusedError
 
 
 if __name__ == "__main__":

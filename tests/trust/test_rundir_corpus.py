@@ -295,6 +295,54 @@ def test_value_swapped_after_the_check_is_not_loaded(setting, capsys, monkeypatc
     assert len(reads) == 1 and not marker.exists()
 
 
+def test_key_is_made_private_on_first_use_and_kept(setting, monkeypatch):
+    """Reference: the key's contract (README): $SNC_CACHE_KEY_FILE, else
+    $XDG_CONFIG_HOME/snc/cache.key, else ~/.config/snc/cache.key; 32 random bytes as
+    hex, mode 0600 in a 0700 folder, made once and then read."""
+    path = setting / "home" / "new" / "cache.key"
+    monkeypatch.setenv(cache_auth.KEY_ENV, str(path))
+    key = cache_auth.cache_key()
+    assert len(key) == 32 and cache_auth.cache_key() == key
+    assert oct(path.stat().st_mode & 0o777) == "0o600"
+    assert oct(path.parent.stat().st_mode & 0o777) == "0o700"
+    assert path.read_text().strip() == key.hex()
+    monkeypatch.delenv(cache_auth.KEY_ENV)
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(setting / "home" / "xdg"))
+    assert cache_auth.key_path() == setting / "home" / "xdg" / "snc" / "cache.key"
+    monkeypatch.setenv("XDG_CONFIG_HOME", "relative/not/used")  # the spec: absolute only
+    monkeypatch.setenv("HOME", str(setting / "home" / "user"))
+    assert cache_auth.key_path() == setting / "home" / "user" / ".config" / "snc" / "cache.key"
+
+
+def _key_readable_by_others(key):
+    key.chmod(0o644)
+
+
+def _key_not_a_key(key):
+    key.write_text("not hex at all\n")
+
+
+def _key_is_a_folder(key):
+    key.unlink()
+    key.mkdir()
+
+
+def _key_cannot_be_made(key):
+    os.environ[cache_auth.KEY_ENV] = str(key.parent / "afile" / "cache.key")
+    (key.parent / "afile").write_text("a file, not a folder\n")
+
+
+@pytest.mark.parametrize("spoil", [_key_readable_by_others, _key_not_a_key, _key_is_a_folder,
+                                   _key_cannot_be_made])
+def test_unusable_key_is_refused_before_anything_is_written(setting, capsys, spoil):
+    """A key other users may read, a file that is no key, a folder, a key that cannot be
+    made: exit 2, one line naming the key file, no run directory made."""
+    spoil(setting / "home" / "cache.key")
+    out = setting / "run"
+    assert_refused(capsys, setting, ["run", "--out", out, "-q"], "cache key")
+    assert not out.exists()
+
+
 # -- 2. writes confined to the run directory --------------------------------------
 
 def _bad_paths(tmp: Path) -> list[str]:

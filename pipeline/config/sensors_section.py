@@ -17,12 +17,38 @@ defined once, in :mod:`pipeline.faults.kinds`; validation here defers to it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 from pipeline.config.fields import ConfigError, field
 from pipeline.faults.kinds import FaultConfigError, check_fault_record, kind_names
 
-__all__ = ["FaultScenarioConfig", "SensorsConfig"]
+__all__ = ["FaultScenarioConfig", "SensorsConfig", "DEFAULT_RECORD_START_UTC", "utc_text_ns"]
+
+#: Default recording start: a fixed date, so that a config gives the same log bytes
+#: whenever it runs (an MCAP log time is this plus the simulation time).
+DEFAULT_RECORD_START_UTC = "2025-01-01T00:00:00Z"
+_EPOCH = datetime(1970, 1, 1, tzinfo=timezone.utc)
+
+
+def utc_text_ns(text: str) -> int:
+    """Nanoseconds since the Unix epoch of an ISO 8601 UTC date and time
+    (``2025-01-01T00:00:00Z``, ``...+00:00``, fractions of a second to microseconds);
+    ValueError naming the problem for another zone, a missing zone or a date before 1970."""
+    if not isinstance(text, str):
+        raise ValueError(f"must be an ISO 8601 UTC date and time such as {DEFAULT_RECORD_START_UTC!r}, "
+                         f"got {text!r}")
+    try:
+        moment = datetime.fromisoformat(text)
+    except ValueError:
+        raise ValueError(f"must be an ISO 8601 UTC date and time such as {DEFAULT_RECORD_START_UTC!r}, "
+                         f"got {text!r}") from None
+    if moment.tzinfo is None or moment.utcoffset() != timedelta(0):
+        raise ValueError(f"must be in UTC (end in Z or +00:00), got {text!r}")
+    if moment < _EPOCH:
+        raise ValueError(f"must not be before 1970-01-01T00:00:00Z (MCAP log times are >= 0), got {text!r}")
+    delta = moment - _EPOCH
+    return (delta.days * 86_400 + delta.seconds) * 1_000_000_000 + delta.microseconds * 1_000
 
 
 @dataclass(frozen=True)
@@ -121,6 +147,11 @@ class SensorsConfig:
     mcap_encoding: str = field("protobuf", choices=("protobuf", "json"),
                                doc="message encoding of the MCAP logs: 'protobuf' (packed float "
                                    "blocks, ~25 M samples/s, scripts/bench_io.py) or 'json' (for jq)")
+    record_start_utc: str = field(
+        DEFAULT_RECORD_START_UTC, unit="UTC",
+        doc="date and time of the records' time 0 (ISO 8601 with Z or +00:00): the MCAP log time is "
+            "this plus time_s (Foxglove shows the date); fixed by default so the same config gives "
+            "the same bytes")
     write_figures: bool = field(True, doc="draw figures/sensor_candidates.png and sensor_signals.png "
                                           "(about 0.6 s; sweeps turn it off)")
     fe_wheelsets: int = field(2, ge=1, le=16,
@@ -132,7 +163,17 @@ class SensorsConfig:
                                "enrichment, ~25x faster on the default model, scripts/bench_sensors.py) "
                                "or 'newmark' (direct, on the factorised effective matrix)")
 
+    @property
+    def record_start_ns(self) -> int:
+        """``record_start_utc`` as nanoseconds since the Unix epoch (the MCAP log time of
+        simulation time 0)."""
+        return utc_text_ns(self.record_start_utc)
+
     def check(self, prefix: str) -> None:
+        try:
+            utc_text_ns(self.record_start_utc)
+        except ValueError as err:
+            raise ConfigError(f"{prefix}.record_start_utc", str(err)) from None
         if not (self.generate_candidates or self.candidates_csv is not None):
             raise ConfigError(f"{prefix}.generate_candidates",
                               "no candidates: set generate_candidates or candidates_csv")

@@ -12,14 +12,15 @@ from __future__ import annotations
 import hashlib
 import json
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
 
 from pipeline.faults.kinds import FaultConfigError, FaultParams, PlaceContext, fault_kind
 
-__all__ = ["Scenario", "HEALTHY", "make_scenario_id", "build_scenarios", "labels_table"]
+__all__ = ["Scenario", "HEALTHY", "make_scenario_id", "build_scenarios", "labels_table", "severity_unit",
+           "SEVERITY_COLUMN_UNIT"]
 
 
 @dataclass(frozen=True)
@@ -86,15 +87,47 @@ def build_scenarios(section, centre_x_m: float, sensor_ids: Sequence[str],
     return out
 
 
-def labels_table(scenarios: Sequence[Scenario]) -> pd.DataFrame:
+#: Unit of the labels' ``severity`` column in its field metadata: the unit differs by
+#: row, and ``severity_unit`` gives it.
+SEVERITY_COLUMN_UNIT = "per row: severity_unit"
+#: The time derivative of a measurand unit, for a "measurand/s" severity (drift rate).
+_PER_SECOND = {"1": "1/s", "m/s^2": "m/s^3", "m/s": "m/s^2", "m": "m/s"}
+
+
+def severity_unit(scenario: Scenario, sensor_units: Mapping[str, str] | None = None) -> str:
+    """The unit of ``scenario.severity``: the fault kind's (:mod:`pipeline.faults.kinds`),
+    with "measurand" and "measurand/s" resolved to the faulted sensor's unit (and its
+    time rate) when ``sensor_units`` (sensor id -> measurand unit) names the sensor;
+    ``"1"`` for the healthy scenario (severity 0)."""
+    if scenario.params is None:
+        return "1"
+    unit = fault_kind(scenario.fault_kind).severity.unit
+    if not unit.startswith("measurand") or sensor_units is None:
+        return unit
+    sid = getattr(scenario.params, "sensor_id", None)
+    if sid not in sensor_units:
+        raise ValueError(f"scenario {scenario.scenario_id}: sensor_units has no unit for its sensor {sid!r}")
+    measurand = str(sensor_units[sid])
+    if unit == "measurand":
+        return measurand
+    return _PER_SECOND.get(measurand, f"{measurand}/s")
+
+
+def labels_table(scenarios: Sequence[Scenario], sensor_units: Mapping[str, str] | None = None) -> pd.DataFrame:
     """``sensors/labels.parquet``: scenario_id, fault_kind, category, location_m (m, NaN
-    without a place), severity (the kind's unit), onset_s (s), params (JSON)."""
-    return pd.DataFrame({
+    without a place), severity, severity_unit (:func:`severity_unit`: the kind's unit, a
+    sensor fault's in the faulted sensor's measurand given by ``sensor_units``), onset_s
+    (s), params (JSON). The severity column's unit metadata is
+    :data:`SEVERITY_COLUMN_UNIT` (``frame.attrs["units"]``, read by the table writer)."""
+    frame = pd.DataFrame({
         "scenario_id": [s.scenario_id for s in scenarios],
         "fault_kind": [s.fault_kind for s in scenarios],
         "category": [s.category for s in scenarios],
         "location_m": np.array([s.location_m for s in scenarios], dtype=float),
         "severity": np.array([s.severity for s in scenarios], dtype=float),
+        "severity_unit": [severity_unit(s, sensor_units) for s in scenarios],
         "onset_s": np.array([s.onset_s for s in scenarios], dtype=float),
         "params": [json.dumps(s.params_dict(), sort_keys=True) for s in scenarios],
     })
+    frame.attrs["units"] = {"severity": SEVERITY_COLUMN_UNIT}
+    return frame

@@ -1,6 +1,6 @@
 """Arrow schema helpers: units and sensor metadata on fields, run metadata on schemas.
 
-Conventions (DESIGN.md, "Dataset layout"): a column's unit is in its name's suffix
+Conventions (docs/data_dictionary.md): a column's unit is in its name's suffix
 and in the Arrow field metadata under the key ``unit``; other per-column metadata
 (sensor kind, position, ...) are stored as UTF-8 strings beside it. Run metadata
 (scenario, seed, versions, ...) is one JSON document in the schema metadata under
@@ -16,6 +16,7 @@ import pyarrow as pa
 
 __all__ = [
     "RUN_METADATA_KEY",
+    "SUFFIX_UNITS",
     "unit_from_name",
     "signal_field",
     "field_unit",
@@ -26,10 +27,14 @@ __all__ = [
 
 RUN_METADATA_KEY = "snc.run"
 
-# Longest suffix first so "_m_per_N" wins over "_N".
+# Longest suffix first so "_m_per_N" wins over "_N" and "_kg_per_m" over "_per_m" and
+# "_m"; a bare "_per_m" is a quantity per metre (spin, curvature: 1/m).
 _SUFFIX_UNITS = (
+    ("_kg_per_m", "kg/m"),
+    ("_1_per_m", "1/m"),
     ("_m_per_N", "m/N"),
     ("_N_per_m", "N/m"),
+    ("_per_m", "1/m"),
     ("_mps2", "m/s^2"),
     ("_mps", "m/s"),
     ("_rad", "rad"),
@@ -41,6 +46,10 @@ _SUFFIX_UNITS = (
     ("_s", "s"),
     ("_N", "N"),
 )
+
+#: The suffix rules as a read-only table: name suffix -> unit, longest first (the data
+#: dictionary, docs/data_dictionary.md, lists them).
+SUFFIX_UNITS: tuple[tuple[str, str], ...] = _SUFFIX_UNITS
 
 
 def unit_from_name(name: str) -> str | None:
@@ -55,7 +64,9 @@ def unit_from_name(name: str) -> str | None:
     -------
     str or None
         Unit string, or None when the name carries no known suffix (e.g. a
-        dimensionless strain column).
+        dimensionless strain column). Suffixes are matched longest first:
+        ``wear_per_vehicle_kg_per_m`` is kg/m, ``spin_per_m`` and
+        ``curvature_1_per_m`` are 1/m, ``ballast_stiffness_N_per_m`` is N/m.
     """
     for suffix, unit in _SUFFIX_UNITS:
         if name.endswith(suffix):

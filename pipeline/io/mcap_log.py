@@ -37,7 +37,11 @@ written under a temporary name and renamed into place on close
 (:mod:`pipeline.io.atomic`).
 
 Log time: ``log_time_ns = start_time_ns + round(t_s * 1e9)`` for simulation time
-``t_s``; ``start_time_ns`` defaults to 0 (the Unix epoch).
+``t_s``, and the messages' ``timestamp`` is the same instant. ``start_time_ns`` (ns since
+the Unix epoch) defaults to 0 here; the sensors stage passes the config's recording start
+``sensors.record_start_utc`` (fixed by default, 2025-01-01T00:00:00Z, so a config gives
+the same bytes), so Foxglove shows a real date and ``time_s`` of the Parquet tables is
+``(log_time_ns - start_time_ns) / 1e9``.
 """
 
 from __future__ import annotations
@@ -162,7 +166,7 @@ class ScenarioLog:
     config_name : str
         Attachment name; its media type follows the suffix (.json, .toml).
     start_time_ns : int
-        Log time of simulation time 0.
+        Log time of simulation time 0, ns since the Unix epoch (the recording start).
     chunk_size_bytes : int
         Uncompressed chunk size before zstd compression (default 4 MiB).
     block_s : float

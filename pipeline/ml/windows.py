@@ -4,10 +4,14 @@ Reads the hive-partitioned signal table ``<run>/sensors/signals/scenario=<id>/pa
 (pipeline.io layout) lazily through ``pyarrow.dataset``: only Parquet footers are read
 when the index is built, and a window reads only the row groups it overlaps (a small
 LRU cache of decoded row groups bounds the memory). Labels come from
-``<run>/sensors/labels.parquet`` (scenario_id, fault_kind, location_m, severity,
-onset_s, end_s, parameters): a window takes the label of the fault active at its centre
-time (``onset_s <= t < end_s``; the most severe if several), and ``"healthy"`` (0 for a
-numeric label) where none is active.
+``<run>/sensors/labels.parquet``, one row per scenario (docs/data_dictionary.md: its
+columns are scenario_id, fault_kind, category, location_m, severity, severity_unit,
+onset_s and params; a sweep's adds sweep_scenario_id): a window takes the label of its
+scenario's fault when the fault is active at the window's centre time (``onset_s <= t``,
+and ``t < end_s`` for a labels table that has an ``end_s`` column; the labels the
+pipeline writes have none: a fault lasts to the end of the record; the most severe if
+several rows apply), and ``"healthy"`` (0 for a numeric label) where none is active. The
+signal tables' partition key is ``scenario``; it holds the labels' ``scenario_id``.
 
 ``SensorWindows`` has ``__len__`` and ``__getitem__`` returning ``(x, label)`` with
 ``x`` a float32 array (n_sensors, n_samples), the protocol torch's DataLoader accepts.

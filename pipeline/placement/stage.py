@@ -313,22 +313,45 @@ def plan_y_m(ranking: pd.DataFrame, layout) -> np.ndarray:
 
 
 def plot_detection_vs_k(detection: pd.DataFrame, criterion: str = "") -> Figure:
-    """Detection probability against the number of sensors k, one line per fault kind
-    (mean over that kind's conditions; the band spans their min to max)."""
-    fig = Figure(figsize=(7, 4.5), layout="constrained")
-    ax = fig.subplots()
+    """Detection probability against the number of sensors k: one small panel per fault
+    kind (shared axes), the mean over that kind's conditions with markers, the band
+    spanning their min to max, and the value at the largest k written in the panel.
+
+    Small multiples rather than one axes: the default run's structural and wheel faults
+    all sit at 1.0 for every k, and their curves would hide each other.
+    """
     g = detection.groupby(["fault_kind", "k"])["detection_probability"]
     stats = pd.DataFrame({"mean": g.mean(), "min": g.min(), "max": g.max()}).reset_index()
-    for kind, rows in stats.groupby("fault_kind", sort=True):
-        line, = ax.plot(rows["k"], rows["mean"], marker="o", label=kind)
+    kinds = sorted(stats["fault_kind"].unique(), key=str)
+    n_cols = min(3, max(1, len(kinds)))
+    n_rows = max(1, -(-len(kinds) // n_cols))
+    fig = Figure(figsize=(3.2 * n_cols + 0.6, 2.3 * n_rows + 0.8), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(n_rows, n_cols, sharex=True, sharey=True, squeeze=False)).ravel()
+    k_max = int(stats["k"].max()) if len(stats) else 1
+    for ax, kind in zip(axes, kinds):
+        rows = stats[stats["fault_kind"] == kind].sort_values("k")
+        n_cond = int(detection.loc[detection["fault_kind"] == kind, "scenario"].nunique()) \
+            if "scenario" in detection else 1
+        line, = ax.plot(rows["k"], rows["mean"], marker="o", markersize=4, color="tab:blue")
         if (rows["max"] > rows["min"]).any():
             ax.fill_between(rows["k"], rows["min"], rows["max"], color=line.get_color(), alpha=0.2)
-    ax.set_xlabel("number of sensors k (first k of the ranking)")
-    ax.set_ylabel("detection probability")
-    ax.set_ylim(-0.02, 1.02)
-    ax.set_title(f"detection probability vs number of sensors ({criterion})", fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+        last = rows.iloc[-1]
+        ax.annotate(f"k = {int(last['k'])}: {last['mean']:.3g}", (last["k"], last["mean"]),
+                    xytext=(0, -13 if last["mean"] > 0.85 else 7), textcoords="offset points", ha="right",
+                    fontsize=8)
+        ax.set_title(f"{kind} ({n_cond} condition{'s' if n_cond != 1 else ''})", fontsize=8)
+        ax.grid(alpha=0.3)
+    for i, ax in enumerate(axes):
+        if i >= len(kinds):
+            ax.set_visible(False)
+        elif i + n_cols >= len(kinds):     # nothing drawn below it: its own k labels
+            ax.xaxis.set_tick_params(labelbottom=True)
+    axes[0].set_ylim(-0.05, 1.05)
+    axes[0].set_xlim(0.5, k_max + 0.5)
+    fig.supxlabel("number of sensors k (first k of the ranking)", fontsize=9)
+    fig.supylabel("detection probability", fontsize=9)
+    fig.suptitle(f"detection probability vs number of sensors, per fault kind ({criterion}; band: min to max "
+                 f"over a kind's conditions)", fontsize=9)
     return fig
 
 

@@ -2,7 +2,10 @@
 
 The page holds the run's identity (name, seed, scenario, versions), a timing table of
 every stage (status, seconds, hash, files, size), each stage's key metrics and figures
-(the PNGs the stage wrote, inlined as base64 ``data:`` URIs), the detection results of
+(the PNGs the stage wrote, inlined as base64 ``data:`` URIs, captioned from
+:data:`pipeline.io.dictionary.FIGURES`), the table of faults (``sensors/labels.parquet``,
+with each fault's detection probability by the chosen sensors) and the table of chosen
+sensors (the first ``n_selected`` rows of ``placement/ranking.parquet``), the detection results of
 ``snc train`` (``ml/detection.json``), a sweep summary (``sweep_manifest.json``) when
 the folder is a sweep, and the resolved configuration. Every figure under
 ``<run>/figures/`` appears exactly once; nothing refers outside the page (no links,
@@ -22,7 +25,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pyarrow as pa
+import pyarrow.parquet as pq
+
 from pipeline.io.atomic import atomic_write_text
+from pipeline.io.dictionary import FIGURES
 
 __all__ = ["write_report", "render_report", "add_report_parser"]
 
@@ -90,10 +97,81 @@ def _table(header: list[str], rows: list[list[Any]], numeric: set[int] = frozens
     return f"<table><tr>{head}</tr>{body}</table>"
 
 
+def _caption(path: Path) -> str:
+    """A figure's caption: the data dictionary's, else its name in words."""
+    return FIGURES.get(f"figures/{path.name}") or path.stem.replace("_", " ").capitalize() + "."
+
+
 def _figure(path: Path, caption: str) -> str:
     data = base64.b64encode(path.read_bytes()).decode("ascii")
     return (f'<figure><img alt="{_e(caption)}" src="data:image/png;base64,{data}">'
-            f"<figcaption>{_e(caption)}</figcaption></figure>")
+            f'<figcaption>{_e(caption)} <span class="muted">(figures/{_e(path.name)})</span>'
+            f"</figcaption></figure>")
+
+
+def _rows(path: Path, columns: list[str]) -> list[dict]:
+    """Rows of a Parquet table with those of ``columns`` it has; none if the file is
+    missing, a link or unreadable (the page shows less, it does not fail on it)."""
+    if path.is_symlink() or not path.is_file():
+        return []
+    try:
+        names = pq.read_schema(path).names
+        return pq.read_table(path, columns=[c for c in columns if c in names]).to_pylist()
+    except (OSError, pa.ArrowException):
+        return []
+
+
+def _number(value: Any, digits: int = 4) -> str:
+    """A table cell of a number: ``digits`` significant digits, "-" for a missing value."""
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return f"{value:.{digits}g}" if isinstance(value, float) else str(value)
+
+
+def _chosen_sensors(run: Path, placement: dict) -> str:
+    """Table of the sensors the placement stage chose (the first ``n_selected`` ranks)."""
+    n = _obj(placement.get("metrics")).get("n_selected")
+    if not isinstance(n, int) or isinstance(n, bool) or n < 1:
+        return ""
+    rows = _rows(run / "placement" / "ranking.parquet",
+                 ["rank", "sensor_id", "kind", "x_m", "rail_label", "face", "score", "marginal_gain", "cost"])
+    rows = sorted(rows, key=lambda r: _num(r.get("rank")))[:n]
+    if not rows:
+        return ""
+    body = [[r.get("rank"), r.get("sensor_id"), r.get("kind"), _number(r.get("x_m"), 5), r.get("rail_label"),
+             r.get("face"), _number(r.get("score")), _number(r.get("marginal_gain")), _number(r.get("cost"))]
+            for r in rows]
+    return (f"<h3>Chosen sensors ({len(rows)})</h3>"
+            + _table(["rank", "sensor", "kind", "x (m)", "rail", "face", "score", "marginal gain", "cost"],
+                     body, {0, 3, 6, 7, 8}))
+
+
+def _faults(run: Path) -> str:
+    """Table of the labelled scenarios (sensors/labels.parquet) with the detection
+    probability of each fault by all the chosen sensors (placement/detection.parquet)."""
+    labels = _rows(run / "sensors" / "labels.parquet",
+                   ["scenario_id", "fault_kind", "category", "location_m", "severity", "severity_unit",
+                    "onset_s", "params"])
+    if not labels:
+        return ""
+    detection = _rows(run / "placement" / "detection.parquet", ["k", "scenario", "detection_probability"])
+    k_max = max((int(_num(d.get("k"))) for d in detection), default=0)
+    at_k = {d.get("scenario"): d.get("detection_probability") for d in detection if int(_num(d.get("k"))) == k_max}
+    body = []
+    for r in labels:
+        try:
+            params = json.loads(r.get("params") or "{}")
+        except (TypeError, ValueError, RecursionError):
+            params = {}
+        where = ", ".join(f"{k} = {params[k]}" for k in ("rail", "sensor_id", "wheel", "size_m", "depth_m",
+                                                         "rate_hz") if isinstance(params, dict) and k in params)
+        p_d = at_k.get(r.get("scenario_id"))
+        body.append([r.get("scenario_id"), r.get("fault_kind"), r.get("category"), _number(r.get("location_m"), 5),
+                     f"{_number(r.get('severity'))} {r.get('severity_unit', '')}".strip(),
+                     _number(r.get("onset_s")), where, "-" if p_d is None else _number(p_d, 3)])
+    head = ["scenario", "fault kind", "category", "location (m)", "severity", "onset (s)", "where",
+            f"detection probability (k = {k_max})" if k_max else "detection probability"]
+    return f"<h3>Faults ({len(labels)} scenarios)</h3>" + _table(head, body, {3, 5, 7})
 
 
 def _load_json(path: Path) -> dict:
@@ -202,10 +280,6 @@ def _sweep_scenarios(run: Path) -> str:
     labels = run / "sensors" / "labels.parquet"
     kinds = []
     if labels.is_file():
-        # imported here: only a sweep folder's page needs pyarrow (heavy to import)
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
         try:  # a labels table without fault kinds (or unreadable) shows no label counts
             if "fault_kind" in pq.read_schema(labels).names:
                 kinds = pq.read_table(labels, columns=["fault_kind"]).column(
@@ -296,19 +370,23 @@ def render_report(run_dir: str | Path) -> str:
         if metrics:
             out.append(_table(["key figure", "value"],
                               [[k, _fmt(v)] for k, v in sorted(metrics.items(), key=lambda kv: str(kv[0]))]))
+        if name == "sensors":
+            out.append(_faults(run))
+        if name == "placement":
+            out.append(_chosen_sensors(run, _obj(s)))
         for fig in figures:
             if owner.get(f"figures/{fig.name}") == name:
-                out.append(_figure(fig, f"{name}: {fig.name}"))
+                out.append(_figure(fig, _caption(fig)))
                 placed.add(fig)
     if detection:
         out.append("<h2>Fault detection (baseline)</h2>" + _detection(detection))
         for fig in figures:
             if owner.get(f"figures/{fig.name}") == "detection" and fig not in placed:
-                out.append(_figure(fig, f"detection: {fig.name}"))
+                out.append(_figure(fig, _caption(fig)))
                 placed.add(fig)
     rest = [f for f in figures if f not in placed]
     if rest:
-        out.append("<h2>Other figures</h2>" + "".join(_figure(f, f.name) for f in rest))
+        out.append("<h2>Other figures</h2>" + "".join(_figure(f, _caption(f)) for f in rest))
     if manifest.get("config"):
         lines = [f"{k} = {json.dumps(v, default=str)}" for k, v in _flat(manifest["config"])]
         out.append("<h2>Configuration</h2><pre>" + _e("\n".join(lines)) + "</pre>")

@@ -28,12 +28,16 @@ ROW_GROUP_ROWS = 256 * 1024
 
 
 def table_to_arrow(frame: pd.DataFrame, run_metadata: dict | None = None) -> pa.Table:
-    """A DataFrame as an Arrow table whose fields carry their unit (from the name's
-    suffix, ``"1"`` for other numeric columns) in the field metadata."""
+    """A DataFrame as an Arrow table whose fields carry their unit in the field metadata:
+    the one ``frame.attrs["units"]`` (column -> unit) declares, else the name's suffix's
+    (:func:`pipeline.io.arrow_schema.unit_from_name`), else ``"1"`` for a numeric column.
+    Columns whose names carry no unit (a table with one column per sensor id) declare
+    theirs in ``attrs``."""
+    declared = dict(frame.attrs.get("units", {}))
     table = pa.Table.from_pandas(frame, preserve_index=False)
     fields = []
     for f in table.schema:
-        unit = unit_from_name(f.name)
+        unit = declared.get(f.name) or unit_from_name(f.name)
         if unit is None and (pa.types.is_floating(f.type) or pa.types.is_integer(f.type)):
             unit = "1"
         meta = dict(f.metadata or {})

@@ -192,13 +192,15 @@ def _sensor_meta(candidates: pd.DataFrame, ids, unit: str) -> dict:
 def write_scenario(run_dir, scenario, groups: Sequence[SignalGroup], candidates: pd.DataFrame, *,
                    dtype: str = "float32", run: dict | None = None, wheels: WheelRailInput | None = None,
                    events: Sequence[tuple[float, str]] = (), config: Any = None, write_mcap: bool = True,
-                   block_s: float = 0.1, preview_rate_hz: float = 50.0, mcap_encoding: str = "protobuf") -> dict:
+                   block_s: float = 0.1, preview_rate_hz: float = 50.0, mcap_encoding: str = "protobuf",
+                   start_time_ns: int = 0) -> dict:
     """Write one scenario's signal partitions (one per sample rate) and its MCAP log.
 
     Both get the same samples, cast to ``dtype`` once. MCAP: /sensors and /preview per
     channel, /wheel_rail per contact (decimated to at most 1 kHz), /events (axle
     passing, fault onset), the labels in the metadata record, the config attached;
-    ``mcap_encoding`` "protobuf" or "json" (pipeline.io.ScenarioLog).
+    ``mcap_encoding`` "protobuf" or "json" (pipeline.io.ScenarioLog); ``start_time_ns`` the
+    log time of simulation time 0 (ns since the Unix epoch, ``sensors.record_start_utc``).
     Returns {"parquet": [partition dirs], "mcap": path or None}.
     """
 
@@ -219,7 +221,8 @@ def write_scenario(run_dir, scenario, groups: Sequence[SignalGroup], candidates:
         mcap.parent.mkdir(parents=True, exist_ok=True)
         cfg = config if config is not None else {}
         with ScenarioLog(mcap, scenario.scenario_id, labels=json.loads(json.dumps(labels, default=json_default)),
-                         config=cfg, block_s=block_s, preview_rate_hz=preview_rate_hz, encoding=mcap_encoding) as log:
+                         config=cfg, block_s=block_s, preview_rate_hz=preview_rate_hz, encoding=mcap_encoding,
+                         start_time_ns=start_time_ns) as log:
             for g in groups:
                 log.add_signals(float(g.time_s[0]), g.sample_rate_hz, g.values.T.astype(dtype), g.sensor_ids, g.units)
             if wheels is not None:
@@ -305,11 +308,11 @@ def write_sensor_dataset(run_dir, candidates: pd.DataFrame, scenarios, provider_
         groups = scenario_signals(t, meas, candidates, specs, seed, sc, sec.accelerometer_kind)
         wheels = wheels_for(sc) if wheels_for is not None else getattr(provider, "wheels", None)
         events = passage_events(wheels, x_ref_m, sc) if wheels is not None else []
-        run_meta = dict(run or {}, seed=int(seed))
+        run_meta = dict(run or {}, seed=int(seed), record_start_utc=sec.record_start_utc)
         out["paths"][sc.scenario_id] = write_scenario(
             run_dir, sc, groups, candidates, dtype=sec.signal_dtype, run=run_meta, wheels=wheels, events=events,
             config=config, write_mcap=sec.write_mcap, block_s=sec.mcap_block_s, preview_rate_hz=sec.preview_rate_hz,
-            mcap_encoding=sec.mcap_encoding)
+            mcap_encoding=sec.mcap_encoding, start_time_ns=sec.record_start_ns)
         out["groups"][sc.scenario_id] = groups
         feats = np.zeros(len(candidates))
         for g in groups:

@@ -31,7 +31,7 @@ from pipeline.faults.scenario import build_scenarios, labels_table
 from pipeline.fe.provider import fe_setup
 from pipeline.runner import memo
 from pipeline.runner.stage import Stage, StageResult
-from pipeline.sensors.candidates import RailGeometry, generate_candidates, load_candidates_csv
+from pipeline.sensors.candidates import RailGeometry, generate_candidates, load_candidates_csv, spec_kind
 from pipeline.sensors.dataset import features_table, noise_std, sensor_specs, write_sensor_dataset
 from pipeline.sensors.figures import example_ids, plot_candidates, plot_example_signals
 from pipeline.track.section import rail_section
@@ -171,8 +171,13 @@ def sensors_from_context(inputs, ctx: ResponseContext) -> StageResult:
     res = write_sensor_dataset(out_dir, candidates, scenarios, ctx.make, section=section, seed=noise_seed,
                                wheels_for=ctx.wheels_for, x_ref_m=centre, config=to_dict(cfg),
                                run={"scenario_id": inputs.scenario_id, "response_model": ctx.response_model})
-    labels = labels_table(scenarios)
+    # each candidate's measurand unit: a sensor fault's severity and a feature column carry it
+    specs = sensor_specs(section)
+    units = {sid: specs[spec_kind(kind, section.accelerometer_kind)].unit
+             for sid, kind in zip(candidates["sensor_id"], candidates["kind"])}
+    labels = labels_table(scenarios, sensor_units=units)
     features = features_table(scenarios, res["features"], candidates.sensor_id)
+    features.attrs["units"] = units
     tables = {"sensors/candidates.parquet": candidates, "sensors/labels.parquet": labels,
               "sensors/features.parquet": features}
     shown = {s.scenario_id: res["groups"][s.scenario_id] for s in scenarios[:4]}

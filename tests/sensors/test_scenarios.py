@@ -36,7 +36,8 @@ def test_ids_stable_unique_and_labels_match():
     assert {s.scenario_id for s in moved if s.category == "structural"}.isdisjoint(
         {s.scenario_id for s in a if s.category == "structural"})
     lab = labels_table(a)
-    assert list(lab.columns) == ["scenario_id", "fault_kind", "category", "location_m", "severity", "onset_s", "params"]
+    assert list(lab.columns) == ["scenario_id", "fault_kind", "category", "location_m", "severity",
+                                 "severity_unit", "onset_s", "params"]
     assert lab.fault_kind.tolist() == ["healthy"] + [f.kind for f in sec.faults]
     pad = lab[lab.fault_kind == "pad_deterioration"].iloc[0]
     assert pad.location_m == 5.0 and pad.severity == 0.7 and json.loads(pad.params)["rail"] == 0

@@ -1,0 +1,581 @@
+"""The data dictionary: every table a default run writes, column by column, and the
+captions of its figures.
+
+One home for what the outputs mean. For each table (:data:`TABLES`) it gives what one
+row is and, per column, the unit (the ``unit`` the column's Arrow field metadata carries,
+None for a text column), the meaning, and what NaN (a missing value) means where a column
+may hold one. Columns named by sensor id (the signal tables, ``sensors/features.parquet``)
+are one :class:`SensorColumns` family whose unit follows the candidate's kind.
+
+* ``scripts/generate_docs.py`` renders ``docs/data_dictionary.md`` from it;
+* the report (:mod:`pipeline.report.html`) takes its figure captions from :data:`FIGURES`;
+* tests/docs/test_data_dictionary.py checks it against what the stages write: every
+  column of every table documented, no documented column missing, every unit the one in
+  the Arrow field metadata, NaN only where a meaning for it is given.
+
+Frame (every table): x along the through route from the switch toe, y lateral (positive
+to the left looking towards the crossing), z up; SI units; s is the arc length along a
+route from the toe (equal to x on the through route and on the approach).
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import json
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.parquet as pq
+
+from pipeline.io.arrow_schema import RUN_METADATA_KEY, field_metadata
+
+__all__ = ["Column", "SensorColumns", "Table", "TABLES", "FIGURES", "DOCUMENTS",
+           "MEASURAND_UNITS", "RUN_METADATA_KEYS", "SIGNAL_RUN_METADATA_KEYS",
+           "SENSOR_FIELD_METADATA_KEYS", "SENSOR_ID_TAGS", "SENSOR_ID_PATTERN", "parse_sensor_id",
+           "table_for", "check_run_tables"]
+
+
+@dataclass(frozen=True)
+class Column:
+    """One column: its name, unit (None for text), meaning and the meaning of NaN.
+
+    ``unit`` is the Arrow field metadata's ``unit`` ("1" for a dimensionless number, a
+    count or an index); ``nan`` says what a missing value means (None: the column never
+    holds one).
+    """
+
+    name: str
+    unit: str | None
+    meaning: str
+    nan: str | None = None
+
+
+#: Unit of a sensor's signal by candidate kind: the measurand's SI unit (strain is
+#: dimensionless; the shear bridge indicates a strain too). pipeline.sensors.models'
+#: chain specs carry the same units (a test compares them).
+MEASURAND_UNITS: Mapping[str, str] = {"strain_gauge": "1", "shear_bridge": "1", "accelerometer": "m/s^2"}
+
+
+@dataclass(frozen=True)
+class SensorColumns:
+    """The family of columns named by sensor id (``sensors/candidates.parquet``'s
+    ``sensor_id``): their meaning, unit per candidate kind, and the meaning of NaN."""
+
+    meaning: str
+    kinds: tuple[str, ...]
+    nan: str | None = None
+
+    def unit(self, kind: str) -> str:
+        """Unit of a column whose sensor is of candidate ``kind``."""
+        return MEASURAND_UNITS[kind]
+
+
+@dataclass(frozen=True)
+class Table:
+    """One output table: where it is, which stage writes it, what a row is, its columns.
+
+    ``path`` is relative to the run directory; a partitioned table's path names the
+    partition (``scenario=<id>``) and part files; ``pattern`` is the fnmatch pattern of
+    the files it covers. ``partition_key`` is the hive partition column a dataset reader
+    adds (not stored in the files).
+    """
+
+    path: str
+    pattern: str
+    stage: str
+    rows: str
+    columns: tuple[Column, ...]
+    sensor_columns: SensorColumns | None = None
+    partition_key: Column | None = None
+    notes: tuple[str, ...] = field(default=())
+
+    def column(self, name: str) -> Column | None:
+        """The documented column ``name`` (None if it is not one of the fixed columns)."""
+        return next((c for c in self.columns if c.name == name), None)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The fixed columns' names, in table order."""
+        return tuple(c.name for c in self.columns)
+
+
+#: Keys of the run metadata (JSON under the schema metadata key ``snc.run``) of the stage
+#: tables the runner writes.
+RUN_METADATA_KEYS = ("run", "scenario_id", "seed", "snc_version")
+#: Keys of the run metadata of a signal partition (sensors/signals*/scenario=<id>/...).
+SIGNAL_RUN_METADATA_KEYS = ("scenario_id", "sample_rate_hz", "t0_s", "response_model", "seed",
+                            "record_start_utc", "scenario_labels")
+#: Per-column metadata of a signal column besides ``unit`` (the candidate's row, as text).
+SENSOR_FIELD_METADATA_KEYS = ("sensor_id", "kind", "x_m", "rail", "face", "y_m", "z_m", "direction",
+                              "gauge_length_m")
+
+#: Sensor-id kind tags of the generated candidates (pipeline.sensors.candidates).
+SENSOR_ID_TAGS: Mapping[str, str] = {"SG": "strain_gauge", "SB": "shear_bridge", "AC": "accelerometer"}
+#: The generated candidates' sensor ids, ``SG0_foot_bottom_x_p04874``: kind tag, rail
+#: ("0", "1": the FE rail index; "sw": the switch rail beside that rail), face, direction
+#: ("+" written "p", "-" written "m"), x in whole millimetres with its sign ("p" >= 0, "m" < 0)
+#: and at least five digits. A user candidates CSV may use any id of [A-Za-z0-9_.-]+.
+SENSOR_ID_PATTERN = re.compile(
+    r"(?P<tag>SG|SB|AC)(?P<rail>\d+|sw)_(?P<face>[a-z]+(?:_[a-z]+)*?)_"
+    r"(?P<direction>x|y|z|xzp45|xzm45|pm45)_(?P<sign>[pm])(?P<mm>\d{5,})")
+
+
+def parse_sensor_id(sensor_id: str) -> dict | None:
+    """The parts of a generated sensor id: kind, rail tag, face, direction (as in
+    ``sensors/candidates.parquet``: ``xz+45``) and x_mm (int, signed); None for an id that
+    does not follow the scheme (a user candidate)."""
+    m = SENSOR_ID_PATTERN.fullmatch(str(sensor_id))
+    if m is None:
+        return None
+    direction = m["direction"].replace("zp", "z+").replace("zm", "z-")
+    x_mm = int(m["mm"]) * (1 if m["sign"] == "p" else -1)
+    return {"kind": SENSOR_ID_TAGS[m["tag"]], "rail_tag": m["rail"], "face": m["face"],
+            "direction": direction, "x_mm": x_mm}
+
+
+_NO_PLACE = "a fault without a place on the track: healthy, wheel and sensor faults"
+_RECEPTANCE = (
+    Column("frequency_hz", "Hz", "excitation frequency"),
+    Column("direction", None, "'vertical' or 'lateral': direction of the point force and of the displacement"),
+    Column("location", None, "'sleeper' (force over a sleeper) or 'midspan' (between two sleepers)"),
+)
+_RECEPTANCE_VALUES = (
+    Column("receptance_real_m_per_N", "m/N", "real part of the point receptance (displacement / force)"),
+    Column("receptance_imag_m_per_N", "m/N", "imaginary part of the point receptance"),
+    Column("receptance_abs_m_per_N", "m/N", "magnitude of the point receptance"),
+)
+_DAMAGE = "WLRM/Burstow RCF damage (dimensionless damage index; Burstow 2003, RSSB)"
+
+TABLES: tuple[Table, ...] = (
+    # ------------------------------------------------------------------ track
+    Table("track/sleepers.parquet", "track/sleepers.parquet", "track",
+          "one sleeper or bearer of the turnout, in order along x",
+          (Column("sleeper_id", "1", "index of the sleeper or bearer, 0 at the start of the approach"),
+           Column("x_m", "m", "centre line of the sleeper along the through route, from the switch toe"),
+           Column("spacing_m", "m", "local sleeper spacing (central difference of x_m)"),
+           Column("zone", None, "'approach', 'switch', 'closure', 'crossing' or 'run_off'"),
+           Column("y_min_m", "m", "lateral position of the sleeper's right end"),
+           Column("y_max_m", "m", "lateral position of the sleeper's left end"),
+           Column("length_m", "m", "length of the sleeper or bearer (y_max_m - y_min_m)"),
+           Column("mass_kg", "kg", "mass (the plain-line sleeper's mass per length times the length)"),
+           Column("n_rail_seats", "1", "rail seats on it: 2 on the approach, 4 where both routes' rails "
+                                       "sit on the bearer, 3 at the crossing nose"),
+           Column("ballast_stiffness_N_per_m", "N/m", "vertical ballast stiffness under the whole sleeper "
+                                                       "or bearer"))),
+    Table("track/switch_slices.parquet", "track/switch_slices.parquet", "track",
+          "one station of the planed switch rail along the switch",
+          (Column("s_m", "m", "distance from the switch toe along the switch rail"),
+           Column("x_m", "m", "the station's x along the through route"),
+           Column("head_width_m", "m", "width of the switch rail head at the station (planed near the toe)"),
+           Column("height_below_stock_m", "m", "height of the switch rail top below the stock rail top"),
+           Column("source", None, "'parametric' (linear ramps of the [turnout.switch] keys) or the path of "
+                                  "the measured slices CSV (turnout.switch.slices_csv)"))),
+    Table("track/route.parquet", "track/route.parquet", "track",
+          "one point of a route's centre line (through and diverging), every 0.1 m of s",
+          (Column("route", None, "'through' or 'diverging'"),
+           Column("s_m", "m", "arc length along the route from the switch toe (negative on the approach)"),
+           Column("x_m", "m", "x of the centre line point"),
+           Column("y_m", "m", "y of the centre line point (the diverging route of a right-hand turnout "
+                              "goes to y < 0)"),
+           Column("heading_rad", "rad", "heading of the centre line from the +x axis (positive to the left)"),
+           Column("curvature_1_per_m", "1/m", "curvature of the centre line, 1 / radius, signed like the "
+                                              "heading's rate (0 on straight track)"),
+           Column("zone", None, "'approach', 'switch', 'closure', 'crossing' or 'run_off' at the point's x"))),
+    # ------------------------------------------------------------------ mbs
+    Table("mbs/wheel_rail.parquet", "mbs/wheel_rail.parquet", "mbs",
+          "one contact point of one wheel at one recorded time step of the MBS passage; every wheel "
+          "keeps its first contact slot (contact 0) at every step, in contact or not",
+          (Column("time_s", "s", "simulation time"),
+           Column("wheelset", "1", "wheelset index, 0 the leading one"),
+           Column("side", None, "'left' or 'right' wheel, looking in the direction of travel"),
+           Column("contact", "1", "contact point on the wheel: 0 the first, 1 a second point (two-point "
+                                  "contact: tread and flange, or stock and switch rail)"),
+           Column("x_m", "m", "position of the wheelset along the scenario's route: the route arc length s "
+                              "from the toe (equal to x on the through route and the approach; "
+                              "track/route.parquet maps s to x)"),
+           Column("y_contact_m", "m", "lateral position of the contact point on the rail profile",
+                  nan="no contact point on the wheel's first slot (wheel lifted off the rail)"),
+           Column("rail", None, "rail under the contact: 'plain', 'stock' or 'switch' in the switch panel, "
+                                "'closure' or 'crossing' on the turnout side of those zones"),
+           Column("wheel_part", None, "'tread' or 'flange' (contact angle above 0.35 rad, about 20 deg)"),
+           Column("Q_N", "N", "vertical contact force on the wheel, up, positive when loaded"),
+           Column("Y_N", "N", "lateral contact force on the wheel, towards the track centre"),
+           Column("Tx_N", "N", "longitudinal creep force in the contact patch"),
+           Column("creep_long", "1", "longitudinal creepage (slip velocity / forward speed)"),
+           Column("creep_lat", "1", "lateral creepage"),
+           Column("spin_per_m", "1/m", "spin creepage (spin angular velocity / forward speed)"),
+           Column("a_m", "m", "semi-axis of the Hertz contact ellipse along the rolling direction (0 without "
+                              "contact)"),
+           Column("b_m", "m", "semi-axis of the Hertz contact ellipse across it (0 without contact)"),
+           Column("p0_Pa", "Pa", "peak Hertz contact pressure, 1.5 N / (pi a b)"),
+           Column("tgamma_N", "N", "T-gamma, the energy dissipated in the patch per metre rolled "
+                                   "(|Tx creep_long| + |Ty creep_lat|; N = J/m)"),
+           Column("contact_angle_rad", "rad", "contact angle of the profiles at the point"),
+           Column("rolling_radius_m", "m", "wheel rolling radius at the contact point",
+                  nan="no contact point on the wheel's first slot, so no rolling radius"),
+           Column("rail_part", "1", "part of the contact table: 0 the stock (or plain) rail, 1 the switch "
+                                    "rail"),
+           Column("rail_dz_m", "m", "elastic vertical displacement of the rail under the wheel (flexible "
+                                    "track), up"),
+           Column("rail_dy_m", "m", "elastic lateral displacement of the rail under the wheel, to the "
+                                    "vehicle's left"))),
+    Table("mbs/wheelsets.parquet", "mbs/wheelsets.parquet", "mbs",
+          "one wheelset at one recorded time step",
+          (Column("time_s", "s", "simulation time"),
+           Column("wheelset", "1", "wheelset index, 0 the leading one"),
+           Column("x_m", "m", "route arc length s of the wheelset centre (as mbs/wheel_rail.parquet's x_m)"),
+           Column("y_m", "m", "lateral displacement of the wheelset from the route centre line, to the left "
+                              "of the direction of travel"),
+           Column("z_m", "m", "height of the wheelset centre"),
+           Column("yaw_rad", "rad", "yaw angle relative to the route tangent"),
+           Column("roll_rad", "rad", "roll angle"),
+           Column("vz_mps", "m/s", "vertical velocity of the wheelset centre"),
+           Column("primary_force_z_N", "N", "vertical primary suspension force of the wheelset (both "
+                                            "axleboxes), compression positive, static preload included"))),
+    Table("mbs/damage.parquet", "mbs/damage.parquet", "mbs",
+          "one rail (side and part) in one 0.05 m bin along the route (mbs.damage_bin_m), for one vehicle "
+          "passage",
+          (Column("x_m", "m", "bin centre, route arc length s"),
+           Column("zone", None, "turnout zone at the bin"),
+           Column("side", None, "'left' or 'right' rail, looking in the direction of travel"),
+           Column("rail", None, "'plain', 'stock', 'switch', 'closure' or 'crossing' (as in "
+                                "mbs/wheel_rail.parquet)"),
+           Column("damage_per_vehicle", "1", f"{_DAMAGE} of one vehicle passage: the sum over its axles"),
+           Column("damage_per_axle_mean", "1", "damage_per_vehicle / number of axles"),
+           Column("damage_per_axle_max", "1", "largest damage of one axle in the bin"),
+           Column("dominant_wheelset", "1", "wheelset doing the most damage in the bin"),
+           Column("wear_per_vehicle_kg_per_m", "kg/m", "worn rail mass per metre of rail of one vehicle "
+                                                       "passage (USFD T-gamma wear function)"),
+           Column("tgamma_max_N", "N", "largest T-gamma in the bin"),
+           Column("q_max_N", "N", "largest vertical wheel load on the rail in the bin"))),
+    Table("mbs/hotspots.parquet", "mbs/hotspots.parquet", "mbs",
+          "one RCF damage hotspot (a local maximum of the damage smoothed over 0.25 m), best first; "
+          "the FE stage centres its region on rank 1 unless fe.centre_x_m is set",
+          (Column("rank", "1", "1 = most damage per vehicle passage"),
+           Column("x_m", "m", "route arc length s of the peak"),
+           Column("zone", None, "turnout zone at the peak"),
+           Column("side", None, "'left' or 'right' rail"),
+           Column("rail", None, "rail part, as in mbs/damage.parquet"),
+           Column("damage_per_vehicle", "1", "smoothed damage per vehicle passage at the peak"),
+           Column("damage_peak_bin", "1", "largest unsmoothed bin value within 0.25 m of the peak"),
+           Column("dominant_wheelset", "1", "wheelset doing the most damage in that bin"),
+           Column("tgamma_max_N", "N", "largest T-gamma within 0.25 m of the peak"))),
+    Table("mbs/track_receptance.parquet", "mbs/track_receptance.parquet", "mbs",
+          "one frequency, direction and load point of the MBS track model's point receptance (the plain "
+          "line, one rail on half sleepers: the reference the FE pads are calibrated to)",
+          (Column("model", None, "'mbs_plain_line'"),
+           *_RECEPTANCE[:1], *_RECEPTANCE[1:],
+           Column("x_m", "m", "load point along the reference track: 0 over a sleeper, half a spacing at "
+                              "mid-span"),
+           *_RECEPTANCE_VALUES)),
+    # ------------------------------------------------------------------ fe
+    Table("fe/modes.parquet", "fe/modes.parquet", "fe",
+          "one natural mode of the calibrated FE model (up to fe.modes_max_frequency_hz)",
+          (Column("mode", "1", "mode number, 1 the lowest"),
+           Column("frequency_hz", "Hz", "natural frequency"),
+           Column("damping_ratio", "1", "modal damping ratio phi^T C phi / (2 omega) of the Rayleigh damping"),
+           Column("energy_share_rail", "1", "share of the mode's kinetic energy in the rails"),
+           Column("energy_share_railpad", "1", "share in the railpads"),
+           Column("energy_share_baseplate", "1", "share in the baseplates"),
+           Column("energy_share_baseplate_pad", "1", "share in the baseplate pads"),
+           Column("energy_share_sleeper", "1", "share in the sleepers (the five shares sum to 1)"),
+           Column("dominant_part", None, "the part with the largest share"))),
+    Table("fe/receptance.parquet", "fe/receptance.parquet", "fe",
+          "one frequency, direction, load point and model of the FE-against-MBS receptance comparison "
+          "(Pillai et al. 2022, Fig. 2)",
+          (*_RECEPTANCE,
+           Column("x_m", "m", "load point along the track (the FE model's x)"),
+           Column("model", None, "'fe' (the calibrated FE model at the row's eta), 'mbs' (the MBS track "
+                                 "with hysteretic damping) or 'mbs_time_domain' (with the viscous damping "
+                                 "of its time integration, the like-with-like reference)"),
+           Column("eta", "1", "pad loss factor of the FE row (the eta study's candidates; fe/calibration.json "
+                              "names the chosen one)",
+                  nan="the MBS reference rows (model 'mbs', 'mbs_time_domain') have no FE pad loss factor"),
+           *_RECEPTANCE_VALUES)),
+    Table("fe/passage.parquet", "fe/passage.parquet", "fe",
+          "one time step of a wheel passage over the FE region (Pillai et al. 2022, Fig. 3), per variant",
+          (Column("time_s", "s", "simulation time (the MBS passage's clock)"),
+           Column("x_m", "m", "wheel position along the track (the FE model's x)"),
+           Column("s_m", "m", "the same position as the route arc length s"),
+           Column("Q_N", "N", "vertical wheel-rail contact force of the FE passage"),
+           Column("wheel_dz_m", "m", "vertical wheel displacement from its value at the first step, up"),
+           Column("rail_z_m", "m", "vertical displacement of the rail surface under the wheel, up"),
+           Column("Q_mbs_N", "N", "the MBS passage's contact force at the same time (reference)"),
+           Column("wheel_dz_mbs_m", "m", "the MBS wheel's vertical displacement from the first step "
+                                         "(reference)"),
+           Column("variant", None, "'calibrated/mbs' (calibrated substructure, MBS-driven wheel), "
+                                   "'rigid/static' (rail seats fixed, constant static load) or "
+                                   "'calibrated/mbs_primary_split' (driven by half the wheelset's primary "
+                                   "force)"),
+           Column("method", None, "time integration: 'modal' or 'newmark'"))),
+    Table("fe/subsurface.parquet", "fe/subsurface.parquet", "fe",
+          "one depth below the running surface under the wheel at the hotspot (the passage step "
+          "nearest it): FE field, local Hertz field and their sum",
+          (Column("depth_m", "m", "depth below the running surface"),
+           *(Column(f"sigma_{c}_{f}_Pa", "Pa", f"stress component {c} of the {what} (x rolling, y lateral, "
+                                               f"z vertical; tension positive)")
+             for f, what in (("fe", "global FE field"), ("hertz", "Hertz field on the contact axis"),
+                             ("total", "sum of the two"))
+             for c in ("xx", "yy", "zz", "xy", "yz", "zx")),
+           Column("tau_max_Pa", "Pa", "principal (maximum) shear stress of the total field, "
+                                      "(sigma_1 - sigma_3) / 2"),
+           Column("tau_max_hertz_Pa", "Pa", "principal shear stress of the Hertz field alone"))),
+    # ------------------------------------------------------------------ sensors
+    Table("sensors/candidates.parquet", "sensors/candidates.parquet", "sensors",
+          "one candidate sensor channel (docs/sensor_ids.md explains the ids)",
+          (Column("sensor_id", None, "unique id, also the column name in the signal tables"),
+           Column("kind", None, "'strain_gauge', 'shear_bridge' or 'accelerometer'"),
+           Column("x_m", "m", "position along the track (the FE model's x)"),
+           Column("rail", "1", "FE rail index: 0 at +y, 1; a switch-rail sensor has the index of the stock "
+                               "rail it lies beside"),
+           Column("rail_label", None, "'stock' or 'switch' (a user CSV may give others)"),
+           Column("face", None, "where on the rail (or sleeper) the sensor sits: foot_bottom, "
+                                "foot_top_gauge, foot_top_field, web_gauge, web_field, web_both, "
+                                "head_side_gauge, head_side_field, sleeper_top"),
+           Column("y_m", "m", "lateral position in the track frame (rail centre line + offset in the section)"),
+           Column("z_m", "m", "height above the rail foot's bottom face (the sleeper top is below 0)"),
+           Column("direction", None, "measuring direction label: x, y, z, xz+45, xz-45 or pm45 (the shear "
+                                     "bridge's +-45 deg pair)"),
+           Column("dir_x", "1", "x component of the measuring direction's unit vector"),
+           Column("dir_y", "1", "y component"),
+           Column("dir_z", "1", "z component"),
+           Column("gauge_length_m", "m", "active grid length of a strain gauge (0 for accelerometers)"),
+           Column("cost", "1", "installed cost in relative units (a quarter-bridge gauge = 1; estimates)"),
+           Column("shear_bridge_spacing_m", "m", "distance between a shear bridge's two circuits (0 for "
+                                                 "other kinds)"))),
+    Table("sensors/labels.parquet", "sensors/labels.parquet", "sensors",
+          "one labelled scenario: the healthy passage, and one per fault and severity",
+          (Column("scenario_id", None, "scenario id: 'healthy' or '<kind>-<10 hex of SHA-256 of the "
+                                       "parameters>'; the signal tables' partition key 'scenario' and the "
+                                       "log name logs/<scenario_id>.mcap hold the same value"),
+           Column("fault_kind", None, "fault kind (docs/fault_kinds.md) or 'healthy'"),
+           Column("category", None, "'healthy', 'structural', 'vehicle' or 'sensor'"),
+           Column("location_m", "m", "fault position along the track, absolute (the FE region's centre plus "
+                                     "the config's sensors.faults[i].location_m, which is relative to it)",
+                  nan=_NO_PLACE),
+           Column("severity", "per row: severity_unit", "fault severity in the kind's unit "
+                                                        "(docs/fault_kinds.md); 0 for the healthy scenario"),
+           Column("severity_unit", None, "unit of the row's severity: the kind's (fault registry), for a "
+                                         "sensor fault in the faulted sensor's measurand ('1' for a strain, "
+                                         "'m/s^2', '1/s' for a strain drift); '1' for the healthy scenario"),
+           Column("onset_s", "s", "fault onset time (structural and vehicle faults: present from the start)"),
+           Column("params", None, "the fault's parameters as JSON (rail, sensor_id, wheel, size_m, ...; "
+                                  "what the scenario id hashes)")),
+          notes=("A sweep's sensors/labels.parquet adds sweep_scenario_id (the sweep scenario a passage "
+                 "belongs to).",)),
+    Table("sensors/features.parquet", "sensors/features.parquet", "sensors",
+          "one scenario: a placement feature per candidate",
+          (Column("scenario_id", None, "scenario id (sensors/labels.parquet)"),),
+          sensor_columns=SensorColumns(
+              "peak-to-peak of the candidate's noise-free signal at its sample rate, in the measurand's "
+              "unit", ("strain_gauge", "shear_bridge", "accelerometer"))),
+    Table("sensors/signals/scenario=<id>/part-<k>.parquet", "sensors/signals/scenario=*/part-*.parquet",
+          "sensors",
+          "one sample of every strain gauge and shear bridge of one scenario, at sensors.strain_sample_rate_hz "
+          "(1000 Hz by default): the strain-rate table",
+          (Column("time_s", "s", "sample time, the MBS passage's clock (the record starts after the run-in; "
+                                 "add it to record_start_utc for a date)"),),
+          sensor_columns=SensorColumns(
+              "the sensor's output after the sensor chain (noise, drift, anti-alias filter, ADC, the "
+              "scenario's sensor fault): indicated strain", ("strain_gauge", "shear_bridge"),
+              nan="a missing sample (a dropout fault from its onset)"),
+          partition_key=Column("scenario", None, "hive partition key: the scenario id "
+                                                 "(sensors/labels.parquet's scenario_id)"),
+          notes=("Each sensor column's field metadata also holds the candidate's sensor_id, kind, x_m, rail, "
+                 "face, y_m, z_m, direction and gauge_length_m (as text).",
+                 "The schema metadata snc.run holds scenario_id, sample_rate_hz, t0_s, response_model, seed, "
+                 "record_start_utc and scenario_labels (the scenario's label and its sensor-fault labels).")),
+    Table("sensors/signals_<fs>hz/scenario=<id>/part-<k>.parquet", "sensors/signals_*hz/scenario=*/part-*.parquet",
+          "sensors",
+          "one sample of every accelerometer of one scenario, at sensors.accel_sample_rate_hz (the default "
+          "run writes sensors/signals_5000hz)",
+          (Column("time_s", "s", "sample time, the MBS passage's clock"),),
+          sensor_columns=SensorColumns(
+              "the accelerometer's output after the sensor chain: acceleration along its direction",
+              ("accelerometer",), nan="a missing sample (a dropout fault from its onset)"),
+          partition_key=Column("scenario", None, "hive partition key: the scenario id"),
+          notes=("Field and schema metadata as in sensors/signals.",)),
+    # ------------------------------------------------------------------ placement
+    Table("placement/ranking.parquet", "placement/ranking.parquet", "placement",
+          "one candidate, in ranked order (best first); the first n_selected rows (the placement stage's "
+          "metric, placement.k) are the chosen sensors",
+          (Column("rank", "1", "1 = picked first: the greedy picks in order, then the other candidates by "
+                               "their marginal gain on top of the selection"),
+           Column("sensor_id", None, "candidate id"),
+           Column("kind", None, "candidate kind"),
+           Column("x_m", "m", "position along the track"),
+           Column("rail", "1", "FE rail index"),
+           Column("face", None, "face (sensors/candidates.parquet)"),
+           Column("score", "1", "the candidate's objective alone: expected detection probability "
+                                "(detection) or nats (information, reconstruction)"),
+           Column("marginal_gain", "1", "gain of the objective when the candidate is added at its rank",
+                  nan="a forbidden candidate (ranked last)"),
+           Column("criterion", None, "'detection', 'information' or 'reconstruction'"),
+           Column("rail_label", None, "'stock' or 'switch'"),
+           Column("y_m", "m", "lateral position in the track frame"),
+           Column("cost", "1", "relative cost (sensors/candidates.parquet)"),
+           Column("feature", None, "response feature the ranking used for the candidate (e.g. peak_to_peak)"))),
+    Table("placement/detection.parquet", "placement/detection.parquet", "placement",
+          "one fault condition with the first k ranked sensors, k = 1 .. n_selected",
+          (Column("k", "1", "number of sensors: the first k of the ranking"),
+           Column("fault_kind", None, "fault kind of the condition"),
+           Column("fault_location_m", "m", "fault position along the track (absolute)", nan=_NO_PLACE),
+           Column("detection_probability", "1", "probability of detecting the condition with the k sensors "
+                                                "at the false-alarm rate of the placement settings"),
+           Column("scenario", None, "the fault condition: its scenario id (sensors/labels.parquet's "
+                                    "scenario_id; the column is named like the partition key)"))),
+)
+
+
+def table_for(path: str) -> Table:
+    """The documented table a file of a run belongs to (``path`` relative to the run
+    directory, e.g. ``"sensors/signals_5000hz/scenario=healthy/part-0.parquet"``);
+    KeyError naming the path if no table covers it."""
+    for t in TABLES:
+        if fnmatch.fnmatchcase(path, t.pattern):
+            return t
+    raise KeyError(f"no documented table covers {path!r}")
+
+
+#: Figure path -> caption (the report shows these under the figures).
+FIGURES: Mapping[str, str] = {
+    "figures/turnout_layout.png": "Turnout plan: sleepers and bearers, the rails of both routes, switch rails, "
+                                  "toe, heel and crossing nose (lateral scale exaggerated), and the switch "
+                                  "panel enlarged.",
+    "figures/switch_slices.png": "Switch rail planing: cross-sections of the stock and the planed switch rail "
+                                 "head at stations along the switch.",
+    "figures/mbs_forces.png": "Wheel-rail contact forces along the route in the MBS passage: vertical Q and "
+                              "lateral Y of the leading wheelset's wheels (trailing wheelsets thin).",
+    "figures/mbs_wheelset_lateral.png": "Lateral displacement of each wheelset from the route centre line in "
+                                        "the MBS passage.",
+    "figures/mbs_damage.png": "RCF damage (WLRM) per vehicle passage along the turnout, per rail, with the "
+                              "ranked hotspots marked.",
+    "figures/mbs_receptance.png": "Point receptance of the MBS track model (plain line), vertical and lateral, "
+                                  "over a sleeper and at mid-span: magnitude and phase.",
+    "figures/fe_receptance.png": "FE against MBS point receptance, vertical and lateral, over a sleeper and at "
+                                 "mid-span, for several pad loss factors eta (Pillai et al. 2022, Fig. 2).",
+    "figures/fe_eta_study.png": "Receptance misfit of the FE model against the MBS track (dB RMS) for each "
+                                "pad loss factor eta; the chosen eta marked.",
+    "figures/fe_passage.png": "Wheel passage over the FE region: vertical contact force and wheel "
+                              "displacement of the MBS, the calibrated FE driven by the MBS wheel, and the "
+                              "rigid FE under the static load (Pillai et al. 2022, Fig. 3).",
+    "figures/fe_subsurface.png": "Principal shear stress against depth under the wheel at the hotspot: FE "
+                                 "plus Hertz, and Hertz alone.",
+    "figures/sensor_candidates.png": "Candidate sensors in plan (x, y) and in the rail cross-section (y, z), "
+                                     "by kind.",
+    "figures/sensor_signals.png": "Example sensor signals (a strain gauge, a shear bridge, an accelerometer) "
+                                  "in the first scenarios.",
+    "figures/placement_plan.png": "Sensor placement on the turnout plan: the chosen sensors numbered by rank, "
+                                  "the other candidates grey.",
+    "figures/detection_vs_k.png": "Detection probability of each fault kind with the first k ranked sensors "
+                                  "(one panel per fault kind).",
+    "figures/detection_confusion.png": "Baseline fault detector (snc train): confusion matrices on the "
+                                       "held-out scenarios.",
+}
+
+#: Other files of a run: path (pattern) -> what it holds.
+DOCUMENTS: Mapping[str, str] = {
+    "manifest.json": "resolved config, seed, package versions, and per stage its hash, status, seconds, "
+                     "outputs (path, bytes, SHA-256) and metrics",
+    "mbs/verification.json": "checks of the MBS passage: static wheel loads against the vehicle weight, "
+                             "solver counters, timings",
+    "fe/calibration.json": "the FE calibration: the FE region and its hotspot, pad moduli E = kL/A and rail "
+                           "seat stiffness, Rayleigh beta, the eta study and the chosen eta, the mesh",
+    "fe/model.inp": "the calibrated FE model as an Abaqus/CalculiX input deck (*FREQUENCY step)",
+    "logs/<scenario_id>.mcap": "the scenario's MCAP log (docs/mcap.md): the same samples as the signal "
+                               "tables, wheel-rail forces, events, the labels and the config",
+    "figures/*.png": "the stages' figures (captions in the report)",
+    "report.html": "the self-contained report of the run (snc report)",
+}
+
+
+def _missing_count(column: pa.ChunkedArray) -> int:
+    """Nulls plus NaNs of a column."""
+    n = column.null_count
+    if pa.types.is_floating(column.type):
+        n += pc.sum(pc.is_nan(column).cast(pa.int64())).as_py() or 0
+    return int(n)
+
+
+def _candidate_kinds(run: Path) -> dict[str, str]:
+    path = run / "sensors" / "candidates.parquet"
+    if not path.is_file():
+        return {}
+    t = pq.read_table(path, columns=["sensor_id", "kind"])
+    return dict(zip(t.column("sensor_id").to_pylist(), t.column("kind").to_pylist()))
+
+
+def _check_file(run: Path, rel: str, doc: Table, kinds: Mapping[str, str]) -> list[str]:
+    """Problems of one Parquet file against its documented table."""
+    problems = []
+    table = pq.read_table(run / rel)
+    schema = table.schema
+    for f in schema:
+        col = doc.column(f.name)
+        fam = doc.sensor_columns
+        if col is not None:
+            unit, nan = col.unit, col.nan
+        elif fam is not None and kinds.get(f.name) in fam.kinds:
+            unit, nan = fam.unit(kinds[f.name]), fam.nan
+        else:
+            problems.append(f"{rel}: column {f.name!r} is not in the data dictionary ({doc.path})")
+            continue
+        got = field_metadata(f).get("unit")
+        if got != unit:
+            problems.append(f"{rel}: column {f.name!r} has unit {got!r}, the dictionary says {unit!r}")
+        if nan is None and _missing_count(table.column(f.name)):
+            problems.append(f"{rel}: column {f.name!r} holds NaN or missing values, which the dictionary "
+                            f"does not give a meaning")
+        if col is None and doc.partition_key is not None:
+            extra = sorted(set(field_metadata(f)) - {"unit"})
+            if extra != sorted(SENSOR_FIELD_METADATA_KEYS):
+                problems.append(f"{rel}: column {f.name!r} has field metadata {extra}, the dictionary says "
+                                f"{sorted(SENSOR_FIELD_METADATA_KEYS)}")
+    for name in doc.names:
+        if name not in schema.names:
+            problems.append(f"{rel}: documented column {name!r} is missing")
+    raw = (schema.metadata or {}).get(RUN_METADATA_KEY.encode())
+    run_keys = sorted(json.loads(raw)) if raw else []
+    want = SIGNAL_RUN_METADATA_KEYS if doc.partition_key is not None else RUN_METADATA_KEYS
+    if doc.partition_key is not None and run_keys != sorted(want):
+        problems.append(f"{rel}: run metadata keys {run_keys}, the dictionary says {sorted(want)}")
+    elif doc.partition_key is None and not set(want) <= set(run_keys):
+        problems.append(f"{rel}: run metadata keys {run_keys} lack {sorted(set(want) - set(run_keys))}")
+    return problems
+
+
+def check_run_tables(run_dir, expected: Sequence[str] | None = None) -> list[str]:
+    """What in a run directory's Parquet tables disagrees with the data dictionary.
+
+    Every Parquet file (outside ``.cache``) must belong to a documented table; every
+    column must be documented (a column named by sensor id: a candidate of
+    ``sensors/candidates.parquet`` of one of the family's kinds), carry the documented
+    unit in its field metadata (none for a text column) and hold NaN or missing values
+    only where the dictionary says what they mean; every documented column must be
+    there; the run metadata must have the documented keys. ``expected`` (table paths as
+    in :data:`TABLES`; default every table) must each have a file. Returns one line per
+    problem, naming the file and the column (empty: the run agrees).
+    """
+    run = Path(run_dir)
+    problems = []
+    kinds = _candidate_kinds(run)
+    seen: set[str] = set()
+    for path in sorted(run.rglob("*.parquet")):
+        rel = path.relative_to(run).as_posix()
+        if rel.startswith(".cache/"):
+            continue
+        try:
+            doc = table_for(rel)
+        except KeyError:
+            problems.append(f"{rel}: not a table of the data dictionary")
+            continue
+        seen.add(doc.path)
+        problems += _check_file(run, rel, doc, kinds)
+    for name in (expected if expected is not None else [t.path for t in TABLES]):
+        if name not in seen:
+            problems.append(f"{name}: documented table not written")
+    return problems

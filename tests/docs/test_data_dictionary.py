@@ -207,7 +207,7 @@ def test_every_table_of_the_run_layout_is_documented_once():
 
 
 @pytest.mark.validation
-def test_default_run_agrees_with_the_dictionary(default_run):
+def test_default_run_agrees_with_the_dictionary(request):
     """The real default run (the session's, every stage; or SNC_CHECK_RUN_DIR, a finished
     default run to check without computing one): every column of every table documented,
     every unit as expected, NaN only where documented; every figure captioned; every
@@ -217,8 +217,8 @@ def test_default_run_agrees_with_the_dictionary(default_run):
     given = os.environ.get("SNC_CHECK_RUN_DIR")
     if given:
         run_dir = Path(given)
-    else:
-        run_dir = run_default_stage(default_run, "placement").run_dir
+    else:   # the session's default run (track and mbs shared with the other studies)
+        run_dir = run_default_stage(request.getfixturevalue("default_run"), "placement").run_dir
     problems = check_run_tables(run_dir)
     assert problems == [], "\n".join(problems[:40])
     figures = sorted(p.name for p in (run_dir / "figures").glob("*.png"))

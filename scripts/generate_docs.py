@@ -96,7 +96,7 @@ def render_data_dictionary() -> str:
         out.append(f"- [`{t.path}`](#{_anchor(t.path)}) ({t.stage})\n")
     out.append("- [Other files](#other-files)\n- [Unit suffix rules](#unit-suffix-rules)\n\n")
     for t in TABLES:
-        out.append(f"## {t.path}\n\n")
+        out.append(f"## `{t.path}`\n\n")
         out.append(f"Written by the `{t.stage}` stage. One row: {t.rows}.\n\n")
         rows = [[f"`{c.name}`", _unit_text(c.unit), c.meaning, c.nan or ""] for c in t.columns]
         if t.sensor_columns is not None:

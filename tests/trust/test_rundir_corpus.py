@@ -152,14 +152,18 @@ def entry_dir(out: Path, stage: str = "make") -> Path:
     return out / ".cache" / stage / manifest(out)["stages"][stage]["hash"]
 
 
+#: Files of a run directory that hold times (listed by name only) and are no stage's.
+TIMED = ("manifest.json", "report.html", "run.log")
+
+
 def listing(out: Path) -> dict[str, str]:
-    """SHA-256 of every file of a run directory but its cache and lock (the manifest and
-    report hold times: listed by name only)."""
+    """SHA-256 of every file of a run directory but its cache and lock (the manifest,
+    report and run log hold times: listed by name only)."""
     files = {}
     for path in sorted(out.rglob("*")):
         rel = path.relative_to(out).as_posix()
         if path.is_file() and not rel.startswith(".cache/") and rel != ".lock":
-            files[rel] = ("(times)" if rel in ("manifest.json", "report.html")
+            files[rel] = ("(times)" if rel in TIMED
                           else hashlib.sha256(path.read_bytes()).hexdigest())
     return files
 
@@ -491,7 +495,8 @@ def test_a_stage_that_leaves_a_link_fails_and_publishes_nothing(setting, capsys,
         assert snapshot(setting, (out.name,)) == before
         assert manifest(out)["stages"]["bad"]["status"] == "failed"
         assert sorted(p.relative_to(out).as_posix() for p in out.rglob("*")
-                      if not p.is_dir()) == [".lock", "manifest.json"]
+                      if not p.is_dir() and p.name not in TIMED) == [".lock"]
+        assert (out / "manifest.json").is_file()
 
 
 # -- 3. a folder that is not a run directory -------------------------------------
@@ -555,7 +560,7 @@ def test_rerun_with_fewer_scenarios_leaves_exactly_the_new_runs_files(setting, c
     for gone in ("sensors/signals/scenario=s2", "logs/s2.mcap", "figures/s2.png"):
         assert not (out / gone).exists()
     recorded = {o["path"] for s in manifest(out)["stages"].values() for o in s["outputs"]}
-    assert recorded == set(listing(out)) - {"manifest.json", "report.html"}
+    assert recorded == set(listing(out)) - set(TIMED)
     assert manifest(out)["seed"] == 2
 
 

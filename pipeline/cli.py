@@ -35,12 +35,6 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message.splitlines()[0]}\n")
 
 
-def _say(args: argparse.Namespace):
-    if getattr(args, "quiet", False):
-        return None
-    return lambda msg: print(msg, file=sys.stderr, flush=True)
-
-
 def _load(config_path: str | None, seed: int | None = None):
     """The validated config, its input files checked too (pipeline.preflight)."""
     from pipeline.config import load_config
@@ -53,6 +47,7 @@ def _load(config_path: str | None, seed: int | None = None):
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from pipeline import progress
     from pipeline.runner import DEFAULT_TARGETS, StageError, pipeline_stages, run_stages
 
     config = _load(args.config, args.seed)
@@ -70,24 +65,24 @@ def _cmd_run(args: argparse.Namespace) -> int:
         targets = list(stages)
     else:
         targets = [name for name in DEFAULT_TARGETS if name in stages] or list(stages)
-    say = _say(args)
-    if say:
+    # progress on stderr (not with --quiet) and in <run>/run.log (pipeline.progress)
+    with progress.session(sys.stderr, quiet=args.quiet) as session:
+        say = session.say
         say(f"snc {__version__}: run '{config.run.name}' (seed {config.run.seed}) -> {run_dir}")
-    try:
-        report = run_stages(config, stages, run_dir, targets, force=tuple(args.force),
-                            config_path=args.config, report=say)
-    except StageError as err:
-        print(f"snc: error: {err}", file=sys.stderr)
-        if os.environ.get("SNC_DEBUG"):
-            traceback.print_exception(err.cause)
-        return EXIT_STAGE_FAILED
-    if not args.only:
-        from pipeline.report.html import write_report
+        try:
+            report = run_stages(config, stages, run_dir, targets, force=tuple(args.force),
+                                config_path=args.config, report=say)
+        except StageError as err:
+            session.error(f"snc: error: {err}")
+            if os.environ.get("SNC_DEBUG"):
+                traceback.print_exception(err.cause)
+            return EXIT_STAGE_FAILED
+        if not args.only:
+            from pipeline.report.html import write_report
 
-        page = write_report(run_dir)
-        if say:
+            with progress.stage(None, None, "report"):
+                page = write_report(run_dir)
             say(f"report: {page}")
-    if say:
         total = sum(s.seconds for s in report.stages)
         say(f"done in {total:.1f} s: {run_dir}")
     return EXIT_OK

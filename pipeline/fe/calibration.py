@@ -40,6 +40,7 @@ import json
 import numpy as np
 import pandas as pd
 
+from pipeline import progress
 from pipeline.fe.receptance import point_receptance
 from pipeline.fe.reference import local_reference_receptance
 from pipeline.fe.track_model import build_track_fe
@@ -102,15 +103,20 @@ def eta_study(model, reference: pd.DataFrame, eta_candidates, rail: int | None =
     h_ref = np.column_stack([ref[ref.location == loc].sort_values("frequency_hz")
                              .receptance_abs_m_per_N.to_numpy() for loc in ("sleeper", "midspan")])
     x = model.receptance_points_m()
-    basis = basis if basis is not None else model.modal_basis()
+    if basis is None:
+        with progress.task("modes (eigen-solve)"):
+            basis = model.modal_basis()
     rows = []
-    for eta in etas:
-        m = model.with_eta(float(eta))
-        h = point_receptance(m, f, x, "vertical", rail=rail, basis=basis, cache=cache)
-        rows.append(dict(eta=float(eta), beta_s=m.calibration.pad_beta_s,
-                         misfit_db=receptance_misfit_db(f, h, h_ref, f_min_hz, f_max_hz),
-                         misfit_sleeper_db=receptance_misfit_db(f, h[:, 0], h_ref[:, 0], f_min_hz, f_max_hz),
-                         misfit_midspan_db=receptance_misfit_db(f, h[:, 1], h_ref[:, 1], f_min_hz, f_max_hz)))
+    with progress.task("eta study", total=len(etas), unit="eta") as step:
+        for eta in etas:
+            step.update(step.done, detail=f"eta = {eta:g}")
+            m = model.with_eta(float(eta))
+            h = point_receptance(m, f, x, "vertical", rail=rail, basis=basis, cache=cache)
+            rows.append(dict(eta=float(eta), beta_s=m.calibration.pad_beta_s,
+                             misfit_db=receptance_misfit_db(f, h, h_ref, f_min_hz, f_max_hz),
+                             misfit_sleeper_db=receptance_misfit_db(f, h[:, 0], h_ref[:, 0], f_min_hz, f_max_hz),
+                             misfit_midspan_db=receptance_misfit_db(f, h[:, 1], h_ref[:, 1], f_min_hz, f_max_hz)))
+            step.advance()
     return pd.DataFrame(rows)
 
 
@@ -169,15 +175,17 @@ def calibrated_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int 
         :func:`calibration_record`.
     study : DataFrame or None
     """
-    model = build_track_fe(config, layout, centre_x_m, hotspot_rail=hotspot_rail)
+    with progress.task("mesh and matrices"):
+        model = build_track_fe(config, layout, centre_x_m, hotspot_rail=hotspot_rail)
     if config.fe.eta is not None:
         return model, calibration_record(model), None
     if mbs_omega_ref_rad_per_s is None:
         raise ValueError("the eta study needs mbs_omega_ref_rad_per_s (the MBS route track's reference "
                          "frequencies), or set fe.eta")
     # like with like: the MBS track as simulated (viscous) where the FE region is
-    reference = local_reference_receptance(config, layout, model.receptance_points_m(), hotspot_rail,
-                                           "viscous", mbs_omega_ref_rad_per_s)
+    with progress.task("MBS reference receptance"):
+        reference = local_reference_receptance(config, layout, model.receptance_points_m(),
+                                               hotspot_rail, "viscous", mbs_omega_ref_rad_per_s)
     study = eta_study(model, reference, config.fe.eta_candidates, rail=hotspot_rail,
                       f_min_hz=config.fe.misfit_f_min_hz, f_max_hz=config.fe.misfit_f_max_hz,
                       cache=receptance_cache)

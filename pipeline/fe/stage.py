@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from pipeline import progress
 from pipeline.fe.calibration import calibrated_track_fe
 from pipeline.fe.export_inp import write_inp
 from pipeline.fe.figures import plot_eta_study, plot_passage, plot_subsurface
@@ -510,21 +511,24 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     # the η study's modal decompositions serve the receptance table (same η, both directions)
     receptance_cache = ModalReceptanceCache()
     omegas = mbs.track_omega_ref_rad_per_s
-    model, record, study = calibrated_track_fe(config, layout, centre_x, hotspot_rail=rail,
-                                               mbs_omega_ref_rad_per_s=omegas,
-                                               receptance_cache=receptance_cache)
-    basis = model.modal_basis()
+    with progress.task("calibration"):
+        model, record, study = calibrated_track_fe(config, layout, centre_x, hotspot_rail=rail,
+                                                   mbs_omega_ref_rad_per_s=omegas,
+                                                   receptance_cache=receptance_cache)
+        with progress.task("modes (eigen-solve)"):
+            basis = model.modal_basis()
     timings["calibration_s"] = time.perf_counter() - t0
 
     t = time.perf_counter()
     modes = mode_table(model, basis)
     etas = _figure_etas(fe.eta_candidates if study is not None else [], model.eta)
     points = model.receptance_points_m()
-    receptance = receptance_comparison(
-        model, local_reference_receptance(config, layout, points, rail, "hysteretic"), etas=etas,
-        basis=basis, time_domain_reference=local_reference_receptance(config, layout, points, rail, "viscous",
-                                                                      omegas),
-        cache=receptance_cache)
+    with progress.task(f"receptance, FE against MBS at {len(etas)} eta values"):
+        receptance = receptance_comparison(
+            model, local_reference_receptance(config, layout, points, rail, "hysteretic"), etas=etas,
+            basis=basis, time_domain_reference=local_reference_receptance(config, layout, points, rail,
+                                                                          "viscous", omegas),
+            cache=receptance_cache)
     del receptance_cache  # ~34 MB per η
     timings["receptance_s"] = time.perf_counter() - t
 
@@ -561,16 +565,22 @@ def fe_stage(inputs: StageInputs) -> StageResult:
         inp.suspension_force_N, wheel.mass_kg * GRAVITY_MPS2 - q_static))
     dt = fe.passage_time_step_s
     geometry = mbs_rail_geometry(model, inp, rail_sel, mbs_rail_dz(mbs, side, ws_id, inp.time_s))
-    cal = simulate_fe_passage(model, inp, substructure="calibrated", load="mbs", method="modal",
-                              dt_s=dt, rail=rail_sel, irregularity=_along(inp.x_m, geometry))
-    cal_primary = simulate_fe_passage(model, inp_primary, substructure="calibrated", load="mbs",
-                                      method="modal", dt_s=dt, rail=rail_sel, structure=cal.structure,
-                                      irregularity=_along(inp.x_m, geometry))
-    timings["passage_calibrated_s"] = time.perf_counter() - t
-    t = time.perf_counter()
-    rig = simulate_fe_passage(model, static_inp, substructure="rigid", load="static", method="modal",
-                              dt_s=dt, rail=rail_sel, n_modes=RIGID_N_MODES)
-    timings["passage_rigid_s"] = time.perf_counter() - t
+    with progress.task("wheel passages", total=3, unit="passages") as step:
+        step.update(0, detail="calibrated, MBS wheel")
+        cal = simulate_fe_passage(model, inp, substructure="calibrated", load="mbs", method="modal",
+                                  dt_s=dt, rail=rail_sel, irregularity=_along(inp.x_m, geometry))
+        step.update(1, detail="calibrated, primary-suspension split")
+        cal_primary = simulate_fe_passage(model, inp_primary, substructure="calibrated", load="mbs",
+                                          method="modal", dt_s=dt, rail=rail_sel,
+                                          structure=cal.structure,
+                                          irregularity=_along(inp.x_m, geometry))
+        timings["passage_calibrated_s"] = time.perf_counter() - t
+        t = time.perf_counter()
+        step.update(2, detail="rigid substructure, static load")
+        rig = simulate_fe_passage(model, static_inp, substructure="rigid", load="static",
+                                  method="modal", dt_s=dt, rail=rail_sel, n_modes=RIGID_N_MODES)
+        step.update(3)
+        timings["passage_rigid_s"] = time.perf_counter() - t
     summary = _passage_summary(cal, rig, fe.passage_run_in_m)
     summary.update(rms_force_error_calibrated_primary_N=cal_primary.rms_force_error_N(),
                    mbs_geometry_range_m=float(np.ptp(geometry)),
@@ -588,14 +598,17 @@ def fe_stage(inputs: StageInputs) -> StageResult:
     t = time.perf_counter()
     x_hot = float(hotspot["x_m"])
     x_hot = float(np.clip(x_hot, cal.x_m.min(), cal.x_m.max()))
-    subsurface, sub_info = _subsurface(model, cal, x_hot, rail_sel, wheel)
+    with progress.task("subsurface stress"):
+        subsurface, sub_info = _subsurface(model, cal, x_hot, rail_sel, wheel)
     timings["subsurface_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
     if inputs.output_dir is not None:
         path = inputs.output_dir / "fe" / "model.inp"
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_inp(model, path, n_modes=20, title=f"snc-pipeline calibrated FE track at x = {centre_x:.3f} m")
+        with progress.task("CalculiX deck"):
+            write_inp(model, path, n_modes=20,
+                      title=f"snc-pipeline calibrated FE track at x = {centre_x:.3f} m")
     timings["export_inp_s"] = time.perf_counter() - t
 
     record = dict(record)

@@ -40,7 +40,7 @@ from typing import Callable
 
 from threadpoolctl import threadpool_limits
 
-from pipeline import __version__
+from pipeline import __version__, progress
 from pipeline.config.fields import to_dict
 from pipeline.config.schema import Config
 from pipeline.io.atomic import atomic_dir, atomic_path
@@ -48,8 +48,9 @@ from pipeline.runner import cache_auth
 from pipeline.runner.hashing import derive_seed, file_sha256, stage_code_fingerprint, stage_hash
 from pipeline.runner.outputs import publish_file, write_document, write_figure, write_table
 from pipeline.runner.plausibility import check_tables_finite
-from pipeline.runner.rundir import (RunRefusedError, UnsafeRunPathError, check_run_tree,
-                                    confined_path, prune, recognise, relative_output_path)
+from pipeline.runner.rundir import (RUN_LOG, RunRefusedError, UnsafeRunPathError,
+                                    check_run_tree, confined_path, prune, recognise,
+                                    relative_output_path)
 from pipeline.runner.stage import Stage, StageError, StageInputs, StageResult
 
 __all__ = ["RunBusyError", "RunRefusedError", "UnsafeRunPathError", "RunReport", "StageReport",
@@ -427,6 +428,8 @@ def _run_locked(config, stages, run_dir, order, force, cache_dir, cache_name, sc
             _publish(cache_dir / name / rec["hash"], run_dir, rec["outputs"])
     records = dict(kept)
     _write_manifest(run_dir, config, config_path, records, scenario_id)
+    # the directory is now a run directory: `snc run`'s log goes beside the manifest
+    progress.attach_log(run_dir / RUN_LOG)
 
     values: dict[str, object] = {}
     reports: list[StageReport] = []
@@ -462,7 +465,8 @@ def _run_locked(config, stages, run_dir, order, force, cache_dir, cache_name, sc
                                  scenario_id=scenario_id)
             say(f"[{i}/{len(order)}] {name}: computing (hash {h}) ...")
             try:
-                entry = _compute(stage, inputs, entry_dir, run_meta)
+                with progress.stage(i, len(order), name):
+                    entry = _compute(stage, inputs, entry_dir, run_meta)
             except StageError as err:
                 report = StageReport(name, h, "failed", time.perf_counter() - t0, error=str(err))
                 reports.append(report)

@@ -27,11 +27,13 @@ import stat
 import tempfile
 from pathlib import Path, PurePosixPath
 
-__all__ = ["RunRefusedError", "UnsafeRunPathError", "BOOKKEEPING", "relative_output_path",
+__all__ = ["RunRefusedError", "UnsafeRunPathError", "BOOKKEEPING", "RUN_LOG", "relative_output_path",
            "confined_path", "check_run_tree", "recognise", "prune", "published_files"]
 
+#: The run log `snc run` appends its progress lines to (pipeline.progress).
+RUN_LOG = "run.log"
 #: Files of the runner itself at the top of a run directory (with the cache folder).
-BOOKKEEPING = ("manifest.json", ".lock")
+BOOKKEEPING = ("manifest.json", ".lock", RUN_LOG)
 #: Prefix of the folder :func:`prune` moves removed files into.
 _TRASH_PREFIX = ".pruned."
 
@@ -158,8 +160,8 @@ def _holds_files(root: Path, ignored: set[str]) -> bool:
 def recognise(root: Path, cache_name: str | None = None) -> dict | None:
     """The previous manifest of a run directory, ``{}`` for a new one.
 
-    A folder that does not exist, or holds no file but the runner's lock, the cache
-    folder ``cache_name`` and temporaries (``.*.tmp``; empty folders do not count), is
+    A folder that does not exist, or holds no file but the runner's lock, its run log,
+    the cache folder ``cache_name`` and temporaries (``.*.tmp``; empty folders do not count), is
     new: ``{}``. Otherwise it must have a ``manifest.json`` that is a JSON object with
     ``"package": "snc-pipeline"``, returned; anything else (including another program's
     ``manifest.json``) raises :class:`RunRefusedError`: the folder is not a run
@@ -180,7 +182,7 @@ def recognise(root: Path, cache_name: str | None = None) -> dict | None:
             return manifest
         what = "its manifest.json is not an snc-pipeline manifest"
     else:
-        own = {".lock"} | ({cache_name} if cache_name else set())
+        own = {".lock", RUN_LOG} | ({cache_name} if cache_name else set())
         names = {p.name for p in root.iterdir()}
         if not _holds_files(root, {n for n in names if n in own or _is_temporary(n)}):
             return {}

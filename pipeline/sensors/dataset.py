@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 import scipy.sparse as sp
 
+from pipeline import progress
 from pipeline.config.sensors_section import SensorsConfig
 from pipeline.faults.sensor import sensor_faults_for
 from pipeline.io.mcap_log import ScenarioLog
@@ -302,7 +303,10 @@ def write_sensor_dataset(run_dir, candidates: pd.DataFrame, scenarios, provider_
     specs = sensor_specs(sec)
     out = {"groups": {}, "paths": {}, "features": {}}
     order = {s: i for i, s in enumerate(candidates["sensor_id"])}
+    scenarios = list(scenarios)
+    step = progress.task("scenarios", total=len(scenarios), unit="scenarios")
     for sc in scenarios:
+        step.update(step.done, detail=sc.scenario_id)
         provider = provider_for(sc)
         t, meas = candidate_measurands(provider, candidates, gauge_factor=specs["strain_gauge"].gauge_factor or 2.0)
         groups = scenario_signals(t, meas, candidates, specs, seed, sc, sec.accelerometer_kind)
@@ -318,6 +322,8 @@ def write_sensor_dataset(run_dir, candidates: pd.DataFrame, scenarios, provider_
         for g in groups:
             feats[[order[s] for s in g.sensor_ids]] = np.ptp(g.clean, axis=1)
         out["features"][sc.scenario_id] = feats
+        step.advance()
+    step.close()
     return out
 
 

@@ -25,12 +25,12 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def published_files(run_dir: Path) -> dict[str, str]:
-    """sha256 of every published stage output (not the manifest, report, cache or lock:
+    """sha256 of every published stage output (not the manifest, report, run log, cache or lock:
     those record timings)."""
     return {p.relative_to(run_dir).as_posix(): file_sha256(p)
             for p in sorted(run_dir.rglob("*"))
             if p.is_file() and ".cache" not in p.parts
-            and p.name not in ("manifest.json", ".lock", "report.html")}
+            and p.name not in ("manifest.json", ".lock", "report.html", "run.log")}
 
 
 @pytest.fixture(scope="module")

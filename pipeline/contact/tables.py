@@ -28,7 +28,11 @@ import numpy as np
 from pipeline.contact.geometry import FIELDS, RailSide, rail_side, wheelset_contact
 from pipeline.contact.profiles import Profile, rail_profile, switch_station_parts
 
-__all__ = ["ContactTable", "contact_table", "switch_stations"]
+__all__ = ["ContactTable", "contact_table", "switch_stations", "MAX_JUMP_M"]
+
+#: Default of `ContactTable.lookup`'s max_jump_m: neighbouring entries whose contacts on
+#: the rail lie further apart than this are a contact jump, not interpolated (m).
+MAX_JUMP_M = 2e-3
 
 
 @dataclass(frozen=True, eq=False)
@@ -93,7 +97,7 @@ class ContactTable:
         extra.update({k: np.asarray(v, dtype=float) for k, v in fields.items()})
         return replace(self, extra=extra)
 
-    def lookup(self, y_m, s_m=None, max_jump_m: float = 2e-3) -> dict:
+    def lookup(self, y_m, s_m=None, max_jump_m: float = MAX_JUMP_M) -> dict:
         """Contact geometry of n wheelsets at shifts y_m and stations s_m.
 
         Parameters
@@ -130,21 +134,7 @@ class ContactTable:
             "axle_z_m": _lin2(self.axle_z_m, j, i, t, u, ns),
         }
         names = self.field_names
-        stack = self.__dict__.get("_stack")
-        if stack is None:  # (n_s, n_y, 2, K, F), gathered once per corner
-            arrays = [self.values[f] for f in FIELDS] + [self.extra[f] for f in self.extra]
-            stack = np.stack(arrays, -1).transpose(0, 2, 1, 3, 4)
-            part = self.part.transpose(0, 2, 1, 3)
-            # slots sorted by (part, position on the rail), empty slots last: neighbouring
-            # entries then hold the same contact in the same slot (the blend's fast path)
-            y_rail = stack[..., FIELDS.index("y_rail_m")]
-            key = np.where(part >= 0, part, np.iinfo(np.int16).max).astype(float)
-            order = np.lexsort((np.nan_to_num(y_rail, nan=np.inf), key), axis=-1)
-            part = np.ascontiguousarray(np.take_along_axis(part, order, -1))
-            stack = np.ascontiguousarray(np.take_along_axis(stack, order[..., None], -2))
-            object.__setattr__(self, "_stack", stack)
-            object.__setattr__(self, "_part_t", part)
-        part = self.__dict__["_part_t"]
+        part, stack = self.sorted_entries()
         iy = FIELDS.index("y_rail_m")
         with np.errstate(invalid="ignore"):
             pa, va = part[j, i], stack[j, i]
@@ -162,6 +152,27 @@ class ContactTable:
         for k, f in enumerate(names):
             out[f] = v0[..., k]
         return out
+
+    def sorted_entries(self) -> tuple[np.ndarray, np.ndarray]:
+        """The entries as `lookup` blends them: parts (n_s, n_y, 2, K) and values
+        (n_s, n_y, 2, K, F) in the order of `field_names`, each entry's slots sorted by
+        (rail part, position on the rail) with empty slots last, so that neighbouring
+        entries hold the same contact in the same slot. Computed once and shared by
+        `lookup` and the compiled lookup (:func:`pipeline.contact.compiled.lookup_wheel`);
+        not to be modified."""
+        stack = self.__dict__.get("_stack")
+        if stack is None:
+            arrays = [self.values[f] for f in FIELDS] + [self.extra[f] for f in self.extra]
+            stack = np.stack(arrays, -1).transpose(0, 2, 1, 3, 4)
+            part = self.part.transpose(0, 2, 1, 3)
+            y_rail = stack[..., FIELDS.index("y_rail_m")]
+            key = np.where(part >= 0, part, np.iinfo(np.int16).max).astype(float)
+            order = np.lexsort((np.nan_to_num(y_rail, nan=np.inf), key), axis=-1)
+            part = np.ascontiguousarray(np.take_along_axis(part, order, -1))
+            stack = np.ascontiguousarray(np.take_along_axis(stack, order[..., None], -2))
+            object.__setattr__(self, "_stack", stack)
+            object.__setattr__(self, "_part_t", part)
+        return self.__dict__["_part_t"], stack
 
     def delta_r_m(self, station: int = 0) -> np.ndarray:
         """Rolling-radius difference r_right - r_left of the closest contacts (m)."""

@@ -1,7 +1,8 @@
 """pipeline.mbs: the multibody passage of a vehicle through the turnout, in exudyn.
 
-Vehicle (:mod:`pipeline.mbs.vehicle_model`), wheel-rail contact
-(:mod:`pipeline.mbs.wheel_rail`, :mod:`pipeline.mbs.simple_contact`), flexible track
+Vehicle (:mod:`pipeline.mbs.vehicle_model`, its bump stops :mod:`pipeline.mbs.bump_stops`),
+wheel-rail contact (:mod:`pipeline.mbs.wheel_rail`, :mod:`pipeline.mbs.simple_contact`;
+compiled with its track coupling in :mod:`pipeline.mbs.wheel_rail_compiled`), flexible track
 (:mod:`pipeline.mbs.track_coupling`), track irregularities
 (:mod:`pipeline.mbs.irregularities`), the passage (:mod:`pipeline.mbs.passage`), RCF
 damage and hotspots (:mod:`pipeline.mbs.damage`), figures and the stage
@@ -13,6 +14,8 @@ from pipeline.lazy import lazy_exports
 
 #: public name -> the module defining it
 _EXPORTS = {
+    # bump_stops
+    "bump_stop_terms": "bump_stops",
     # damage
     "damage_along_track": "damage",
     "find_hotspots": "damage",
@@ -61,6 +64,16 @@ _EXPORTS = {
     "straight_route": "wheel_rail",
     "with_hertz": "wheel_rail",
     "HERTZ_FIELDS": "wheel_rail",
+    "KALKER_FIELDS": "wheel_rail",
+    # wheel_rail_compiled
+    "CompiledWheelRail": "wheel_rail_compiled",
+    "CompiledTrackCoupling": "wheel_rail_compiled",
+    "LawArrays": "wheel_rail_compiled",
+    "TableArrays": "wheel_rail_compiled",
+    "coupling_forces": "wheel_rail_compiled",
+    "coupling_jacobian": "wheel_rail_compiled",
+    "wheelset_law": "wheel_rail_compiled",
+    "JACOBIAN_TRIPLETS": "wheel_rail_compiled",
 }
 
 __all__ = list(_EXPORTS)

@@ -11,7 +11,8 @@ All Python work of a force evaluation happens in ONE call: a single
 ``ObjectGenericODE2`` spans the nodes of all bodies (no mass, no matrices) and
 its force user function evaluates, vectorised, the wheel-rail forces of all
 wheelsets through the pluggable `WheelRailForces` callback and the nonlinear
-lateral bump stops. Its Jacobian user function evaluates the callback once on a
+lateral bump stops (compiled, :mod:`pipeline.mbs.bump_stops`; exudyn has no
+connector for a tabulated clearance spring). Its Jacobian user function evaluates the callback once on a
 batch of finite-difference-perturbed wheelset states (each wheelset's forces
 depend only on its own state), so the Newton iterations need no numerical
 differentiation by exudyn.
@@ -32,6 +33,7 @@ from typing import Protocol
 
 import numpy as np
 
+from pipeline.mbs.bump_stops import bump_stop_terms
 from pipeline.vehicle.data import BumpStopData, RigidBodyData, VehicleData
 
 __all__ = [
@@ -170,6 +172,7 @@ class _Coupling:
         self.time_jacobian_s = 0.0
         self.time_callback_s = 0.0
         self.last_bump_force_N = np.zeros(0 if bump is None else len(bump.bogie_slots))
+        self._bump_arrays = None
 
     # ---- kinematics
     def wheelset_state(self, t: float, q: np.ndarray, q_t: np.ndarray) -> WheelsetState:
@@ -232,17 +235,41 @@ class _Coupling:
                 K += k[j] * np.outer(row, row)
         return Q, K
 
+    def _bump_terms_compiled(self, qn: np.ndarray, with_jacobian: bool = False):
+        """`_bump_terms` as one compiled call (:func:`pipeline.mbs.bump_stops.bump_stop_terms`)."""
+        b = self.bump
+        if self._bump_arrays is None:
+            self._bump_arrays = (
+                np.ascontiguousarray(self.ref, float), int(b.carbody_slot),
+                np.ascontiguousarray(b.bogie_slots, np.int64),
+                np.ascontiguousarray(b.arm_carbody_m, float), np.ascontiguousarray(b.arm_bogie_m, float),
+                np.asarray(b.data.displacement_m, float), np.asarray(b.data.force_N, float),
+                float(b.data.clearance_m))
+            self._bump_Q = np.empty(self.n_coords)
+            self._bump_K = np.empty((self.n_coords, self.n_coords))
+        bump_stop_terms(np.ascontiguousarray(qn, float), *self._bump_arrays, self._bump_Q,
+                        self._bump_K, with_jacobian, self.last_bump_force_N)
+        return self._bump_Q, (self._bump_K if with_jacobian else None)
+
+    def bump_forces(self, qn: np.ndarray) -> np.ndarray:
+        """Generalised bump-stop forces on the object's coordinates (6 n_nodes,) at node
+        displacement coordinates qn (n_nodes, 6); a work array, overwritten by the next call."""
+        return self._bump_terms_compiled(qn)[0]
+
     # ---- exudyn user functions
     def force(self, mbs, t, itemNumber, q, q_t):
         t0 = time.perf_counter()
         qn = np.asarray(q).reshape(-1, 6)
         vn = np.asarray(q_t).reshape(-1, 6)
-        out = np.zeros(self.n_coords)
-        if not self.null_wheel_rail:
+        if self.null_wheel_rail:
+            out = (self._bump_terms_compiled(qn)[0].copy() if self.bump is not None
+                   else np.zeros(self.n_coords))
+        else:
+            out = np.zeros(self.n_coords)
             out[: 6 * self.nw] = self._ws_generalized(t, qn[: self.nw], vn[: self.nw],
                                                       self.ref[: self.nw, 0:3]).ravel()
-        if self.bump is not None:
-            out += self._bump_terms(qn)[0]
+            if self.bump is not None:
+                out += self._bump_terms_compiled(qn)[0]
         self.force_calls += 1
         self.time_force_s += time.perf_counter() - t0
         return out
@@ -258,9 +285,8 @@ class _Coupling:
         qn = np.asarray(q).reshape(-1, 6)
         vn = np.asarray(q_t).reshape(-1, 6)
         if self.null_wheel_rail:
-            J = np.zeros((self.n_coords, self.n_coords))
-            if self.bump is not None:
-                J += fODE2 * self._bump_terms(qn, with_jacobian=True)[1]
+            J = (fODE2 * self._bump_terms_compiled(qn, with_jacobian=True)[1]
+                 if self.bump is not None else np.zeros((self.n_coords, self.n_coords)))
             self.jacobian_calls += 1
             self.time_jacobian_s += time.perf_counter() - t0
             return J
@@ -281,7 +307,7 @@ class _Coupling:
             s = slice(6 * i, 6 * i + 6)
             J[s, s] = -(fODE2 * dq[i].T + fODE2_t * dv[i].T)
         if self.bump is not None:
-            J += fODE2 * self._bump_terms(qn, with_jacobian=True)[1]
+            J += fODE2 * self._bump_terms_compiled(qn, with_jacobian=True)[1]
         self.jacobian_calls += 1
         self.time_jacobian_s += time.perf_counter() - t0
         return J

@@ -47,7 +47,7 @@ from pipeline.contact.tables import ContactTable, contact_table, switch_stations
 from pipeline.mbs.vehicle_model import WheelsetState
 
 __all__ = ["RouteFrame", "ContactTables", "WheelRailContact", "build_contact_tables",
-           "straight_route", "with_hertz", "HERTZ_FIELDS"]
+           "straight_route", "with_hertz", "HERTZ_FIELDS", "KALKER_FIELDS"]
 
 _SIDE = np.array([1.0, -1.0])          # vehicle wheel 0 = left, 1 = right
 #: extra table fields holding the Hertz constants of each entry (see `with_hertz`):
@@ -290,7 +290,7 @@ def build_contact_tables(wheel, layout=None, route: str = "through", *, young_Pa
 
 # --------------------------------------------------------------------------- law
 #: extra table fields with Kalker's C11, C22, C23 of each entry's a/b (see `_with_kalker`)
-_KALKER = ("kalker_c11", "kalker_c22", "kalker_c23")
+KALKER_FIELDS = ("kalker_c11", "kalker_c22", "kalker_c23")
 
 
 def _with_kalker(table: ContactTable, poisson: float) -> ContactTable:
@@ -298,10 +298,10 @@ def _with_kalker(table: ContactTable, poisson: float) -> ContactTable:
     :func:`pipeline.contact.kalker.kalker_coefficients`) of each entry's a/b as extras."""
     a1, b1 = table.extra[HERTZ_FIELDS["a1"]], table.extra[HERTZ_FIELDS["b1"]]
     ok = np.isfinite(a1) & np.isfinite(b1) & (a1 > 0) & (b1 > 0)
-    c = [np.full(a1.shape, np.nan) for _ in _KALKER]
+    c = [np.full(a1.shape, np.nan) for _ in KALKER_FIELDS]
     for arr, val in zip(c, kalker_coefficients(a1[ok] / b1[ok], poisson)):
         arr[ok] = val
-    return table.with_extra(**dict(zip(_KALKER, c)))
+    return table.with_extra(**dict(zip(KALKER_FIELDS, c)))
 
 
 def _she_forces(N, a, b, xi_x, xi_y, spin, c11, c22, c23, G, mu):
@@ -365,6 +365,13 @@ class WheelRailContact:
         self._plain = _with_kalker(self.tables.plain, self.poisson)
         self._switch = (None if self.tables.switch is None
                         else _with_kalker(self.tables.switch, self.poisson))
+
+    @property
+    def lookup_tables(self) -> tuple:
+        """The (plain, switch) tables the law looks up: `tables`' with Kalker's
+        coefficients of each entry as extra fields `KALKER_FIELDS` (switch None without
+        a switch panel)."""
+        return self._plain, self._switch
 
     # -- mapping between the vehicle's wheels and the track's rails
     def rail_of_wheel(self) -> np.ndarray:
@@ -489,8 +496,8 @@ class WheelRailContact:
             a_m[on] = L[HERTZ_FIELDS["a1"]][on] * n13
             b_m[on] = L[HERTZ_FIELDS["b1"]][on] * n13
             fx[on], fy[on] = _she_forces(N[on], a_m[on], b_m[on], xi_x[on], xi_y[on], spin[on],
-                                         L[_KALKER[0]][on], L[_KALKER[1]][on],
-                                         L[_KALKER[2]][on], self.shear_modulus_Pa,
+                                         L[KALKER_FIELDS[0]][on], L[KALKER_FIELDS[1]][on],
+                                         L[KALKER_FIELDS[2]][on], self.shear_modulus_Pa,
                                          self.friction)
         F = N[..., None] * nvec + fx[..., None] * tv + fy[..., None] * eyv        # (n, 2, K, 3)
         Fw = F.sum(axis=2)                                                        # per wheel

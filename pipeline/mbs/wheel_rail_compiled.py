@@ -1,0 +1,717 @@
+"""The MBS wheel-rail law and its track coupling compiled (numba): one compiled call per
+exudyn force evaluation, one per Jacobian.
+
+:class:`pipeline.mbs.wheel_rail.WheelRailContact` (the law) and
+:class:`pipeline.mbs.track_coupling.TrackCoupling` (the flexible-track coupling object's
+user functions) are the numpy references. Vectorised numpy pays a fixed cost per call
+on arrays of a few dozen numbers: about 2.4 ms a law evaluation, 31 000 of them in the
+default passage. Here the same arithmetic runs as loops over wheelsets, wheels and
+contact slots in compiled code (the per-wheel kernels, including the pluggable normal
+and tangential contact methods, are in :mod:`pipeline.contact.compiled`):
+
+* `coupling_forces`: wheelset kinematics from the coupling object's coordinates, the
+  route location, the rail displacement under each wheel (Timoshenko shape functions of
+  the element under it), the law, the generalised forces on the wheelsets [F, G^T M]
+  and the work-equivalent nodal loads on the rails -- the object's whole force vector.
+* `coupling_jacobian`: its Jacobian by central differences, coloured: each wheelset's
+  forces depend only on its own 6 coordinates, 6 velocities and 4 rail inputs, so 32
+  law evaluations per wheelset give every entry (the steps and layout of
+  `TrackCoupling.jacobian`, whose triplets it returns). The contact stiffness
+  (Hertz, ~1e9 N/m at a wheel load) and the creep damping are therefore in the Newton
+  matrix, coupled to the rail DOFs under the wheel through the shape functions.
+
+`CompiledWheelRail` packs a `WheelRailContact` into arrays (tables, route, rail
+irregularity, constants); `CompiledTrackCoupling` drives a `TrackCoupling`'s exudyn
+object with them (see there for how the forces reach exudyn). Sums are taken in the
+numpy reference's order and without fast-math; tests/mbs/test_wheel_rail_compiled.py
+compares both on recorded states of the switch panel (1e-9 relative; measured ~1e-13).
+"""
+from __future__ import annotations
+
+import math
+import time
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from pipeline.contact.compiled import (CREEP_SHE, FIELD_A1, FIELD_B1, FIELD_C11, FIELD_C22,
+                                       FIELD_C23, FIELD_C_H, N_FIELD_INDICES, NORMAL_HERTZ,
+                                       creep_forces, interp1, lookup_wheel, normal_contact)
+from pipeline.contact.geometry import FIELDS
+from pipeline.contact.tables import MAX_JUMP_M
+from pipeline.mbs.irregularities import TrackIrregularity
+from pipeline.mbs.vehicle_model import WHEELSET_REF_ANGLES, WheelsetState
+from pipeline.mbs.wheel_rail import HERTZ_FIELDS, KALKER_FIELDS, WheelRailContact
+
+__all__ = ["CompiledWheelRail", "CompiledTrackCoupling", "LawArrays", "TableArrays",
+           "coupling_forces", "coupling_jacobian", "wheelset_law", "JACOBIAN_TRIPLETS"]
+
+#: triplets per wheelset in the coupling Jacobian: ws-ws 6x6, ws-rail 6x16, rail-ws 16x6,
+#: rail-rail 16x16 (`TrackCoupling.jacobian`)
+JACOBIAN_TRIPLETS = 36 + 96 + 96 + 256
+#: perturbed states per wheelset of the Jacobian: base, +-h_q e_k, +-h_v e_k, +-h_r e_k
+_NB = 1 + 12 + 12 + 8
+
+# integer constants (LawArrays.ints)
+(I_DIRECTION, I_SWITCH_SIDE, I_HAS_SWITCH, I_HAS_IRREGULARITY, I_ROLL_RATE, I_NORMAL,
+ I_CREEP, I_N) = range(8)
+# float constants (LawArrays.reals)
+(R_S_LO, R_S_HI, R_Z_DATUM, R_G, R_MU, R_MIN_SPEED, R_HALF_GAUGE, R_MAX_JUMP, R_N) = range(9)
+# table field indices (LawArrays.geo)
+(G_Y_TRACK, G_Y_RAIL, G_GAP, G_ANGLE, G_RADIUS, G_N) = range(6)
+
+
+class TableArrays(NamedTuple):
+    """A `ContactTable` as arrays (see `ContactTable.sorted_entries`)."""
+
+    y_m: np.ndarray          # (n_y,)
+    s_m: np.ndarray          # (n_s,)
+    roll_rad: np.ndarray     # (n_s, n_y)
+    axle_z_m: np.ndarray     # (n_s, n_y)
+    part: np.ndarray         # (n_s, n_y, 2, K) int64
+    values: np.ndarray       # (n_s, n_y, 2, K, F)
+
+
+class LawArrays(NamedTuple):
+    """Everything the compiled law reads, as arrays (`CompiledWheelRail.arrays`)."""
+
+    route_s: np.ndarray      # route arc length, increasing, m
+    route_x: np.ndarray
+    route_y: np.ndarray
+    route_h: np.ndarray      # heading of travel, rad
+    travel_x: np.ndarray     # route x in the order of travel (increasing), m
+    travel_s: np.ndarray     # the matching s
+    plain: TableArrays
+    switch: TableArrays
+    irr_s: np.ndarray        # irregularity samples (empty: none), m
+    irr_vertical: np.ndarray
+    irr_cross: np.ndarray    # cross level, rad
+    irr_alignment: np.ndarray
+    ints: np.ndarray         # I_* constants
+    reals: np.ndarray        # R_* constants
+    geo: np.ndarray          # G_* field indices
+    fidx: np.ndarray         # pipeline.contact.compiled FIELD_* indices
+
+
+def _table_arrays(table) -> TableArrays:
+    part, values = table.sorted_entries()
+    return TableArrays(np.ascontiguousarray(table.y_m, float), np.ascontiguousarray(table.s_m, float),
+                       np.ascontiguousarray(table.roll_rad, float),
+                       np.ascontiguousarray(table.axle_z_m, float),
+                       np.ascontiguousarray(part, np.int64), np.ascontiguousarray(values, float))
+
+
+class CompiledWheelRail:
+    """A `WheelRailContact` as the arrays of the compiled law (same tables, route, rail
+    irregularity and constants; Hertz normal contact, SHE creep).
+
+    Parameters
+    ----------
+    law : WheelRailContact
+        Its ``irregularity`` must be None or a
+        :class:`pipeline.mbs.irregularities.TrackIrregularity` (sampled profile).
+    """
+
+    def __init__(self, law: WheelRailContact):
+        if not isinstance(law, WheelRailContact):
+            raise ValueError(f"law: expected a WheelRailContact, got {type(law).__name__}")
+        irr = law.irregularity
+        if irr is not None and not isinstance(irr, TrackIrregularity):
+            raise ValueError("irregularity: the compiled law takes a sampled "
+                             f"TrackIrregularity or None, got {type(irr).__name__}")
+        self.law = law
+        plain, switch = law.lookup_tables
+        names = plain.field_names
+        if switch is not None and switch.field_names != names:
+            raise ValueError("tables: the plain and switch tables hold different fields")
+        r = law.route
+        order = slice(None) if r.direction == 1 else slice(None, None, -1)
+        empty = np.zeros(0)
+        if irr is None:
+            irr_arrays = (empty, empty, empty, empty)
+            half_gauge = 0.0
+        else:
+            irr_arrays = tuple(np.ascontiguousarray(a, float) for a in
+                               (irr.s_m, irr.vertical_m, irr.cross_level_rad, irr.alignment_m))
+            half_gauge = float(irr.half_gauge_m)
+        tb = law.tables
+        ints = np.zeros(I_N, np.int64)
+        ints[I_DIRECTION] = r.direction
+        ints[I_SWITCH_SIDE] = tb.switch_side
+        ints[I_HAS_SWITCH] = switch is not None
+        ints[I_HAS_IRREGULARITY] = irr is not None
+        ints[I_ROLL_RATE] = bool(law.include_roll_rate)
+        ints[I_NORMAL] = NORMAL_HERTZ
+        ints[I_CREEP] = CREEP_SHE
+        reals = np.zeros(R_N)
+        reals[R_S_LO], reals[R_S_HI] = tb.switch_s_range_m
+        reals[R_Z_DATUM] = tb.z_datum_m
+        reals[R_G] = law.shear_modulus_Pa
+        reals[R_MU] = law.friction
+        reals[R_MIN_SPEED] = law.min_speed_mps
+        reals[R_HALF_GAUGE] = half_gauge
+        reals[R_MAX_JUMP] = MAX_JUMP_M
+        geo = np.zeros(G_N, np.int64)
+        for k, f in ((G_Y_TRACK, "y_track_m"), (G_Y_RAIL, "y_rail_m"), (G_GAP, "gap_m"),
+                     (G_ANGLE, "contact_angle_rad"), (G_RADIUS, "rolling_radius_m")):
+            geo[k] = names.index(f)
+        fidx = np.zeros(N_FIELD_INDICES, np.int64)
+        for k, f in ((FIELD_C_H, HERTZ_FIELDS["C_h"]), (FIELD_A1, HERTZ_FIELDS["a1"]),
+                     (FIELD_B1, HERTZ_FIELDS["b1"]), (FIELD_C11, KALKER_FIELDS[0]),
+                     (FIELD_C22, KALKER_FIELDS[1]), (FIELD_C23, KALKER_FIELDS[2])):
+            fidx[k] = names.index(f)
+        pt = _table_arrays(plain)
+        self.n_slots = pt.part.shape[-1]
+        self.n_fields = len(names)
+        if switch is not None and _table_arrays(switch).part.shape[-1] != self.n_slots:
+            raise ValueError("tables: the plain and switch tables hold different slot counts")
+        self.arrays = LawArrays(
+            np.array(r.s_m, float), np.array(r.x_m, float),
+            np.array(r.y_m, float), np.array(r.heading_rad, float),
+            np.array(r.x_m[order], float), np.array(r.s_m[order], float),
+            pt, pt if switch is None else _table_arrays(switch), *irr_arrays, ints, reals, geo,
+            fidx)
+        assert len(FIELDS) <= self.n_fields
+
+    def evaluate(self, state: WheelsetState, rail_z_m=None, rail_y_m=None):
+        """Forces on n wheelsets and on the rails, as `WheelRailContact.evaluate` (without
+        the per-contact details).
+
+        Returns
+        -------
+        force_N, moment_N_m : (n, 3)
+        rail_fz_N, rail_fy_N : (n, 2)
+        s_m : (n,)
+        """
+        n = state.n
+        rz = np.zeros((n, 2)) if rail_z_m is None else np.asarray(rail_z_m, float).reshape(n, 2)
+        ry = np.zeros((n, 2)) if rail_y_m is None else np.asarray(rail_y_m, float).reshape(n, 2)
+        out = np.empty((n, 11))
+        law_batch(np.ascontiguousarray(state.position_m, float),
+                  np.ascontiguousarray(state.rotation[:, :, 1], float),
+                  np.ascontiguousarray(state.velocity_mps, float),
+                  np.ascontiguousarray(state.angular_velocity_rad_per_s, float),
+                  np.ascontiguousarray(rz), np.ascontiguousarray(ry), self.arrays,
+                  self.n_slots, self.n_fields, out)
+        return (out[:, 0:3], out[:, 3:6], out[:, 6:10:2].copy(), out[:, 7:10:2].copy(),
+                out[:, 10].copy())
+
+
+# ----------------------------------------------------------------------------- kernels
+@njit(cache=True, nogil=True)
+def route_locate(px, py, la):
+    """`RouteFrame.locate` of one point: arc length, lateral offset, tangent (tx, ty)
+    and left normal (-ty, tx)."""
+    d = la.ints[I_DIRECTION]
+    s = interp1(px, la.travel_x, la.travel_s)
+    for _ in range(2):
+        h = interp1(s, la.route_s, la.route_h)
+        c, sn = math.cos(h), math.sin(h)
+        dx = px - interp1(s, la.route_s, la.route_x)
+        dy = py - interp1(s, la.route_s, la.route_y)
+        s = s + d * (c * dx + sn * dy)
+    h = interp1(s, la.route_s, la.route_h)
+    c, sn = math.cos(h), math.sin(h)
+    dx = px - interp1(s, la.route_s, la.route_x)
+    dy = py - interp1(s, la.route_s, la.route_y)
+    return s, -sn * dx + c * dy, c, sn
+
+
+@njit(cache=True, nogil=True)
+def wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, work, out):
+    """Contact forces of one wheelset: `WheelRailContact.evaluate` for one row.
+
+    Parameters
+    ----------
+    pos, axle, vel, omg : (3,)
+        Centre, axle direction (the rotation's second column), velocity and angular
+        velocity, vehicle frame.
+    rz_in, ry_in : (2,)
+        Elastic rail displacement under wheels (left, right): up and to the vehicle's
+        left, m.
+    s, lat, tx, ty : float
+        `route_locate` of the centre.
+    la : LawArrays
+    work : tuple
+        `law_work` arrays.
+    out : (11,)
+        Out: force (3), moment about the centre (3), rail forces [fz_left, fy_left,
+        fz_right, fy_right] (4), s.
+    """
+    ints, reals, geo, fidx = la.ints, la.reals, la.geo, la.fidx
+    d = ints[I_DIRECTION]
+    lx, ly = -ty, tx
+    rz0, rz1, ry0, ry1 = rz_in[0], rz_in[1], ry_in[0], ry_in[1]
+    if ints[I_HAS_IRREGULARITY]:
+        zv = interp1(s, la.irr_s, la.irr_vertical)
+        cl = reals[R_HALF_GAUGE] * interp1(s, la.irr_s, la.irr_cross)
+        ya = interp1(s, la.irr_s, la.irr_alignment)
+        z_rail0, z_rail1 = zv + cl, zv - cl            # track rails 0 (left of +s), 1
+        if d == 1:                                     # wheel k runs on rail k
+            rz0, rz1 = rz0 + z_rail0, rz1 + z_rail1
+        else:
+            rz0, rz1 = rz0 + z_rail1, rz1 + z_rail0
+        ry0, ry1 = ry0 + d * ya, ry1 + d * ya
+    roll = math.asin(min(max(axle[2], -1.0), 1.0))
+    m = ints[I_SWITCH_SIDE] * d
+    in_sw = (ints[I_HAS_SWITCH] != 0) and s >= reals[R_S_LO] and s <= reals[R_S_HI]
+    tab = la.switch if in_sw else la.plain
+    z_c = pos[2] + reals[R_Z_DATUM]
+    V = max(abs(vel[0] * tx + vel[1] * ty), reals[R_MIN_SPEED])
+    wx, wy, wz = omg[0], omg[1], omg[2]
+    if ints[I_ROLL_RATE] == 0:
+        # drop omega's component along the wheelset's forward axis (axle x ez)
+        fx_, fy_ = axle[1], -axle[0]
+        nrm = math.sqrt(fx_ * fx_ + fy_ * fy_)
+        fx_, fy_ = fx_ / nrm, fy_ / nrm
+        dot = wx * fx_ + wy * fy_
+        wx, wy = wx - dot * fx_, wy - dot * fy_
+    p, v, g, sp, sv, sg = work
+    K = p.shape[0]
+    for k in range(11):
+        out[k] = 0.0
+    for w in range(2):
+        side = (0 if w == 0 else 1) if m == 1 else (1 if w == 0 else 0)
+        sgn = 1.0 if side == 0 else -1.0
+        y_tab = m * (lat - (ry0 if w == 0 else ry1))
+        rzw = rz0 if w == 0 else rz1
+        roll_t, axle_t = lookup_wheel(y_tab, s, tab.y_m, tab.s_m, tab.roll_rad, tab.axle_z_m,
+                                      tab.part, tab.values, side, in_sw, geo[G_Y_RAIL],
+                                      reals[R_MAX_JUMP], p, v, g, sp, sv, sg)
+        Fw0 = Fw1 = Fw2 = 0.0
+        for j in range(K):
+            if p[j] < 0:
+                continue
+            dk = v[j, geo[G_Y_TRACK]] - y_tab
+            dz = (z_c - axle_t) + dk * (m * roll - roll_t)
+            gap = (v[j, geo[G_GAP]] + dz) - rzw
+            gamma = v[j, geo[G_ANGLE]]
+            cg, sgam = math.cos(gamma), math.sin(gamma)
+            delta = max(-gap, 0.0) * cg
+            if not delta > 0:
+                continue
+            N, a, b, _ = normal_contact(ints[I_NORMAL], delta, g[j], v[j], fidx)
+            lat_arm = m * dk
+            radius = v[j, geo[G_RADIUS]]
+            ax, ay, az = lat_arm * lx, lat_arm * ly, -radius
+            nyv = m * (-sgn * sgam)
+            nx, ny, nz = nyv * lx, nyv * ly, cg
+            ex, ey, ez = cg * lx, cg * ly, (m * sgn) * sgam
+            # slip velocity of the wheel material at the contact: v + omega x arm
+            slx = vel[0] + (wy * az - wz * ay)
+            sly = vel[1] + (wz * ax - wx * az)
+            slz = vel[2] + (wx * ay - wy * ax)
+            xi_x = (slx * tx + sly * ty) / V
+            xi_y = ((slx * ex + sly * ey) + slz * ez) / V
+            spin = ((omg[0] * nx + omg[1] * ny) + omg[2] * nz) / V
+            fx, fy = creep_forces(ints[I_CREEP], N, a, b, xi_x, xi_y, spin, v[j], fidx,
+                                  reals[R_G], reals[R_MU])
+            F0 = (N * nx + fx * tx) + fy * ex
+            F1 = (N * ny + fx * ty) + fy * ey
+            F2 = N * nz + fy * ez
+            Fw0 += F0
+            Fw1 += F1
+            Fw2 += F2
+            out[3] += ay * F2 - az * F1
+            out[4] += az * F0 - ax * F2
+            out[5] += ax * F1 - ay * F0
+        out[0] += Fw0
+        out[1] += Fw1
+        out[2] += Fw2
+        out[6 + 2 * w] = -Fw2
+        out[7 + 2 * w] = -(Fw0 * lx + Fw1 * ly)
+    out[10] = s
+
+
+@njit(cache=True, nogil=True)
+def law_work(K, F):
+    """Work arrays of `wheelset_law` for K contact slots and F table fields."""
+    return (np.empty(K, np.int64), np.empty((K, F)), np.empty(K), np.empty((2, K), np.int64),
+            np.empty((2, K, F)), np.empty((4, K)))
+
+
+@njit(cache=True, nogil=True)
+def law_batch(pos, axle, vel, omg, rz, ry, la, K, F, out):
+    """`wheelset_law` for n wheelsets (rows of the (n, 3) and (n, 2) inputs); out (n, 11)."""
+    work = law_work(K, F)
+    for i in range(pos.shape[0]):
+        s, lat, tx, ty = route_locate(pos[i, 0], pos[i, 1], la)
+        wheelset_law(pos[i], axle[i], vel[i], omg[i], rz[i], ry[i], s, lat, tx, ty, la, work,
+                     out[i])
+
+
+@njit(cache=True, nogil=True)
+def _kinematics(q, qt, ref, pos, axle, omg, G):
+    """Centre, axle direction, angular velocity and G (omega = G dangles/dt) of a wheelset
+    from its node's 6 coordinates (`_Coupling.wheelset_state`, Rxyz, reference angles
+    WHEELSET_REF_ANGLES)."""
+    a0 = -math.pi / 2 + q[3]
+    a1 = 0.0 + q[4]
+    c0, c1 = math.cos(a0), math.cos(a1)
+    s0, s1 = math.sin(a0), math.sin(a1)
+    for k in range(3):
+        pos[k] = ref[k] + q[k]
+    axle[0], axle[1], axle[2] = s1, -s0 * c1, c0 * c1
+    G[0, 0], G[0, 1], G[0, 2] = 1.0, 0.0, s1
+    G[1, 0], G[1, 1], G[1, 2] = 0.0, c0, -s0 * c1
+    G[2, 0], G[2, 1], G[2, 2] = 0.0, s0, c0 * c1
+    for i in range(3):
+        omg[i] = (G[i, 0] * qt[3] + G[i, 1] * qt[4]) + G[i, 2] * qt[5]
+
+
+@njit(cache=True, nogil=True)
+def _gather(s, node_x, dofs, phi, direction, rail_of_wheel, idx, wts):
+    """`TrackCoupling.gather` for one wheelset: track-local DOF indices and weights
+    (2 wheels, 2 directions [z, y], 4) of the Timoshenko element under the wheel."""
+    n_nodes = node_x.shape[0]
+    x = min(max(s, node_x[0]), node_x[n_nodes - 1])
+    e = np.searchsorted(node_x, x, side="right") - 1
+    e = min(max(e, 0), n_nodes - 2)
+    L = node_x[e + 1] - node_x[e]
+    xi = min(max((x - node_x[e]) / L, 0.0), 1.0)
+    x2 = xi * xi
+    x3 = xi * xi * xi
+    for k in range(2):
+        ph = phi[k, e]
+        g = 1.0 / (1.0 + ph)
+        sign = 1.0 if k == 0 else float(direction)
+        w0 = g * (1 + ph - ph * xi - 3 * x2 + 2 * x3)
+        w1 = g * L * ((1 + ph / 2) * xi - (2 + ph / 2) * x2 + x3)
+        w2 = g * (ph * xi + 3 * x2 - 2 * x3)
+        w3 = g * L * (-ph / 2 * xi - (1 - ph / 2) * x2 + x3)
+        for wh in range(2):
+            r = rail_of_wheel[wh]
+            wts[wh, k, 0], wts[wh, k, 1] = w0 * sign, w1 * sign
+            wts[wh, k, 2], wts[wh, k, 3] = w2 * sign, w3 * sign
+            for c in range(4):
+                idx[wh, k, c] = dofs[r, k, e, c]
+
+
+@njit(cache=True, nogil=True)
+def _generalized(G, out, gen):
+    """[F, G^T M] of a law output row (out[0:6] = force, moment) into gen (6,)."""
+    for k in range(3):
+        gen[k] = out[k]
+    for i in range(3):
+        gen[3 + i] = (G[0, i] * out[3] + G[1, i] * out[4]) + G[2, i] * out[5]
+
+
+@njit(cache=True, nogil=True)
+def _rail_inputs(q, ltg, base, idx, wts, r):
+    """Rail displacement under the wheels of one wheelset, r = [z_left, y_left, z_right,
+    y_right] (m): the shape-function sums of the track coordinates q[ltg[base + idx]]."""
+    for wh in range(2):
+        for k in range(2):
+            acc = 0.0
+            for c in range(4):
+                acc += wts[wh, k, c] * q[ltg[base + idx[wh, k, c]]]
+            r[2 * wh + k] = acc
+
+
+@njit(cache=True, nogil=True)
+def coupling_forces(q, qt, ltg, n_ws, ref_pos, la, node_x, dofs, phi, rail_of_wheel, force,
+                    touched):
+    """The coupling object's force vector (`TrackCoupling.force`) in one call.
+
+    Parameters
+    ----------
+    q, qt : (N,)
+        Coordinates and velocities of the system (or of the object: ltg = arange).
+    ltg : (n,) int64
+        System index of each object coordinate: wheelset nodes (6 each), then the track.
+    n_ws : int
+        6 nw.
+    ref_pos : (nw, 3)
+        Wheelset reference centres, m.
+    la : LawArrays
+    node_x, dofs, phi, rail_of_wheel
+        Track elements (`TrackCoupling._gather_tables`) and the rail of each wheel.
+    force : (n,)
+        In/out: the object's generalised contact forces; entries listed in ``touched``
+        (the rail DOFs loaded by the previous call) are reset first, all others are 0.
+    touched : (nw * 16,) int64
+        In/out: the track entries this call loads.
+    """
+    nw = n_ws // 6
+    K = la.plain.part.shape[3]
+    F = la.plain.values.shape[4]
+    direction = la.ints[I_DIRECTION]
+    for k in range(touched.shape[0]):
+        force[touched[k]] = 0.0
+    qi, vi = np.empty(6), np.empty(6)
+    pos, axle, omg = np.empty(3), np.empty(3), np.empty(3)
+    G = np.empty((3, 3))
+    idx = np.empty((2, 2, 4), np.int64)
+    wts = np.empty((2, 2, 4))
+    r = np.empty(4)
+    rz, ry = np.empty(2), np.empty(2)
+    out = np.empty(11)
+    gen = np.empty(6)
+    work = law_work(K, F)
+    m = 0
+    for i in range(nw):
+        for k in range(6):
+            qi[k] = q[ltg[6 * i + k]]
+            vi[k] = qt[ltg[6 * i + k]]
+        _kinematics(qi, vi, ref_pos[i], pos, axle, omg, G)
+        s, lat, tx, ty = route_locate(pos[0], pos[1], la)
+        _gather(s, node_x, dofs, phi, direction, rail_of_wheel, idx, wts)
+        _rail_inputs(q, ltg, n_ws, idx, wts, r)
+        rz[0], rz[1], ry[0], ry[1] = r[0], r[2], r[1], r[3]
+        wheelset_law(pos, axle, vi[0:3], omg, rz, ry, s, lat, tx, ty, la, work, out)
+        _generalized(G, out, gen)
+        for k in range(6):
+            force[6 * i + k] = gen[k]
+        for wh in range(2):
+            for k in range(2):
+                f = out[6 + 2 * wh + k]
+                for c in range(4):
+                    j = n_ws + idx[wh, k, c]
+                    force[j] += f * wts[wh, k, c]
+                    touched[m] = j
+                    m += 1
+
+
+@njit(cache=True, nogil=True)
+def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi,
+                      rail_of_wheel, h_q, h_v, h_r, rows, cols, vals):
+    """Sparse -(f_q df/dq + f_v df/dq_t) of the coupling forces (`TrackCoupling.jacobian`):
+    central differences with steps h_q (m, rad), h_v (m/s, rad/s) and h_r (m, rail
+    inputs), coloured by wheelset; JACOBIAN_TRIPLETS entries per wheelset into rows,
+    cols, vals (object-local indices: wheelset coordinates, then n_ws + track DOF).
+    Inputs as `coupling_forces`."""
+    nw = n_ws // 6
+    K = la.plain.part.shape[3]
+    F = la.plain.values.shape[4]
+    direction = la.ints[I_DIRECTION]
+    qi, vi = np.empty(6), np.empty(6)
+    pos, axle, omg = np.empty(3), np.empty(3), np.empty(3)
+    G = np.empty((3, 3))
+    idx = np.empty((2, 2, 4), np.int64)
+    wts = np.empty((2, 2, 4))
+    rz, ry = np.empty(2), np.empty(2)
+    out = np.empty(11)
+    gen = np.empty(6)
+    work = law_work(K, F)
+    res = np.empty((_NB, 10))
+    qb, vb, r0, rb = np.empty(6), np.empty(6), np.empty(4), np.empty(4)
+    Dx = np.empty((10, 6))
+    Dr = np.empty((10, 4))
+    hidx = np.empty((4, 4), np.int64)
+    hw = np.empty((4, 4))
+    n = 0
+    for i in range(nw):
+        for k in range(6):
+            qi[k] = q[ltg[6 * i + k]]
+            vi[k] = qt[ltg[6 * i + k]]
+        _kinematics(qi, vi, ref_pos[i], pos, axle, omg, G)
+        s, lat, tx, ty = route_locate(pos[0], pos[1], la)
+        _gather(s, node_x, dofs, phi, direction, rail_of_wheel, idx, wts)
+        _rail_inputs(q, ltg, n_ws, idx, wts, r0)
+        for b in range(1, _NB):
+            for k in range(6):
+                qb[k] = qi[k]
+                vb[k] = vi[k]
+            for k in range(4):
+                rb[k] = r0[k]
+            if b < 7:
+                qb[b - 1] += h_q
+            elif b < 13:
+                qb[b - 7] -= h_q
+            elif b < 19:
+                vb[b - 13] += h_v
+            elif b < 25:
+                vb[b - 19] -= h_v
+            elif b < 29:
+                rb[b - 25] += h_r
+            else:
+                rb[b - 29] -= h_r
+            _kinematics(qb, vb, ref_pos[i], pos, axle, omg, G)
+            sb, latb, txb, tyb = route_locate(pos[0], pos[1], la)
+            rz[0], rz[1], ry[0], ry[1] = rb[0], rb[2], rb[1], rb[3]
+            wheelset_law(pos, axle, vb[0:3], omg, rz, ry, sb, latb, txb, tyb, la, work, out)
+            _generalized(G, out, gen)
+            for k in range(6):
+                res[b, k] = gen[k]
+            for k in range(4):
+                res[b, 6 + k] = out[6 + k]
+        for o in range(10):
+            for k in range(6):
+                dq = (res[1 + k, o] - res[7 + k, o]) / (2 * h_q)
+                dv = (res[13 + k, o] - res[19 + k, o]) / (2 * h_v)
+                Dx[o, k] = -(f_q * dq + f_v * dv)
+            for k in range(4):
+                Dr[o, k] = -f_q * ((res[25 + k, o] - res[29 + k, o]) / (2 * h_r))
+        for io in range(4):
+            for c in range(4):
+                hidx[io, c] = n_ws + idx[io // 2, io % 2, c]
+                hw[io, c] = wts[io // 2, io % 2, c]
+        for o in range(6):                                   # ws-ws
+            for k in range(6):
+                rows[n], cols[n], vals[n] = 6 * i + o, 6 * i + k, Dx[o, k]
+                n += 1
+        for o in range(6):                                   # ws-rail
+            for io in range(4):
+                for c in range(4):
+                    rows[n], cols[n], vals[n] = 6 * i + o, hidx[io, c], Dr[o, io] * hw[io, c]
+                    n += 1
+        for io in range(4):                                  # rail-ws
+            for c in range(4):
+                for k in range(6):
+                    rows[n], cols[n], vals[n] = hidx[io, c], 6 * i + k, hw[io, c] * Dx[6 + io, k]
+                    n += 1
+        for io in range(4):                                  # rail-rail
+            for c in range(4):
+                for jo in range(4):
+                    for c2 in range(4):
+                        rows[n], cols[n] = hidx[io, c], hidx[jo, c2]
+                        vals[n] = hw[io, c] * Dr[6 + io, jo] * hw[jo, c2]
+                        n += 1
+
+
+class CompiledTrackCoupling:
+    """The compiled wheel-rail coupling of a `TrackCoupling`'s exudyn object.
+
+    Same forces and Jacobian as `TrackCoupling.force` / `TrackCoupling.jacobian` (its
+    finite-difference steps, its gather tables), delivered without the force user
+    function: exudyn hands a force user function the object's 3855 coordinates as Python
+    lists and converts the returned vector back, ~0.3 ms a call, ten times the compiled
+    law. `install` instead registers a pre-Newton-residual function, which exudyn calls
+    before every residual of the static and the dynamic solver (initial and per
+    iteration, also after a step restart): it reads the wheelset coordinates and the 16
+    rail coordinates under each wheelset from the system state (numpy, no copy of the
+    track), evaluates the compiled law once and writes the forces into the object's
+    constant ``forceVector``, which exudyn adds to the object's right-hand side in that
+    residual. `refresh` does the same for a given configuration (the solver computes its
+    initial accelerations from the initial state without calling that function). The
+    Jacobian stays a user function (called once per Jacobian update).
+
+    Counters and timers as on `TrackCoupling` (force_calls = law evaluations for a
+    residual, jacobian_calls, law_calls, time_force_s, time_jacobian_s; time_law_s is
+    the compiled calls' share).
+
+    Parameters
+    ----------
+    tc : TrackCoupling
+        Attached (``object_number`` set) to a model whose law is a `WheelRailContact`.
+    """
+
+    def __init__(self, tc):
+        if tc.object_number is None:
+            raise ValueError("tc: the TrackCoupling is not attached (attach_flexible_track)")
+        self.tc = tc
+        self.law = CompiledWheelRail(tc.law)
+        self.n_ws, self.n = tc.n_ws, tc.n
+        self.nw = tc.nw
+        dofs, phi = tc._gather_tables()
+        self.node_x = np.ascontiguousarray(tc.track.node_x_m, float)
+        self.dofs = np.ascontiguousarray(dofs, np.int64)
+        self.phi = np.ascontiguousarray(phi, float)
+        self.rail_of_wheel = np.ascontiguousarray(tc.rail_of_wheel, np.int64)
+        self.ref_pos = np.ascontiguousarray(tc.vc.ref[: self.nw, 0:3], float)
+        self.h_q, self.h_v, self.h_r = tc.h_q, tc.h_v, tc.h_r
+        mbs = tc.model.mbs
+        self.mbs = mbs
+        self.object_number = tc.object_number
+        #: global ODE2 index of each object coordinate (wheelsets, then the track)
+        self.ltg = np.asarray(mbs.systemData.GetObjectLTGODE2(tc.object_number), np.int64)
+        # the vehicle's own coupling object holds only the bump stops (a null wheel-rail
+        # law): their forces go through the same pre-residual call
+        vc = tc.vc
+        self._vehicle = vc if (vc.null_wheel_rail and vc.bump is not None) else None
+        if self._vehicle is not None:
+            self._vehicle_ltg = np.asarray(
+                mbs.systemData.GetObjectLTGODE2(tc.model.coupling_object), np.int64)
+        self.force_calls = self.jacobian_calls = self.law_calls = 0
+        self.time_force_s = self.time_jacobian_s = self.time_law_s = 0.0
+        nw = self.nw
+        self._force = np.zeros(self.n)
+        self._touched = np.zeros(16 * nw, np.int64)
+        m = JACOBIAN_TRIPLETS * nw
+        self._rows, self._cols = np.empty(m, np.int64), np.empty(m, np.int64)
+        self._vals = np.empty(m)
+
+    # ---------------------------------------------------------------- kernels on arrays
+    def _arrays(self):
+        return (self.ref_pos, self.law.arrays, self.node_x, self.dofs, self.phi, self.rail_of_wheel)
+
+    def force_vector(self, q, q_t) -> np.ndarray:
+        """Generalised contact forces (n,) at object coordinates q, q_t (`TrackCoupling.force`)."""
+        out = np.zeros(self.n)
+        coupling_forces(np.ascontiguousarray(q, float), np.ascontiguousarray(q_t, float),
+                        np.arange(self.n), self.n_ws, *self._arrays(), out,
+                        np.zeros(16 * self.nw, np.int64))
+        return out
+
+    def jacobian_triplets(self, q, q_t, fODE2, fODE2_t, ltg=None) -> np.ndarray:
+        """(m, 3) triplets [row, col, value] of -(fODE2 df/dq + fODE2_t df/dq_t), zeros
+        dropped, object-local indices (`TrackCoupling.jacobian`); q, q_t the object's
+        coordinates, or the system's with ``ltg`` (default the object's own)."""
+        ltg = np.arange(self.n) if ltg is None else ltg
+        t0 = time.perf_counter()
+        coupling_jacobian(np.ascontiguousarray(q, float), np.ascontiguousarray(q_t, float), ltg,
+                          self.n_ws, float(fODE2), float(fODE2_t), *self._arrays(), self.h_q,
+                          self.h_v, self.h_r, self._rows, self._cols, self._vals)
+        self.time_law_s += time.perf_counter() - t0
+        self.law_calls += 1
+        keep = self._vals != 0.0
+        return np.stack([self._rows[keep], self._cols[keep], self._vals[keep]], axis=1).astype(float)
+
+    # ---------------------------------------------------------------- exudyn
+    def refresh(self, configuration=None) -> None:
+        """Evaluate the law at the system state of ``configuration`` (exudyn
+        ConfigurationType, default Current) and write the forces into the object's
+        ``forceVector``."""
+        import exudyn as exu
+        t0 = time.perf_counter()
+        cfg = exu.ConfigurationType.Current if configuration is None else configuration
+        sd = self.mbs.systemData
+        qg = sd.GetODE2Coordinates(cfg)
+        vg = sd.GetODE2Coordinates_t(cfg)
+        t1 = time.perf_counter()
+        coupling_forces(qg, vg, self.ltg, self.n_ws, *self._arrays(), self._force, self._touched)
+        t2 = time.perf_counter()
+        mbs = self.mbs
+        mbs.SetObjectParameter(self.object_number, "forceVector", self._force)
+        if self._vehicle is not None:
+            vc = self._vehicle
+            bump = vc.bump_forces(qg[self._vehicle_ltg].reshape(-1, 6))
+            mbs.SetObjectParameter(self.tc.model.coupling_object, "forceVector", bump)
+        self.law_calls += 1
+        self.force_calls += 1
+        self.time_law_s += t2 - t1
+        self.time_force_s += time.perf_counter() - t0
+
+    def pre_newton_residual(self, mbs, t, newton_iteration, discontinuous_iteration):
+        """exudyn pre-Newton-residual user function: `refresh` at the current iterate."""
+        self.refresh()
+
+    def jacobian(self, mbs, t, itemNumber, q, q_t, fODE2, fODE2_t):
+        """exudyn Jacobian user function of the coupling object (sparse triplets). The
+        state is read from the system (numpy) rather than from the argument lists."""
+        import exudyn as exu
+        t0 = time.perf_counter()
+        sd = self.mbs.systemData
+        trip = self.jacobian_triplets(sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t(),
+                                      fODE2, fODE2_t, self.ltg)
+        mc = exu.MatrixContainer()
+        mc.SetWithSparseMatrix(trip, self.n, self.n)
+        self.jacobian_calls += 1
+        self.time_jacobian_s += time.perf_counter() - t0
+        return mc
+
+    def install(self) -> "CompiledTrackCoupling":
+        """Replace the coupling object's Python user functions: no force user function,
+        the forces through `pre_newton_residual` (registered on the system) and
+        ``forceVector``, the Jacobian by `jacobian`; the forces of the current state set.
+        The vehicle's coupling object, when it holds only the bump stops, gets its forces
+        the same way (its Jacobian user function stays)."""
+        mbs, obj = self.mbs, self.object_number
+        mbs.SetObjectParameter(obj, "forceUserFunction", 0)
+        if self._vehicle is not None:
+            mbs.SetObjectParameter(self.tc.model.coupling_object, "forceUserFunction", 0)
+        mbs.SetObjectParameter(obj, "jacobianUserFunction", self.jacobian)
+        mbs.SetPreNewtonResidualUserFunction(self.pre_newton_residual)
+        self.refresh()
+        return self

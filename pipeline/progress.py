@@ -38,19 +38,27 @@ and lines other libraries print on stdout (exudyn prints its solver warnings the
 :data:`KNOWN_MESSAGES` explains the known ones). A repeated message is counted, not
 repeated; the count is given when the session ends.
 
-The helper thread needs the interpreter lock: a C extension that holds it for longer
-than a few seconds without calling back into Python delays the line (none of this
-pipeline's long calls does so for more than a few seconds: exudyn calls the MBS
-recorder every step, ARPACK and the sparse solvers return to Python between solves).
+The helper thread needs the interpreter lock, and a C extension may hold it for long
+(the FE modal solve's LAPACK calls held it for 11.6 s in a loaded default run). So when
+stderr is a real file (a terminal, a pipe, a file) a **watchdog process** shares the
+session's state through a small memory-mapped file and prints the status itself,
+:data:`WATCHDOG_DELAY_S` after the helper thread would have, when nothing was printed
+(to stderr and to the run log; on a terminal it redraws the bar's line). It ends with
+the session, or when `snc` has gone.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import json
+import mmap
 import os
 import re
+import struct
+import subprocess
 import sys
+import tempfile
 import threading
 import time
 import warnings
@@ -67,6 +75,13 @@ PLAIN_INTERVAL_S = 5.0
 TTY_INTERVAL_S = 0.2
 #: The helper thread's tick (s).
 TICK_S = 0.5
+#: The watchdog process prints the status when nothing was printed for
+#: ``interval_s + WATCHDOG_DELAY_S`` (the helper thread, when it can run, comes first).
+WATCHDOG_DELAY_S = 1.0
+#: Bytes of the state the session shares with its watchdog (seq, watchdog's last line,
+#: closed flag, length, JSON).
+_SHARED_BYTES = 1 << 16
+_HEAD = struct.Struct("<QdQQ")
 
 #: Third-party messages the pipeline knows, as (regular expression, explanation in the
 #: project's words); matched against a warning's text or a line printed on stdout.
@@ -193,6 +208,29 @@ class Task:
         return f"{self.done / elapsed * self.rate_per_unit:.3g} {self.rate_unit}"
 
 
+_TASK_FIELDS = ("name", "total", "unit", "rate_unit", "rate_per_unit", "digits", "done", "detail",
+                "started")
+
+
+def _render(prefix: str, stage_started: float, stages_seen: int, tasks, now: float) -> str:
+    """The status line of a session's state (see :meth:`ProgressSession.status_line`)."""
+    if not prefix:  # the runner's own work: planning, publishing, loading the cache
+        what = "between stages" if stages_seen else "preparing the run"
+        return f"snc: {what}, {format_duration(now - stage_started)} elapsed"
+    if not tasks:
+        return f"{prefix}: running, {format_duration(now - stage_started)} elapsed"
+    inner = tasks[-1]
+    path = " > ".join(t.name for t in tasks)
+    bits = [b for b in (inner.counts(), inner.rate(now)) if b]
+    if inner.detail:
+        bits.insert(0, inner.detail)
+    bits.append(f"{format_duration(inner.elapsed_s(now))} elapsed")
+    left = inner.left_s(now)
+    if left is not None:
+        bits.append(f"about {format_duration(left)} left")
+    return f"{prefix}: {path} " + ", ".join(bits)
+
+
 class ProgressSession:
     """Where progress goes: ``stream`` (plain lines or a live bar), the run log, or nowhere.
 
@@ -233,6 +271,12 @@ class ProgressSession:
         self._seen: dict[str, list] = {}  # message key -> [text shown, count]
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._log_path: str | None = None
+        self._shared: mmap.mmap | None = None
+        self._shared_path: str | None = None
+        self._watchdog: subprocess.Popen | None = None
+        self._seq = 0
+        self._published = -1e18
 
     # -- lines -------------------------------------------------------------------
     def say(self, message: str) -> None:
@@ -244,6 +288,7 @@ class ProgressSession:
         """Send ``line`` to the stream (unless quiet; as a plain line, or above the bar)
         and to the run log."""
         self._last_line = self.clock()
+        self._publish(force=True)
         if not self.quiet:
             if self.tty and status:
                 pass  # the bar shows it
@@ -275,6 +320,7 @@ class ProgressSession:
             fd = os.open(os.fspath(path), os.O_WRONLY | os.O_CREAT | os.O_APPEND | os.O_NOFOLLOW,
                          0o644)
             self._log = io.open(fd, "a", encoding="utf-8")
+            self._log_path = os.path.abspath(os.fspath(path))
             pending, self._pending_log = self._pending_log, []
             for text in pending:
                 self._log.write(text)
@@ -285,33 +331,27 @@ class ProgressSession:
         """The current status: stage, task path, the innermost task's counts, rate,
         elapsed time and time left."""
         now = self.clock() if now is None else now
-        if not self.prefix:  # the runner's own work: planning, publishing, loading the cache
-            what = "between stages" if self._stages_seen else "preparing the run"
-            return f"snc: {what}, {format_duration(now - self.stage_started)} elapsed"
-        head = self.prefix
-        if not self.tasks:
-            return f"{head}: running, {format_duration(now - self.stage_started)} elapsed"
-        inner = self.tasks[-1]
-        path = " > ".join(t.name for t in self.tasks)
-        bits = [b for b in (inner.counts(), inner.rate(now)) if b]
-        if inner.detail:
-            bits.insert(0, inner.detail)
-        bits.append(f"{format_duration(inner.elapsed_s(now))} elapsed")
-        left = inner.left_s(now)
-        if left is not None:
-            bits.append(f"about {format_duration(left)} left")
-        return f"{head}: {path} " + ", ".join(bits) if bits else f"{head}: {path}"
+        return _render(self.prefix, self.stage_started, self._stages_seen, self.tasks, now)
+
+    def _snapshot(self) -> dict:
+        """What the watchdog process needs to print the status (:func:`_watch`)."""
+        return {"prefix": self.prefix, "stage_started": self.stage_started,
+                "stages_seen": self._stages_seen, "last_line": self._last_line,
+                "quiet": self.quiet, "tty": self.tty, "interval": self.interval_s,
+                "log": self._log_path,
+                "tasks": [{k: getattr(t, k) for k in _TASK_FIELDS} for t in self.tasks]}
 
     def _changed(self, force: bool = False) -> None:
         """A task moved: redraw the bar, or print a status line if one is due."""
         now = self.clock()
         with self.lock:
+            self._publish()
             if self.tty:
                 if force or now - self._last_draw >= TTY_INTERVAL_S:
                     self._draw(now)
-                if now - self._last_line >= self.interval_s and self.prefix:
+                if now - self._latest_line() >= self.interval_s and self.prefix:
                     self._emit(self.status_line(now), status=True)  # the run log's line
-            elif (force or now - self._last_line >= self.interval_s) and self.prefix:
+            elif (force or now - self._latest_line() >= self.interval_s) and self.prefix:
                 self._emit(self.status_line(now), status=True)
 
     def _draw(self, now: float) -> None:
@@ -336,7 +376,7 @@ class ProgressSession:
                 now = self.clock()
                 if self.tty and self.prefix:
                     self._draw(now)
-                if now - self._last_line >= self.interval_s:
+                if now - self._latest_line() >= self.interval_s:
                     self._emit(self.status_line(now), status=True)
 
     # -- stages and tasks ----------------------------------------------------------
@@ -349,11 +389,13 @@ class ProgressSession:
             self.prefix, self.stage_started = head, self.clock()
             self.tasks = []
             self._stages_seen += 1
+            self._publish(force=True)
         try:
             yield
         finally:
             with self.lock:
                 self.prefix, self.tasks, self.stage_started = "", [], self.clock()
+                self._publish(force=True)
                 if self._bar is not None:
                     self._bar.set_description_str("", refresh=True)
 
@@ -365,6 +407,7 @@ class ProgressSession:
                  float(rate_per_unit), int(digits), started=self.clock())
         with self.lock:
             self.tasks.append(t)
+            self._publish(force=True)
         self._changed()
         return t
 
@@ -379,6 +422,7 @@ class ProgressSession:
             took = t.elapsed_s(now)
             path = " > ".join(x.name for x in self.tasks[: i + 1])
             del self.tasks[i:]
+            self._publish(force=True)
             if took >= self.interval_s and self.prefix:
                 self._emit(f"{self.prefix}: {path} done in {format_duration(took)}")
 
@@ -425,6 +469,7 @@ class ProgressSession:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=5)
+        self._stop_watchdog()
         with self.lock:
             for words, count in self._seen.values():
                 if count > 1:
@@ -437,9 +482,133 @@ class ProgressSession:
                 self._log = None
 
     def start(self) -> None:
-        """Start the helper thread (heartbeat and bar refresh)."""
+        """Start the helper thread (heartbeat and bar refresh) and, when the stream is a
+        real file and the clock the monotonic one, the watchdog process."""
         self._thread = threading.Thread(target=self._tick, name="snc-progress", daemon=True)
         self._thread.start()
+        if self.clock is time.monotonic:
+            self._start_watchdog()
+
+    # -- the watchdog process ------------------------------------------------------
+    def _latest_line(self) -> float:
+        """When a line was last printed, by this process or by its watchdog."""
+        if self._shared is None:
+            return self._last_line
+        return max(self._last_line, _HEAD.unpack_from(self._shared, 0)[1])
+
+    def _publish(self, force: bool = False) -> None:
+        """Write the state for the watchdog (at most every TTY_INTERVAL_S unless ``force``),
+        framed by a sequence number that is odd while the write is under way."""
+        if self._shared is None:
+            return
+        now = self.clock()
+        if not force and now - self._published < TTY_INTERVAL_S:
+            return
+        self._published = now
+        data = json.dumps(self._snapshot()).encode("utf-8")[: _SHARED_BYTES - _HEAD.size]
+        mm = self._shared
+        _, child_last, closed, _ = _HEAD.unpack_from(mm, 0)
+        self._seq += 1
+        _HEAD.pack_into(mm, 0, self._seq, child_last, closed, 0)
+        mm[_HEAD.size: _HEAD.size + len(data)] = data
+        self._seq += 1
+        _HEAD.pack_into(mm, 0, self._seq, _HEAD.unpack_from(mm, 0)[1], closed, len(data))
+
+    def _start_watchdog(self) -> None:
+        try:
+            fd = self.stream.fileno()
+            os.fstat(fd)
+        except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
+            return  # not a real file (a test's stream): the helper thread alone
+        folder = "/dev/shm" if os.path.isdir("/dev/shm") else tempfile.gettempdir()
+        handle, path = tempfile.mkstemp(prefix="snc-progress.", dir=folder)
+        try:
+            os.ftruncate(handle, _SHARED_BYTES)
+            self._shared = mmap.mmap(handle, _SHARED_BYTES)
+        finally:
+            os.close(handle)
+        self._shared_path = path
+        self._publish(force=True)
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        code = ("import sys; sys.path.insert(0, sys.argv[3]); from pipeline.progress import _watch; "
+                "_watch(sys.argv[1], int(sys.argv[2]))")
+        try:
+            self._watchdog = subprocess.Popen([sys.executable, "-c", code, path, str(os.getpid()), root],
+                                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                              stderr=fd, close_fds=True)
+        except OSError:  # no process to spare: the helper thread alone
+            self._stop_watchdog()
+
+    def _stop_watchdog(self) -> None:
+        if self._shared is not None:
+            seq, child_last, _, n = _HEAD.unpack_from(self._shared, 0)
+            _HEAD.pack_into(self._shared, 0, seq, child_last, 1, n)
+        if self._watchdog is not None:
+            try:
+                self._watchdog.wait(timeout=3 * TICK_S + 1.0)
+            except subprocess.TimeoutExpired:
+                self._watchdog.kill()
+                self._watchdog.wait()
+            self._watchdog = None
+        if self._shared is not None:
+            self._shared.close()
+            self._shared = None
+        if self._shared_path is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self._shared_path)
+            self._shared_path = None
+
+
+def _read_state(mm: mmap.mmap) -> tuple[dict | None, float, bool]:
+    """(state or None while it is being written, watchdog's last line, closed)."""
+    for _ in range(5):
+        seq, child_last, closed, n = _HEAD.unpack_from(mm, 0)
+        if closed:
+            return None, child_last, True
+        if seq % 2 == 0:
+            data = bytes(mm[_HEAD.size: _HEAD.size + n])
+            if _HEAD.unpack_from(mm, 0)[0] == seq:
+                try:
+                    return json.loads(data), child_last, False
+                except ValueError:
+                    pass
+        time.sleep(0.01)
+    return None, 0.0, False
+
+
+def _watch(path: str, parent: int) -> None:
+    """The watchdog process (see the module docstring): every TICK_S, print the session's
+    status on stderr and in the run log when neither the session nor this process printed
+    a line for ``interval + WATCHDOG_DELAY_S`` seconds; stop when the session closes or
+    the parent process is gone."""
+    fd = os.open(path, os.O_RDWR)
+    mm = mmap.mmap(fd, _SHARED_BYTES)
+    os.close(fd)
+    while True:
+        time.sleep(TICK_S)
+        if os.getppid() != parent:
+            return
+        state, child_last, closed = _read_state(mm)
+        if closed:
+            return
+        if state is None:
+            continue
+        now = time.monotonic()
+        if now - max(state["last_line"], child_last) < state["interval"] + WATCHDOG_DELAY_S:
+            continue
+        tasks = [Task(None, **t) for t in state["tasks"]]
+        line = _render(state["prefix"], state["stage_started"], state["stages_seen"], tasks, now)
+        with contextlib.suppress(OSError):
+            if not state["quiet"]:
+                os.write(2, (f"\r{line}\x1b[K" if state["tty"] else line + "\n").encode("utf-8"))
+            if state["log"]:
+                stamp = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+                log = os.open(state["log"], os.O_WRONLY | os.O_APPEND | os.O_NOFOLLOW)
+                try:
+                    os.write(log, f"{stamp}  {line}\n".encode("utf-8"))
+                finally:
+                    os.close(log)
+        struct.pack_into("<d", mm, 8, now)  # the watchdog's own slot of the header
 
 
 class _StdoutCatcher(io.TextIOBase):

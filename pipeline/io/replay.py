@@ -31,7 +31,13 @@ problem's byte offset, the number of problems and of skipped messages.
 
 The command line (``snc replay``) is registered by :func:`add_replay_parser`; it exits
 with status 3 and one line on stderr for a damaged or truncated file, after writing
-every recoverable message, and with 2 for bad input (no such file, bad arguments).
+every recoverable message, and with 2 for bad input (no such file, bad arguments, a
+``--topics`` name or pattern that matches no topic of the log: the line lists the log's
+topics, grouped). ``--list-topics`` prints each topic with its message count, schema
+and encoding (:func:`log_topics`). ``--format csv`` writes one column per field and one
+row per sample (:func:`csv_columns`, :func:`write_records`). Paced output (``--speed``)
+is flushed before each wait, so a consumer sees every record when it is due; when
+decoding and writing cannot keep the pace, a note on stderr says by how much.
 """
 
 from __future__ import annotations
@@ -39,6 +45,8 @@ from __future__ import annotations
 import argparse
 import base64
 import csv
+import difflib
+import fnmatch
 import heapq
 import io
 import json
@@ -63,7 +71,8 @@ from pipeline.io.protobuf_codec import ProtobufDecoder
 
 __all__ = [
     "TruncatedLogError", "LogMessage", "LogReader", "read_messages", "replay", "paced",
-    "write_records", "add_replay_parser", "run_replay", "main",
+    "write_records", "add_replay_parser", "run_replay", "main", "log_topics", "csv_columns",
+    "flatten_record", "UnknownTopicError",
 ]
 
 EXIT_TRUNCATED = 3
@@ -198,6 +207,7 @@ class LogReader:
         self.channels: dict[int, Channel] = {}
         self.chunks: list[_Chunk] = []
         self.t0_ns = 0
+        self.statistics: Statistics | None = None  # the summary's, when the index path is taken
         self.indexed = False
         self.count = 0
         self._first: tuple[int, str] | None = None  # the problem first in the file
@@ -240,6 +250,7 @@ class LogReader:
             self.channels.update(summary["channels"])
             self.chunks = [self._indexed_chunk(fh, ci) for ci in summary["chunks"]]
             st = summary["statistics"]
+            self.statistics = st
             self.t0_ns = st.message_start_time if st is not None else min(c.start for c in self.chunks)
             if not summary["channels"]:  # channel definitions only inside the chunks
                 self._prepass(fh, set_t0=False)
@@ -687,6 +698,76 @@ def read_messages(path: str | os.PathLike, topics: Sequence[str] | str | None = 
     return LogReader(path).messages(topics, start, end)
 
 
+class UnknownTopicError(ValueError):
+    """A requested topic (or pattern) matches no topic of the log (bad input: exit 2)."""
+
+
+def log_topics(path: str | os.PathLike) -> tuple[dict[str, dict[str, Any]], TruncatedLogError | None]:
+    """The topics of an MCAP log: ``({topic: {"messages", "schema", "encoding"}}, problem)``.
+
+    Topics are sorted by name. ``messages`` comes from the summary's statistics when the
+    file's index is intact, else from reading every message (raw, not decoded); for a
+    damaged file the topics and counts are those that can be read and ``problem`` is the
+    :class:`TruncatedLogError` replay would raise (None for an intact file).
+    """
+    path = os.fspath(path)
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"path does not exist or is not a file: {path!r}")
+    reader = LogReader(path)
+    with open(path, "rb") as fh:
+        reader._open(fh)
+    counts: dict[int, int] = {}
+    problem = None
+    st = reader.statistics
+    if reader._first is None and reader.indexed and st is not None and \
+            set(st.channel_message_counts) >= set(reader.channels):
+        counts = dict(st.channel_message_counts)
+    else:
+        counter = LogReader(path)
+        try:
+            for msg in counter.messages():
+                counts[msg.channel.id] = counts.get(msg.channel.id, 0) + 1
+        except TruncatedLogError as exc:
+            problem = exc
+        reader = counter if counter.channels else reader
+    out: dict[str, dict[str, Any]] = {}
+    for cid, ch in reader.channels.items():
+        sch = reader.schemas.get(ch.schema_id)
+        rec = out.setdefault(ch.topic, {"messages": 0, "schema": sch.name if sch else "",
+                                        "encoding": ch.message_encoding})
+        rec["messages"] += int(counts.get(cid, 0))
+    return dict(sorted(out.items())), problem
+
+
+def _topic_groups(topics: Sequence[str]) -> str:
+    """``/events, /preview/* (272), /sensors/* (272)``: topics grouped by their first part."""
+    groups: dict[str, list[str]] = {}
+    for t in topics:
+        head = t.split("/")[1] if t.startswith("/") and t.count("/") >= 2 else None
+        groups.setdefault(f"/{head}/*" if head else t, []).append(t)
+    return ", ".join(k if len(v) == 1 and k == v[0] else f"{k} ({len(v)})" for k, v in groups.items())
+
+
+def resolve_topics(available: Sequence[str], requested: Sequence[str], name: str = "the log") -> list[str]:
+    """The topics of ``available`` that ``requested`` names: exact names, or shell patterns
+    (``/sensors/SG0_*``, with ``*``, ``?`` or ``[...]``). A name or pattern that matches
+    nothing raises :class:`UnknownTopicError` listing the log's topics (grouped)."""
+    out: list[str] = []
+    for req in requested:
+        if any(c in req for c in "*?["):
+            found = fnmatch.filter(available, req)
+        else:
+            found = [req] if req in available else []
+        if not found:
+            close = difflib.get_close_matches(req, available, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise UnknownTopicError(
+                f"--topics {req!r}: no such topic in {name}{hint}; its {len(available)} topics: "
+                f"{_topic_groups(available)} (--list-topics lists them)")
+        out += [t for t in found if t not in out]
+    return out
+
+
 # -- decoding --------------------------------------------------------------------
 def _reject_constant(name: str):
     raise ValueError(f"JSON constant {name} is not allowed")
@@ -821,24 +902,118 @@ def paced(
 
 
 # -- output --------------------------------------------------------------------
-def write_records(records: Iterable[dict[str, Any]], out, fmt: str = "ndjson") -> int:
-    """Write records to a text stream as ndjson or csv (topic, log_time_ns, data-as-JSON).
+def flatten_record(data: Any, prefix: str = "") -> tuple[dict[str, Any], dict[str, list]]:
+    """A decoded message as (scalar fields, list fields), nested fields named with dots.
 
-    Returns the number of records written; the stream is flushed per record so a
-    consumer sees them live.
+    ``{"timestamp": {"sec": 0, "nsec": 5}, "unit": "1", "values": [1.0, 2.0]}`` gives
+    ``({"timestamp.sec": 0, "timestamp.nsec": 5, "unit": "1"}, {"values": [1.0, 2.0]})``;
+    a list of objects gives one list per field of theirs (``items.x``, ``items.y``); a
+    message that is not an object is the field ``data``.
+    """
+    if not isinstance(data, dict):
+        data = {"data": data}
+    scalars: dict[str, Any] = {}
+    lists: dict[str, list] = {}
+    for key, value in data.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            sub_s, sub_l = flatten_record(value, name + ".")
+            scalars.update(sub_s)
+            lists.update(sub_l)
+        elif isinstance(value, list) and value and all(isinstance(e, dict) for e in value):
+            flat = [flatten_record(e)[0] for e in value]
+            for field_name in dict.fromkeys(k for f in flat for k in f):
+                lists[f"{name}.{field_name}"] = [f.get(field_name) for f in flat]
+        elif isinstance(value, list):
+            lists[name] = value
+        else:
+            scalars[name] = value
+    return scalars, lists
+
+
+def csv_columns(records: Iterable[dict[str, Any]], topics: Iterable[str] | None = None) -> list[str]:
+    """The field columns of ``--format csv``: the flattened fields (:func:`flatten_record`)
+    of the first record of each topic, in order of appearance. Reads ``records`` until
+    every topic of ``topics`` has been seen (all of them when None)."""
+    want = None if topics is None else set(topics)
+    seen: set[str] = set()
+    columns: dict[str, None] = {}
+    for rec in records:
+        if rec["topic"] in seen:
+            continue
+        seen.add(rec["topic"])
+        scalars, lists = flatten_record(rec["data"])
+        columns.update(dict.fromkeys([*scalars, *lists]))
+        if want is not None and want <= seen:
+            break
+    return list(columns)
+
+
+def _cell(v: Any) -> Any:
+    if v is None:
+        return ""  # a NaN sample or force (null in the log): an empty cell, read as NaN
+    if isinstance(v, (dict, list)):
+        return json.dumps(v, separators=(",", ":"))
+    return v
+
+
+def _csv_rows(rec: dict[str, Any], columns: Sequence[str]) -> list[list[Any]]:
+    scalars, lists = flatten_record(rec["data"])
+    extra = [k for k in (*scalars, *lists) if k not in columns]
+    if extra:
+        raise ValueError(f"{rec['topic']} at log time {rec['log_time_ns']} ns: field {extra[0]!r} is not a "
+                         f"column of the csv (its first message had other fields); use --format ndjson")
+    head = [rec["topic"], rec["log_time_ns"]]
+    n = max((len(v) for v in lists.values()), default=0)
+    if n == 0:
+        return [head + [""] + [_cell(scalars.get(c)) for c in columns]]
+    base = [_cell(scalars.get(c)) if c in scalars else None for c in columns]
+    slots = [(i, lists[c]) for i, c in enumerate(columns) if c in lists]
+    rows = []
+    for k in range(n):
+        row = list(base)
+        for i, values in slots:
+            row[i] = _cell(values[k]) if k < len(values) else ""
+        rows.append(head + [k] + ["" if v is None else v for v in row])
+    return rows
+
+
+def write_records(records: Iterable[dict[str, Any]], out, fmt: str = "ndjson", *,
+                  columns: Sequence[str] | None = None, flush: bool = True) -> int:
+    """Write records to a text stream as ndjson or csv; returns the number of records.
+
+    ndjson: one ``{"topic", "log_time_ns", "data"}`` object per line. csv: the columns
+    ``topic, log_time_ns, sample`` and one per field (``columns``, default
+    :func:`csv_columns` of all the records, which are then held in memory), nested
+    fields named with dots (``timestamp.sec``); a message with list fields (a sensor
+    block's ``values``) gives one row per sample, ``sample`` being its index (the
+    sample's time is ``timestamp`` + sample / ``sample_rate_hz``), its other fields
+    repeated; a message without lists gives one row with ``sample`` empty; a field the
+    topic does not have, and a null (NaN) value, are empty cells.
+
+    ``flush``: flush the stream after every record (a live consumer sees each one);
+    False leaves it to the caller (`snc replay` flushes before each paced wait).
     """
     if fmt not in ("ndjson", "csv"):
         raise ValueError(f"fmt must be 'ndjson' or 'csv', got {fmt!r}")
     n = 0
     if fmt == "csv":
+        if columns is None:
+            records = list(records)
+            columns = csv_columns(records)
         writer = csv.writer(out, lineterminator="\n")
-        writer.writerow(["topic", "log_time_ns", "data"])
+        writer.writerow(["topic", "log_time_ns", "sample", *columns])
+        for rec in records:
+            writer.writerows(_csv_rows(rec, columns))
+            if flush:
+                out.flush()
+            n += 1
+        return n
+    encode = json.JSONEncoder(separators=(",", ":")).encode
     for rec in records:
-        if fmt == "ndjson":
-            out.write(json.dumps(rec, separators=(",", ":")) + "\n")
-        else:
-            writer.writerow([rec["topic"], rec["log_time_ns"], json.dumps(rec["data"], separators=(",", ":"))])
-        out.flush()
+        out.write(encode(rec) + "\n")
+        if flush:
+            out.flush()
         n += 1
     return n
 
@@ -851,15 +1026,27 @@ def add_replay_parser(subparsers) -> argparse.ArgumentParser:
     """
     p = subparsers.add_parser("replay", help="stream an MCAP log in log-time order (or serve it to Foxglove)")
     p.add_argument("file", metavar="FILE.mcap", help="MCAP log")
-    p.add_argument("--topics", nargs="+", default=None, help="topics to keep (exact names)")
+    p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC",
+                   help="topics to keep: exact names or shell patterns ('/sensors/SG0_*'); "
+                        "one that matches no topic is an error (exit 2) listing the log's topics")
+    p.add_argument("--list-topics", action="store_true",
+                   help="print each topic with its message count, schema and encoding, and stop")
     p.add_argument("--start", type=float, default=None, metavar="S", help="start, seconds from the first message")
     p.add_argument("--end", type=float, default=None, metavar="S", help="end (exclusive), seconds from the first message")
     pace = p.add_mutually_exclusive_group()
     pace.add_argument("--speed", type=float, default=1.0, metavar="X", help="X times real time (default 1)")
     pace.add_argument("--fast", action="store_true", help="as fast as possible")
-    p.add_argument("--format", choices=("ndjson", "csv"), default="ndjson", help="output format (default ndjson)")
-    p.add_argument("--serve", action="store_true", help="serve to the Foxglove app over WebSocket instead of stdout")
-    p.add_argument("--port", type=int, default=8765, help="WebSocket port for --serve (default 8765)")
+    p.add_argument("--format", choices=("ndjson", "csv"), default="ndjson",
+                   help="ndjson: one {topic, log_time_ns, data} object per message (default); csv: "
+                        "columns topic, log_time_ns, sample and one per field (nested fields as "
+                        "timestamp.sec), one row per sample of a list field such as a sensor "
+                        "block's values (sample = its index), one row for other messages")
+    p.add_argument("--serve", action="store_true",
+                   help="serve to the Foxglove app over WebSocket instead of stdout: prints the "
+                        "ws:// address and plays once the first client subscribes")
+    p.add_argument("--start-now", action="store_true", help="with --serve: play at once, not on the first client")
+    p.add_argument("--loop", action="store_true", help="with --serve: start again at the end of the log")
+    p.add_argument("--port", type=int, default=8765, help="WebSocket port for --serve (default 8765; 0: any free port)")
     p.add_argument("--host", default="127.0.0.1", help="bind address for --serve (default 127.0.0.1)")
     p.set_defaults(func=run_replay)
     p.error = _one_line_error  # argparse would print the usage too: bad input is one line, exit 2
@@ -871,18 +1058,85 @@ def _one_line_error(message: str):
     sys.exit(2)
 
 
+def _flushing_sleep(stream) -> Callable[[float], None]:
+    """A sleep for :func:`paced` that first flushes ``stream``: records written since the
+    last wait reach the consumer when they are due, with one write per wait."""
+    def sleep(dt: float) -> None:
+        stream.flush()
+        time.sleep(dt)
+    return sleep
+
+
+class _Span:
+    """Wall times of the first and last record that pass through, and their log times."""
+
+    def __init__(self, records: Iterable[dict[str, Any]]):
+        self.records = records
+        self.wall = self.log = None  # (first, last)
+
+    def __iter__(self):
+        for rec in self.records:
+            now = time.monotonic()
+            if self.wall is None:
+                self.wall, self.log = [now, now], [rec["log_time_ns"]] * 2
+            yield rec
+            self.wall[1], self.log[1] = time.monotonic(), rec["log_time_ns"]
+
+
+def _lag_note(span: _Span, speed: float) -> str | None:
+    """A note when the records left more than 5 % later than the pace asked for."""
+    if span.wall is None:
+        return None
+    want = (span.log[1] - span.log[0]) / 1e9 / speed
+    took = span.wall[1] - span.wall[0]
+    if want <= 0 or took <= 1.05 * want + 0.02:
+        return None
+    return (f"snc replay: note: {want * speed:.3f} s of log took {took:.3f} s at --speed {speed:g} "
+            f"({took / want:.2f} x the pace): decoding and writing could not keep up on this "
+            f"machine; fewer --topics, --format ndjson or --fast help")
+
+
 def run_replay(args: argparse.Namespace, stdout=None, stderr=None) -> int:
     """Run ``replay`` for parsed ``args``; returns the exit status (0, 2 bad input, 3 truncated)."""
     stdout = stdout or sys.stdout
     stderr = stderr or sys.stderr
     speed = None if args.fast else args.speed
     try:
+        if speed is not None and not (speed > 0 and speed < float("inf")):
+            raise ValueError(f"--speed must be finite and > 0, got {speed!r}")
+        if getattr(args, "list_topics", False):
+            topics, problem = log_topics(args.file)
+            for topic, rec in topics.items():
+                print(f"{topic}\t{rec['messages']}\t{rec['schema']}\t{rec['encoding']}", file=stdout)
+            if problem is not None:
+                raise problem
+            return 0
+        topics = args.topics
+        known = _readable_topics(args.file)
+        if topics is not None and known is not None:
+            topics = resolve_topics(known, topics, Path(args.file).name)
         if args.serve:
             from pipeline.io.serve import serve_log
 
-            serve_log(args.file, host=args.host, port=args.port, topics=args.topics, start=args.start, end=args.end, speed=speed or 1.0)
+            serve_log(args.file, host=args.host, port=args.port, topics=topics, start=args.start,
+                      end=args.end, speed=speed or 1.0, start_now=getattr(args, "start_now", False),
+                      loop=getattr(args, "loop", False),
+                      announce=lambda line: print(f"snc replay: {line}", file=stderr, flush=True))
             return 0
-        write_records(replay(args.file, args.topics, args.start, args.end, speed=speed), stdout, args.format)
+        columns = None
+        if args.format == "csv":
+            columns = csv_columns(replay(args.file, topics, args.start, args.end),
+                                  topics if topics is not None else known)
+        records = replay(args.file, topics, args.start, args.end)
+        span = None
+        if speed is not None:
+            span = _Span(paced(records, speed, sleep=_flushing_sleep(stdout)))
+            records = span
+        write_records(records, stdout, args.format, columns=columns, flush=False)
+        stdout.flush()
+        note = _lag_note(span, speed) if span is not None else None
+        if note:
+            print(note, file=stderr)
     except TruncatedLogError as exc:
         stdout.flush()
         print(f"snc replay: {exc}", file=stderr)
@@ -893,6 +1147,19 @@ def run_replay(args: argparse.Namespace, stdout=None, stderr=None) -> int:
         print(f"snc replay: error: {exc}", file=stderr)
         return 2
     return 0
+
+
+def _readable_topics(path) -> list[str] | None:
+    """The topics of an intact log's channels (None when the file has problems: its
+    damage is then reported by the replay itself, exit 3)."""
+    if not Path(path).is_file():
+        raise FileNotFoundError(f"path does not exist or is not a file: {os.fspath(path)!r}")
+    reader = LogReader(path)
+    with open(path, "rb") as fh:
+        reader._open(fh)
+    if reader._first is not None:
+        return None
+    return sorted({ch.topic for ch in reader.channels.values()})
 
 
 def main(argv: Sequence[str] | None = None) -> int:

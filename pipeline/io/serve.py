@@ -1,12 +1,23 @@
 """Serve an MCAP log to the Foxglove app over its WebSocket protocol, with playback control.
 
-Uses foxglove-sdk (``pip install foxglove-sdk``, optional extra ``serve``):
+Uses foxglove-sdk (a dependency of the package; the extra ``serve`` names it too):
 ``foxglove.start_server(playback_time_range=..., capabilities=[Time,
-PlaybackControl], server_listener=...)``. The SDK forwards the app's playback bar
-(play, pause, speed, seek) to ``ServerListener.on_playback_control_request``; this
-module answers with a ``PlaybackState`` and publishes the log's messages paced at
-the requested speed, broadcasting the playback time. The server binds to
-127.0.0.1 unless another host is given.
+PlaybackControl], server_listener=...)``, with :class:`SNC_LISTENER_BASE`
+(``foxglove.websocket.ServerListener``) as the listener's base, so every callback the
+SDK makes has an answer. The SDK forwards the app's playback bar (play, pause, speed,
+seek) to ``on_playback_control_request``; this module answers with a ``PlaybackState``
+and publishes the log's messages paced at the requested speed, broadcasting the
+playback time. The server binds to 127.0.0.1 unless another host is given.
+
+Start: the server prints its ``ws://`` address and waits. Playback starts
+:data:`SETTLE_S` after the first client subscribes to a channel (the app subscribes
+to all the channels its panels show in one request; the pause lets the last of them
+arrive), or at once with ``start_now``. At the end of the log it stays open (the app
+can seek back) or, with ``loop``, starts again from the first message.
+
+The oldest version of foxglove-sdk with everything used here and in
+:mod:`pipeline.io.protobuf_codec` (``foxglove.messages``, ``PlaybackControl``,
+``playback_time_range``, ``message_backlog_size``) is the pin in pyproject.toml.
 
 The playback logic is :class:`LogPlayer`, independent of the server and of the
 wall clock (injectable), so it is tested without a network.
@@ -21,7 +32,13 @@ from typing import Any, Callable, Iterator, Sequence
 
 from pipeline.io.replay import TruncatedLogError, replay
 
-__all__ = ["LogPlayer", "serve_log"]
+__all__ = ["LogPlayer", "serve_log", "SETTLE_S", "BACKLOG_MESSAGES"]
+
+#: Seconds between the first client's first subscription and the start of playback.
+SETTLE_S = 0.5
+#: Messages the server buffers per client before it drops the oldest (the SDK's default
+#: of 1024 is less than one instant of a default-run log: 549 channels start together).
+BACKLOG_MESSAGES = 1 << 16
 
 
 class LogPlayer:
@@ -39,9 +56,12 @@ class LogPlayer:
         Initial multiple of real time.
     clock : callable
         Monotonic wall clock, seconds.
+    playing : bool
+        Start playing (True) or paused at the first message.
     """
 
-    def __init__(self, path, topics: Sequence[str] | None = None, start=None, end=None, speed: float = 1.0, clock: Callable[[], float] = time.monotonic):
+    def __init__(self, path, topics: Sequence[str] | None = None, start=None, end=None, speed: float = 1.0,
+                 clock: Callable[[], float] = time.monotonic, playing: bool = True):
         if not (speed > 0):
             raise ValueError(f"speed must be > 0, got {speed!r}")
         self.path, self.topics, self.end = str(path), topics, end
@@ -50,10 +70,13 @@ class LogPlayer:
         #: topic -> (message encoding, (schema name, encoding, data) or None), in first-message order
         self.channels: dict[str, tuple[str, tuple[str, str, bytes] | None]] = {}
         first_ns = last_ns = None
+        #: messages within the topics and the window
+        self.n_messages = 0
         for rec in self._iter(start):  # one pass for the time range and channels of the chosen topics
             if first_ns is None:
                 first_ns = rec["log_time_ns"]
             last_ns = rec["log_time_ns"]
+            self.n_messages += 1
             self.channels.setdefault(rec["topic"], (rec["message_encoding"], rec["schema"]))
         if first_ns is None:
             raise ValueError(f"path has no messages to play (topics={topics!r}): {self.path!r}")
@@ -61,7 +84,7 @@ class LogPlayer:
         # origin of replay()'s start/end: the log's first message over all topics
         self._log_t0_ns = self._log_origin()
         self.speed = float(speed)
-        self.playing = True
+        self.playing = bool(playing)
         self._seek(self.first_ns)
 
     # -- set-up helpers --------------------------------------------------------
@@ -92,16 +115,19 @@ class LogPlayer:
         return min(self.cursor_ns + int((self.clock() - self._wall_ref) * self.speed * 1e9), self.t_end_ns)
 
     def play(self) -> None:
+        """Resume playback from the current playback time."""
         if not self.playing:
             self._wall_ref = self.clock()
             self.playing = True
 
     def pause(self) -> None:
+        """Hold the playback time where it is."""
         if self.playing:
             self.cursor_ns = self.now_ns()
             self.playing = False
 
     def set_speed(self, speed: float) -> None:
+        """Play at ``speed`` times real time from now on."""
         if not (speed > 0):
             raise ValueError(f"speed must be > 0, got {speed!r}")
         self.cursor_ns, self._wall_ref = self.now_ns(), self.clock()
@@ -113,6 +139,7 @@ class LogPlayer:
 
     @property
     def ended(self) -> bool:
+        """Every message has been released."""
         return self._next is None
 
     def due(self) -> list[dict[str, Any]]:
@@ -134,23 +161,40 @@ def serve_log(
     start: float | None = None,
     end: float | None = None,
     speed: float = 1.0,
+    start_now: bool = False,
+    loop: bool = False,
     run_for_s: float | None = None,
     on_started: Callable[[Any], None] | None = None,
+    announce: Callable[[str], None] | None = None,
 ) -> None:
     """Serve ``path`` to the Foxglove app until interrupted (or for ``run_for_s`` seconds).
 
-    Open the app, "Open connection", ``ws://<host>:<port>``; the playback bar's
-    play, pause, speed and seek act on the log. Schemas and channels are those of
-    the MCAP file; messages are re-sent as stored (JSON or protobuf bytes) with their
-    original log times.
+    In the app: "Open connection", "Foxglove WebSocket", the ``ws://<host>:<port>``
+    address ``announce`` is given; the playback bar's play, pause, speed and seek act
+    on the log. Schemas and channels are those of the MCAP file; messages are re-sent
+    as stored (JSON or protobuf bytes) with their original log times (ns).
+
+    Parameters
+    ----------
+    start_now : bool
+        Play at once instead of waiting for the first client's subscription.
+    loop : bool
+        Start again from the first message when the log ends.
+    on_started : callable, optional
+        Called with the SDK's server once it listens (``server.port``: the port bound,
+        useful with ``port=0``).
+    announce : callable, optional
+        Receives the status lines (address, waiting, playing, ended); `snc replay`
+        prints them on stderr.
     """
-    try:
-        import foxglove
-        from foxglove.websocket import Capability, PlaybackCommand, PlaybackState, PlaybackStatus
-    except ImportError as exc:  # optional dependency
-        raise ImportError("--serve needs foxglove-sdk: pip install foxglove-sdk") from exc
-    player = LogPlayer(path, topics, start, end, speed)
+    import foxglove
+    from foxglove.websocket import (Capability, PlaybackCommand, PlaybackState, PlaybackStatus,
+                                    ServerListener, StatusLevel)
+
+    say = announce or (lambda line: None)
+    player = LogPlayer(path, topics, start, end, speed, playing=start_now)
     lock = threading.Lock()
+    subscribed = threading.Event()
     ctx = foxglove.Context()
     channels: dict[str, Any] = {}
     for topic, (encoding, sch) in player.channels.items():
@@ -161,7 +205,13 @@ def serve_log(
         status = PlaybackStatus.Ended if player.ended else (PlaybackStatus.Playing if player.playing else PlaybackStatus.Paused)
         return PlaybackState(status=status, current_time=player.now_ns(), playback_speed=player.speed, did_seek=did_seek, request_id=request_id)
 
-    class Listener:
+    class Listener(ServerListener):
+        """The SDK's listener (default answers to every callback) with playback control
+        and the first subscription as the start signal."""
+
+        def on_subscribe(self, client, channel) -> None:
+            subscribed.set()
+
         def on_playback_control_request(self, req):
             with lock:
                 if req.playback_speed and req.playback_speed > 0:
@@ -181,23 +231,45 @@ def serve_log(
         capabilities=[Capability.Time, Capability.PlaybackControl],
         server_listener=Listener(),
         playback_time_range=(player.first_ns, player.t_end_ns),
+        message_backlog_size=BACKLOG_MESSAGES,
         context=ctx,
     )
+    url = f"ws://{host}:{server.port}"
+    span = (player.t_end_ns - player.first_ns) / 1e9
+    say(f"serving {Path(path).name}: {player.n_messages} messages on {len(channels)} topics, "
+        f"{span:.3f} s of log")
+    say("playing at once (--start-now)" if start_now else
+        "waiting for the first client to subscribe (--start-now plays at once); ctrl-C stops")
+    say(f"in Foxglove: Open connection > Foxglove WebSocket > {url}")
     if on_started is not None:
         on_started(server)
     t_stop = None if run_for_s is None else time.monotonic() + run_for_s
-    was_ended = False
+    started, t_play, was_ended = start_now, None, False
     try:
         while t_stop is None or time.monotonic() < t_stop:
             with lock:
-                for rec in player.due():
-                    channels[rec["topic"]].log(rec["payload"], log_time=rec["log_time_ns"])
-                server.broadcast_time(player.now_ns())
-                if player.ended and not was_ended:
-                    server.broadcast_playback_state(state(""))
-                    if player.error is not None:
-                        server.publish_status(str(player.error), foxglove.websocket.StatusLevel.Warning)
-                was_ended = player.ended
+                if not started and subscribed.is_set():
+                    t_play = t_play or time.monotonic() + SETTLE_S
+                    if time.monotonic() >= t_play:
+                        started = True
+                        player.play()
+                        server.broadcast_playback_state(state(""))
+                        say(f"a client subscribed: playing at {player.speed:g} x real time")
+                if started:
+                    for rec in player.due():
+                        channels[rec["topic"]].log(rec["payload"], log_time=rec["log_time_ns"])
+                    server.broadcast_time(player.now_ns())
+                    if player.ended and not was_ended:
+                        server.broadcast_playback_state(state(""))
+                        if player.error is not None:
+                            server.publish_status(str(player.error), StatusLevel.Warning)
+                        if loop:
+                            player.seek(player.first_ns)
+                            player.play()
+                            server.broadcast_playback_state(state("", did_seek=True))
+                        else:
+                            say("the log has ended; the app can seek back (ctrl-C stops)")
+                    was_ended = player.ended
             time.sleep(0.01)
     except KeyboardInterrupt:
         pass

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import io
 import re
+import subprocess
 import sys
 import threading
 import time
 import warnings
+from pathlib import Path
 
 import pytest
 
@@ -23,6 +25,7 @@ from pipeline import progress
 from pipeline.cli import main
 from pipeline.runner.stage import Stage, StageResult
 
+REPO = Path(__file__).resolve().parents[2]
 STAMP = re.compile(r"^\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ  ")
 
 
@@ -198,3 +201,39 @@ def test_without_a_session_progress_calls_do_nothing():
     t.close()
     with progress.stage(1, 2, "s"):
         assert progress.say("nothing") is False
+
+
+HOLD_GIL = '''
+import ctypes, sys, time
+from pipeline import progress
+from pipeline.cli import main
+from pipeline.runner.stage import Stage, StageResult
+import pipeline.runner
+
+def hold(inputs):
+    with progress.task("one long C call"):
+        ctypes.PyDLL(None).sleep(13)  # libc sleep() with the interpreter lock held
+    return StageResult(value=1)
+
+pipeline.runner.pipeline_stages = lambda: {"hold": Stage("hold", hold, ("run",))}
+sys.exit(main(["run", "--all", "--out", sys.argv[1]]))
+'''
+
+
+def test_a_call_that_holds_the_interpreter_lock_still_gets_lines(tmp_path):
+    """A 13 s C call holding the GIL (libc sleep through ctypes.PyDLL) stops the helper
+    thread; the watchdog process prints the status instead (stderr is a pipe here): no
+    gap of 10 s, the lines come from the watchdog's state (the task's name and elapsed
+    time), and they are in run.log too."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-c", HOLD_GIL, str(out)], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    t0 = time.monotonic()
+    seen = [(time.monotonic(), line.rstrip("\n")) for line in proc.stderr]
+    assert proc.wait(timeout=120) == 0, seen
+    times = [t0] + [t for t, _ in seen] + [time.monotonic()]
+    gaps = [b - a for a, b in zip(times, times[1:])]
+    assert max(gaps) < 10.0, (max(gaps), seen)
+    held = [s for _, s in seen if s.startswith("[1/1] hold: one long C call") and "elapsed" in s]
+    assert len(held) >= 2, seen
+    assert set(held) <= set(_log_lines(out))

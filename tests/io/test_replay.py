@@ -3,6 +3,7 @@ files (every message of each intact chunk recovered, through the index and the s
 command line."""
 
 import argparse
+import csv
 import io
 import json
 import subprocess
@@ -275,8 +276,11 @@ def test_cli_formats_and_exit_3_on_truncated_file(tmp_path):
     assert [set(rec) for rec in lines] == [{"topic", "log_time_ns", "data"}] * 4
     out = io.StringIO()
     assert run_replay(parser.parse_args(["replay", str(p), "--fast", "--format", "csv", "--end", "0.5"]), stdout=out) == 0
-    rows = out.getvalue().splitlines()
-    assert rows[0] == "topic,log_time_ns,data" and len(rows) - 1 == len(list(replay(p, end=0.5)))
+    rows = list(csv.reader(io.StringIO(out.getvalue())))
+    recs = list(replay(p, end=0.5))
+    # one row per sample of a list field (a sensor block), one row per other message
+    assert len(rows) - 1 == sum(len(r["data"].get("values", [])) or 1 for r in recs)
+    assert rows[0][:5] == ["topic", "log_time_ns", "sample", "timestamp.sec", "timestamp.nsec"]
     raw = p.read_bytes()
     q = tmp_path / "cut.mcap"
     q.write_bytes(raw[: len(raw) * 2 // 3])
@@ -333,3 +337,87 @@ def test_serve_starts_on_loopback_and_stops(tmp_path):
     started = []
     serve_log(p, port=0, speed=10.0, run_for_s=0.5, on_started=lambda server: started.append(server.port))
     assert started and started[0] > 0
+
+
+def _cli(*args, timeout=60):
+    return subprocess.run([sys.executable, "-m", "pipeline", "replay", *map(str, args)], cwd=REPO,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_unknown_topic_exit_2_lists_the_topics_and_list_topics_counts(tmp_path):
+    """Reference: the mcap package's summary statistics (message count per channel). An
+    unknown topic or a pattern matching nothing: exit 2, nothing on stdout, one line naming
+    it, the nearest topic and the log's topics grouped. --list-topics: one line per topic
+    with its count, schema and encoding; a cut file (no index) is counted by reading, the
+    counts are those replay recovers, exit 3."""
+    p = tmp_path / "S1.mcap"
+    _make_log(p, seconds=1.0)
+    for bad in ("/nope", "/event", "/sensors/z*"):
+        proc = _cli(p, "--fast", "--topics", "/events", bad)
+        assert proc.returncode == 2 and proc.stdout == "", proc
+        lines = proc.stderr.splitlines()
+        assert len(lines) == 1 and repr(bad) in lines[0], lines
+        assert "/events, /preview/* (3), /sensors/* (3), /wheel_rail/* (1)" in lines[0]
+    assert "did you mean '/events'?" in _cli(p, "--topics", "/event").stderr
+    with p.open("rb") as fh:
+        summary = make_reader(fh).get_summary()
+    expected = {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
+    proc = _cli(p, "--list-topics")
+    assert proc.returncode == 0 and proc.stderr == ""
+    listed = [line.split("\t") for line in proc.stdout.splitlines()]
+    assert {t: int(n) for t, n, _, _ in listed} == expected and [t for t, *_ in listed] == sorted(expected)
+    assert ("/sensors/a", "snc.SensorBlock", "protobuf") in {(t, s, e) for t, _, s, e in listed}
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(p.read_bytes()[: p.stat().st_size * 2 // 3])
+    recovered = {}
+    try:
+        for rec in replay(cut):
+            recovered[rec["topic"]] = recovered.get(rec["topic"], 0) + 1
+    except TruncatedLogError:
+        pass
+    proc = _cli(cut, "--list-topics")
+    assert proc.returncode == 3 and len(proc.stderr.splitlines()) == 1
+    got = {t: int(n) for t, n, *_ in (line.split("\t") for line in proc.stdout.splitlines())}
+    assert {t: n for t, n in got.items() if n} == recovered and sum(recovered.values()) > 0
+    # patterns select exact topics
+    recs = [json.loads(s) for s in _cli(p, "--fast", "--topics", "/sensors/[ab]", "/wheel_rail/*").stdout.splitlines()]
+    assert {r["topic"] for r in recs} == {"/sensors/a", "/sensors/b", "/wheel_rail/w1L"}
+
+
+def test_csv_one_column_per_field_one_row_per_sample(tmp_path):
+    """Reference: the written samples. Every sensor sample is a row of its own with the
+    block's fields repeated, rebuilding the record bit-exactly (NaN as an empty cell);
+    wheel-rail forces and events are one row each in their own columns."""
+    p = tmp_path / "S1.mcap"
+    x = _make_log(p, seconds=1.0)
+    proc = _cli(p, "--fast", "--format", "csv")
+    assert proc.returncode == 0 and proc.stderr == ""
+    rows = list(csv.DictReader(io.StringIO(proc.stdout)))
+    c = [r for r in rows if r["topic"] == "/sensors/c"]
+    assert [int(r["sample"]) for r in c] == [k for _ in range(10) for k in range(50)]
+    vals = np.array([np.nan if r["values"] == "" else float(r["values"]) for r in c], dtype=np.float32)
+    assert vals.tobytes() == x[:, 2].tobytes()
+    assert {r["sample_rate_hz"] for r in c} == {"500.0"} and {r["unit"] for r in c} == {"m/s^2"}
+    w = [r for r in rows if r["topic"] == "/wheel_rail/w1L"]
+    assert len(w) == 40 and w[3]["Q_N"] == "" and float(w[0]["Y_N"]) == -1.5e3 and w[0]["sample"] == ""
+    ev = [r for r in rows if r["topic"] == "/events"]
+    assert [r["message"] for r in ev] == [f"axle {k} passes" for k in range(4)] and ev[0]["values"] == ""
+
+
+def test_speed_1_keeps_real_time_within_5_percent(tmp_path):
+    """`snc replay --speed 1` as a process: the records reach the reader (a pipe) spaced
+    as in the log; first to last record takes the log's span +- 5 %, and no lag note."""
+    p = tmp_path / "S1.mcap"
+    _make_log(p, seconds=2.0)  # signals for 2 s, wheel-rail forces to 3.9 s
+    proc = subprocess.Popen([sys.executable, "-m", "pipeline", "replay", str(p), "--speed", "1"], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    seen = []
+    for line in proc.stdout:
+        seen.append((time.monotonic(), json.loads(line)["log_time_ns"]))
+    assert proc.wait(timeout=60) == 0 and proc.stderr.read() == ""
+    span = (seen[-1][1] - seen[0][1]) / 1e9
+    assert span == pytest.approx(3.9, abs=1e-9)
+    assert seen[-1][0] - seen[0][0] == pytest.approx(span, rel=0.05)
+    # each record arrives when due, not in bursts ahead of time
+    lead = max((t_log - seen[0][1]) / 1e9 - (t - seen[0][0]) for t, t_log in seen)
+    assert lead < 0.05

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from pipeline import progress
 from pipeline.mbs.track_coupling import NoWheelRailForces, attach_flexible_track, solve_static_sparse
 from pipeline.mbs.vehicle_model import build_vehicle_model
 from pipeline.mbs.wheel_rail import ContactTables, RouteFrame, WheelRailContact, build_contact_tables
@@ -208,7 +209,11 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     # microsecond steps for hours: below this it stops and the passage fails clearly.
     ss.timeIntegration.minimumStepSize = t_step_s / MAX_STEP_REDUCTION
     t1 = time.perf_counter()
+    # progress: simulated time against the passage's, in steps per second (the recorder's call)
+    rec.ticker = progress.task("time integration", total=t_end_s, unit="s simulated",
+                               rate_unit="steps/s", rate_per_unit=1.0 / t_step_s, digits=3)
     ok = mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+    rec.ticker.close()
     t_reached = float(mbs.systemData.GetTime())
     if ok is False or t_reached < t_end_s - 0.5 * t_step_s:
         raise RuntimeError(
@@ -251,7 +256,8 @@ TIME_EPS_S = 1e-9
 
 
 class _Recorder:
-    """Pre-step user function: stores the converged state of every n-th step.
+    """Pre-step user function: stores the converged state of every n-th step (and
+    reports the simulated time to ``ticker``, a :func:`pipeline.progress.task`).
 
     exudyn calls the pre-step function again at the same time when it retries a step
     with a reduced step size (the state is reset to the last converged one): such a
@@ -267,6 +273,7 @@ class _Recorder:
         self.time_s = 0.0
         self.last_call_t = -np.inf
         self.retries = 0
+        self.ticker = progress.NULL_TASK
         names = list(model.nodes)
         self.node_idx = {k: int(model.mbs.GetNodeODE2Index(model.nodes[k])) for k in names}
 
@@ -277,6 +284,7 @@ class _Recorder:
             self.retries += 1
             return True          # a retried step (reduced step size): already seen
         self.last_call_t = t
+        self.ticker.update(t)
         if final and self.t and t <= self.t[-1] + TIME_EPS_S:
             return True
         if final or self.k % self.every == 0:

@@ -481,6 +481,9 @@ FIGURES: Mapping[str, str] = {
 DOCUMENTS: Mapping[str, str] = {
     "manifest.json": "resolved config, seed, package versions, and per stage its hash, status, seconds, "
                      "outputs (path, bytes, SHA-256) and metrics",
+    "run.log": "the progress lines of every `snc run` into this folder (stage, substage, counts, time "
+               "left, third-party warnings), each with its UTC time, appended line by line "
+               "(pipeline/progress.py); kept by the one-run cleanup like the manifest, not a stage output",
     "mbs/verification.json": "checks of the MBS passage: static wheel loads against the vehicle weight, "
                              "solver counters, timings",
     "fe/calibration.json": "the FE calibration: the FE region and its hotspot, pad moduli E = kL/A and rail "

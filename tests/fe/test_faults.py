@@ -195,6 +195,6 @@ def test_change_columns_reused_and_results_independent_of_the_cache(kind, monkey
         assert np.array_equal(a, b)
     u_full = ra.full_reanalysis(st, make(0.8)).static_solve(F)
     assert np.abs(got[3] - u_full).max() < 1e-8 * np.abs(u_full).max()
-    monkeypatch.setattr(fl, "CHANGE_COLUMNS_BUDGET_BYTES", 0)
+    monkeypatch.setattr(ra, "CHANGE_COLUMNS_BUDGET_BYTES", 0)
     ra.reanalysis(st, fl.loose_fastening_fault(m, J, 0.5)).static
     assert len(st.__dict__["_change_columns"]) == 1

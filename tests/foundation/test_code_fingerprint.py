@@ -19,7 +19,7 @@ import pytest
 
 from pipeline.config import load_config
 from pipeline.runner import Stage, StageInputs, StageResult, pipeline_stages, run_stages
-from pipeline.runner.hashing import (PACKAGE_ROOT, import_closure, module_code_files,
+from pipeline.runner.hashing import (PACKAGE_ROOT, import_closure, module_code_files, stage_hash,
                                      module_code_fingerprint, stage_code_fingerprint)
 from pipeline.sweep import plan_stage_hashes
 
@@ -71,6 +71,10 @@ def _append(path: Path, text: str = "\n# edited\n") -> None:
 
 
 def test_copy_of_package_edit_sensors_keeps_mbs_and_fe_edit_mbs_changes_all_after(tmp_path):
+    """An edit of the sensor models changes the sensors stage's code only. An edit of the
+    MBS passage changes the MBS stage's code; the FE and sensors stages read the MBS
+    result through the runner, not its code (their code fingerprints stay), and their
+    cache entries change through the MBS stage's hash among their upstream hashes."""
     root = _copy_package(tmp_path)
     fp = {m: module_code_fingerprint(m, root) for m in
           ("pipeline.mbs.stage", "pipeline.fe.stage", "pipeline.sensors.stage")}
@@ -81,7 +85,13 @@ def test_copy_of_package_edit_sensors_keeps_mbs_and_fe_edit_mbs_changes_all_afte
     assert after["pipeline.sensors.stage"] != fp["pipeline.sensors.stage"]
     _append(root / "mbs" / "passage.py")
     again = {m: module_code_fingerprint(m, root) for m in fp}
-    assert all(again[m] != after[m] for m in fp)
+    assert again["pipeline.mbs.stage"] != after["pipeline.mbs.stage"]
+    assert again["pipeline.fe.stage"] == after["pipeline.fe.stage"]
+    assert again["pipeline.sensors.stage"] == after["pipeline.sensors.stage"]
+    cfg = load_config()
+    fe_hash = [stage_hash("fe", cfg, ("fe",), {"mbs": code[:16]}, None, code=again["pipeline.fe.stage"])
+               for code in (after["pipeline.mbs.stage"], again["pipeline.mbs.stage"])]
+    assert fe_hash[0] != fe_hash[1]
 
 
 # -- a fake package whose whole closure is known ------------------------------------

@@ -224,16 +224,22 @@ def serve_log(
                     player.pause()
                 return state(req.request_id, req.seek_time is not None)
 
-    server = foxglove.start_server(
-        name=f"snc replay {Path(path).name}",
-        host=host,
-        port=port,
-        capabilities=[Capability.Time, Capability.PlaybackControl],
-        server_listener=Listener(),
-        playback_time_range=(player.first_ns, player.t_end_ns),
-        message_backlog_size=BACKLOG_MESSAGES,
-        context=ctx,
-    )
+    if not (isinstance(port, int) and 0 <= port <= 65535):
+        raise ValueError(f"--port must be 0..65535 (0: any free port), got {port!r}")
+    try:
+        server = foxglove.start_server(
+            name=f"snc replay {Path(path).name}",
+            host=host,
+            port=port,
+            capabilities=[Capability.Time, Capability.PlaybackControl],
+            server_listener=Listener(),
+            playback_time_range=(player.first_ns, player.t_end_ns),
+            message_backlog_size=BACKLOG_MESSAGES,
+            context=ctx,
+        )
+    except RuntimeError as exc:  # the SDK's FoxgloveError: port in use, bad address
+        reason = str(exc).removeprefix("FoxgloveError: ").splitlines()[0]
+        raise OSError(f"cannot serve on {host}:{port}: {reason}") from None
     url = f"ws://{host}:{server.port}"
     span = (player.t_end_ns - player.first_ns) / 1e9
     say(f"serving {Path(path).name}: {player.n_messages} messages on {len(channels)} topics, "

@@ -113,3 +113,20 @@ def test_start_now_plays_without_a_client_and_loop_restarts(tmp_path):
     finally:
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=30) == 0
+
+
+def test_port_in_use_or_out_of_range_is_one_line_exit_2(tmp_path):
+    p = tmp_path / "S1.mcap"
+    _make_log(p, seconds=1.0)
+    proc, url, _ = _start(p)
+    try:
+        port = url.rsplit(":", 1)[1]
+        for bad in (port, "70000"):
+            second = subprocess.run([sys.executable, "-m", "pipeline", "replay", str(p), "--serve", "--port", bad],
+                                    cwd=REPO, capture_output=True, text=True, timeout=60)
+            lines = second.stderr.splitlines()
+            assert second.returncode == 2 and len(lines) == 1 and second.stdout == "", second
+            assert lines[0].startswith("snc replay: error: ") and ("in use" in lines[0] or "0..65535" in lines[0])
+    finally:
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0

@@ -167,11 +167,11 @@ def _faults(run: Path) -> str:
                                                          "rate_hz") if isinstance(params, dict) and k in params)
         p_d = at_k.get(r.get("scenario_id"))
         body.append([r.get("scenario_id"), r.get("fault_kind"), r.get("category"), _number(r.get("location_m"), 5),
-                     f"{_number(r.get('severity'))} {r.get('severity_unit', '')}".strip(),
+                     _number(r.get("severity")), r.get("severity_unit", "-"),
                      _number(r.get("onset_s")), where, "-" if p_d is None else _number(p_d, 3)])
-    head = ["scenario", "fault kind", "category", "location (m)", "severity", "onset (s)", "where",
-            f"detection probability (k = {k_max})" if k_max else "detection probability"]
-    return f"<h3>Faults ({len(labels)} scenarios)</h3>" + _table(head, body, {3, 5, 7})
+    head = ["scenario", "fault kind", "category", "location (m)", "severity", "severity unit", "onset (s)",
+            "where", f"detection probability (k = {k_max})" if k_max else "detection probability"]
+    return f"<h3>Faults ({len(labels)} scenarios)</h3>" + _table(head, body, {3, 4, 6, 8})
 
 
 def _load_json(path: Path) -> dict:

@@ -45,11 +45,11 @@ def test_report_has_the_chosen_sensors_and_the_faults(small_run):
     assert [r[0] for r in rows[1:]] == labels.scenario_id.tolist()
     assert rows[0][-1] == "detection probability (k = 4)"
     drift = next(r for r in rows if r[1] == "drift")
-    assert drift[4] == "3 m/s^3" and "sensor_id = AC0_sleeper_top_z_p00000" in drift[6]
+    assert drift[4:6] == ["3", "m/s^3"] and "sensor_id = AC0_sleeper_top_z_p00000" in drift[7]
     detection = pd.read_parquet(small_run / "placement" / "detection.parquet")
     p_flat = detection[(detection.k == 4) & (detection.fault_kind == "wheel_flat")].detection_probability.iloc[0]
-    assert next(r for r in rows if r[1] == "wheel_flat")[7] == f"{p_flat:.3g}"
-    assert next(r for r in rows if r[1] == "healthy")[7] == "-"
+    assert next(r for r in rows if r[1] == "wheel_flat")[8] == f"{p_flat:.3g}"
+    assert next(r for r in rows if r[1] == "healthy")[8] == "-"
 
 
 def test_detection_vs_k_has_one_panel_per_fault_kind(small_run):

@@ -359,8 +359,13 @@ class ProgressSession:
         if self._bar is None:
             from tqdm import tqdm  # only on a terminal
 
-            self._bar = tqdm(total=None, file=self.stream, leave=False, dynamic_ncols=True,
-                             bar_format="{desc}")
+            try:
+                width = os.get_terminal_size(self.stream.fileno()).columns
+            except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
+                width = 0
+            # a terminal of unknown size (0 x 0: some ptys) would make tqdm hide the bar
+            self._bar = tqdm(total=None, file=self.stream, leave=False, bar_format="{desc}",
+                             **({"dynamic_ncols": True} if width > 0 else {"ncols": 100, "nrows": 24}))
         inner = self.tasks[-1] if self.tasks else None
         text = self.status_line(now) if self.prefix else ""
         if inner is not None and inner.total:

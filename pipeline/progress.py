@@ -41,7 +41,8 @@ repeated; the count is given when the session ends.
 The helper thread needs the interpreter lock, and a C extension may hold it for long
 (the FE modal solve's LAPACK calls held it for 11.6 s in a loaded default run). So when
 stderr is a real file (a terminal, a pipe, a file) a **watchdog process** shares the
-session's state through a small memory-mapped file and prints the status itself,
+session's state through a small memory-mapped file (unlinked at once, shared by its
+descriptor) and prints the status itself,
 :data:`WATCHDOG_DELAY_S` after the helper thread would have, when nothing was printed
 (to stderr and to the run log; on a terminal it redraws the bar's line). It ends with
 the session, or when `snc` has gone.
@@ -273,7 +274,6 @@ class ProgressSession:
         self._thread: threading.Thread | None = None
         self._log_path: str | None = None
         self._shared: mmap.mmap | None = None
-        self._shared_path: str | None = None
         self._watchdog: subprocess.Popen | None = None
         self._seq = 0
         self._published = -1e18
@@ -526,23 +526,24 @@ class ProgressSession:
         except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
             return  # not a real file (a test's stream): the helper thread alone
         folder = "/dev/shm" if os.path.isdir("/dev/shm") else tempfile.gettempdir()
+        # the file is unlinked at once: the two processes share it by its descriptor, so
+        # a killed run leaves nothing behind
         handle, path = tempfile.mkstemp(prefix="snc-progress.", dir=folder)
         try:
+            os.unlink(path)
             os.ftruncate(handle, _SHARED_BYTES)
             self._shared = mmap.mmap(handle, _SHARED_BYTES)
+            self._publish(force=True)
+            root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+            code = ("import sys; sys.path.insert(0, sys.argv[3]); from pipeline.progress import _watch; "
+                    "_watch(int(sys.argv[1]), int(sys.argv[2]))")
+            self._watchdog = subprocess.Popen(
+                [sys.executable, "-c", code, str(handle), str(os.getpid()), root],
+                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=fd, pass_fds=(handle,))
+        except OSError:  # no process or memory to spare: the helper thread alone
+            self._stop_watchdog()
         finally:
             os.close(handle)
-        self._shared_path = path
-        self._publish(force=True)
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        code = ("import sys; sys.path.insert(0, sys.argv[3]); from pipeline.progress import _watch; "
-                "_watch(sys.argv[1], int(sys.argv[2]))")
-        try:
-            self._watchdog = subprocess.Popen([sys.executable, "-c", code, path, str(os.getpid()), root],
-                                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                              stderr=fd, close_fds=True)
-        except OSError:  # no process to spare: the helper thread alone
-            self._stop_watchdog()
 
     def _stop_watchdog(self) -> None:
         if self._shared is not None:
@@ -558,10 +559,6 @@ class ProgressSession:
         if self._shared is not None:
             self._shared.close()
             self._shared = None
-        if self._shared_path is not None:
-            with contextlib.suppress(OSError):
-                os.unlink(self._shared_path)
-            self._shared_path = None
 
 
 def _read_state(mm: mmap.mmap) -> tuple[dict | None, float, bool]:
@@ -581,13 +578,12 @@ def _read_state(mm: mmap.mmap) -> tuple[dict | None, float, bool]:
     return None, 0.0, False
 
 
-def _watch(path: str, parent: int) -> None:
+def _watch(fd: int, parent: int) -> None:
     """The watchdog process (see the module docstring): every TICK_S, print the session's
     status on stderr and in the run log when neither the session nor this process printed
     a line for ``interval + WATCHDOG_DELAY_S`` seconds; stop when the session closes or
     the parent process is gone."""
-    fd = os.open(path, os.O_RDWR)
-    mm = mmap.mmap(fd, _SHARED_BYTES)
+    mm = mmap.mmap(fd, _SHARED_BYTES)  # the session's shared state (an unlinked file)
     os.close(fd)
     while True:
         time.sleep(TICK_S)

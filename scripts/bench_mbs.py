@@ -1,91 +1,206 @@
-"""Benchmark of the MBS passage: real-time factor and where the time goes.
+"""Benchmark of the MBS passage against bare exudyn: ms per step, Newton work, where the time goes.
 
-Runs the default passage (Manchester vehicle, default config, whole turnout) with the
-flexible track and prints wall times of the contact tables, the static solve and the
-integration, split into exudyn (assembly, sparse factorisation and solves), the
-coupling user functions (wheel-rail law = contact evaluation, shape-function gather /
-scatter = track interface), the vehicle's own user functions and the recorder. With
-``--compare`` it first runs a short stretch with full and with modified Newton.
+Runs the default passage (Manchester vehicle, default config, whole turnout, the
+compiled wheel-rail law) and then bare exudyn: ONE linear ObjectGenericODE2 with the
+passage's DOF count (the track's sparse M, K, C and a diagonal block for the vehicle's
+rigid-body coordinates, static wheel loads on the rails), the same generalized-alpha
+integrator, step, Newton settings and sparse solver, no user functions. Bare exudyn
+computes its (numerical, dense) Jacobian once; its ms per step is the difference of a
+run of 2N and one of N steps, so that one-off cost is not in it. Both wall and CPU
+time (time.process_time) are printed, with the machine's load average: the machine is
+shared, and CPU time is the steadier figure.
 
-    OMP_NUM_THREADS=1 python scripts/bench_mbs.py [--step S] [--t-end T] [--compare]
-        [--lead-start S]   # leading axle's start, route m from the toe (default: passage start)
+    OMP_NUM_THREADS=1 python scripts/bench_mbs.py [--step S] [--t-end T] [--lead-start S]
+        [--bare-steps N] [--reference T]   # T s with the numpy law too (its speed)
 
-Measured 2026-12-13, whole default passage (diverging facing, 4.055 s, 1 ms steps, the
-default; 3831 track DOFs), quiet 2-core machine: integration 167.4 s, total with contact
-tables and set-up 176.2 s, real-time factor 0.024; 6.0 Newton iterations and 0.65
-Jacobians per step; wheel-rail law 45 % of the integration (31 361 calls, 2.4 ms each),
-exudyn 30 %, vehicle user functions 8 %. Same run with another process on the second
-core: 341.9 s.
+Solver settings (pipeline.mbs.passage.simulate_passage), chosen by measurement: exudyn's
+modified Newton, the Jacobian kept over steps and recomputed when an iteration
+contracts the residual by less than 0.5 (from the third iteration on), sparse LU
+(EigenSparse), Newton goals 10 N absolute / 1e-6 relative, generalized-alpha spectral
+radius 0.8, 1 ms step.
 
-Earlier (loaded 2-core machine, 2 ms steps, 0.1 s on the approach, 3831 track DOFs):
-full Newton 45 ms/step (2.7 iterations, 2.8 Jacobians per step; exudyn's Jacobian
-assembly + sparse LU ~9 ms each), modified Newton with one Jacobian per step 27 ms/step
-(the default), without per-step update 28 ms/step (5.7 iterations). Contact tables of
-the diverging route: 10-30 s depending on load.
+Measured 2026-12-20 (commit of this docstring), load average 7-11 on the 2-core machine
+(other sessions' runs; wall time ~2.5-4 x CPU time), CPU times:
+
+* The compiled law: 2.5-3 us per wheelset, 12-25 us a force evaluation of all four
+  (numpy reference: 2.4-6 ms), the coloured finite-difference Jacobian 0.4-0.7 ms
+  (numpy: 2-6 ms). Compiled and numpy passages give the same Q within 1e-5 N.
+* exudyn hands a force user function the coupling object's 3855 coordinates as Python
+  lists and converts the returned vector back: 0.3 ms a call, more than the compiled
+  law; the forces are therefore written into the object's forceVector from a
+  pre-Newton-residual function that reads the state as numpy (0.05-0.1 ms a call).
+* Per Newton iteration ~1 ms (sparse solve 0.3, exudyn residual with mass matrix 0.4,
+  the pre-residual call 0.1-0.25); per Jacobian ~10 ms, of which Eigen's sparse LU of
+  the 3873 x 3873 matrix (~60 000 entries in L + U) ~8 ms.
+* Newton strategies, 0.2-0.4 s stretches (iterations, Jacobians per step, CPU ms/step):
+  approach (tread contact, straight): exudyn default 4.4 / 0.19 / 5.7; a Jacobian
+  every step 1.8 / 1.0 / 9.9; every 3rd step 2.7 / 0.33 / 4.6-6.7.
+  switch panel (lead axle 1 m past the toe): default 5.8 / 0.60 / 10.5; every step
+  4.9 / 1.65 / 19.0; every 2nd 5.1 / 0.96 / 14.9; every 3rd 5.2 / 0.77 / 14.6; full
+  Newton 2.8 / 2.8 / 29.7; contractivity 0.25: 4.8 / 0.75 / 10.9.
+  curve beyond the switch panel (lead axle at 27 m, flange contact, bump stops
+  engaged): default 6.0 / 0.65 / 11.5; every step 3.7 / 1.7 / 20.3; full Newton
+  2.7 / 2.7 / 29.2 (with 3 Newton failures and step reductions in 0.2 s).
+  Whole passage: default 6.0 / 0.65 / 11.2; every 3rd step 5.7 / 0.69 / 10.7; every
+  2nd 6.4 / 1.15 / 15.6. Pattern reuse of the sparse LU (reuseAnalyzedPattern): same
+  iterations, no measurable gain.
+  In flange contact the iterations converge linearly (residual x 0.17-0.45 per
+  iteration) from initial residuals of 1e5-1e6 N even right after a Jacobian update:
+  the law (piecewise-linear table blending, contacts fading in over a table cell,
+  two-point flange contact, saturated creep) changes within a step by more than a
+  fresh Jacobian captures; only full Newton reaches 2-3 iterations, at 2.7 times the
+  cost. The default strategy is the cheapest measured and keeps the old results.
 """
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import os
 import time
+
+import numpy as np
+import scipy.sparse as sp
 
 from pipeline.config import load_config
 from pipeline.contact.profiles import s1002
-from pipeline.mbs.passage import simulate_passage
+from pipeline.mbs.passage import MAX_STEP_REDUCTION, _extended_layout, _vehicle_half_length, simulate_passage
 from pipeline.mbs.wheel_rail import build_contact_tables
+from pipeline.track.dynamics import reference_omegas
+from pipeline.track.model import route_track_model
 from pipeline.track.turnout import build_turnout
 from pipeline.vehicle import manchester_passenger
 
+G_MPS2 = 9.81
 
-def report(label, res, extra_s=0.0):
-    t = res.timings_s
-    wall = t["integration_s"]
+
+def load() -> str:
+    """The machine's load average (1, 5, 15 min) and core count, for the record."""
+    a, b, c = os.getloadavg()
+    return f"load average {a:.2f} {b:.2f} {c:.2f} on {os.cpu_count()} cores"
+
+
+def report(label: str, res, extra_s: float = 0.0) -> float:
+    """Print a passage's figures; returns its CPU ms per step."""
+    t, info = res.timings_s, res.info
+    steps = info["steps"]
+    wall, cpu = t["integration_s"], t["integration_cpu_s"]
     print(f"\n== {label}")
-    print(f"steps {res.info['steps']}, simulated {res.info['t_end_s']:.3f} s, integration wall "
-          f"{wall:.1f} s -> real-time factor {res.real_time_factor:.4f}; total incl. set-up "
-          f"{wall + t['static_s'] + t['build_s'] + extra_s:.1f} s")
-    print(f"newton iterations {res.info['newton_iterations']} "
-          f"({res.info['newton_iterations'] / res.info['steps']:.2f}/step), force calls "
-          f"{res.info['force_calls']}, jacobians {res.info['jacobian_calls']}, law calls "
-          f"{res.info['law_calls']}, track DOFs {res.info['track_dofs']}")
-    for k in ("exudyn_s", "law_s", "force_uf_s", "jacobian_uf_s", "track_scatter_s",
-              "vehicle_uf_s", "recorder_s"):
-        print(f"  {k:16s} {t[k]:8.2f} s  ({100 * t[k] / wall:5.1f} % of integration)")
-    print("  (law_s is inside force_uf_s + jacobian_uf_s)")
+    print(f"steps {steps}, simulated {info['t_end_s']:.3f} s: integration {wall:.1f} s wall, "
+          f"{cpu:.1f} s CPU -> {1e3 * wall / steps:.2f} ms wall, {1e3 * cpu / steps:.2f} ms CPU "
+          f"per step; total with set-up {wall + t['static_s'] + t['build_s'] + extra_s:.1f} s wall")
+    print(f"Newton iterations {info['newton_iterations'] / steps:.2f} per step, Jacobians "
+          f"{info['jacobians'] / steps:.2f} per step, step retries {info['step_retries']}; "
+          f"law evaluations {info['force_calls']} (+{info['jacobian_calls']} Jacobians)")
+    for k in ("law_s", "force_uf_s", "jacobian_uf_s", "vehicle_uf_s", "recorder_s", "exudyn_s"):
+        print(f"  {k:14s} {t[k]:7.2f} s wall ({100 * t[k] / wall:5.1f} %)")
+    print("  (law_s: the compiled calls, inside force_uf_s = the pre-residual calls and "
+          "jacobian_uf_s)")
+    return 1e3 * cpu / steps
+
+
+def bare_system(track, n_vehicle: int, vehicle):
+    """A linear exudyn system of the passage's DOF count: the track's M, K and damping C
+    and a diagonal vehicle block (masses and inertias of the bodies, suspension-like
+    stiffness), static wheel loads on the rails; no user functions."""
+    import exudyn as exu
+    import exudyn.utilities as eu
+    C = track.time_domain_damping(reference_omegas(track))
+    bodies = [vehicle.wheelset] * 4 + [vehicle.carbody] + [vehicle.bogie] * 2
+    mv = np.concatenate([[b.mass_kg] * 3 + list(b.inertia_kgm2) for b in bodies])[:n_vehicle]
+    kv, cv = 1e6 * np.ones(n_vehicle), 1e4 * np.ones(n_vehicle)
+    M = sp.block_diag([sp.diags(mv), track.M], format="coo")
+    K = sp.block_diag([sp.diags(kv), track.K], format="coo")
+    D = sp.block_diag([sp.diags(cv), C], format="coo")
+    n = M.shape[0]
+
+    def container(m):
+        mc = exu.MatrixContainer()
+        mc.SetWithSparseMatrix(np.stack([m.row, m.col, m.data], axis=1).astype(float), n, n)
+        return mc
+
+    SC = exu.SystemContainer()
+    mbs = SC.AddSystem()
+    node = mbs.AddNode(eu.NodeGenericODE2(referenceCoordinates=[0.0] * n, initialCoordinates=[0.0] * n,
+                                          initialCoordinates_t=[0.0] * n, numberOfODE2Coordinates=n))
+    mbs.AddObject(eu.ObjectGenericODE2(nodeNumbers=[node], massMatrix=container(M),
+                                       stiffnessMatrix=container(K), dampingMatrix=container(D)))
+    w = vehicle.total_mass_kg * G_MPS2 / 8
+    nodes = np.linspace(0, track.rail_dofs.shape[1] - 1, 6)[1:5].astype(int)
+    for r in range(2):
+        for i in nodes:
+            mk = mbs.AddMarker(eu.MarkerNodeCoordinate(nodeNumber=node,
+                                                       coordinate=int(n_vehicle + track.rail_dofs[r, i, 0])))
+            mbs.AddLoad(eu.LoadCoordinate(markerNumber=mk, load=-w))
+    mbs.Assemble()
+    return SC, mbs
+
+
+def bare_ms_per_step(mbs, steps: int, step_s: float) -> tuple[float, float]:
+    """(wall, CPU) ms per step of bare exudyn: runs of 2N and N steps, differenced."""
+    import exudyn as exu
+    out = []
+    for n in (steps, 2 * steps):
+        ss = exu.SimulationSettings()
+        ss.timeIntegration.numberOfSteps = n
+        ss.timeIntegration.endTime = n * step_s
+        ss.timeIntegration.verboseMode = 0
+        ss.timeIntegration.generalizedAlpha.spectralRadius = 0.8
+        ss.timeIntegration.newton.absoluteTolerance = 10.0
+        ss.timeIntegration.newton.relativeTolerance = 1e-6
+        ss.timeIntegration.newton.useModifiedNewton = True
+        ss.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = False
+        ss.timeIntegration.newton.modifiedNewtonContractivity = 0.5
+        ss.timeIntegration.minimumStepSize = step_s / MAX_STEP_REDUCTION
+        ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+        ss.solution.file.write = False
+        w0, c0 = time.perf_counter(), time.process_time()
+        mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+        out.append((time.perf_counter() - w0, time.process_time() - c0))
+        it = mbs.sys["dynamicSolver"].it
+        print(f"  bare, {n} steps: {out[-1][0]:.2f} s wall, {out[-1][1]:.2f} s CPU, "
+              f"{it.newtonStepsCount / n:.2f} Newton iterations per step, {it.newtonJacobiCount} Jacobians")
+    return tuple(1e3 * (b - a) / steps for a, b in zip(out[0], out[1]))
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--step", type=float, default=None, help="time step, s (default mbs.time_step_s)")
     p.add_argument("--t-end", type=float, default=None, help="shorter run (s)")
-    p.add_argument("--compare", action="store_true", help="full vs modified Newton first")
     p.add_argument("--lead-start", type=float, default=None,
                    help="leading axle start (route m from the toe)")
+    p.add_argument("--bare-steps", type=int, default=1000, help="N of the bare-exudyn runs")
+    p.add_argument("--reference", type=float, default=0.0,
+                   help="also run this many s with the numpy law (same start)")
     a = p.parse_args()
     cfg = load_config()
     a.step = a.step or cfg.mbs.time_step_s
+    print(load())
     layout = build_turnout(cfg)
     veh = manchester_passenger()
+    half = _vehicle_half_length(veh)
     t0 = time.perf_counter()
-    from pipeline.mbs.passage import _extended_layout
-    half = veh.geometry.bogie_semi_spacing_m + veh.geometry.semi_wheelbase_m
     cfg_x, layout_x, _ = _extended_layout(cfg, layout, 2 * half + 3.0)
     tables = build_contact_tables(s1002(), layout_x, cfg.scenario.route)
     t_tab = time.perf_counter() - t0
     print(f"contact tables ({cfg.scenario.route}): {t_tab:.1f} s")
     s_start = None if a.lead_start is None else a.lead_start - half
-    if a.compare:
-        for modified in (False, True):
-            res = simulate_passage(cfg, layout, veh, tables, t_step_s=a.step, t_end_s=0.2,
-                                   modified_newton=modified, s_start_m=s_start)
-            report(f"0.2 s, {'modified' if modified else 'full'} Newton", res)
     res = simulate_passage(cfg, layout, veh, tables, t_step_s=a.step, t_end_s=a.t_end,
-                           s_start_m=s_start)
-    report("default passage" if a.t_end is None else f"{a.t_end} s", res, t_tab)
-    wr = res.wheel_rail
-    print("\npeak T-gamma per rail (N):")
-    print(wr.groupby("rail").tgamma_N.max().round(1).to_string())
-    print(dataclasses.asdict(cfg.scenario))
+                           s_start_m=s_start, record_every=cfg.mbs.record_every)
+    passage_cpu = report("default passage" if a.t_end is None else f"{a.t_end} s", res, t_tab)
+    passage_wall = 1e3 * res.timings_s["integration_s"] / res.info["steps"]
+    if a.reference > 0:
+        ref = simulate_passage(cfg, layout, veh, tables, t_step_s=a.step, t_end_s=a.reference,
+                               s_start_m=s_start, record_every=cfg.mbs.record_every, compiled=False)
+        report(f"{a.reference} s with the numpy law", ref)
+    print(f"\n{load()}")
+    track = route_track_model(cfg_x, layout_x, cfg.scenario.route, elements_per_bay=cfg.mbs.elements_per_bay)
+    n_vehicle = 6 * 7
+    print(f"\n== bare exudyn: {n_vehicle + track.n_dof} DOFs (the passage's: 7 rigid bodies and "
+          f"{track.n_dof} track DOFs), linear, no user functions")
+    _, mbs = bare_system(track, n_vehicle, veh)
+    bare_wall, bare_cpu = bare_ms_per_step(mbs, a.bare_steps, a.step)
+    print(f"bare exudyn {bare_wall:.3f} ms wall, {bare_cpu:.3f} ms CPU per step")
+    print(f"\npassage / bare: {passage_wall / bare_wall:.1f} (wall), {passage_cpu / bare_cpu:.1f} (CPU)")
+    print(load())
 
 
 if __name__ == "__main__":

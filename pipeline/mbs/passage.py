@@ -27,6 +27,7 @@ from pipeline import progress
 from pipeline.mbs.track_coupling import NoWheelRailForces, attach_flexible_track, solve_static_sparse
 from pipeline.mbs.vehicle_model import build_vehicle_model
 from pipeline.mbs.wheel_rail import ContactTables, RouteFrame, WheelRailContact, build_contact_tables
+from pipeline.mbs.wheel_rail_compiled import CompiledTrackCoupling
 
 __all__ = ["PassageResult", "simulate_passage", "passage_extent"]
 
@@ -43,6 +44,7 @@ class PassageResult:
     ----------
     wheel_rail : DataFrame, one row per wheel, contact slot and recorded step
     wheelsets : DataFrame, one row per wheelset and recorded step
+    wheelset_states : dict of the law's inputs on the recorded steps (field comment)
     static_wheel_loads_N : (n_ws, 2) vertical wheel loads at static equilibrium
     energy : dict of energy-balance terms (J) of the track subsystem and the vehicle
     real_time_factor : simulated time / wall time of the integration
@@ -57,6 +59,10 @@ class PassageResult:
     real_time_factor: float
     timings_s: dict
     info: dict = field(default_factory=dict)
+    #: the recorded wheelset states: time_s (nt,), coordinates and velocities of the
+    #: wheelset nodes q, v (nt, n_ws, 6), rail displacement under each wheel rail_z_m,
+    #: rail_y_m (nt, n_ws, 2) -- the inputs of the law on each recorded step
+    wheelset_states: dict = field(default_factory=dict)
 
 
 def _vehicle_half_length(vehicle) -> float:
@@ -100,7 +106,8 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
                      s_start_m: float | None = None, irregularity=None,
                      elements_per_bay: int = 2, newton_tolerance_N: float = 10.0,
                      newton_relative_tolerance: float = 1e-6, modified_newton: bool = True,
-                     jacobian_update_per_step: bool = False, newton_contractivity: float = 0.5):
+                     jacobian_update_per_step: bool = False, newton_contractivity: float = 0.5,
+                     compiled: bool = True):
     """Simulate one passage of ``vehicle_data`` over ``config.scenario``'s route and move.
 
     Parameters
@@ -131,16 +138,22 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
         exudyn's modified Newton: the Jacobian (and its sparse factorisation) is reused
         over iterations and, without the per-step update (the default), over steps, and
         recomputed only when an iteration contracts the residual by less than
-        ``newton_contractivity``. Measured on 1 s of the diverging switch panel at 2 ms
-        steps (loaded 2-core machine, 2026-12-13): 43.9 s with 0.59 Jacobians and 6.0
-        iterations per step, against 55.9 s (1.56, 5.3) with one update per step and
-        49.5 s (0.55, 7.1) at contractivity 0.9; peak Q equal to 1 N, 99th-percentile
-        T-gamma within 0.02 %. On the approach alone (no flange contact) the two
-        strategies cost the same (27-28 ms per step). Newton's absolute goal of 10 N on
-        the residual norm is 1e-4 of a wheel load; 100 N and a relative goal of 1e-4
-        change peak Q by < 20 N and save < 10 %.
+        ``newton_contractivity``. Chosen by measurement with the compiled law
+        (scripts/bench_mbs.py's docstring: the whole default passage takes 6.0
+        iterations and 0.65 Jacobians a step; a Jacobian every step, every 2nd or 3rd
+        step, full Newton and other contractivities cost 0.95-2.7 times as much: in
+        flange contact the law changes within a step by more than a fresh Jacobian
+        captures, and one Jacobian (sparse LU of the whole track) costs about ten
+        iterations). Newton's absolute goal of 10 N on the residual norm is 1e-4 of a
+        wheel load; 100 N and a relative goal of 1e-4 change peak Q by < 20 N and save
+        < 10 % (measured with the numpy law).
     newton_contractivity : float
         exudyn's ``modifiedNewtonContractivity``.
+    compiled : bool
+        Evaluate the wheel-rail coupling with the compiled law
+        (:mod:`pipeline.mbs.wheel_rail_compiled`, the default) or with its numpy
+        reference (`TrackCoupling`'s user functions; same forces within 1e-9, ~50 x
+        slower).
 
     Returns
     -------
@@ -186,6 +199,7 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
                            poisson=config.track.rail_material.poisson, irregularity=irregularity)
     model = build_vehicle_model(vehicle_data, NoWheelRailForces(), speed_mps=sc.speed_mps)
     tc = attach_flexible_track(model, track, law)
+    uf = CompiledTrackCoupling(tc).install() if compiled else tc
     timings["build_s"] = time.perf_counter() - t0
     t1 = time.perf_counter()
     solve_static_sparse(model)
@@ -194,7 +208,7 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     ltg = np.asarray(mbs.systemData.GetObjectLTGODE2(tc.object_number))
     static = _static_loads(model, tc, ltg)
 
-    rec = _Recorder(model, tc, ltg, int(record_every))
+    rec = _Recorder(model, tc, ltg, int(record_every), uf if compiled else tc)
     mbs.SetPreStepUserFunction(rec)
     ss = model.simulation_settings(t_end_s, t_step_s)
     ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
@@ -208,7 +222,13 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     # Let exudyn halve a step a few times on a hard contact transition, but not crawl at
     # microsecond steps for hours: below this it stops and the passage fails clearly.
     ss.timeIntegration.minimumStepSize = t_step_s / MAX_STEP_REDUCTION
+    if compiled:
+        # the solver's initial accelerations use the forces of the initial state
+        uf.refresh(exu.ConfigurationType.Initial)
+    vehicle_uf_before = model.coupling.time_force_s + model.coupling.time_jacobian_s
+    calls_before = (uf.force_calls, uf.jacobian_calls, uf.law_calls)
     t1 = time.perf_counter()
+    c1 = time.process_time()
     # progress: simulated time against the passage's, in steps per second (the recorder's call)
     rec.ticker = progress.task("time integration", total=t_end_s, unit="s simulated",
                                rate_unit="steps/s", rate_per_unit=1.0 / t_step_s, digits=3)
@@ -222,11 +242,13 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
             f"{t_step_s / MAX_STEP_REDUCTION:.2e} s")
     rec(mbs, t_end_s, final=True)
     wall = time.perf_counter() - t1
-    timings.update(integration_s=wall, law_s=tc.time_law_s, force_uf_s=tc.time_force_s,
-                   jacobian_uf_s=tc.time_jacobian_s, track_scatter_s=tc.time_track_s,
-                   vehicle_uf_s=model.coupling.time_force_s + model.coupling.time_jacobian_s,
+    timings["integration_cpu_s"] = time.process_time() - c1
+    timings.update(integration_s=wall, law_s=uf.time_law_s, force_uf_s=uf.time_force_s,
+                   jacobian_uf_s=uf.time_jacobian_s, track_scatter_s=tc.time_track_s,
+                   vehicle_uf_s=(model.coupling.time_force_s + model.coupling.time_jacobian_s
+                                 - vehicle_uf_before),
                    recorder_s=rec.time_s)
-    timings["exudyn_s"] = wall - tc.time_force_s - tc.time_jacobian_s - timings["vehicle_uf_s"] - rec.time_s
+    timings["exudyn_s"] = wall - uf.time_force_s - uf.time_jacobian_s - timings["vehicle_uf_s"] - rec.time_s
     t1 = time.perf_counter()
     wheel_rail, wheelsets = _tables(rec, tc, law)
     timings["output_s"] = time.perf_counter() - t1
@@ -234,11 +256,16 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     info = {"steps": steps, "t_end_s": t_end_s, "track_dofs": track.n_dof,
             "layout_extended": extended, "approach_length_m": config.turnout.approach_length_m,
             "run_off_length_m": config.turnout.run_off_length_m, "direction": direction,
-            "s_start_m": s0, "force_calls": tc.force_calls, "jacobian_calls": tc.jacobian_calls,
-            "law_calls": tc.law_calls, "steps_taken": rec.k, "step_retries": rec.retries,
-            "newton_iterations": int(mbs.sys["dynamicSolver"].it.newtonStepsCount)}
+            "s_start_m": s0, "force_calls": uf.force_calls - calls_before[0],
+            "jacobian_calls": uf.jacobian_calls - calls_before[1],
+            "law_calls": uf.law_calls - calls_before[2], "steps_taken": rec.k,
+            "step_retries": rec.retries,
+            "newton_iterations": int(mbs.sys["dynamicSolver"].it.newtonStepsCount),
+            "jacobians": int(mbs.sys["dynamicSolver"].it.newtonJacobiCount)}
+    states = {"time_s": np.asarray(rec.t), "q": np.stack(rec.q), "v": np.stack(rec.v),
+              "rail_z_m": np.stack(rec.rz), "rail_y_m": np.stack(rec.ry)}
     return PassageResult(wheel_rail, wheelsets, static, rec.energy(track), t_end_s / wall,
-                         timings, info)
+                         timings, info, states)
 
 
 def _static_loads(model, tc, ltg) -> np.ndarray:
@@ -263,8 +290,10 @@ class _Recorder:
     with a reduced step size (the state is reset to the last converged one): such a
     repeated call is ignored, so every recorded time is unique and increasing."""
 
-    def __init__(self, model, tc, ltg, every: int):
+    def __init__(self, model, tc, ltg, every: int, state_of=None):
         self.model, self.tc, self.ltg, self.every = model, tc, ltg, every
+        # contact_state(t, q, v) of the coupling (the compiled one's is the same, faster)
+        self.state_of = tc if state_of is None else state_of
         self.k = 0
         self.t, self.q, self.v, self.rz, self.ry = [], [], [], [], []
         self.u, self.ut = None, None
@@ -292,7 +321,7 @@ class _Recorder:
             q_all = sd.GetODE2Coordinates(exu.ConfigurationType.Current)
             v_all = sd.GetODE2Coordinates_t(exu.ConfigurationType.Current)
             q, v = q_all[self.ltg], v_all[self.ltg]
-            qw, vw, rz, ry = self.tc.contact_state(t, q, v)
+            qw, vw, rz, ry = self.state_of.contact_state(t, q, v)
             self.t.append(t)
             self.q.append(qw.copy())
             self.v.append(vw.copy())

@@ -474,6 +474,27 @@ def coupling_forces(q, qt, ltg, n_ws, ref_pos, la, node_x, dofs, phi, rail_of_wh
 
 
 @njit(cache=True, nogil=True)
+def coupling_rail_inputs(q, ltg, n_ws, ref_pos, la, node_x, dofs, phi, rail_of_wheel, rz, ry):
+    """Rail displacement under each wheel (`TrackCoupling.contact_state`): rz, ry (nw, 2)
+    out, vertical (up) and lateral (to the vehicle's left), m. Inputs as `coupling_forces`."""
+    direction = la.ints[I_DIRECTION]
+    qi, zero = np.empty(6), np.zeros(6)
+    pos, axle, omg = np.empty(3), np.empty(3), np.empty(3)
+    G = np.empty((3, 3))
+    idx = np.empty((2, 2, 4), np.int64)
+    wts = np.empty((2, 2, 4))
+    r = np.empty(4)
+    for i in range(n_ws // 6):
+        for k in range(6):
+            qi[k] = q[ltg[6 * i + k]]
+        _kinematics(qi, zero, ref_pos[i], pos, axle, omg, G)
+        s, lat, tx, ty = route_locate(pos[0], pos[1], la)
+        _gather(s, node_x, dofs, phi, direction, rail_of_wheel, idx, wts)
+        _rail_inputs(q, ltg, n_ws, idx, wts, r)
+        rz[i, 0], ry[i, 0], rz[i, 1], ry[i, 1] = r[0], r[1], r[2], r[3]
+
+
+@njit(cache=True, nogil=True)
 def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi,
                       rail_of_wheel, h_q, h_v, h_r, rows, cols, vals):
     """Sparse -(f_q df/dq + f_v df/dq_t) of the coupling forces (`TrackCoupling.jacobian`):
@@ -643,6 +664,17 @@ class CompiledTrackCoupling:
                         np.arange(self.n), self.n_ws, *self._arrays(), out,
                         np.zeros(16 * self.nw, np.int64))
         return out
+
+    def contact_state(self, t, q, q_t):
+        """`TrackCoupling.contact_state`: wheelset coordinates and velocities (nw, 6) and
+        the rail displacement under each wheel rz, ry (nw, 2) from the object's
+        coordinates q, q_t."""
+        q = np.ascontiguousarray(q, float)
+        qw = q[: self.n_ws].reshape(-1, 6)
+        vw = np.asarray(q_t, float)[: self.n_ws].reshape(-1, 6)
+        rz, ry = np.empty((self.nw, 2)), np.empty((self.nw, 2))
+        coupling_rail_inputs(q, np.arange(self.n), self.n_ws, *self._arrays(), rz, ry)
+        return qw, vw, rz, ry
 
     def jacobian_triplets(self, q, q_t, fODE2, fODE2_t, ltg=None) -> np.ndarray:
         """(m, 3) triplets [row, col, value] of -(fODE2 df/dq + fODE2_t df/dq_t), zeros

@@ -87,3 +87,36 @@ def test_top_hotspot_in_switch_panel_at_load_transfer(passages):
     wr = d.wheel_rail
     loaded = wr[(wr.rail == "switch") & (wr.Q_N > 0.5 * wr.Q_N.max())]
     assert top.x_m <= loaded.x_m.min() + 2.0, (top.x_m, loaded.x_m.min())
+
+
+#: Peak and RMS of each wheel's Q (N, summed over its contacts) over the default passage
+#: computed with the numpy wheel-rail law, before the law was compiled: the default run
+#: at commit 243d909 (its mbs/wheel_rail.parquet, 4059 recorded steps).
+#: (wheelset, side) -> (peak, rms). A regression reference of that MBS model: a change of
+#: the model (contact method, track, damping) changes these on purpose and replaces them.
+NUMPY_LAW_Q_N = {
+    (0, "left"): (242899.5, 63854.9),
+    (0, "right"): (57971.9, 46930.0),
+    (1, "left"): (72264.8, 56135.6),
+    (1, "right"): (60130.3, 53138.7),
+    (2, "left"): (248026.3, 61694.0),
+    (2, "right"): (58334.4, 48898.0),
+    (3, "left"): (81882.8, 57716.8),
+    (3, "right"): (56190.5, 51461.5),
+}
+
+
+def test_compiled_law_keeps_the_numpy_laws_wheel_loads(passages):
+    """Reference: NUMPY_LAW_Q_N, the same default passage with the numpy law. The compiled
+    law repeats its arithmetic (1e-9 in tests/mbs/test_wheel_rail_compiled.py) with the
+    same Newton settings, so each wheel's peak and RMS Q agree within 0.05 % (the Newton
+    goal of 10 N is 4e-5 of the peak); measured 2026-12-20 (snc run --only mbs against the
+    243d909 run): within 8e-12 relative, Q on every recorded step within 3.4e-5 N."""
+    import numpy as np
+    wr = passages["diverging"].wheel_rail
+    q = wr.groupby(["time_s", "wheelset", "side"]).Q_N.sum().reset_index()
+    for (ws, side), (peak, rms) in NUMPY_LAW_Q_N.items():
+        one = q[(q.wheelset == ws) & (q.side == side)].Q_N.to_numpy()
+        assert abs(one.max() / peak - 1) < 5e-4, (ws, side, one.max(), peak)
+        assert abs(np.sqrt(np.mean(one ** 2)) / rms - 1) < 5e-4, (ws, side, rms)
+

@@ -250,11 +250,10 @@ def factorize(A, ordering: str = "mmd") -> Factor:
 def arpack_start(n: int) -> np.ndarray:
     """A fixed start vector (length n) for ARPACK's Lanczos iteration.
 
-    ARPACK's default start vector is random, from a generator whose state persists
-    between calls in a process (dgetv0), so the same eigenproblem solved after other
-    eigenproblems gave modes differing by ~1e-11 from one run to the next; a fixed
-    pseudo-random vector (no structure that could be orthogonal to a mode) makes the
-    eigensolution the same in every run.
+    Without one, scipy's ``eigsh`` starts ARPACK from a fresh random vector on every
+    call, so the same eigenproblem gave modes differing by ~1e-11 (and modes of flipped
+    sign) from one run to the next; a fixed pseudo-random vector (no structure that
+    could be orthogonal to a mode) makes the eigensolution the same in every run.
     """
     return np.random.default_rng(20261220).standard_normal(n)
 

@@ -1,12 +1,11 @@
 """The eigensolution is the same in every run: it does not depend on what the process
 solved before.
 
-Reference: the determinism contract (same config and seed, same bytes). ARPACK's own
-start vector comes from a generator whose state persists between calls, so without a
-fixed start vector (:func:`pipeline.fe.solve.arpack_start`) the second solve of the
-same problem in a process differs from the first in the last bits of its modes (the FE
-stage recomputed after other eigenproblems changed every FE output by ~1e-11 relative).
-Tolerance: bit-identical.
+Reference: the determinism contract (same config and seed, same bytes). Without a
+fixed start vector (:func:`pipeline.fe.solve.arpack_start`) scipy starts ARPACK from a
+random vector on each call, so a second solve of the same problem differs from the
+first in the last bits of its modes, or in a mode's sign (a recomputed FE stage
+changed every FE output by ~1e-11 relative). Tolerance: bit-identical.
 """
 
 import numpy as np
@@ -28,7 +27,7 @@ def _cantilever():
 def test_modes_do_not_depend_on_earlier_eigensolutions():
     K, M, fixed = _cantilever()
     first = modal(K, M, n_modes=8, fixed_dofs=fixed)
-    # an unrelated ARPACK solve in between advances ARPACK's own random generator
+    # an unrelated ARPACK solve in between (without the fix, each call draws its own start)
     A = sp.diags(np.arange(1.0, 201.0)).tocsr()
     spla.eigsh(A, k=4, sigma=0.0)
     second = modal(K, M, n_modes=8, fixed_dofs=fixed)

@@ -1,6 +1,6 @@
 """snc-pipeline: synthetic sensor data and sensor placement for railway switches and crossings.
 
-Stages (see ../shared/DESIGN.md): track description -> MBS passage (exudyn) ->
+Stages (README.md, docs/): track description -> MBS passage (exudyn) ->
 calibrated FE around the damage hotspots -> virtual sensors and faults -> sensor
 placement ranking. SI units throughout.
 """

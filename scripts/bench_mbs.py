@@ -6,9 +6,10 @@ passage's DOF count (the track's sparse M, K, C and a diagonal block for the veh
 rigid-body coordinates, static wheel loads on the rails), the same generalized-alpha
 integrator, step, Newton settings and sparse solver, no user functions. Bare exudyn
 computes its (numerical, dense) Jacobian once; its ms per step is the difference of a
-run of 2N and one of N steps, so that one-off cost is not in it. Both wall and CPU
-time (time.process_time) are printed, with the machine's load average: the machine is
-shared, and CPU time is the steadier figure.
+run of 2N and one of N steps, so that one-off cost is not in it (of three such pairs
+the one with the least CPU time). Both wall and CPU time (time.process_time) are
+printed, with the machine's load average: the machine is shared, and CPU time is the
+steadier figure.
 
     OMP_NUM_THREADS=1 python scripts/bench_mbs.py [--step S] [--t-end T] [--lead-start S]
         [--bare-steps N] [--reference T]   # T s with the numpy law too (its speed)
@@ -19,19 +20,30 @@ contracts the residual by less than 0.5 (from the third iteration on), sparse LU
 (EigenSparse), Newton goals 10 N absolute / 1e-6 relative, generalized-alpha spectral
 radius 0.8, 1 ms step.
 
-Measured 2026-12-20 (commit of this docstring), load average 7-11 on the 2-core machine
-(other sessions' runs; wall time ~2.5-4 x CPU time), CPU times:
+Measured 2026-12-20 on the shared 2-core machine (other sessions' runs), CPU times unless
+said; the figures move by 30 % with the load:
 
+* Whole default passage (4055 steps), three runs: at load 6.3 integration 63.5 s wall,
+  30.8 s CPU (7.6 ms CPU per step); at load 2.9-3.3 33.0 s wall, 28.1 s CPU (6.9 ms)
+  and 47.5 s wall, 35.5 s CPU (8.8 ms). Before (numpy law, 2026-12-13, quiet): 167 s
+  wall. 6.02 Newton iterations and 0.65 Jacobians per step, 2 step retries, as before:
+  the same trajectory (Q on every step within 3.4e-5 N of the 243d909 run).
+  Bare exudyn in the same runs: 0.45-0.73 ms per step (wall and CPU); passage / bare
+  9.4-18.6 on CPU time, 15-26 on wall time.
 * The compiled law: 2.5-3 us per wheelset, 12-25 us a force evaluation of all four
-  (numpy reference: 2.4-6 ms), the coloured finite-difference Jacobian 0.4-0.7 ms
-  (numpy: 2-6 ms). Compiled and numpy passages give the same Q within 1e-5 N.
+  (numpy reference: 2.4-6 ms); its coloured finite-difference Jacobian 0.4-0.7 ms
+  (numpy: 2-6 ms). A 0.05 s stretch with the numpy law: 26.7 ms CPU per step, against
+  8.7 ms compiled on 0.3 s from the same start (leading axle 1 m past the toe).
 * exudyn hands a force user function the coupling object's 3855 coordinates as Python
   lists and converts the returned vector back: 0.3 ms a call, more than the compiled
   law; the forces are therefore written into the object's forceVector from a
-  pre-Newton-residual function that reads the state as numpy (0.05-0.1 ms a call).
-* Per Newton iteration ~1 ms (sparse solve 0.3, exudyn residual with mass matrix 0.4,
-  the pre-residual call 0.1-0.25); per Jacobian ~10 ms, of which Eigen's sparse LU of
-  the 3873 x 3873 matrix (~60 000 entries in L + U) ~8 ms.
+  pre-Newton-residual function that reads the state as numpy (25 us warm; 0.1-0.3 ms
+  on this machine, where every first call after exudyn's solve runs from cold caches).
+* Per Newton iteration ~0.7-1 ms (sparse solve ~0.3, exudyn's residual with the mass
+  matrix of all bodies ~0.35, the pre-residual call); per Jacobian ~5-10 ms, mostly
+  Eigen's sparse LU of the 3873 x 3873 matrix (~60 000 entries in L + U) and exudyn's
+  numerical Jacobians of the 22 suspension connectors. Bare exudyn does one iteration
+  and no Jacobian a step.
 * Newton strategies, 0.2-0.4 s stretches (iterations, Jacobians per step, CPU ms/step):
   approach (tread contact, straight): exudyn default 4.4 / 0.19 / 5.7; a Jacobian
   every step 1.8 / 1.0 / 9.9; every 3rd step 2.7 / 0.33 / 4.6-6.7.
@@ -42,14 +54,19 @@ Measured 2026-12-20 (commit of this docstring), load average 7-11 on the 2-core 
   engaged): default 6.0 / 0.65 / 11.5; every step 3.7 / 1.7 / 20.3; full Newton
   2.7 / 2.7 / 29.2 (with 3 Newton failures and step reductions in 0.2 s).
   Whole passage: default 6.0 / 0.65 / 11.2; every 3rd step 5.7 / 0.69 / 10.7; every
-  2nd 6.4 / 1.15 / 15.6. Pattern reuse of the sparse LU (reuseAnalyzedPattern): same
-  iterations, no measurable gain.
-  In flange contact the iterations converge linearly (residual x 0.17-0.45 per
-  iteration) from initial residuals of 1e5-1e6 N even right after a Jacobian update:
-  the law (piecewise-linear table blending, contacts fading in over a table cell,
-  two-point flange contact, saturated creep) changes within a step by more than a
-  fresh Jacobian captures; only full Newton reaches 2-3 iterations, at 2.7 times the
-  cost. The default strategy is the cheapest measured and keeps the old results.
+  2nd 6.4 / 1.15 / 15.6. Sparse-LU pattern reuse (reuseAnalyzedPattern), a pivot
+  threshold, larger finite-difference steps (secant Jacobians), the shape functions
+  of the next step in the Jacobian: same iterations, no measurable gain.
+  In flange contact (the whole diverging curve) the iterations converge linearly
+  (residual x 0.17-0.45 per iteration) from initial residuals of 1e5-1e6 N even just
+  after a Jacobian update: the law (piecewise-linear table blending, contacts fading
+  in over a table cell, two-point flange contact, saturated creep) changes within a
+  step by more than a fresh Jacobian captures. (The coupling's Jacobian agrees with
+  central differences of its forces in flange contact except for the shape functions'
+  dependence on the wheel's position along the rail: ~3e5 N/m in the longitudinal
+  column against ~1e9 N/m on the diagonal, 2 % of the lateral column.) Only full
+  Newton reaches 2-3 iterations, at 2.7 times the cost. The default strategy is the
+  cheapest measured and keeps the old results.
 """
 from __future__ import annotations
 
@@ -134,31 +151,40 @@ def bare_system(track, n_vehicle: int, vehicle):
     return SC, mbs
 
 
-def bare_ms_per_step(mbs, steps: int, step_s: float) -> tuple[float, float]:
-    """(wall, CPU) ms per step of bare exudyn: runs of 2N and N steps, differenced."""
+def bare_ms_per_step(mbs, steps: int, step_s: float, repeat: int = 3) -> tuple[float, float]:
+    """(wall, CPU) ms per step of bare exudyn: runs of 2N and N steps differenced (the
+    one-off Jacobian cancels); of ``repeat`` pairs the one with the least CPU time (the
+    machine is shared)."""
     import exudyn as exu
-    out = []
-    for n in (steps, 2 * steps):
-        ss = exu.SimulationSettings()
-        ss.timeIntegration.numberOfSteps = n
-        ss.timeIntegration.endTime = n * step_s
-        ss.timeIntegration.verboseMode = 0
-        ss.timeIntegration.generalizedAlpha.spectralRadius = 0.8
-        ss.timeIntegration.newton.absoluteTolerance = 10.0
-        ss.timeIntegration.newton.relativeTolerance = 1e-6
-        ss.timeIntegration.newton.useModifiedNewton = True
-        ss.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = False
-        ss.timeIntegration.newton.modifiedNewtonContractivity = 0.5
-        ss.timeIntegration.minimumStepSize = step_s / MAX_STEP_REDUCTION
-        ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
-        ss.solution.file.write = False
-        w0, c0 = time.perf_counter(), time.process_time()
-        mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
-        out.append((time.perf_counter() - w0, time.process_time() - c0))
-        it = mbs.sys["dynamicSolver"].it
-        print(f"  bare, {n} steps: {out[-1][0]:.2f} s wall, {out[-1][1]:.2f} s CPU, "
-              f"{it.newtonStepsCount / n:.2f} Newton iterations per step, {it.newtonJacobiCount} Jacobians")
-    return tuple(1e3 * (b - a) / steps for a, b in zip(out[0], out[1]))
+    best = (np.inf, np.inf)
+    for _ in range(repeat):
+        out = []
+        for n in (steps, 2 * steps):
+            ss = exu.SimulationSettings()
+            ss.timeIntegration.numberOfSteps = n
+            ss.timeIntegration.endTime = n * step_s
+            ss.timeIntegration.verboseMode = 0
+            ss.timeIntegration.generalizedAlpha.spectralRadius = 0.8
+            ss.timeIntegration.newton.absoluteTolerance = 10.0
+            ss.timeIntegration.newton.relativeTolerance = 1e-6
+            ss.timeIntegration.newton.useModifiedNewton = True
+            ss.timeIntegration.newton.modifiedNewtonJacUpdatePerStep = False
+            ss.timeIntegration.newton.modifiedNewtonContractivity = 0.5
+            ss.timeIntegration.minimumStepSize = step_s / MAX_STEP_REDUCTION
+            ss.linearSolver.solverType = exu.LinearSolverType.EigenSparse
+            ss.solution.file.write = False
+            w0, c0 = time.perf_counter(), time.process_time()
+            mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+            out.append((time.perf_counter() - w0, time.process_time() - c0))
+            it = mbs.sys["dynamicSolver"].it
+            print(f"  bare, {n} steps: {out[-1][0]:.2f} s wall, {out[-1][1]:.2f} s CPU, "
+                  f"{it.newtonStepsCount / n:.2f} Newton iterations per step, "
+                  f"{it.newtonJacobiCount} Jacobians")
+        pair = tuple(1e3 * (out[1][k] - out[0][k]) / steps for k in range(2))
+        print(f"  -> {pair[0]:.3f} ms wall, {pair[1]:.3f} ms CPU per step")
+        if pair[1] < best[1]:
+            best = pair
+    return best
 
 
 def main():
@@ -167,7 +193,7 @@ def main():
     p.add_argument("--t-end", type=float, default=None, help="shorter run (s)")
     p.add_argument("--lead-start", type=float, default=None,
                    help="leading axle start (route m from the toe)")
-    p.add_argument("--bare-steps", type=int, default=1000, help="N of the bare-exudyn runs")
+    p.add_argument("--bare-steps", type=int, default=1500, help="N of the bare-exudyn runs")
     p.add_argument("--reference", type=float, default=0.0,
                    help="also run this many s with the numpy law (same start)")
     a = p.parse_args()

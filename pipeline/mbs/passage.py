@@ -226,7 +226,9 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
         # the solver's initial accelerations use the forces of the initial state
         uf.refresh(exu.ConfigurationType.Initial)
     vehicle_uf_before = model.coupling.time_force_s + model.coupling.time_jacobian_s
+    # counters and timers of the integration alone (the static solve used them too)
     calls_before = (uf.force_calls, uf.jacobian_calls, uf.law_calls)
+    times_before = (uf.time_law_s, uf.time_force_s, uf.time_jacobian_s)
     t1 = time.perf_counter()
     c1 = time.process_time()
     # progress: simulated time against the passage's, in steps per second (the recorder's call)
@@ -243,12 +245,14 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     rec(mbs, t_end_s, final=True)
     wall = time.perf_counter() - t1
     timings["integration_cpu_s"] = time.process_time() - c1
-    timings.update(integration_s=wall, law_s=uf.time_law_s, force_uf_s=uf.time_force_s,
-                   jacobian_uf_s=uf.time_jacobian_s, track_scatter_s=tc.time_track_s,
+    law_s, force_s, jacobian_s = (now - before for now, before in zip(
+        (uf.time_law_s, uf.time_force_s, uf.time_jacobian_s), times_before))
+    timings.update(integration_s=wall, law_s=law_s, force_uf_s=force_s,
+                   jacobian_uf_s=jacobian_s, track_scatter_s=tc.time_track_s,
                    vehicle_uf_s=(model.coupling.time_force_s + model.coupling.time_jacobian_s
                                  - vehicle_uf_before),
                    recorder_s=rec.time_s)
-    timings["exudyn_s"] = wall - uf.time_force_s - uf.time_jacobian_s - timings["vehicle_uf_s"] - rec.time_s
+    timings["exudyn_s"] = wall - force_s - jacobian_s - timings["vehicle_uf_s"] - rec.time_s
     t1 = time.perf_counter()
     wheel_rail, wheelsets = _tables(rec, tc, law)
     timings["output_s"] = time.perf_counter() - t1

@@ -22,6 +22,11 @@ handles the whole linear track. Python only adds the wheel-rail forces:
 
 The time-domain damping replaces the hysteretic loss factors by viscous dashpots
 exact at a reference frequency per group (`TrackModel.time_domain_damping`).
+
+These numpy user functions are the reference; the passage replaces them on the same
+object by the compiled law and coupling
+(:class:`pipeline.mbs.wheel_rail_compiled.CompiledTrackCoupling`, same forces and
+Jacobian).
 """
 from __future__ import annotations
 

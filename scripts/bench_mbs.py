@@ -23,17 +23,22 @@ radius 0.8, 1 ms step.
 Measured 2026-12-20 on the shared 2-core machine (other sessions' runs), CPU times unless
 said; the figures move by 30 % with the load:
 
-* Whole default passage (4055 steps), three runs: at load 6.3 integration 63.5 s wall,
-  30.8 s CPU (7.6 ms CPU per step); at load 2.9-3.3 33.0 s wall, 28.1 s CPU (6.9 ms)
-  and 47.5 s wall, 35.5 s CPU (8.8 ms). Before (numpy law, 2026-12-13, quiet): 167 s
-  wall. 6.02 Newton iterations and 0.65 Jacobians per step, 2 step retries, as before:
-  the same trajectory (Q on every step within 3.4e-5 N of the 243d909 run).
-  Bare exudyn in the same runs: 0.45-0.73 ms per step (wall and CPU); passage / bare
-  9.4-18.6 on CPU time, 15-26 on wall time.
+* Whole default passage (4055 steps) on the quiet machine (load 0.1-0.7, nothing else
+  running): integration 30.9 s wall = 30.9 s CPU, 7.63 ms per step, 40.2 s with the
+  contact tables and set-up; bare exudyn 0.455 ms per step (pairs: 0.62, 0.46, 0.76);
+  passage / bare 16.8. Before (numpy law, 2026-12-13, quiet): 167 s, 41 ms per step.
+  Loaded runs: at load 6.3 63.5 s wall, 30.8 s CPU; at load 2.9-3.3 33.0 s wall,
+  28.1 s CPU and 47.5 s wall, 35.5 s CPU; passage / bare 9.4-18.6 on CPU time.
+  6.02 Newton iterations and 0.65 Jacobians per step, 2 step retries, as before: the
+  same trajectory (Q on every step within 3.4e-5 N of the 243d909 run).
+  Quiet split of the integration: exudyn 86 % (its Newton iterations and Jacobians),
+  the pre-residual calls 6.5 % (2.0 s, 70 us each), the Jacobian user function 4 %
+  (0.47 ms each), the recorder 3.5 %.
 * The compiled law: 2.5-3 us per wheelset, 12-25 us a force evaluation of all four
   (numpy reference: 2.4-6 ms); its coloured finite-difference Jacobian 0.4-0.7 ms
-  (numpy: 2-6 ms). A 0.05 s stretch with the numpy law: 26.7 ms CPU per step, against
-  8.7 ms compiled on 0.3 s from the same start (leading axle 1 m past the toe).
+  (numpy: 2-6 ms). The passage's first 0.05 s with the numpy law (quiet): 14.7 ms per
+  step; in the switch panel (lead axle 1 m past the toe, loaded): numpy 26.7 ms CPU per
+  step, compiled 8.7.
 * exudyn hands a force user function the coupling object's 3855 coordinates as Python
   lists and converts the returned vector back: 0.3 ms a call, more than the compiled
   law; the forces are therefore written into the object's forceVector from a

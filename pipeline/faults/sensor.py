@@ -20,6 +20,7 @@ MSSP 40 (2013): bias, gain, drift, precision loss, complete failure).
 
 from __future__ import annotations
 
+import abc
 import dataclasses
 from dataclasses import dataclass
 from typing import Any, ClassVar, Sequence
@@ -46,7 +47,7 @@ def sensor_effect(name: str):
     return register
 
 
-class _Effect:
+class _Effect(abc.ABC):
     kind: ClassVar[str]
     analogue: ClassVar[bool] = True
 
@@ -54,11 +55,11 @@ class _Effect:
         """The effect's parameters (label fields)."""
         return {k: float(v) for k, v in dataclasses.asdict(self).items()}
 
+    @abc.abstractmethod
     def apply(self, row: np.ndarray, t: np.ndarray, active: np.ndarray, onset_s: float,
               rng: np.random.Generator) -> dict[str, Any]:
         """Change ``row`` (one channel, measurand units) in place where ``active`` (the fault
         is on; it starts at ``onset_s``, s); returns the label's extra fields."""
-        raise NotImplementedError
 
 
 @sensor_effect("bias")

@@ -36,6 +36,7 @@ from pathlib import Path
 from pipeline.config.fe_section import FEConfig
 from pipeline.config.fields import ConfigError, field
 from pipeline.config.limits import MIN_SUPPORT_STIFFNESS_N_PER_M, check_config_limits
+from pipeline.config.population_section import PopulationConfig
 from pipeline.config.sensors_section import SensorsConfig
 from pipeline.faults.kinds import FaultConfigError, check_fault_places, kind_names
 from pipeline.track.turnout import build_turnout, crossing_geometry
@@ -361,6 +362,8 @@ class Config:
                                    doc="virtual sensors and fault scenarios")
     placement: PlacementConfig = field(default_factory=PlacementConfig,
                                        doc="sensor-placement ranking")
+    population: PopulationConfig = field(default_factory=PopulationConfig,
+                                         doc="traffic population and fault population (placement statistics)")
 
     def check(self, prefix: str) -> None:
         """Cross-section checks: the switch fits before the crossing; the slices CSV is

@@ -57,6 +57,8 @@ from pipeline.placement.features import (DEFAULT_BANDS_HZ, FeatureSet, combine_f
                                          run_features, signal_tables)
 from pipeline.placement.pod import fit_signal_response
 from pipeline.placement.tables import detection_table, ranking_table
+from pipeline.population.statistics import (SHRINKAGE, coefficient_of_variation, held_out_pod,
+                                            population_feature_set)
 from pipeline.report.html import write_report
 from pipeline.runner.manifest import record_rewritten_outputs
 from pipeline.runner.outputs import write_figure, write_table
@@ -718,22 +720,111 @@ def placement_stage(inputs: StageInputs) -> StageResult:
     """
     if "sensors" not in inputs.upstream:
         raise ValueError("placement_stage needs upstream['sensors']")
-    features, candidates = _sensors_features(inputs.upstream["sensors"], _specs_for(inputs.config))
     opts = stage_options(inputs.config)
     layout = inputs.upstream.get("track")
     if layout is None:
         layout = build_turnout(inputs.config)
-    result = rank_features(features, candidates, opts["criterion"], opts["k"], opts["budget"],
-                           opts["min_spacing_m"], layout=layout, fault_weights=opts["fault_weights"],
-                           pfa=opts["pfa"])
+    population = inputs.upstream.get("population")
+    if population is not None:
+        result, extra = rank_population(population, opts, layout)
+    else:
+        features, candidates = _sensors_features(inputs.upstream["sensors"], _specs_for(inputs.config))
+        result = rank_features(features, candidates, opts["criterion"], opts["k"], opts["budget"],
+                               opts["min_spacing_m"], layout=layout, fault_weights=opts["fault_weights"],
+                               pfa=opts["pfa"])
+        extra = {"tables": {}, "figures": {}, "metrics": {}}
     est = result.estimator
     return StageResult(
-        tables={RANKING_PATH: result.ranking, DETECTION_PATH: result.detection, POD_PATH: result.pod},
-        figures=result.figures,
+        tables={RANKING_PATH: result.ranking, DETECTION_PATH: result.detection, POD_PATH: result.pod,
+                **extra["tables"]},
+        figures={**result.figures, **extra["figures"]},
         value={"ranking": result.ranking, "detection": result.detection, "pod": result.pod,
                "selected": result.ranking["sensor_id"].iloc[:len(est.selected_)].tolist()},
-        metrics=_metrics(result),
+        metrics={**_metrics(result), **extra["metrics"]},
     )
+
+
+HELD_OUT_PATH = "placement/held_out_pod.parquet"
+CV_PATH = "placement/healthy_cv.parquet"
+A90_MAP_PATH = "placement/a90_map.parquet"
+A90_MAP_FIGURE = "figures/placement_a90_map.png"
+
+
+def rank_population(population, opts: dict, layout=None, figures: bool = True) -> tuple[RankResult, dict]:
+    """Rank on the population (pipeline.population.statistics): healthy residuals of the fit
+    passages, one signature per fault condition, the residual covariance shrunk by
+    :data:`~pipeline.population.statistics.SHRINKAGE`; then the held-out check, the
+    healthy coefficient of variation of the selected set and the a90 map.
+
+    Returns (RankResult, {"tables", "figures", "metrics"}) of the extra outputs.
+    """
+    features, info = population_feature_set(population)
+    candidates = population["candidates"]
+    result = rank_features(features, candidates, opts["criterion"], opts["k"], opts["budget"],
+                           opts["min_spacing_m"], layout=layout, fault_weights=opts["fault_weights"],
+                           pfa=opts["pfa"], figures=figures, shrinkage=SHRINKAGE)
+    result.healthy_model = "population"
+    result.pod["healthy_model"] = "population (load-and-speed residuals, shrinkage %g)" % SHRINKAGE
+    est = result.estimator
+    selected = result.ranking["sensor_id"].iloc[:len(est.selected_)].astype(str).tolist()
+    held = held_out_pod(population, info, est, selected, result.pod, float(est.pfa))
+    cv = coefficient_of_variation(info, candidates, selected)
+    amap = a90_map(result.pod)
+    metrics = {"n_fit_passages": len(info["fit_passages"]),
+               "healthy_cv_raw_median_top": float(np.nanmedian(cv["cv_raw"])) if len(cv) else float("nan"),
+               "healthy_cv_normalised_median_top": float(np.nanmedian(cv["cv_normalised"])) if len(cv) else float("nan")}
+    for row in held.itertuples():
+        metrics[f"held-out POD at a90 {row.fault_kind}"] = float(row.measured_pod_at_a90)
+    figs = {A90_MAP_FIGURE: plot_a90_map(amap)} if figures else {}
+    if figures:
+        result.figures[POD_FIGURE] = plot_pod(result.pod)
+    return result, {"tables": {HELD_OUT_PATH: held, CV_PATH: cv, A90_MAP_PATH: amap}, "figures": figs,
+                    "metrics": metrics}
+
+
+def a90_map(pod: pd.DataFrame) -> pd.DataFrame:
+    """a90 of each kind at each place (MIL-HDBK-1823A a-hat vs a over the place's
+    severities, :func:`pipeline.placement.pod.fit_signal_response`, the same detection
+    margins and threshold as :func:`pod_table`): fault_kind, fault_location_m, n_severities,
+    a90, severity_unit, note (why a place has none)."""
+    rows = []
+    placed = pod[np.isfinite(pod["fault_location_m"].to_numpy(float))]
+    for (kind, x), g in placed.groupby(["fault_kind", "fault_location_m"], sort=True):
+        sev, margin = g["severity"].to_numpy(float), g["detection_margin"].to_numpy(float)
+        z = float(g["decision_threshold"].iloc[0])
+        a90, note = np.nan, ""
+        try:
+            a90 = float(fit_signal_response(sev, margin, z, log_severity=bool(np.all(sev > 0)),
+                                            response_sd=1.0).a90)
+        except ValueError as err:
+            note = str(err)
+        rows.append({"fault_kind": kind, "fault_location_m": float(x), "n_severities": int(np.unique(sev).size),
+                     "a90": a90, "severity_unit": str(g["severity_unit"].iloc[0]), "note": note})
+    return pd.DataFrame(rows, columns=["fault_kind", "fault_location_m", "n_severities", "a90", "severity_unit",
+                                       "note"])
+
+
+def plot_a90_map(amap: pd.DataFrame) -> Figure:
+    """a90 along the region, one line per fault kind (log axis; places without an a90,
+    i.e. not detected at 90 % within the simulated severities, drawn as open markers at
+    the top)."""
+    fig = Figure(figsize=(8, 3.6), layout="constrained")
+    ax = fig.subplots()
+    top = 1.0
+    for kind, g in amap.groupby("fault_kind", sort=True):
+        g = g.sort_values("fault_location_m")
+        ok = np.isfinite(g["a90"].to_numpy(float)) & (g["a90"].to_numpy(float) > 0)
+        line, = ax.plot(g["fault_location_m"][ok], g["a90"][ok], marker="o", label=f"{kind} ({g['severity_unit'].iloc[0]})")
+        ax.plot(g["fault_location_m"][~ok], np.full(int((~ok).sum()), top), linestyle="none", marker="o",
+                markerfacecolor="none", color=line.get_color())
+    ax.set_yscale("log")
+    ax.set_xlabel("fault place x along the track (m)")
+    ax.set_ylabel("a90 (severity, kind's unit)")
+    ax.set_title("a90 of the top-k set along the region per fault kind (open markers at 1: no a90 "
+                 "within the simulated severities)", fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    return fig
 
 
 def _metrics(result: RankResult) -> dict:
@@ -756,7 +847,7 @@ def _metrics(result: RankResult) -> dict:
 PLACEMENT_STAGE = Stage(
     name="placement",
     func=placement_stage,
-    config_sections=("placement", "sensors"),
-    upstream=("track", "sensors"),
+    config_sections=("placement", "sensors", "population"),
+    upstream=("track", "sensors", "population"),
     description="sensor placement: features, ranking, detection table, plan figure",
 )

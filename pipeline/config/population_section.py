@@ -1,0 +1,101 @@
+"""Config section `[population]`: the traffic population and the fault population.
+
+Healthy population: ``n_passages`` passages of a traffic mix over the base scenario's FE
+model (pipeline.population). Each passage draws, from ``run.seed`` (seeded, reproducible):
+its vehicle preset (by ``vehicle_shares``), a static axle load and a speed (uniform in
+their ranges), a friction coefficient (uniform), a wheel state (S1002 new, or
+hollow-worn with probability ``worn_share`` and a depth uniform in the worn range;
+pipeline.population.wheels) and one of ``irregularity_realisations`` realisations of the
+``irregularity`` spectrum (the site's track geometry between two maintenance visits is
+one realisation; passages share it).
+
+Default ranges, for the Manchester Benchmarks passenger vehicle on a 160 m diverging
+route: axle load 95-125 kN (109 kN is the benchmark's; tare to full passenger load of a
+regional coach spans about +-15 %), speed 30-45 km/h (the turnout's permitted speed is
+typically 40 km/h; 45 km/h is 1.0 m/s^2 unbalanced lateral acceleration at 160 m),
+friction 0.2-0.4 (dry rail 0.3-0.5, wet or contaminated 0.1-0.25; Olofsson & Lewis,
+Handbook of Railway Vehicle Dynamics, 2006, ch. 5), hollow wear 0.5-3 mm (3 mm is the
+AAR condemning limit; Sawley & Wu, Wear 258, 2005).
+
+Fault population: every structural kind at every admissible place within
+``fault_half_length_m`` of the FE centre (pad deterioration and loose fastening at each
+bearer on each of ``fault_rails``; a voided sleeper at each bearer; a switch-rail crack
+every ``crack_spacing_m`` along the switch rail (or the hotspot rail without one)), a
+wheel flat on each wheel of the FE passage, each at its severities (the kind's unit,
+pipeline.faults.kinds: a fraction of the stiffness lost, or the flat length in m). Each
+condition is re-analysed on ``fault_passages`` passages of the population (round robin),
+on the same wheel loads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pipeline.config.fields import ConfigError, field
+
+__all__ = ["PopulationConfig", "VEHICLE_PRESETS"]
+
+#: Vehicle presets a population may draw (pipeline.mbs.stage.vehicle_data).
+VEHICLE_PRESETS = ("manchester_passenger",)
+
+
+@dataclass(frozen=True)
+class PopulationConfig:
+    """Healthy traffic population and fault population (module docstring)."""
+
+    n_passages: int = field(8, ge=0, le=100000,
+                            doc="healthy passages of the traffic mix (0: no population; the placement then "
+                                "uses the sensors stage's scenarios)")
+    vehicle_presets: list[str] = field(default_factory=lambda: ["manchester_passenger"],
+                                       doc="vehicle presets of the traffic mix")
+    vehicle_shares: list[float] = field(default_factory=lambda: [1.0], gt=0.0, le=1e6,
+                                        doc="share of each vehicle preset (normalised)")
+    axle_load_min_N: float = field(95e3, unit="N", gt=10e3, le=400e3, doc="smallest static axle load")
+    axle_load_max_N: float = field(125e3, unit="N", gt=10e3, le=400e3, doc="largest static axle load")
+    speed_min_mps: float = field(8.33, unit="m/s", gt=0.5, le=100.0, doc="lowest speed (30 km/h)")
+    speed_max_mps: float = field(12.5, unit="m/s", gt=0.5, le=100.0, doc="highest speed (45 km/h)")
+    friction_min: float = field(0.2, ge=0.01, le=1.0, doc="lowest wheel-rail friction coefficient")
+    friction_max: float = field(0.4, ge=0.01, le=1.0, doc="highest wheel-rail friction coefficient")
+    worn_share: float = field(0.5, ge=0.0, le=1.0, doc="share of hollow-worn wheels (the rest S1002 new)")
+    hollow_depth_min_m: float = field(0.5e-3, unit="m", ge=0.0, le=0.005, doc="smallest hollow depth of a worn wheel")
+    hollow_depth_max_m: float = field(3e-3, unit="m", ge=0.0, le=0.005, doc="largest hollow depth of a worn wheel")
+    irregularity: str = field("none", choices=("none", "german_low", "german_high"),
+                              doc="track irregularity spectrum of the site")
+    irregularity_realisations: int = field(1, ge=1, le=1000,
+                                           doc="realisations of the irregularity the passages are spread over")
+    fault_half_length_m: float = field(1.8, unit="m", gt=0.0, le=50.0,
+                                       doc="faults at every place within this distance of the FE centre")
+    fault_rails: list[int] = field(default_factory=lambda: [0], ge=0, le=1,
+                                   doc="rails of pad and fastening faults (0: the hotspot's)")
+    crack_spacing_m: float = field(0.6, unit="m", gt=0.01, le=10.0,
+                                   doc="spacing of switch-rail crack positions along the rail")
+    pad_severities: list[float] = field(default_factory=lambda: [0.2, 0.5, 0.8], ge=0.0, lt=1.0,
+                                        doc="pad deterioration severities (fraction of pad modulus lost)")
+    fastening_severities: list[float] = field(default_factory=lambda: [0.2, 0.5, 0.8], ge=0.0, lt=1.0,
+                                              doc="loose fastening severities (fraction of shear restraint lost)")
+    void_severities: list[float] = field(default_factory=lambda: [0.3, 0.6, 0.95], ge=0.0, lt=1.0,
+                                         doc="voided sleeper severities (fraction of ballast support lost)")
+    crack_severities: list[float] = field(default_factory=lambda: [0.2, 0.5, 0.8], ge=0.0, lt=1.0,
+                                          doc="switch-rail crack severities (fraction of head modulus lost)")
+    flat_severities_m: list[float] = field(default_factory=lambda: [0.01, 0.03, 0.06], unit="m", gt=0.0, le=0.2,
+                                           doc="wheel flat lengths")
+    fault_passages: int = field(1, ge=1, le=1000,
+                                doc="population passages each fault condition is re-analysed on")
+    held_out_share: float = field(0.5, ge=0.0, lt=1.0,
+                                  doc="share of passages held out of the detector's fit (validation)")
+    workers: int = field(2, ge=1, le=256, doc="Dask worker processes")
+
+    def check(self, prefix: str) -> None:
+        """Ranges ordered, presets known and shares matching."""
+        for lo, hi in (("axle_load_min_N", "axle_load_max_N"), ("speed_min_mps", "speed_max_mps"),
+                       ("friction_min", "friction_max"), ("hollow_depth_min_m", "hollow_depth_max_m")):
+            if getattr(self, lo) > getattr(self, hi):
+                raise ConfigError(f"{prefix}.{lo}", f"must be <= {hi} ({getattr(self, hi):g}), "
+                                                    f"got {getattr(self, lo):g}")
+        bad = [p for p in self.vehicle_presets if p not in VEHICLE_PRESETS]
+        if bad:
+            raise ConfigError(f"{prefix}.vehicle_presets", f"unknown preset {bad[0]!r} "
+                                                           f"(known: {', '.join(VEHICLE_PRESETS)})")
+        if not self.vehicle_presets or len(self.vehicle_shares) != len(self.vehicle_presets):
+            raise ConfigError(f"{prefix}.vehicle_shares", f"must give one share per preset "
+                                                          f"({len(self.vehicle_presets)}), got {len(self.vehicle_shares)}")

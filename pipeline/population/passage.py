@@ -1,0 +1,193 @@
+"""One passage of a traffic population: a short MBS passage and its features on the shared FE model.
+
+A population passage is the base scenario's passage with the passage's own operating
+condition (:class:`PassageDraw`: axle load, speed, friction, wheel hollow depth,
+irregularity realisation), run over the FE model of the base scenario (its region is
+centred on the base scenario's hotspot: the population pins the region, so no passage
+rebuilds the model).
+
+Only the FE window matters, so the MBS passage is cut short (:func:`window_end_s`): it
+starts where the full passage starts (the vehicle in static equilibrium on plain track,
+its leading wheelset ``mbs.passage._MARGIN_M`` = 1 m before the switch toe) and ends once
+the last of the FE passage's wheelsets has left the FE region plus
+:data:`END_MARGIN_M`. The integration is the full passage's up to that time (same fixed
+step, same start), so the wheel loads in the FE window are the full passage's; the
+population test compares them (tests/population/test_passage.py).
+
+Features of a passage (:func:`passage_features`): per candidate, the peak-to-peak of its
+noise-free signal at the sensor's rate (the sensors stage's placement feature), for the
+healthy track and for each fault condition assigned to the passage, re-analysed on the
+same wheel loads (pipeline.faults.inject.faulted_provider).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from pipeline.faults.inject import faulted_provider
+from pipeline.fe.provider import fe_setup
+from pipeline.mbs.damage import damage_along_track
+from pipeline.mbs.passage import passage_extent, simulate_passage
+from pipeline.mbs.plausibility import check_passage, derailment_shift_m
+from pipeline.mbs.stage import MBSResult, vehicle_data
+from pipeline.mbs.wheel_rail import build_contact_tables
+from pipeline.population.wheels import wheel_profile
+from pipeline.sensors.candidates import spec_kind
+from pipeline.sensors.dataset import candidate_measurands, sensor_specs
+from pipeline.sensors.models import resample
+
+__all__ = ["PassageDraw", "passage_config", "window_end_s", "population_mbs", "passage_features",
+           "END_MARGIN_M", "contact_tables_for"]
+
+#: Distance (m) the last FE wheelset runs past the FE region's end before the MBS stops.
+END_MARGIN_M = 1.0
+#: Process-local contact tables per wheel hollow depth (m): building them costs ~1 s per
+#: switch station (pipeline.mbs.wheel_rail.build_contact_tables), and a population has
+#: two or three wheel states.
+_TABLES: dict = {}
+
+
+@dataclass(frozen=True)
+class PassageDraw:
+    """The operating condition of one population passage (SI units).
+
+    index: passage number in the population; vehicle: preset name; axle_load_N: static
+    axle load (N); speed_mps: speed (m/s); friction: wheel-rail friction coefficient (-);
+    hollow_depth_m: wheel hollow depth (m, 0 = S1002 new); irregularity_seed: seed of
+    the track irregularity realisation (used when the population has a spectrum).
+    """
+
+    index: int
+    vehicle: str
+    axle_load_N: float
+    speed_mps: float
+    friction: float
+    hollow_depth_m: float
+    irregularity_seed: int
+
+    def to_dict(self) -> dict:
+        """The draw as JSON values."""
+        return dataclasses.asdict(self)
+
+
+def passage_config(config, draw: PassageDraw, irregularity: str):
+    """The base config with the passage's operating condition (vehicle preset and axle
+    load, speed, friction, irregularity spectrum and realisation seed)."""
+    sc = dataclasses.replace(config.scenario, speed_mps=float(draw.speed_mps), friction=float(draw.friction),
+                             irregularity=irregularity, irregularity_seed=int(draw.irregularity_seed))
+    veh = dataclasses.replace(config.vehicle, preset=draw.vehicle, axle_load_N=float(draw.axle_load_N))
+    return dataclasses.replace(config, scenario=sc, vehicle=veh)
+
+
+def window_end_s(config, layout, vehicle, fe_x_max_m: float, n_wheelsets: int) -> float:
+    """Time (s) at which the MBS passage may stop: the ``n_wheelsets``-th wheelset of the
+    vehicle (the last the FE passage uses) has run :data:`END_MARGIN_M` past the FE
+    region's end ``fe_x_max_m`` (m along the route; the diverging route's x and arc
+    length differ by < 1 mm over the switch panel, well inside the margin).
+
+    Facing moves only (the population's base scenario; a trailing move reaches the region
+    with the other bogie first).
+    """
+    sc = config.scenario
+    if sc.move != "facing":
+        raise ValueError(f"population: scenario.move must be 'facing' (the short MBS passage), got {sc.move!r}")
+    g = vehicle.geometry
+    half = g.bogie_semi_spacing_m + g.semi_wheelbase_m
+    s0, _, _ = passage_extent(layout, sc.route, sc.move, half)
+    # wheelsets of the leading bogie: at +half and +half - 2 a from the vehicle centre
+    behind = 0.0 if n_wheelsets <= 1 else 2.0 * g.semi_wheelbase_m
+    if n_wheelsets > 2:
+        behind = 2.0 * g.bogie_semi_spacing_m + 2.0 * g.semi_wheelbase_m
+    travel = fe_x_max_m + END_MARGIN_M - (s0 + half - behind)
+    # exudyn divides the passage into round(t_end / dt) equal steps: stop on a step of the
+    # full passage (its own t_end, pipeline.mbs.passage), so that the short integration
+    # takes exactly the full one's first steps
+    s0, s1, _ = passage_extent(layout, sc.route, sc.move, half)
+    t_full = abs(s1 - s0) / sc.speed_mps
+    n_full = max(1, int(round(t_full / config.mbs.time_step_s)))
+    h = t_full / n_full
+    n = min(n_full, int(np.ceil(travel / sc.speed_mps / h)))
+    return float(n * h)
+
+
+def contact_tables_for(config, layout, hollow_depth_m: float):
+    """Contact tables of the route for the wheel of a hollow depth (m), built once per process."""
+    key = (round(float(hollow_depth_m), 9), config.scenario.route, id(layout))
+    if key not in _TABLES:
+        _TABLES[key] = (layout, build_contact_tables(wheel_profile(hollow_depth_m), layout, config.scenario.route,
+                                                     young_Pa=config.track.rail_material.young_Pa,
+                                                     poisson=config.track.rail_material.poisson))
+    return _TABLES[key][1]
+
+
+def population_mbs(config, layout, draw: PassageDraw, irregularity: str, fe_x_max_m: float,
+                   n_wheelsets: int, t_end_s: float | None = None) -> tuple[MBSResult, dict]:
+    """The MBS passage of one draw, cut after the FE window (``t_end_s`` overrides).
+
+    Returns the :class:`~pipeline.mbs.stage.MBSResult` the FE provider reads (damage of
+    the short passage, no hotspots or receptance) and timings (s). Raises
+    :class:`pipeline.mbs.plausibility.ImplausiblePassage` for a derailed passage.
+    """
+    cfg = passage_config(config, draw, irregularity)
+    vehicle = vehicle_data(cfg)
+    t_end = window_end_s(cfg, layout, vehicle, fe_x_max_m, n_wheelsets) if t_end_s is None else t_end_s
+    t0 = time.perf_counter()
+    tables = contact_tables_for(cfg, layout, draw.hollow_depth_m)
+    t1 = time.perf_counter()
+    seeded = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, seed=int(draw.irregularity_seed)))
+    mc = cfg.mbs
+    passage = simulate_passage(seeded, layout, vehicle, tables, t_step_s=mc.time_step_s,
+                               record_every=mc.record_every, elements_per_bay=mc.elements_per_bay,
+                               t_end_s=t_end)
+    tc = cfg.track
+    check_passage(passage.wheelsets, passage.wheel_rail, passage.static_wheel_loads_N, passage.energy,
+                  shift_limit_m=derailment_shift_m(tc.rail, tc.inclination, tc.gauge_m, cfg.vehicle.flange_back_m))
+    empty = pd.DataFrame()
+    result = MBSResult(cfg.scenario.route, cfg.scenario.move, cfg.scenario.speed_mps, passage.wheel_rail,
+                       passage.wheelsets, damage_along_track(passage.wheel_rail, bin_m=mc.damage_bin_m),
+                       empty, empty, passage.static_wheel_loads_N, {}, vehicle=vehicle,
+                       track_omega_ref_rad_per_s={})
+    return result, {"contact_tables_s": t1 - t0, "mbs_s": time.perf_counter() - t1, "t_end_s": t_end}
+
+
+def _features(provider, candidates: pd.DataFrame, specs: dict, accelerometer_kind: str) -> np.ndarray:
+    """Peak-to-peak of each candidate's noise-free signal resampled to its sensor rate."""
+    t, meas = candidate_measurands(provider, candidates, gauge_factor=specs["strain_gauge"].gauge_factor or 2.0)
+    fs_in = 1.0 / float(t[1] - t[0])
+    kinds = np.array([spec_kind(k, accelerometer_kind) for k in candidates["kind"]])
+    out = np.zeros(len(candidates))
+    for sk in sorted(set(kinds)):
+        rows = np.flatnonzero(kinds == sk)
+        spec = specs[sk]
+        clean = resample(meas[rows], fs_in, spec.sample_rate_hz, spec.attenuation_db, spec.passband_frac)
+        out[rows] = np.ptp(clean, axis=1)
+    return out
+
+
+def passage_features(config, fe, mbs: MBSResult, layout, candidates: pd.DataFrame, scenarios) -> dict:
+    """Features of one passage: healthy and with each of ``scenarios`` (fault conditions).
+
+    Returns {"healthy": (n_candidates,), "faults": {scenario_id: (n_candidates,)},
+    "wheel_Q_max_N": peak vertical load of each FE wheel in the window (N),
+    "timings": {...} (s)}. Features in candidate units (strain, m/s^2).
+    """
+    section = config.sensors
+    specs = sensor_specs(section)
+    t0 = time.perf_counter()
+    provider = fe_setup(config, fe, mbs, layout, n_wheelsets=section.fe_wheelsets, method=section.fe_method)
+    healthy = _features(provider, candidates, specs, section.accelerometer_kind)
+    t1 = time.perf_counter()
+    faults = {}
+    for sc in scenarios:
+        faults[sc.scenario_id] = _features(faulted_provider(provider, sc), candidates, specs,
+                                           section.accelerometer_kind)
+    loads = provider.wheels_loads
+    return {"healthy": healthy, "faults": faults,
+            "wheel_Q_max_N": np.asarray(loads.Q_N).max(axis=1) if loads is not None else np.zeros(0),
+            "timings": {"fe_healthy_s": t1 - t0, "fe_faults_s": time.perf_counter() - t1,
+                        "n_faults": len(faults)}}

@@ -1,0 +1,199 @@
+"""The population stage: a healthy traffic population and a fault population on one FE model.
+
+For the ``[population]`` section (pipeline.config.population_section) the stage draws the
+passages (:func:`pipeline.population.design.draw_passages`, from the stage's seed), lists
+the fault conditions (:func:`~pipeline.population.design.fault_conditions`: every place in
+the region, every severity), assigns each condition to ``fault_passages`` fit passages and
+to one held-out passage (round robin), and runs each passage on Dask
+(dask.distributed, one single-threaded worker process per core, as pipeline.sweep does):
+the short MBS passage (:func:`pipeline.population.passage.population_mbs`) and the
+features of its healthy and faulted responses over the base scenario's FE model
+(:func:`~pipeline.population.passage.passage_features`). The FE model is the
+``fe_model`` stage's, computed once: the population never changes the region (it is the
+base scenario's, centred on its hotspot) and no passage reads a traffic key into it.
+
+Outputs (each written atomically by the runner):
+
+* ``population/passages.parquet``: one row per passage: its draw (vehicle, axle_load_N,
+  speed_mps, friction, hollow_depth_m, irregularity_seed), ``held_out``, the peak load of
+  each FE wheel, the simulated time and the timings;
+* ``population/features.parquet``: one row per (passage, condition) simulated: passage,
+  scenario_id ("healthy" or the fault condition), fault_kind, location_m, severity,
+  severity_unit, held_out, then one column per candidate (peak-to-peak of its noise-free
+  signal, the candidate's unit);
+* ``population/conditions.parquet``: the fault conditions' labels (as
+  ``sensors/labels.parquet``: kind, place, severity and its unit, params).
+
+The stage's value hands these to the placement stage, which takes its healthy statistics
+and fault signatures from them (pipeline.population.statistics).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+
+import numpy as np
+import pandas as pd
+
+from pipeline import progress
+from pipeline.faults.scenario import labels_table
+from pipeline.fe.passage_stage import fe_stage_result
+from pipeline.fe.structure import rail_part
+from pipeline.population.design import assign, draw_passages, fault_conditions, split_passages
+from pipeline.population.passage import passage_features, population_mbs
+from pipeline.runner.stage import Stage, StageInputs, StageResult
+
+__all__ = ["population_stage", "run_passage", "run_population", "POPULATION_STAGE", "crack_range"]
+
+PASSAGES_PATH = "population/passages.parquet"
+FEATURES_PATH = "population/features.parquet"
+CONDITIONS_PATH = "population/conditions.parquet"
+
+
+def crack_range(model, centre_x_m: float, half_length_m: float) -> tuple[tuple[float, float], int]:
+    """Range (m) of switch-rail crack positions within ``half_length_m`` of the centre and
+    the FE rail they are on: the planed switch rail's running range where the model has
+    one (its side's rail index, pipeline.faults.structural.crack_rail then puts the crack
+    in the switch rail), else the hotspot rail over the whole half length."""
+    lo, hi = centre_x_m - half_length_m, centre_x_m + half_length_m
+    sw = getattr(model, "switch_rail", None)
+    if sw is None:
+        return (lo, hi), int(model.hotspot_rail)
+    part = rail_part(model, "switch")
+    return (max(lo, float(part.running_x_min_m) + 0.05), min(hi, float(part.station_x_m[-1]) - 0.05)), int(sw["rail"])
+
+
+def run_passage(config, fe, layout, candidates, draw, scenarios, fe_x_max_m: float) -> dict:
+    """One population passage (a Dask task): MBS, then healthy and faulted features."""
+    sec = config.population
+    t0 = time.perf_counter()
+    mbs, mbs_t = population_mbs(config, layout, draw, sec.irregularity, fe_x_max_m, config.sensors.fe_wheelsets)
+    out = passage_features(config, fe, mbs, layout, candidates, scenarios)
+    out["timings"].update(mbs_t)
+    out["timings"]["passage_s"] = time.perf_counter() - t0
+    out["draw"] = draw
+    return out
+
+
+def run_population(config, fe, layout, candidates, draws, work: dict, fe_x_max_m: float,
+                   workers: int) -> list[dict]:
+    """Run every passage: inline with one worker, else on a local Dask cluster of
+    ``workers`` single-threaded processes (the FE model scattered to each once).
+    Returns the passages' results in draw order."""
+    results = {}
+    step = progress.task("population passages", total=len(draws), unit="passages")
+    if workers <= 1 or len(draws) <= 1:
+        for d in draws:
+            results[d.index] = run_passage(config, fe, layout, candidates, d, work.get(d.index, []), fe_x_max_m)
+            step.advance()
+        step.close()
+        return [results[d.index] for d in draws]
+    # dask.distributed is imported only when a cluster is started (about 1.2 s of imports)
+    from distributed import Client, LocalCluster, as_completed
+
+    cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                           dashboard_address=None, silence_logs=logging.ERROR)
+    try:
+        with Client(cluster) as client:
+            fe_f, layout_f, cand_f, cfg_f = client.scatter([fe, layout, candidates, config], broadcast=True)
+            futures = [client.submit(run_passage, cfg_f, fe_f, layout_f, cand_f, d, work.get(d.index, []),
+                                     fe_x_max_m, key=f"population-passage-{d.index}", pure=False)
+                       for d in draws]
+            for fut in as_completed(futures):
+                r = fut.result()
+                results[r["draw"].index] = r
+                step.advance()
+    finally:
+        cluster.close()
+        step.close()
+    return [results[d.index] for d in draws]
+
+
+def _tables(results, conditions, held: set, candidates, units: dict):
+    ids = candidates["sensor_id"].astype(str).tolist()
+    by_id = {c.scenario_id: c for c in conditions}
+    unit_of = dict(zip(labels_table(conditions)["scenario_id"], labels_table(conditions)["severity_unit"])) \
+        if conditions else {}
+    passages, rows, values = [], [], []
+    for r in results:
+        d = r["draw"]
+        rec = d.to_dict()
+        rec["held_out"] = d.index in held
+        for i, q in enumerate(r["wheel_Q_max_N"]):
+            rec[f"wheel{i}_Q_max_N"] = float(q)
+        rec.update({k: float(v) for k, v in r["timings"].items()})
+        passages.append(rec)
+        for sid, f in [("healthy", r["healthy"])] + list(r["faults"].items()):
+            c = by_id.get(sid)
+            rows.append({"passage": d.index, "scenario_id": sid,
+                         "fault_kind": "healthy" if c is None else c.fault_kind,
+                         "location_m": np.nan if c is None else c.location_m,
+                         "severity": 0.0 if c is None else c.severity,
+                         "severity_unit": "1" if c is None else unit_of[sid],
+                         "held_out": d.index in held})
+            values.append(f)
+    meta = pd.DataFrame(rows)
+    feats = pd.concat([meta, pd.DataFrame(np.array(values).reshape(len(rows), len(ids)), columns=ids)], axis=1)
+    feats.attrs["units"] = {**{c: u for c, u in units.items() if c in ids}, "location_m": "m"}
+    table = pd.DataFrame(passages)
+    table.attrs["units"] = {"axle_load_N": "N", "speed_mps": "m/s", "hollow_depth_m": "m",
+                            **{c: ("N" if c.endswith("_N") else "s") for c in table.columns
+                               if c.endswith("_N") or c.endswith("_s")}}
+    return table, feats
+
+
+def population_stage(inputs: StageInputs) -> StageResult:
+    """Runner stage: the population's passages and features (module docstring).
+
+    ``inputs.upstream``: "track" (layout), "fe_model" and "fe_passage" (the shared FE
+    model), "sensors" (its candidates and noise). With ``population.n_passages = 0`` the
+    stage returns an empty value and the placement uses the sensors stage's scenarios.
+    """
+    cfg = inputs.config
+    sec = cfg.population
+    if sec.n_passages == 0:
+        return StageResult(value=None, metrics={"n_passages": 0})
+    fem, fep, layout, sensors = (inputs.upstream.get(k) for k in ("fe_model", "fe_passage", "track", "sensors"))
+    if fem is None or fep is None or layout is None or sensors is None:
+        raise ValueError("population stage: needs the track, fe_model, fe_passage and sensors stages' results")
+    fe = fe_stage_result(fem, fep)
+    model = fe.model
+    centre = float(getattr(fe, "centre_x_m", model.centre_x_m))
+    candidates = sensors["candidates"]
+    t0 = time.perf_counter()
+    draws = draw_passages(sec, inputs.seed)
+    fit, held = split_passages(len(draws), sec.held_out_share)
+    (c_lo, c_hi), c_rail = crack_range(model, centre, sec.fault_half_length_m)
+    n_wheels = 2 * int(cfg.sensors.fe_wheelsets)
+    conditions = fault_conditions(sec, model.sleeper_x_m, centre, (c_lo, c_hi), c_rail, n_wheels)
+    work = assign(conditions, fit, sec.fault_passages)
+    for p, extra in assign(conditions, held, 1, offset=1).items():
+        work.setdefault(p, []).extend(extra)
+    fe_x_max = float(np.asarray(model.rail_station_x_m[0])[-1])
+    results = run_population(cfg, fe, layout, candidates, draws, work, fe_x_max, sec.workers)
+    units = dict(sensors.get("features").attrs.get("units", {})) if sensors.get("features") is not None else {}
+    passages, feats = _tables(results, conditions, set(int(h) for h in held), candidates, units)
+    labels = labels_table(conditions)
+    wall = time.perf_counter() - t0
+    metrics = {"n_passages": len(draws), "n_fit": int(len(fit)), "n_held_out": int(len(held)),
+               "n_conditions": len(conditions), "n_fault_passages": int(len(feats) - len(draws)),
+               "wall_s": wall, "workers": int(sec.workers),
+               "mbs_s_total": float(passages["mbs_s"].sum()),
+               "fe_healthy_s_total": float(passages["fe_healthy_s"].sum()),
+               "fe_faults_s_total": float(passages["fe_faults_s"].sum())}
+    for kind, n in labels.groupby("fault_kind").size().items():
+        metrics[f"conditions {kind}"] = int(n)
+    value = {"passages": passages, "features": feats, "conditions": labels, "candidates": candidates,
+             "noise_std": sensors["noise_std"], "centre_x_m": centre}
+    return StageResult(tables={PASSAGES_PATH: passages, FEATURES_PATH: feats, CONDITIONS_PATH: labels},
+                       value=value, metrics=metrics)
+
+
+#: The registered population stage.
+POPULATION_STAGE = Stage(name="population", func=population_stage,
+                         config_sections=("track", "turnout", "vehicle", "scenario", "mbs", "fe", "sensors",
+                                          "population"),
+                         upstream=("track", "fe_model", "fe_passage", "sensors"), uses_seed=True,
+                         description="healthy traffic population and fault population over the shared FE model "
+                                     "(short MBS passages and re-analysed faults on Dask)")

@@ -43,7 +43,7 @@ VEHICLE_PRESETS = ("manchester_passenger",)
 class PopulationConfig:
     """Healthy traffic population and fault population (module docstring)."""
 
-    n_passages: int = field(8, ge=0, le=100000,
+    n_passages: int = field(12, ge=0, le=100000,
                             doc="healthy passages of the traffic mix (0: no population; the placement then "
                                 "uses the sensors stage's scenarios)")
     vehicle_presets: list[str] = field(default_factory=lambda: ["manchester_passenger"],
@@ -63,11 +63,11 @@ class PopulationConfig:
                               doc="track irregularity spectrum of the site")
     irregularity_realisations: int = field(1, ge=1, le=1000,
                                            doc="realisations of the irregularity the passages are spread over")
-    fault_half_length_m: float = field(1.8, unit="m", gt=0.0, le=50.0,
+    fault_half_length_m: float = field(1.2, unit="m", gt=0.0, le=50.0,
                                        doc="faults at every place within this distance of the FE centre")
     fault_rails: list[int] = field(default_factory=lambda: [0], ge=0, le=1,
                                    doc="rails of pad and fastening faults (0: the hotspot's)")
-    crack_spacing_m: float = field(0.6, unit="m", gt=0.01, le=10.0,
+    crack_spacing_m: float = field(0.8, unit="m", gt=0.01, le=10.0,
                                    doc="spacing of switch-rail crack positions along the rail")
     pad_severities: list[float] = field(default_factory=lambda: [0.2, 0.5, 0.8], ge=0.0, lt=1.0,
                                         doc="pad deterioration severities (fraction of pad modulus lost)")
@@ -81,7 +81,7 @@ class PopulationConfig:
                                            doc="wheel flat lengths")
     fault_passages: int = field(1, ge=1, le=1000,
                                 doc="population passages each fault condition is re-analysed on")
-    held_out_share: float = field(0.5, ge=0.0, lt=1.0,
+    held_out_share: float = field(0.25, ge=0.0, lt=1.0,
                                   doc="share of passages held out of the detector's fit (validation)")
     workers: int = field(2, ge=1, le=256, doc="Dask worker processes")
 

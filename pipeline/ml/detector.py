@@ -175,6 +175,11 @@ def train_detector(run_dir, window_s: float = 0.5, hop_s: float = 0.25,
     if windows.classes.size < 2:
         raise ValueError(f"run_dir: the labels have one class only ({windows.classes[0]!r})")
     train, test = windows.group_split(test_fraction, seed)
+    units = pd.DataFrame({"u": windows.split_units, "y": windows.labels}).groupby("y")["u"].nunique()
+    if test.size == 0 or units.min() < 2:
+        # a held-out test needs another independent scenario of each class than those trained on
+        raise ValueError(f"run_dir: held-out scenarios need >= 2 independent scenarios per class; class "
+                         f"{units.idxmin()!r} has {int(units.min())}: run a sweep (snc sweep) and train on it")
     bands = default_bands_hz(windows.sample_rate_hz, windows.window_samples)
     model = make_detector(random_state=seed).fit(_features(windows, train, bands),
                                                  windows.labels[train])

@@ -70,7 +70,7 @@ from pipeline.track.turnout import build_turnout
 
 __all__ = ["RankResult", "rank_features", "rank_run", "plot_placement_plan",
            "plot_detection_vs_k", "plot_pod", "pod_table", "condition_weights", "placement_stage",
-           "PLACEMENT_STAGE", "DEFAULT_K", "DEFAULT_PFA", "stage_options"]
+           "PLACEMENT_STAGE", "PLACEMENT_POPULATION_STAGE", "DEFAULT_K", "DEFAULT_PFA", "stage_options"]
 
 #: Sensors selected (and rows of the detection table) when k is not given.
 DEFAULT_K = 8
@@ -476,6 +476,11 @@ def rank_run(run_dir: str | Path, criterion=FROM_RUN, k=FROM_RUN, budget=FROM_RU
     if feature == STAGE_FEATURE and not stage_feature:
         raise ValueError(f"feature {STAGE_FEATURE!r} (the stage's) needs sensors/features.parquet in every run "
                          "directory; the recorded signals give peak_abs, rms, band_rms_<lo>_<hi>_hz")
+    population = _population_value(run_dir, config) if feature in (None, STAGE_FEATURE) and len(dirs) == 1 else None
+    if population is not None:
+        with threadpool_limits(limits=1, user_api="blas"):
+            result, extra = rank_population(population, opts, _layout_for(run_dir), figures=write)
+        return _write_rank(result, extra, run_dir, config, opts, write, dirs, STAGE_FEATURE)
     if stage_feature:
         sets = [_stage_feature_set(d, _run_config(d)) for d in dirs]
         features, candidates = combine_features([fs for fs, _ in sets]), sets[0][1]
@@ -487,9 +492,32 @@ def rank_run(run_dir: str | Path, criterion=FROM_RUN, k=FROM_RUN, budget=FROM_RU
         result = rank_features(features, candidates, opts["criterion"], opts["k"], opts["budget"],
                                opts["min_spacing_m"], feature, layout=_layout_for(run_dir), figures=write,
                                fault_weights=opts["fault_weights"], pfa=opts["pfa"], **estimator_params)
+    return _write_rank(result, {"tables": {}, "figures": {}, "metrics": {}}, run_dir, config, opts, write, dirs,
+                       STAGE_FEATURE if stage_feature else feature)
+
+
+def _population_value(run_dir: Path, config):
+    """The population stage's value read back from a run directory's population/ tables
+    (with sensors/candidates.parquet and the run's sensor-chain noise), or None when the
+    run has no population."""
+    pop = run_dir / "population"
+    names = ("features.parquet", "passages.parquet", "conditions.parquet")
+    if not all((pop / n).is_file() for n in names):
+        return None
+    candidates = pd.read_parquet(run_dir / "sensors" / "candidates.parquet")
+    section = (config if config is not None else load_config(None)).sensors
+    return {"features": pd.read_parquet(pop / "features.parquet"),
+            "passages": pd.read_parquet(pop / "passages.parquet"),
+            "conditions": pd.read_parquet(pop / "conditions.parquet"), "candidates": candidates,
+            "noise_std": noise_std(candidates, sensor_specs(section), section.accelerometer_kind)}
+
+
+def _write_rank(result, extra, run_dir, config, opts, write, dirs, feature_name):
     if write:
         meta = _run_metadata(run_dir, config)
-        tables = {RANKING_PATH: result.ranking, DETECTION_PATH: result.detection, POD_PATH: result.pod}
+        tables = {RANKING_PATH: result.ranking, DETECTION_PATH: result.detection, POD_PATH: result.pod,
+                  **extra["tables"]}
+        result.figures.update(extra["figures"])
         for name, frame in tables.items():
             write_table(frame, run_dir / name, meta)
             result.paths[name] = run_dir / name
@@ -497,9 +525,9 @@ def rank_run(run_dir: str | Path, criterion=FROM_RUN, k=FROM_RUN, budget=FROM_RU
             write_figure(fig, run_dir / name)
             result.paths[name] = run_dir / name
         options = {"command": "snc rank", **{k_: v for k_, v in opts.items()},
-                   "feature": STAGE_FEATURE if stage_feature else feature,
-                   "runs": [str(d) for d in dirs]}
-        if record_rewritten_outputs(run_dir, "placement", sorted(result.paths), _metrics(result), options) \
+                   "feature": feature_name, "runs": [str(d) for d in dirs]}
+        if record_rewritten_outputs(run_dir, "placement", sorted(result.paths),
+                                    {**_metrics(result), **extra["metrics"]}, options) \
                 and (run_dir / "report.html").is_file():
             result.paths["report.html"] = write_report(run_dir)
     return result
@@ -847,7 +875,15 @@ def _metrics(result: RankResult) -> dict:
 PLACEMENT_STAGE = Stage(
     name="placement",
     func=placement_stage,
-    config_sections=("placement", "sensors", "population"),
-    upstream=("track", "sensors", "population"),
+    config_sections=("placement", "sensors"),
+    upstream=("track", "sensors"),
     description="sensor placement: features, ranking, detection table, plan figure",
 )
+
+#: The placement stage of `snc run`: the same function, after the population stage, whose
+#: value (healthy and fault populations) it ranks on when the population has passages.
+PLACEMENT_POPULATION_STAGE = dataclasses.replace(
+    PLACEMENT_STAGE, config_sections=("placement", "sensors", "population"),
+    upstream=("track", "sensors", "population"),
+    description="sensor placement on the traffic and fault populations: ranking, detection, POD, a90 map, "
+                "held-out check")

@@ -18,8 +18,10 @@ from pipeline.faults.scenario import scenario_of
 from pipeline.population.passage import PassageDraw
 
 __all__ = ["draw_passages", "fault_conditions", "assign", "split_passages", "CRACK_SIZE_M", "CRACK_DEPTH_M",
-           "STRUCTURAL_KINDS"]
+           "STRUCTURAL_KINDS", "HOLLOW_STEP_M"]
 
+#: Grid of the drawn hollow depths (m).
+HOLLOW_STEP_M = 0.5e-3
 #: Crack box of the switch-rail crack population (m): the sensors section's defaults.
 CRACK_SIZE_M = 0.05
 CRACK_DEPTH_M = 0.01
@@ -38,7 +40,11 @@ def draw_passages(section, seed: int) -> list[PassageDraw]:
     speed = rng.uniform(section.speed_min_mps, section.speed_max_mps, n)
     friction = rng.uniform(section.friction_min, section.friction_max, n)
     worn = rng.random(n) < section.worn_share
-    depth = np.where(worn, rng.uniform(section.hollow_depth_min_m, section.hollow_depth_max_m, n), 0.0)
+    # hollow depths on a 0.5 mm grid: wheel states a wheel lathe's report would give, and
+    # few distinct profiles, whose contact tables a worker builds once each
+    depth = np.where(worn, np.round(rng.uniform(section.hollow_depth_min_m, section.hollow_depth_max_m, n)
+                                    / HOLLOW_STEP_M) * HOLLOW_STEP_M, 0.0)
+    depth = np.where(worn, np.clip(depth, section.hollow_depth_min_m, section.hollow_depth_max_m), 0.0)
     realisation = rng.integers(0, section.irregularity_realisations, n)
     seeds = rng.integers(0, 2 ** 31 - 1, int(section.irregularity_realisations))
     return [PassageDraw(i, str(section.vehicle_presets[vehicles[i]]), float(load[i]), float(speed[i]),

@@ -11,6 +11,8 @@ __all__ = ["pipeline_stages", "DEFAULT_TARGETS"]
 #: machine: MBS 176 s, FE model and passage 198 s, sensors 26 s; cached afterwards).
 #: The FE model (``fe_model``) is keyed on the region's position, not on the MBS
 #: passage, so a traffic change recomputes ``mbs`` and ``fe_passage`` but not the model.
+#: ``population`` runs the traffic and fault populations over that model (short MBS
+#: passages on Dask, pipeline.population) and ``placement`` ranks on them.
 DEFAULT_TARGETS = ("track", "mbs", "fe_model", "fe_passage", "sensors", "population", "placement")
 
 
@@ -24,11 +26,11 @@ def pipeline_stages() -> dict[str, Stage]:
     from pipeline.fe.model_stage import FE_MODEL_STAGE
     from pipeline.fe.passage_stage import FE_PASSAGE_STAGE
     from pipeline.mbs.stage import MBS_STAGE
-    from pipeline.placement.stage import PLACEMENT_STAGE
+    from pipeline.placement.stage import PLACEMENT_POPULATION_STAGE
     from pipeline.population.stage import POPULATION_STAGE
     from pipeline.sensors.stage import SENSORS_STAGE
     from pipeline.track.stage import TRACK_STAGE
 
     stages = [TRACK_STAGE, MBS_STAGE, FE_MODEL_STAGE, FE_PASSAGE_STAGE, SENSORS_STAGE,
-              POPULATION_STAGE, PLACEMENT_STAGE]
+              POPULATION_STAGE, PLACEMENT_POPULATION_STAGE]
     return {s.name: s for s in stages}

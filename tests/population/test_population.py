@@ -1,0 +1,191 @@
+"""The population's design, wheel states, short-passage timing and detection statistics.
+
+References and tolerances are stated per test; none needs the FE model or exudyn (the
+MBS window check against a full passage is the validation test at the end).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from pipeline.config import load_config
+from pipeline.config.fields import ConfigError
+from pipeline.config.loader import config_from_dict
+from pipeline.contact.profiles import s1002
+from pipeline.faults.kinds import fault_kind
+from pipeline.population.design import assign, draw_passages, fault_conditions, split_passages
+from pipeline.population.passage import END_MARGIN_M, window_end_s
+from pipeline.population.statistics import covariates, population_feature_set
+from pipeline.population.wheels import HOLLOW_CENTRE_M, HOLLOW_HALF_WIDTH_M, hollow_worn
+from pipeline.track.turnout import build_turnout
+from pipeline.vehicle import manchester_passenger
+
+
+def _section(**kw):
+    return dataclasses.replace(load_config(None).population, **kw)
+
+
+def test_draws_are_seeded_and_within_their_ranges():
+    sec = _section(n_passages=200)
+    a, b, c = draw_passages(sec, 1), draw_passages(sec, 1), draw_passages(sec, 2)
+    assert a == b and a != c
+    load = np.array([d.axle_load_N for d in a])
+    speed = np.array([d.speed_mps for d in a])
+    mu = np.array([d.friction for d in a])
+    depth = np.array([d.hollow_depth_m for d in a])
+    assert sec.axle_load_min_N <= load.min() and load.max() <= sec.axle_load_max_N
+    assert sec.speed_min_mps <= speed.min() and speed.max() <= sec.speed_max_mps
+    assert sec.friction_min <= mu.min() and mu.max() <= sec.friction_max
+    worn = depth > 0
+    # binomial(200, 0.5): the worn share within 4 sd (0.14) of 0.5
+    assert abs(worn.mean() - sec.worn_share) < 0.14
+    assert sec.hollow_depth_min_m <= depth[worn].min() and depth[worn].max() <= sec.hollow_depth_max_m
+    # one irregularity realisation by default: every passage on the same track geometry
+    assert len({d.irregularity_seed for d in a}) == 1
+
+
+def test_fault_grid_covers_every_place_and_severity():
+    sec = _section(fault_half_length_m=1.0, fault_rails=[0, 1], crack_spacing_m=0.5)
+    sleepers = np.arange(0.925, 8.2, 0.6)
+    centre = 4.824
+    conds = fault_conditions(sec, sleepers, centre, (4.0, 5.6), 0, 4)
+    bearers = sleepers[np.abs(sleepers - centre) <= 1.0]
+    by = pd.Series([c.fault_kind for c in conds]).value_counts()
+    assert by["pad_deterioration"] == len(bearers) * 2 * len(sec.pad_severities)
+    assert by["loose_fastening"] == len(bearers) * 2 * len(sec.fastening_severities)
+    assert by["voided_sleeper"] == len(bearers) * len(sec.void_severities)
+    # 4.0 .. 5.6 at 0.5 m: 4 positions, centred in the range (4.05, 4.55, 5.05, 5.55)
+    cracks = sorted({c.location_m for c in conds if c.fault_kind == "switch_rail_crack"})
+    assert np.allclose(cracks, [4.05, 4.55, 5.05, 5.55])
+    assert by["wheel_flat"] == 4 * len(sec.flat_severities_m)
+    assert len({c.scenario_id for c in conds}) == len(conds)
+    for c in conds:
+        assert fault_kind(c.fault_kind).severity.admits(c.severity)
+
+
+def test_split_interleaves_and_assign_is_round_robin():
+    fit, held = split_passages(12, 1 / 3)
+    assert len(held) == 4 and len(fit) == 8 and set(fit) | set(held) == set(range(12))
+    assert np.all(np.diff(held) == 3)
+    work = assign(list(range(10)), fit, 2)
+    counts = [len(v) for v in work.values()]
+    assert sum(counts) == 20 and max(counts) - min(counts) <= 1
+    # every condition on two different passages
+    where = {j: [p for p, js in work.items() if j in js] for j in range(10)}
+    assert all(len(set(v)) == 2 for v in where.values())
+
+
+def test_hollow_worn_profile_removes_the_stated_depth():
+    new = s1002()
+    worn = hollow_worn(0.002)
+    dz = np.asarray(worn.z_m) - np.asarray(new.z_m)
+    y = np.asarray(new.y_m)
+    # the cos^2 window: the full depth at its centre (to the profile's point spacing), none
+    # beyond the half width
+    assert dz.max() == pytest.approx(0.002, rel=1e-3)
+    assert abs(y[np.argmax(dz)] - HOLLOW_CENTRE_M) < 1e-3
+    assert np.all(dz[np.abs(y - HOLLOW_CENTRE_M) >= HOLLOW_HALF_WIDTH_M] == 0.0)
+    assert hollow_worn(0.0) is not None and np.array_equal(hollow_worn(0.0, new).z_m, new.z_m)
+    with pytest.raises(ValueError, match="hollow depth"):
+        hollow_worn(0.01)
+
+
+def test_short_passage_stops_on_a_step_of_the_full_passage_past_the_region():
+    cfg = load_config(None)
+    layout = build_turnout(cfg)
+    veh = manchester_passenger()
+    t = window_end_s(cfg, layout, veh, 8.425, 2)
+    from pipeline.mbs.passage import passage_extent
+
+    g = veh.geometry
+    half = g.bogie_semi_spacing_m + g.semi_wheelbase_m
+    s0, s1, _ = passage_extent(layout, "diverging", "facing", half)
+    t_full = (s1 - s0) / cfg.scenario.speed_mps
+    h = t_full / round(t_full / cfg.mbs.time_step_s)
+    assert t / h == pytest.approx(round(t / h), abs=1e-9)
+    # the second wheelset (2 a behind the first) is past the region's end by the margin,
+    # to one step of travel
+    x2 = s0 + half - 2 * g.semi_wheelbase_m + cfg.scenario.speed_mps * t
+    assert 8.425 + END_MARGIN_M <= x2 < 8.425 + END_MARGIN_M + cfg.scenario.speed_mps * h + 1e-9
+    assert t < 0.35 * t_full
+
+
+def test_population_section_rejects_bad_ranges_in_one_line():
+    with pytest.raises(ConfigError, match="population.speed_min_mps"):
+        config_from_dict({"population": {"speed_min_mps": 14.0, "speed_max_mps": 10.0}}, "x.toml")
+    with pytest.raises(ConfigError, match="population.vehicle_presets"):
+        config_from_dict({"population": {"vehicle_presets": ["ice3"]}}, "x.toml")
+
+
+def _synthetic_population(n=40, seed=0, noise=0.02, r=0.1):
+    """Features linear in axle load and speed plus independent noise; one fault multiplying
+    sensor 0's feature by 1 + r on each fit passage."""
+    rng = np.random.default_rng(seed)
+    load = rng.uniform(95e3, 125e3, n)
+    speed = rng.uniform(8.3, 12.5, n)
+    ids = ["s0", "s1", "s2"]
+    base = np.column_stack([1e-4 * load / 1e5, 2e-4 * load / 1e5 + 1e-5 * speed, 5.0 + 0.5 * speed])
+    H = base * (1 + noise * rng.standard_normal(base.shape))
+    passages = pd.DataFrame({"index": np.arange(n), "axle_load_N": load, "speed_mps": speed,
+                             "held_out": np.zeros(n, bool)})
+    rows = []
+    for p in range(n):
+        rows.append({"passage": p, "scenario_id": "healthy", "fault_kind": "healthy", "location_m": np.nan,
+                     "severity": 0.0, "severity_unit": "1", "held_out": False, **dict(zip(ids, H[p]))})
+    for p in range(0, n, 4):
+        f = H[p].copy()
+        f[0] *= 1 + r
+        rows.append({"passage": p, "scenario_id": "pad-x", "fault_kind": "pad_deterioration", "location_m": 4.5,
+                     "severity": 0.5, "severity_unit": "1", "held_out": False, **dict(zip(ids, f))})
+    cond = pd.DataFrame({"scenario_id": ["pad-x"], "fault_kind": ["pad_deterioration"], "location_m": [4.5],
+                         "severity": [0.5], "severity_unit": ["1"]})
+    cand = pd.DataFrame({"sensor_id": ids, "kind": ["strain_gauge", "strain_gauge", "accelerometer"]})
+    return {"features": pd.DataFrame(rows), "passages": passages, "conditions": cond, "candidates": cand,
+            "noise_std": np.zeros(3)}, H
+
+
+def test_normalisation_removes_load_and_speed_and_keeps_the_signature():
+    value, H = _synthetic_population()
+    fs, info = population_feature_set(value)
+    # reference: the features are exactly linear in (1, load, speed) times (1 + 2 % noise),
+    # so the residual CV is the noise's 2 % (sampling tolerance for 40 passages: +-30 %)
+    # while the raw CV holds the load and speed spread (>= 5 % for sensors 0 and 1)
+    assert np.all(info["cv_raw"][:2] > 0.05)
+    assert np.allclose(info["cv_residual"], 0.02, rtol=0.3)
+    # the signature: r x mean healthy feature on sensor 0, nothing elsewhere (exact)
+    sig = fs.values[fs.labels == "pad-x"][0, :, 0]
+    assert sig[0] == pytest.approx(0.1 * H[:, 0].mean(), rel=1e-12)
+    assert np.all(sig[1:] == 0.0)
+    # healthy residuals have zero mean (OLS with an intercept), to rounding
+    res = fs.values[fs.labels == "healthy"][:, :, 0]
+    assert np.allclose(res.mean(axis=0), 0.0, atol=1e-12 * np.abs(H).max())
+    assert covariates(value["passages"]).shape == (40, 3)
+
+
+@pytest.mark.validation
+def test_short_passage_wheel_loads_equal_the_full_passage():
+    """The FE window's wheel loads of the short passage equal the full passage's: the same
+    start and fixed step, stopped on a step of the full passage (measured: max |dQ| = 0 N
+    on the default passage, scripts/bench_population.py --check-window). Tolerance 1 N."""
+    from pipeline.fe.passage_stage import fe_stage_result  # noqa: F401  (heavy: validation tier)
+    from pipeline.mbs.passage import simulate_passage
+    from pipeline.mbs.stage import vehicle_data
+    from pipeline.population.passage import PassageDraw, population_mbs
+
+    cfg = load_config(None)
+    layout = build_turnout(cfg)
+    veh = vehicle_data(cfg)
+    d = PassageDraw(0, cfg.vehicle.preset, veh.total_mass_kg * 9.81 / 4, cfg.scenario.speed_mps,
+                    cfg.scenario.friction, 0.0, 1)
+    short, tim = population_mbs(cfg, layout, d, "none", 8.425, 2)
+    full = simulate_passage(cfg, layout, veh, t_step_s=cfg.mbs.time_step_s, record_every=cfg.mbs.record_every,
+                            elements_per_bay=cfg.mbs.elements_per_bay)
+    a, b = full.wheel_rail, short.wheel_rail
+    b = b[b.time_s <= tim["t_end_s"] + 1e-9]
+    a = a[a.time_s <= b.time_s.max() + 1e-9]
+    assert len(a) == len(b)
+    assert np.abs(a["Q_N"].to_numpy() - b["Q_N"].to_numpy()).max() < 1.0

@@ -19,7 +19,9 @@ covariance alone is singular).
 
 :func:`held_out_pod` checks the claims on passages the fit never saw: the matched
 statistic of the selected set, with the fit's regression, mean, covariance and
-signatures, on each held-out passage's faulted features; a detection is a statistic
+signatures, on each held-out passage's faulted features (the fit's residuals are scaled
+to a new passage's residual variance, ``(n - 1)/(n - p) (1 + p/n)`` for p regression
+coefficients on n passages, so that the statistic is N(0, 1) on passages it never saw); a detection is a statistic
 above the threshold Q^-1(pfa); a hit/miss POD curve (MIL-HDBK-1823A, pipeline.placement.pod)
 over those trials per kind gives the measured POD at the claimed a90.
 """
@@ -85,7 +87,12 @@ def population_feature_set(value, normalise: bool = True):
     Z = covariates(passages.loc[fit_p])
     B = fit_normalisation(H, Z) if normalise else fit_normalisation(H, Z[:, :1])
     Zb = Z if normalise else Z[:, :1]
-    E = H - Zb @ B
+    # residuals scaled to the variance of a NEW passage's residual: the regression's
+    # p coefficients take p - 1 more degrees of freedom than the mean (ddof), and the
+    # fitted line's own error adds p/n (the mean leverage) to a prediction's variance
+    n, n_cov = H.shape[0], Zb.shape[1] if len(H) >= _MIN_REGRESSION_PASSAGES else 1
+    inflation = (n - 1) / max(n - n_cov, 1) * (1.0 + n_cov / n)
+    E = (H - Zb @ B) * np.sqrt(inflation)
     h_mean = H.mean(axis=0)
     fault = feats[(feats["scenario_id"] != "healthy") & ~feats["held_out"].astype(bool)]
     conds = value["conditions"].set_index("scenario_id")
@@ -114,8 +121,9 @@ def population_feature_set(value, normalise: bool = True):
     fs = FeatureSet(X[:, :, None], noise[:, None], ("peak_to_peak_residual" if normalise else "peak_to_peak",),
                     tuple(ids), tuple("m/s^2" if k == "accelerometer" else "1" for k in kinds), kinds, samples)
     mean_abs = np.where(np.abs(h_mean) > 0, np.abs(h_mean), np.nan)
-    info = {"B": B, "ids": ids, "fit_passages": fit_p, "healthy_mean": h_mean,
-            "cv_raw": H.std(axis=0, ddof=1) / mean_abs, "cv_residual": E.std(axis=0, ddof=1) / mean_abs,
+    info = {"B": B, "ids": ids, "fit_passages": fit_p, "healthy_mean": h_mean, "inflation": inflation,
+            "cv_raw": H.std(axis=0, ddof=1) / mean_abs,
+            "cv_residual": (H - Zb @ B).std(axis=0, ddof=n_cov) / mean_abs,
             "normalise": normalise}
     return fs, info
 

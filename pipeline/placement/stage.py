@@ -793,6 +793,14 @@ def rank_population(population, opts: dict, layout=None, figures: bool = True) -
                            pfa=opts["pfa"], figures=figures, shrinkage=SHRINKAGE)
     result.healthy_model = "population"
     result.pod["healthy_model"] = "population (load-and-speed residuals, shrinkage %g)" % SHRINKAGE
+    # an a90 past the kind's admissible severities is an extrapolation of the fitted line:
+    # the kind is not detected at 90 % by this set at any severity it can have
+    for kind, rows in result.pod.groupby("fault_kind").groups.items():
+        hi = fault_kind(kind).severity.hi
+        a90 = float(result.pod.loc[rows[0], "a90"])
+        if hi is not None and np.isfinite(a90) and a90 > hi:
+            result.pod.loc[rows, "pod_note"] = (result.pod.loc[rows, "pod_note"] + f"; a90 {a90:.3g} lies beyond "
+                                                f"the kind's largest severity {hi:g}: not reached")
     est = result.estimator
     selected = result.ranking["sensor_id"].iloc[:len(est.selected_)].astype(str).tolist()
     held = held_out_pod(population, info, est, selected, result.pod, float(est.pfa))

@@ -30,6 +30,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
+from pipeline.ml.population import has_population, train_population_detector
 from pipeline.ml.windows import SensorWindows, signal_table_of
 from pipeline.report.html import write_report
 from pipeline.runner.outputs import write_document, write_figure, write_table
@@ -291,9 +292,17 @@ def run_train(args: argparse.Namespace, stderr=None) -> int:
     stderr = stderr or sys.stderr
     try:
         _check_train_arguments(args)
-        results = [train_detector(args.run_dir, args.window, args.hop, None,
-                                  args.test_fraction, args.seed)]
-        if args.sensors:
+        if has_population(args.run_dir):
+            # the run's population: trained on its fit passages, tested on the held-out ones
+            results = [train_population_detector(args.run_dir, None, args.seed)]
+            if args.sensors:
+                chosen = ranked_sensors(args.sensors, args.top)
+                results.append(train_population_detector(args.run_dir, chosen, args.seed,
+                                                         name=f"top {len(chosen)} ranked"))
+        else:
+            results = [train_detector(args.run_dir, args.window, args.hop, None,
+                                      args.test_fraction, args.seed)]
+        if args.sensors and not has_population(args.run_dir):
             chosen = ranked_sensors(args.sensors, args.top)
             table = signal_table_of(args.run_dir, chosen)
             if table != "signals":      # compare with all sensors of the same sample rate

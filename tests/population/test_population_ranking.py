@@ -98,3 +98,24 @@ def test_a90_map_has_one_row_per_kind_and_place(ranked):
     amap = extra["tables"]["placement/a90_map.parquet"]
     n_places = value["conditions"].groupby("fault_kind")["location_m"].nunique()
     assert amap.groupby("fault_kind").size().to_dict() == n_places.to_dict()
+
+
+def test_snc_train_on_a_population_run_tests_on_held_out_passages(ranked, tmp_path):
+    from pipeline.ml.population import has_population, train_population_detector
+
+    value, (result, _) = ranked
+    (tmp_path / "population").mkdir()
+    (tmp_path / "placement").mkdir()
+    value["features"].to_parquet(tmp_path / "population" / "features.parquet")
+    value["passages"].to_parquet(tmp_path / "population" / "passages.parquet")
+    result.pod.to_parquet(tmp_path / "placement" / "pod.parquet")
+    assert has_population(tmp_path)
+    res = train_population_detector(tmp_path, seed=0)
+    # 6 held-out passages of 24; every test row from a passage the forest never saw
+    assert res.n_test_scenarios == 6
+    assert res.n_train_windows + res.n_test_windows == len(value["features"])
+    pf = res.per_fault.set_index("fault_kind")
+    assert {"pad_deterioration", "voided_sleeper", "healthy"} <= set(pf.index)
+    assert pf.loc["pad_deterioration", "n_trials"] == 27
+    # the forest beats chance (3 classes: 1/3) on the held-out passages
+    assert res.balanced_accuracy > res.chance_balanced_accuracy

@@ -294,11 +294,12 @@ def run_train(args: argparse.Namespace, stderr=None) -> int:
         _check_train_arguments(args)
         if has_population(args.run_dir):
             # the run's population: trained on its fit passages, tested on the held-out ones
-            results = [train_population_detector(args.run_dir, None, args.seed)]
+            results = [DetectionResult(**train_population_detector(args.run_dir, make_detector, None,
+                                                                   args.seed))]
             if args.sensors:
                 chosen = ranked_sensors(args.sensors, args.top)
-                results.append(train_population_detector(args.run_dir, chosen, args.seed,
-                                                         name=f"top {len(chosen)} ranked"))
+                results.append(DetectionResult(**train_population_detector(
+                    args.run_dir, make_detector, chosen, args.seed, name=f"top {len(chosen)} ranked")))
         else:
             results = [train_detector(args.run_dir, args.window, args.hop, None,
                                       args.test_fraction, args.seed)]

@@ -57,20 +57,20 @@ def _normalised(run_dir: Path, sensors: Sequence[str] | None):
     return feats, ids, X - Z @ B, held
 
 
-def train_population_detector(run_dir, sensors: Sequence[str] | None = None, seed: int = 0,
-                              name: str = "all sensors"):
-    """Train on the fit passages, test on the held-out ones (module docstring).
+def train_population_detector(run_dir, make_model, sensors: Sequence[str] | None = None, seed: int = 0,
+                              name: str = "all sensors") -> dict:
+    """Train ``make_model(random_state=seed)`` (a scikit-learn classifier, e.g.
+    :func:`pipeline.ml.detector.make_detector`) on the fit passages, test it on the held-out
+    ones (module docstring).
 
-    Returns a :class:`pipeline.ml.detector.DetectionResult` (windows = population rows,
-    scenarios = held-out passages) and the measured POD table of
-    :func:`measured_pod_at_a90` in ``result.per_fault`` (extra columns).
+    Returns the fields of a :class:`pipeline.ml.detector.DetectionResult` (windows =
+    population rows, scenarios = held-out passages), with the measured POD table of
+    :func:`measured_pod_at_a90` merged into ``per_fault`` (extra columns).
     """
-    from pipeline.ml.detector import DetectionResult, make_detector
-
     run_dir = Path(run_dir)
     feats, ids, X, held = _normalised(run_dir, sensors)
     y = feats["fault_kind"].astype(str).to_numpy()
-    model = make_detector(random_state=seed).fit(X[~held], y[~held])
+    model = make_model(random_state=seed).fit(X[~held], y[~held])
     pred = model.predict(X[held])
     truth = y[held]
     classes = sorted(set(y))
@@ -80,7 +80,7 @@ def train_population_detector(run_dir, sensors: Sequence[str] | None = None, see
     pod = measured_pod_at_a90(run_dir, feats[held], pred)
     per_fault = per_fault.merge(pod, on="fault_kind", how="left")
     share = pd.Series(truth).value_counts(normalize=True)
-    return DetectionResult(
+    return dict(
         name=name, sensors=list(ids), classes=classes, per_fault=per_fault,
         confusion=confusion_matrix(truth, pred, labels=classes), accuracy=float(np.mean(truth == pred)),
         balanced_accuracy=float(balanced_accuracy_score(truth, pred)),

@@ -1,0 +1,48 @@
+"""Traffic and fault populations over the shared FE model (issue 23).
+
+Design (pipeline.population.design): the passages' operating conditions and the fault
+conditions; passage (pipeline.population.passage): a short MBS passage and its features;
+stage (pipeline.population.stage): the runner stage on Dask; statistics
+(pipeline.population.statistics): normalisation, signatures, held-out POD; wheels
+(pipeline.population.wheels): S1002 new and hollow-worn. Exported lazily
+(:func:`pipeline.lazy.lazy_exports`): the passage and stage modules import exudyn.
+"""
+
+from pipeline.lazy import lazy_exports
+
+_EXPORTS = {
+    "draw_passages": "design",
+    "fault_conditions": "design",
+    "assign": "design",
+    "split_passages": "design",
+    "CRACK_SIZE_M": "design",
+    "CRACK_DEPTH_M": "design",
+    "STRUCTURAL_KINDS": "design",
+    "HOLLOW_STEP_M": "design",
+    "PassageDraw": "passage",
+    "passage_config": "passage",
+    "window_end_s": "passage",
+    "population_mbs": "passage",
+    "passage_features": "passage",
+    "END_MARGIN_M": "passage",
+    "contact_tables_for": "passage",
+    "population_stage": "stage",
+    "run_passage": "stage",
+    "run_population": "stage",
+    "POPULATION_STAGE": "stage",
+    "crack_range": "stage",
+    "SHRINKAGE": "statistics",
+    "covariates": "statistics",
+    "fit_normalisation": "statistics",
+    "population_feature_set": "statistics",
+    "coefficient_of_variation": "statistics",
+    "held_out_pod": "statistics",
+    "META_COLUMNS": "statistics",
+    "hollow_worn": "wheels",
+    "wheel_profile": "wheels",
+    "HOLLOW_HALF_WIDTH_M": "wheels",
+    "HOLLOW_CENTRE_M": "wheels",
+}
+
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

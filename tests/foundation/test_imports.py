@@ -240,6 +240,7 @@ DEFERRED_IMPORTS = {
         "pipeline.fe.passage_stage": "stage modules on demand",
         "pipeline.mbs.stage": "stage modules on demand",
         "pipeline.placement.stage": "stage modules on demand",
+        "pipeline.population.stage": "stage modules on demand",
         "pipeline.sensors.stage": "stage modules on demand",
         "pipeline.track.stage": "stage modules on demand",
     },
@@ -253,6 +254,9 @@ DEFERRED_IMPORTS = {
     },
     "pipeline.sweep.execute": {  # the dask scheduler client, only when a sweep runs
         "distributed": "dask only when a sweep runs",
+    },
+    "pipeline.population.stage": {  # the dask cluster, only when a population runs on > 1 worker
+        "distributed": "dask only when a population runs on workers",
     },
 }
 

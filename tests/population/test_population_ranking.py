@@ -101,6 +101,7 @@ def test_a90_map_has_one_row_per_kind_and_place(ranked):
 
 
 def test_snc_train_on_a_population_run_tests_on_held_out_passages(ranked, tmp_path):
+    from pipeline.ml.detector import DetectionResult, make_detector
     from pipeline.ml.population import has_population, train_population_detector
 
     value, (result, _) = ranked
@@ -110,7 +111,7 @@ def test_snc_train_on_a_population_run_tests_on_held_out_passages(ranked, tmp_pa
     value["passages"].to_parquet(tmp_path / "population" / "passages.parquet")
     result.pod.to_parquet(tmp_path / "placement" / "pod.parquet")
     assert has_population(tmp_path)
-    res = train_population_detector(tmp_path, seed=0)
+    res = DetectionResult(**train_population_detector(tmp_path, make_detector, seed=0))
     # 6 held-out passages of 24; every test row from a passage the forest never saw
     assert res.n_test_scenarios == 6
     assert res.n_train_windows + res.n_test_windows == len(value["features"])

@@ -281,6 +281,8 @@ def _check_train_arguments(args: argparse.Namespace) -> None:
             raise ValueError(f"{flag} must be a finite time > 0 (s), got {value:g}")
     if not 0 < args.test_fraction < 1:
         raise ValueError(f"--test-fraction must lie in (0, 1), got {args.test_fraction:g}")
+    if has_population(args.run_dir):      # the population's features: no windows
+        return
     windows = SensorWindows(args.run_dir, args.window, args.hop)
     if windows.starts.size == 0:
         raise ValueError(f"--window {args.window:g} s is longer than every record of the run "

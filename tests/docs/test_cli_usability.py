@@ -78,7 +78,8 @@ def _fake_run(run_dir: Path) -> Path:
     run_dir.mkdir()
     stages = {name: {"status": "computed", "hash": f"{i:016x}", "seconds": 1.0 + i,
                      "outputs": [{"path": f"{name}/x", "bytes": 10}], "metrics": {}}
-              for i, name in enumerate(["fe_model", "fe_passage", "mbs", "placement", "sensors", "track"])}
+              for i, name in enumerate(["fe_model", "fe_passage", "mbs", "placement", "population", "sensors",
+                                            "track"])}
     stages["placement"]["metrics"] = {"n_selected": 2, "criterion": "detection"}
     manifest = {"config_file": "(embedded default)", "seed": 1, "scenario_id": "default",
                 "versions": {"snc-pipeline": "0.1.0"}, "stages": stages}
@@ -97,7 +98,7 @@ def test_info_lists_stages_in_pipeline_order_and_the_chosen_sensors(tmp_path, ca
     assert main(["info", str(run)]) == 0
     out = capsys.readouterr().out
     rows = [line.split()[0] for line in out.splitlines() if line.split() and line.split()[0] in DEFAULT_TARGETS]
-    assert rows == list(DEFAULT_TARGETS)   # track, mbs, fe_model, fe_passage, sensors, placement
+    assert rows == list(DEFAULT_TARGETS)   # track, mbs, fe_model, fe_passage, sensors, population, placement
     chosen = out[out.index("chosen sensors"):].splitlines()
     assert "2, detection criterion" in chosen[0]
     assert chosen[2].split()[:2] == ["1", "AC1_sleeper_top_z_m00300"]

@@ -9,10 +9,10 @@ bridges themselves, speed from the axle-passing times), and the detector works o
 residual ``e = f - f_hat(Q, v)`` (with fewer than 5 fit passages only the mean is removed).
 
 Fault signatures: a condition j re-analysed on fit passage p (same wheel loads) changes
-the feature by ``F_j(p) - H(p)``; its relative change ``r_j(p) = F_j(p) / H(p) - 1`` is
-averaged over its passages and carried to the population's mean passage, signature
-``Delta_j = mean_p H(p) * r_j`` (a stiffness change scales a quasi-static response with
-the load that excites it). The healthy covariance is that of the residuals (plus the
+the feature by ``F_j(p) - H(p)``; scaled to the population's mean passage,
+``Delta_j = mean_p (F_j(p) - H(p)) mean(H) / H(p)`` (a stiffness change scales a
+response with the load that excites it); a feature the passage barely excites
+(``H(p) < mean(H) / 4``) keeps its absolute change. The healthy covariance is that of the residuals (plus the
 sensor noise, pipeline.placement.detection), shrunk towards its diagonal by
 :data:`SHRINKAGE` (the fit passages are far fewer than the candidates, so the sample
 covariance alone is singular).
@@ -100,8 +100,11 @@ def population_feature_set(value, normalise: bool = True):
     for sid, g in fault.groupby("scenario_id", sort=True):
         base = healthy.loc[g["passage"].to_numpy(int), ids].to_numpy(float)
         F = g[ids].to_numpy(float)
-        r = np.where(np.abs(base) > 0, F / np.where(base == 0, 1.0, base) - 1.0, 0.0).mean(axis=0)
-        sig.append(h_mean * r)
+        # the change scaled to the mean passage by h_mean / H(p); a feature its passage
+        # barely excites (H(p) < h_mean / 4, e.g. a lateral gauge on an unloaded rail)
+        # keeps its absolute change: a ratio of near-zero features is no scale
+        scale = np.where((h_mean > 0) & (base > 0.25 * h_mean), h_mean / np.where(base > 0, base, 1.0), 1.0)
+        sig.append(((F - base) * scale).mean(axis=0))
         c = conds.loc[sid]
         rows.append({"scenario_id": sid, "label": sid, "fault_kind": c["fault_kind"],
                      "location_m": float(c["location_m"]), "severity": float(c["severity"]),

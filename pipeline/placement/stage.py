@@ -807,6 +807,7 @@ def rank_population(population, opts: dict, layout=None, figures: bool = True) -
     cv = coefficient_of_variation(info, candidates, selected)
     amap = a90_map(result.pod)
     metrics = {"n_fit_passages": len(info["fit_passages"]),
+               "excluded_unstable_conditions": list(info["excluded"]),
                "healthy_cv_raw_median_top": float(np.nanmedian(cv["cv_raw"])) if len(cv) else float("nan"),
                "healthy_cv_normalised_median_top": float(np.nanmedian(cv["cv_normalised"])) if len(cv) else float("nan")}
     for row in held.itertuples():

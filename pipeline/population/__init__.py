@@ -36,6 +36,8 @@ _EXPORTS = {
     "fit_normalisation": "statistics",
     "population_feature_set": "statistics",
     "coefficient_of_variation": "statistics",
+    "unstable_conditions": "statistics",
+    "UNSTABLE_FACTOR": "statistics",
     "held_out_pod": "statistics",
     "META_COLUMNS": "statistics",
     "hollow_worn": "wheels",

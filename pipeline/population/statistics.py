@@ -35,7 +35,8 @@ from scipy.special import ndtri
 from pipeline.placement.features import FeatureSet
 from pipeline.placement.pod import fit_hit_miss
 
-__all__ = ["SHRINKAGE", "covariates", "fit_normalisation", "population_feature_set",
+__all__ = ["SHRINKAGE", "UNSTABLE_FACTOR", "covariates", "fit_normalisation", "population_feature_set",
+           "unstable_conditions",
            "coefficient_of_variation", "held_out_pod", "META_COLUMNS"]
 
 #: Shrinkage of the healthy residual covariance towards its diagonal (Ledoit & Wolf 2004
@@ -44,6 +45,9 @@ SHRINKAGE = 0.5
 #: Columns of population/features.parquet before the candidates' columns.
 META_COLUMNS = ("passage", "scenario_id", "fault_kind", "location_m", "severity", "severity_unit", "held_out")
 _MIN_REGRESSION_PASSAGES = 5
+#: A re-analysed feature above this many times the largest healthy feature is a blown-up
+#: re-analysis, not a response (:func:`unstable_conditions`).
+UNSTABLE_FACTOR = 100.0
 
 
 def covariates(passages: pd.DataFrame) -> np.ndarray:
@@ -95,6 +99,8 @@ def population_feature_set(value, normalise: bool = True):
     E = (H - Zb @ B) * np.sqrt(inflation)
     h_mean = H.mean(axis=0)
     fault = feats[(feats["scenario_id"] != "healthy") & ~feats["held_out"].astype(bool)]
+    excluded = unstable_conditions(value)
+    fault = fault[~fault["scenario_id"].isin(excluded)]
     conds = value["conditions"].set_index("scenario_id")
     rows, sig = [], []
     for sid, g in fault.groupby("scenario_id", sort=True):
@@ -125,10 +131,27 @@ def population_feature_set(value, normalise: bool = True):
                     tuple(ids), tuple("m/s^2" if k == "accelerometer" else "1" for k in kinds), kinds, samples)
     mean_abs = np.where(np.abs(h_mean) > 0, np.abs(h_mean), np.nan)
     info = {"B": B, "ids": ids, "fit_passages": fit_p, "healthy_mean": h_mean, "inflation": inflation,
+            "excluded": excluded,
             "cv_raw": H.std(axis=0, ddof=1) / mean_abs,
             "cv_residual": (H - Zb @ B).std(axis=0, ddof=n_cov) / mean_abs,
             "normalise": normalise}
     return fs, info
+
+
+def unstable_conditions(value, factor: float = UNSTABLE_FACTOR) -> list[str]:
+    """Fault conditions whose re-analysed features are not finite or exceed ``factor``
+    times the largest healthy feature anywhere (a re-analysis that blew up: measured on a
+    loose fastening of severity 0.8 at the 5.125 m bearer, features of 1e58-1e60 against
+    1.2e3 healthy). They are left out of the signatures and the held-out check, and
+    listed (the placement's metrics)."""
+    s = _split(value)
+    feats, ids = s["feats"], s["ids"]
+    H = s["healthy"][ids].to_numpy(float)
+    limit = factor * float(np.nanmax(np.abs(H))) if H.size else np.inf
+    faulted = feats[feats["scenario_id"] != "healthy"]
+    F = faulted[ids].to_numpy(float)
+    bad = ~np.isfinite(F).all(axis=1) | (np.abs(np.nan_to_num(F, nan=np.inf)).max(axis=1) > limit)
+    return sorted(set(faulted.loc[bad, "scenario_id"].astype(str)))
 
 
 def coefficient_of_variation(info: dict, candidates: pd.DataFrame, selected_ids) -> pd.DataFrame:
@@ -151,7 +174,7 @@ def held_out_pod(value, info: dict, estimator, selected_ids, pod: pd.DataFrame, 
     """
     s = _split(value)
     feats, passages, ids, healthy = s["feats"], s["passages"], s["ids"], s["healthy"]
-    held = feats[feats["held_out"].astype(bool)]
+    held = feats[feats["held_out"].astype(bool) & ~feats["scenario_id"].isin(info.get("excluded", []))]
     if held.empty:
         return pd.DataFrame(columns=["fault_kind", "claimed_a90", "n_trials", "n_detected", "measured_pod_at_a90",
                                      "claimed_pod", "false_alarms", "n_healthy_held_out", "note"])

@@ -77,6 +77,7 @@ def test_each_documented_unit_is_the_writers():
     labels' severity and the POD table's severity, a90 and a90_95, whose unit the tables
     declare (per row: severity_unit)."""
     declared = {("sensors/labels.parquet", "severity"): SEVERITY_COLUMN_UNIT,
+                ("population/conditions.parquet", "severity"): SEVERITY_COLUMN_UNIT,
                 **{("placement/pod.parquet", c): SEVERITY_COLUMN_UNIT for c in ("severity", "a90", "a90_95")}}
     for t in TABLES:
         if t.partition_key is not None:       # signal partitions: the SignalWriter's own units

@@ -120,3 +120,16 @@ def test_snc_train_on_a_population_run_tests_on_held_out_passages(ranked, tmp_pa
     assert pf.loc["pad_deterioration", "n_trials"] == 27
     # the forest beats chance (3 classes: 1/3) on the held-out passages
     assert res.balanced_accuracy > res.chance_balanced_accuracy
+
+
+def test_a_blown_up_re_analysis_is_excluded_and_listed():
+    from pipeline.population.statistics import population_feature_set, unstable_conditions
+
+    value = synthetic_site()
+    f = value["features"]
+    sid = "pad_deterioration-005"
+    ids = [c for c in f.columns if c.startswith("SG")]
+    f.loc[f["scenario_id"] == sid, ids[3]] = 1e58     # as measured on a loose fastening
+    assert unstable_conditions(value) == [sid]
+    fs, info = population_feature_set(value)
+    assert info["excluded"] == [sid] and sid not in set(fs.labels)

@@ -30,6 +30,7 @@ from sklearn.pipeline import Pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
+from pipeline.ml.population import has_population, train_population_detector
 from pipeline.ml.windows import SensorWindows, signal_table_of
 from pipeline.report.html import write_report
 from pipeline.runner.outputs import write_document, write_figure, write_table
@@ -175,6 +176,11 @@ def train_detector(run_dir, window_s: float = 0.5, hop_s: float = 0.25,
     if windows.classes.size < 2:
         raise ValueError(f"run_dir: the labels have one class only ({windows.classes[0]!r})")
     train, test = windows.group_split(test_fraction, seed)
+    units = pd.DataFrame({"u": windows.split_units, "y": windows.labels}).groupby("y")["u"].nunique()
+    if test.size == 0 or units.min() < 2:
+        # a held-out test needs another independent scenario of each class than those trained on
+        raise ValueError(f"run_dir: held-out scenarios need >= 2 independent scenarios per class; class "
+                         f"{units.idxmin()!r} has {int(units.min())}: run a sweep (snc sweep) and train on it")
     bands = default_bands_hz(windows.sample_rate_hz, windows.window_samples)
     model = make_detector(random_state=seed).fit(_features(windows, train, bands),
                                                  windows.labels[train])
@@ -275,6 +281,8 @@ def _check_train_arguments(args: argparse.Namespace) -> None:
             raise ValueError(f"{flag} must be a finite time > 0 (s), got {value:g}")
     if not 0 < args.test_fraction < 1:
         raise ValueError(f"--test-fraction must lie in (0, 1), got {args.test_fraction:g}")
+    if has_population(args.run_dir):      # the population's features: no windows
+        return
     windows = SensorWindows(args.run_dir, args.window, args.hop)
     if windows.starts.size == 0:
         raise ValueError(f"--window {args.window:g} s is longer than every record of the run "
@@ -286,9 +294,18 @@ def run_train(args: argparse.Namespace, stderr=None) -> int:
     stderr = stderr or sys.stderr
     try:
         _check_train_arguments(args)
-        results = [train_detector(args.run_dir, args.window, args.hop, None,
-                                  args.test_fraction, args.seed)]
-        if args.sensors:
+        if has_population(args.run_dir):
+            # the run's population: trained on its fit passages, tested on the held-out ones
+            results = [DetectionResult(**train_population_detector(args.run_dir, make_detector, None,
+                                                                   args.seed))]
+            if args.sensors:
+                chosen = ranked_sensors(args.sensors, args.top)
+                results.append(DetectionResult(**train_population_detector(
+                    args.run_dir, make_detector, chosen, args.seed, name=f"top {len(chosen)} ranked")))
+        else:
+            results = [train_detector(args.run_dir, args.window, args.hop, None,
+                                      args.test_fraction, args.seed)]
+        if args.sensors and not has_population(args.run_dir):
             chosen = ranked_sensors(args.sensors, args.top)
             table = signal_table_of(args.run_dir, chosen)
             if table != "signals":      # compare with all sensors of the same sample rate

@@ -57,6 +57,8 @@ from pipeline.placement.features import (DEFAULT_BANDS_HZ, FeatureSet, combine_f
                                          run_features, signal_tables)
 from pipeline.placement.pod import fit_signal_response
 from pipeline.placement.tables import detection_table, ranking_table
+from pipeline.population.statistics import (SHRINKAGE, coefficient_of_variation, held_out_pod,
+                                            population_feature_set)
 from pipeline.report.html import write_report
 from pipeline.runner.manifest import record_rewritten_outputs
 from pipeline.runner.outputs import write_figure, write_table
@@ -68,7 +70,7 @@ from pipeline.track.turnout import build_turnout
 
 __all__ = ["RankResult", "rank_features", "rank_run", "plot_placement_plan",
            "plot_detection_vs_k", "plot_pod", "pod_table", "condition_weights", "placement_stage",
-           "PLACEMENT_STAGE", "DEFAULT_K", "DEFAULT_PFA", "stage_options"]
+           "PLACEMENT_STAGE", "PLACEMENT_POPULATION_STAGE", "DEFAULT_K", "DEFAULT_PFA", "stage_options"]
 
 #: Sensors selected (and rows of the detection table) when k is not given.
 DEFAULT_K = 8
@@ -474,6 +476,11 @@ def rank_run(run_dir: str | Path, criterion=FROM_RUN, k=FROM_RUN, budget=FROM_RU
     if feature == STAGE_FEATURE and not stage_feature:
         raise ValueError(f"feature {STAGE_FEATURE!r} (the stage's) needs sensors/features.parquet in every run "
                          "directory; the recorded signals give peak_abs, rms, band_rms_<lo>_<hi>_hz")
+    population = _population_value(run_dir, config) if feature in (None, STAGE_FEATURE) and len(dirs) == 1 else None
+    if population is not None:
+        with threadpool_limits(limits=1, user_api="blas"):
+            result, extra = rank_population(population, opts, _layout_for(run_dir), figures=write)
+        return _write_rank(result, extra, run_dir, config, opts, write, dirs, STAGE_FEATURE)
     if stage_feature:
         sets = [_stage_feature_set(d, _run_config(d)) for d in dirs]
         features, candidates = combine_features([fs for fs, _ in sets]), sets[0][1]
@@ -485,9 +492,32 @@ def rank_run(run_dir: str | Path, criterion=FROM_RUN, k=FROM_RUN, budget=FROM_RU
         result = rank_features(features, candidates, opts["criterion"], opts["k"], opts["budget"],
                                opts["min_spacing_m"], feature, layout=_layout_for(run_dir), figures=write,
                                fault_weights=opts["fault_weights"], pfa=opts["pfa"], **estimator_params)
+    return _write_rank(result, {"tables": {}, "figures": {}, "metrics": {}}, run_dir, config, opts, write, dirs,
+                       STAGE_FEATURE if stage_feature else feature)
+
+
+def _population_value(run_dir: Path, config):
+    """The population stage's value read back from a run directory's population/ tables
+    (with sensors/candidates.parquet and the run's sensor-chain noise), or None when the
+    run has no population."""
+    pop = run_dir / "population"
+    names = ("features.parquet", "passages.parquet", "conditions.parquet")
+    if not all((pop / n).is_file() for n in names):
+        return None
+    candidates = pd.read_parquet(run_dir / "sensors" / "candidates.parquet")
+    section = (config if config is not None else load_config(None)).sensors
+    return {"features": pd.read_parquet(pop / "features.parquet"),
+            "passages": pd.read_parquet(pop / "passages.parquet"),
+            "conditions": pd.read_parquet(pop / "conditions.parquet"), "candidates": candidates,
+            "noise_std": noise_std(candidates, sensor_specs(section), section.accelerometer_kind)}
+
+
+def _write_rank(result, extra, run_dir, config, opts, write, dirs, feature_name):
     if write:
         meta = _run_metadata(run_dir, config)
-        tables = {RANKING_PATH: result.ranking, DETECTION_PATH: result.detection, POD_PATH: result.pod}
+        tables = {RANKING_PATH: result.ranking, DETECTION_PATH: result.detection, POD_PATH: result.pod,
+                  **extra["tables"]}
+        result.figures.update(extra["figures"])
         for name, frame in tables.items():
             write_table(frame, run_dir / name, meta)
             result.paths[name] = run_dir / name
@@ -495,9 +525,9 @@ def rank_run(run_dir: str | Path, criterion=FROM_RUN, k=FROM_RUN, budget=FROM_RU
             write_figure(fig, run_dir / name)
             result.paths[name] = run_dir / name
         options = {"command": "snc rank", **{k_: v for k_, v in opts.items()},
-                   "feature": STAGE_FEATURE if stage_feature else feature,
-                   "runs": [str(d) for d in dirs]}
-        if record_rewritten_outputs(run_dir, "placement", sorted(result.paths), _metrics(result), options) \
+                   "feature": feature_name, "runs": [str(d) for d in dirs]}
+        if record_rewritten_outputs(run_dir, "placement", sorted(result.paths),
+                                    {**_metrics(result), **extra["metrics"]}, options) \
                 and (run_dir / "report.html").is_file():
             result.paths["report.html"] = write_report(run_dir)
     return result
@@ -718,22 +748,120 @@ def placement_stage(inputs: StageInputs) -> StageResult:
     """
     if "sensors" not in inputs.upstream:
         raise ValueError("placement_stage needs upstream['sensors']")
-    features, candidates = _sensors_features(inputs.upstream["sensors"], _specs_for(inputs.config))
     opts = stage_options(inputs.config)
     layout = inputs.upstream.get("track")
     if layout is None:
         layout = build_turnout(inputs.config)
-    result = rank_features(features, candidates, opts["criterion"], opts["k"], opts["budget"],
-                           opts["min_spacing_m"], layout=layout, fault_weights=opts["fault_weights"],
-                           pfa=opts["pfa"])
+    population = inputs.upstream.get("population")
+    if population is not None:
+        result, extra = rank_population(population, opts, layout)
+    else:
+        features, candidates = _sensors_features(inputs.upstream["sensors"], _specs_for(inputs.config))
+        result = rank_features(features, candidates, opts["criterion"], opts["k"], opts["budget"],
+                               opts["min_spacing_m"], layout=layout, fault_weights=opts["fault_weights"],
+                               pfa=opts["pfa"])
+        extra = {"tables": {}, "figures": {}, "metrics": {}}
     est = result.estimator
     return StageResult(
-        tables={RANKING_PATH: result.ranking, DETECTION_PATH: result.detection, POD_PATH: result.pod},
-        figures=result.figures,
+        tables={RANKING_PATH: result.ranking, DETECTION_PATH: result.detection, POD_PATH: result.pod,
+                **extra["tables"]},
+        figures={**result.figures, **extra["figures"]},
         value={"ranking": result.ranking, "detection": result.detection, "pod": result.pod,
                "selected": result.ranking["sensor_id"].iloc[:len(est.selected_)].tolist()},
-        metrics=_metrics(result),
+        metrics={**_metrics(result), **extra["metrics"]},
     )
+
+
+HELD_OUT_PATH = "placement/held_out_pod.parquet"
+CV_PATH = "placement/healthy_cv.parquet"
+A90_MAP_PATH = "placement/a90_map.parquet"
+A90_MAP_FIGURE = "figures/placement_a90_map.png"
+
+
+def rank_population(population, opts: dict, layout=None, figures: bool = True) -> tuple[RankResult, dict]:
+    """Rank on the population (pipeline.population.statistics): healthy residuals of the fit
+    passages, one signature per fault condition, the residual covariance shrunk by
+    :data:`~pipeline.population.statistics.SHRINKAGE`; then the held-out check, the
+    healthy coefficient of variation of the selected set and the a90 map.
+
+    Returns (RankResult, {"tables", "figures", "metrics"}) of the extra outputs.
+    """
+    features, info = population_feature_set(population)
+    candidates = population["candidates"]
+    result = rank_features(features, candidates, opts["criterion"], opts["k"], opts["budget"],
+                           opts["min_spacing_m"], layout=layout, fault_weights=opts["fault_weights"],
+                           pfa=opts["pfa"], figures=figures, shrinkage=SHRINKAGE)
+    result.healthy_model = "population"
+    result.pod["healthy_model"] = "population (load-and-speed residuals, shrinkage %g)" % SHRINKAGE
+    # an a90 past the kind's admissible severities is an extrapolation of the fitted line:
+    # the kind is not detected at 90 % by this set at any severity it can have
+    for kind, rows in result.pod.groupby("fault_kind").groups.items():
+        hi = fault_kind(kind).severity.hi
+        a90 = float(result.pod.loc[rows[0], "a90"])
+        if hi is not None and np.isfinite(a90) and a90 > hi:
+            result.pod.loc[rows, "pod_note"] = (result.pod.loc[rows, "pod_note"] + f"; a90 {a90:.3g} lies beyond "
+                                                f"the kind's largest severity {hi:g}: not reached")
+    est = result.estimator
+    selected = result.ranking["sensor_id"].iloc[:len(est.selected_)].astype(str).tolist()
+    held = held_out_pod(population, info, est, selected, result.pod, float(est.pfa))
+    cv = coefficient_of_variation(info, candidates, selected)
+    amap = a90_map(result.pod)
+    metrics = {"n_fit_passages": len(info["fit_passages"]),
+               "excluded_unstable_conditions": list(info["excluded"]),
+               "healthy_cv_raw_median_top": float(np.nanmedian(cv["cv_raw"])) if len(cv) else float("nan"),
+               "healthy_cv_normalised_median_top": float(np.nanmedian(cv["cv_normalised"])) if len(cv) else float("nan")}
+    for row in held.itertuples():
+        metrics[f"held-out POD at a90 {row.fault_kind}"] = float(row.measured_pod_at_a90)
+    figs = {A90_MAP_FIGURE: plot_a90_map(amap)} if figures else {}
+    if figures:
+        result.figures[POD_FIGURE] = plot_pod(result.pod)
+    return result, {"tables": {HELD_OUT_PATH: held, CV_PATH: cv, A90_MAP_PATH: amap}, "figures": figs,
+                    "metrics": metrics}
+
+
+def a90_map(pod: pd.DataFrame) -> pd.DataFrame:
+    """a90 of each kind at each place (MIL-HDBK-1823A a-hat vs a over the place's
+    severities, :func:`pipeline.placement.pod.fit_signal_response`, the same detection
+    margins and threshold as :func:`pod_table`): fault_kind, fault_location_m, n_severities,
+    a90, severity_unit, note (why a place has none)."""
+    rows = []
+    placed = pod[np.isfinite(pod["fault_location_m"].to_numpy(float))]
+    for (kind, x), g in placed.groupby(["fault_kind", "fault_location_m"], sort=True):
+        sev, margin = g["severity"].to_numpy(float), g["detection_margin"].to_numpy(float)
+        z = float(g["decision_threshold"].iloc[0])
+        a90, note = np.nan, ""
+        try:
+            a90 = float(fit_signal_response(sev, margin, z, log_severity=bool(np.all(sev > 0)),
+                                            response_sd=1.0).a90)
+        except ValueError as err:
+            note = str(err)
+        rows.append({"fault_kind": kind, "fault_location_m": float(x), "n_severities": int(np.unique(sev).size),
+                     "a90": a90, "severity_unit": str(g["severity_unit"].iloc[0]), "note": note})
+    return pd.DataFrame(rows, columns=["fault_kind", "fault_location_m", "n_severities", "a90", "severity_unit",
+                                       "note"])
+
+
+def plot_a90_map(amap: pd.DataFrame) -> Figure:
+    """a90 along the region, one line per fault kind (log axis; places without an a90,
+    i.e. not detected at 90 % within the simulated severities, drawn as open markers at
+    the top)."""
+    fig = Figure(figsize=(8, 3.6), layout="constrained")
+    ax = fig.subplots()
+    top = 1.0
+    for kind, g in amap.groupby("fault_kind", sort=True):
+        g = g.sort_values("fault_location_m")
+        ok = np.isfinite(g["a90"].to_numpy(float)) & (g["a90"].to_numpy(float) > 0)
+        line, = ax.plot(g["fault_location_m"][ok], g["a90"][ok], marker="o", label=f"{kind} ({g['severity_unit'].iloc[0]})")
+        ax.plot(g["fault_location_m"][~ok], np.full(int((~ok).sum()), top), linestyle="none", marker="o",
+                markerfacecolor="none", color=line.get_color())
+    ax.set_yscale("log")
+    ax.set_xlabel("fault place x along the track (m)")
+    ax.set_ylabel("a90 (severity, kind's unit)")
+    ax.set_title("a90 of the top-k set along the region per fault kind (open markers at 1: no a90 "
+                 "within the simulated severities)", fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    return fig
 
 
 def _metrics(result: RankResult) -> dict:
@@ -760,3 +888,11 @@ PLACEMENT_STAGE = Stage(
     upstream=("track", "sensors"),
     description="sensor placement: features, ranking, detection table, plan figure",
 )
+
+#: The placement stage of `snc run`: the same function, after the population stage, whose
+#: value (healthy and fault populations) it ranks on when the population has passages.
+PLACEMENT_POPULATION_STAGE = dataclasses.replace(
+    PLACEMENT_STAGE, config_sections=("placement", "sensors", "population"),
+    upstream=("track", "sensors", "population"),
+    description="sensor placement on the traffic and fault populations: ranking, detection, POD, a90 map, "
+                "held-out check")

@@ -77,6 +77,7 @@ def test_each_documented_unit_is_the_writers():
     labels' severity and the POD table's severity, a90 and a90_95, whose unit the tables
     declare (per row: severity_unit)."""
     declared = {("sensors/labels.parquet", "severity"): SEVERITY_COLUMN_UNIT,
+                ("population/conditions.parquet", "severity"): SEVERITY_COLUMN_UNIT,
                 **{("placement/pod.parquet", c): SEVERITY_COLUMN_UNIT for c in ("severity", "a90", "a90_95")}}
     for t in TABLES:
         if t.partition_key is not None:       # signal partitions: the SignalWriter's own units
@@ -202,7 +203,7 @@ def test_every_table_of_the_run_layout_is_documented_once():
     """Each table path and pattern is documented once, and each table's patterns cover
     its own path's files (the checker finds a table for each)."""
     paths = [t.path for t in TABLES]
-    assert len(paths) == len(set(paths)) == 20
+    assert len(paths) == len(set(paths)) == 26   # 20 + the population stage's 3 and its placement tables 3
     for t in TABLES:
         example = t.path.replace("<id>", "healthy").replace("<k>", "0").replace("<fs>", "5000")
         assert table_for(example) is t

@@ -62,6 +62,8 @@ __all__ = [
     "RAIL_DOF_NAMES",
     "BENDING_DOFS",
     "reference_omegas",
+    "SwitchRailSpec",
+    "SwitchRailBeam",
 ]
 
 RAIL_DOF_NAMES = ("w", "psi_w", "v", "psi_v", "phi", "u")
@@ -200,6 +202,99 @@ class SupportParams:
         return out
 
 
+@dataclass(frozen=True)
+class SwitchRailSpec:
+    """A switch rail as its own beam beside the stock rail of one side (SI units).
+
+    The beam runs from the first rail node at or after ``x_toe_m`` (its free tip) to the
+    rail node nearest ``x_heel_m``, where it joins rail ``rail``: from that node on, rail
+    ``rail`` is the closure rail the switch rail continues into, before it the stock rail
+    (the stock rail's own continuation beyond the heel, which belongs to the other route,
+    is not modelled; it merges into the closure rail at the heel node).
+
+    Section: ``section_x_m`` stations with ``area_m2``, ``I_vertical_m4``,
+    ``I_lateral_m4`` and ``torsion_constant_m4`` there, interpolated linearly at each
+    element's midpoint; material, shear coefficients and the rest from the main rail's
+    :class:`RailSection`.
+
+    Seats (each sleeper strictly between tip and heel node): the stock rail and the
+    switch rail each stand on their share of the railpad layer (``switch_share`` of the
+    layer's stiffness and dashpot under the switch rail, 1 - share under the stock rail),
+    both on one baseplate, which stands on the baseplate pad on the sleeper: the
+    massless baseplate node is condensed statically (exact in K; the dashpots by the
+    same transformation, which reduces to the series rule (c1 k2^2 + c2 k1^2)/(k1 + k2)^2
+    of one rail). The same in the lateral direction; the roll pad of each rail is its
+    share of the rail seat's vertical stiffness times b^2/12 (b its foot width), as
+    :class:`SupportParams` does for one rail. These seats replace rail ``rail``'s seat of
+    :class:`SupportParams` at those sleepers.
+    """
+
+    rail: int
+    x_toe_m: float
+    x_heel_m: float
+    section_x_m: np.ndarray
+    area_m2: np.ndarray
+    I_vertical_m4: np.ndarray
+    I_lateral_m4: np.ndarray
+    torsion_constant_m4: np.ndarray
+    switch_share: float
+    railpad_vertical_N_per_m: float
+    railpad_vertical_damping_N_s_per_m: float
+    railpad_lateral_N_per_m: float
+    railpad_lateral_damping_N_s_per_m: float
+    baseplate_pad_vertical_N_per_m: float
+    baseplate_pad_vertical_damping_N_s_per_m: float
+    baseplate_pad_lateral_N_per_m: float
+    baseplate_pad_lateral_damping_N_s_per_m: float
+    stock_foot_width_m: float
+    switch_foot_width_m: float
+
+    def __post_init__(self):
+        if self.rail not in (0, 1):
+            raise ValueError(f"SwitchRailSpec.rail must be 0 or 1, got {self.rail!r}")
+        if not (np.isfinite(self.x_toe_m) and np.isfinite(self.x_heel_m) and self.x_heel_m > self.x_toe_m):
+            raise ValueError(f"SwitchRailSpec: x_heel_m must exceed x_toe_m, got {self.x_toe_m!r}, {self.x_heel_m!r}")
+        if not 0.0 < self.switch_share < 1.0:
+            raise ValueError(f"SwitchRailSpec.switch_share must be in (0, 1), got {self.switch_share!r}")
+        x = np.asarray(self.section_x_m, float)
+        if x.ndim != 1 or x.size < 1 or np.any(np.diff(x) <= 0):
+            raise ValueError("SwitchRailSpec.section_x_m must be strictly increasing")
+        for name in ("area_m2", "I_vertical_m4", "I_lateral_m4", "torsion_constant_m4"):
+            v = np.asarray(getattr(self, name), float)
+            if v.shape != x.shape or not np.all(np.isfinite(v)) or np.any(v <= 0):
+                raise ValueError(f"SwitchRailSpec.{name} must be positive, one per section station")
+        for name in ("railpad_vertical_N_per_m", "railpad_lateral_N_per_m", "baseplate_pad_vertical_N_per_m",
+                     "baseplate_pad_lateral_N_per_m", "stock_foot_width_m", "switch_foot_width_m"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise ValueError(f"SwitchRailSpec.{name} must be > 0, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class SwitchRailBeam:
+    """The assembled switch-rail beam of a :class:`TrackModel`.
+
+    Attributes
+    ----------
+    rail : int
+        The main rail it stands beside (and joins at the heel).
+    node : ndarray (n_sw_nodes,) of int
+        The main rail node each switch-rail node lies at (same x).
+    dofs : ndarray (n_sw_nodes, n_dof_node) of int
+        Global DOFs of the switch rail's nodes (RAIL_DOF_NAMES order); the heel node's
+        are rail ``rail``'s at ``node[-1]`` (the joint).
+    shear_parameter : dict[str, ndarray (n_sw_nodes - 1,)]
+        Timoshenko phi of each switch-rail element, per direction.
+    seat_sleepers : ndarray of int
+        Sleepers whose rail seat on rail ``rail`` carries both rails.
+    """
+
+    rail: int
+    node: np.ndarray
+    dofs: np.ndarray
+    shear_parameter: dict
+    seat_sleepers: np.ndarray
+
+
 @dataclass
 class TrackModel:
     """Assembled track: sparse matrices (CSR, SI) and the DOF maps.
@@ -222,6 +317,8 @@ class TrackModel:
         Lateral position of each rail.
     shear_parameter : dict[str, ndarray (n_elements,)]
         Timoshenko phi = 12 EI/(kappa G A L^2) of each element, per direction.
+    switch_rail : SwitchRailBeam or None
+        The switch rail as its own beam (:class:`SwitchRailSpec`), None without.
     """
 
     M: sp.csr_matrix
@@ -237,6 +334,7 @@ class TrackModel:
     shear_parameter: dict
     rail: RailSection
     dof_names: tuple = field(default=RAIL_DOF_NAMES[:5])
+    switch_rail: SwitchRailBeam | None = None
 
     @property
     def n_dof(self) -> int:
@@ -266,9 +364,9 @@ class TrackModel:
             total = total + matrix / omega
         return total.tocsr()
 
-    def load_vector_indices_weights(self, x_m, direction: str = "vertical", rail: int = 0):
+    def load_vector_indices_weights(self, x_m, direction: str = "vertical", rail: int = 0, part: int = 0):
         """See :func:`load_vector_indices_weights`."""
-        return load_vector_indices_weights(self, x_m, direction=direction, rail=rail)
+        return load_vector_indices_weights(self, x_m, direction=direction, rail=rail, part=part)
 
     def dof_table(self) -> dict[str, np.ndarray]:
         """One row per global DOF: kind ('rail'/'sleeper'), rail, node, sleeper, x_m, name."""
@@ -293,6 +391,14 @@ class TrackModel:
         sleeper[sidx] = np.repeat(np.arange(len(self.sleeper_x_m)), n_sd)
         node[sidx] = np.repeat(self.sleeper_node, n_sd)
         x[sidx] = np.repeat(self.sleeper_x_m, n_sd)
+        sw = self.switch_rail
+        if sw is not None:
+            own = sw.dofs[:-1]  # the heel node's DOFs are the main rail's
+            kind[own.ravel()] = "switch_rail"
+            name[own.ravel()] = np.tile(np.asarray(self.dof_names, dtype=object), len(own))
+            rail[own.ravel()] = sw.rail
+            node[own.ravel()] = np.repeat(sw.node[:-1], n_dn)
+            x[own.ravel()] = np.repeat(self.node_x_m[sw.node[:-1]], n_dn)
         return dict(dof=np.arange(n), kind=kind, rail=rail, node=node, sleeper=sleeper, x_m=x, name=name)
 
 
@@ -480,15 +586,26 @@ def _rail_mesh(sleeper_x, elements_per_bay, overhang_m):
     return x, sleeper_node
 
 
-def _dof_numbering(n_nodes, n_rails, n_dn, sleeper_node, n_sd):
-    """Number DOFs node by node (rails, then the sleeper at that node): narrow band."""
+def _dof_numbering(n_nodes, n_rails, n_dn, sleeper_node, n_sd, switch_nodes=None):
+    """Number DOFs node by node (rails, the switch rail's own node there if any, then the
+    sleeper at that node): narrow band. ``switch_nodes = (i0, i1)``: the switch rail has
+    its own DOFs at nodes i0 .. i1 - 1 (at i1 it shares the rail's). Returns rail_dofs,
+    sleeper_dofs, n_dof and the switch rail's own DOFs (n_sw, n_dn) or None."""
     per_node = np.full(n_nodes, n_rails * n_dn)
+    own = np.zeros(n_nodes, bool)
+    if switch_nodes is not None:
+        own[switch_nodes[0]:switch_nodes[1]] = True
+        per_node[own] += n_dn
     per_node[sleeper_node] += n_sd
     start = np.concatenate([[0], np.cumsum(per_node)[:-1]])
     rail_dofs = (start[None, :, None] + n_dn * np.arange(n_rails)[:, None, None]
                  + np.arange(n_dn)[None, None, :])
-    sleeper_dofs = start[sleeper_node][:, None] + n_rails * n_dn + np.arange(n_sd)[None, :]
-    return rail_dofs, sleeper_dofs, int(per_node.sum())
+    extra = np.where(own, n_dn, 0)
+    sleeper_dofs = start[sleeper_node][:, None] + n_rails * n_dn + extra[sleeper_node][:, None] + np.arange(n_sd)[None, :]
+    switch_dofs = None
+    if switch_nodes is not None:
+        switch_dofs = start[own][:, None] + n_rails * n_dn + np.arange(n_dn)[None, :]
+    return rail_dofs, sleeper_dofs, int(per_node.sum()), switch_dofs
 
 
 def _validate_geometry(sleeper_x_m, n_rails, rail_spacing_m, elements_per_bay, overhang_m,
@@ -516,8 +633,11 @@ def assemble_track(rail: RailSection, sleeper_x_m, supports: SupportParams, *, n
                    rail_spacing_m: float = 1.5, elements_per_bay: int = 4,
                    overhang_m: float = 0.0, absorbing_length_m: float = 0.0,
                    absorbing_alpha_per_s: float = 0.0, absorbing_beta_s: float = 0.0,
-                   include_axial: bool = False) -> TrackModel:
+                   include_axial: bool = False, switch_rail: SwitchRailSpec | None = None) -> TrackModel:
     """Assemble the sparse M, K, C, H of a finite discretely supported two-layer track.
+
+    With ``switch_rail`` (two rails only), a switch rail as its own beam beside rail
+    ``switch_rail.rail`` over the switch panel (:class:`SwitchRailSpec`).
 
     Parameters
     ----------
@@ -543,6 +663,8 @@ def assemble_track(rail: RailSection, sleeper_x_m, supports: SupportParams, *, n
         each end beyond the region of interest.
     include_axial : bool
         Add the axial DOF ``u`` (EA, rho*A bar elements, no support).
+    switch_rail : SwitchRailSpec, optional
+        The switch rail as a third beam over the switch panel, on shared seats.
 
     Returns
     -------
@@ -555,18 +677,165 @@ def assemble_track(rail: RailSection, sleeper_x_m, supports: SupportParams, *, n
     node_x, sleeper_node = _rail_mesh(x_s, int(elements_per_bay), overhang_m)
     n_dn = 6 if include_axial else 5
     n_sd = 3 if n_rails == 2 else 2
-    rail_dofs, sleeper_dofs, n = _dof_numbering(len(node_x), n_rails, n_dn, sleeper_node, n_sd)
+    switch_nodes = None
+    if switch_rail is not None:
+        if n_rails != 2:
+            raise ValueError("switch_rail needs the two-rail track (n_rails = 2)")
+        switch_nodes = _switch_rail_nodes(switch_rail, node_x)
+    rail_dofs, sleeper_dofs, n, switch_dofs = _dof_numbering(len(node_x), n_rails, n_dn, sleeper_node, n_sd,
+                                                             switch_nodes)
     rail_y = np.array([0.5, -0.5])[:n_rails] * rail_spacing_m if n_rails == 2 else np.zeros(1)
     K, M, C = _Coo(), _Coo(), _Coo()
     H = {"rail": _Coo(), "pad": _Coo(), "ballast": _Coo()}
     phis = _assemble_rails(rail, node_x, rail_dofs, K, M, H["rail"], C,
                            absorbing_length_m, absorbing_alpha_per_s, absorbing_beta_s)
-    _assemble_supports(par, rail_dofs[:, sleeper_node, :], sleeper_dofs, rail_y, K, M, C, H)
+    beam, seat_mask = None, None
+    if switch_rail is not None:
+        beam = _switch_rail_beam(switch_rail, rail, node_x, rail_dofs, sleeper_node, switch_nodes, switch_dofs)
+        seat_mask = np.zeros(len(x_s), bool)
+        seat_mask[beam.seat_sleepers] = True
+        _assemble_switch_rail(switch_rail, beam, rail, node_x, K, M, H["rail"])
+        _assemble_switch_seats(switch_rail, beam, sleeper_dofs, sleeper_node, rail_dofs[switch_rail.rail],
+                               rail_y[switch_rail.rail], K, C)
+    _assemble_supports(par, rail_dofs[:, sleeper_node, :], sleeper_dofs, rail_y, K, M, C, H,
+                       skip=None if beam is None else (switch_rail.rail, seat_mask))
     return TrackModel(M=M.csr(n), K=K.csr(n), C=C.csr(n),
                       H_groups={g: h.csr(n) for g, h in H.items()},
                       node_x_m=node_x, rail_dofs=rail_dofs, sleeper_dofs=sleeper_dofs,
                       sleeper_x_m=x_s, sleeper_node=sleeper_node, rail_y_m=rail_y,
-                      shear_parameter=phis, rail=rail, dof_names=RAIL_DOF_NAMES[:n_dn])
+                      shear_parameter=phis, rail=rail, dof_names=RAIL_DOF_NAMES[:n_dn],
+                      switch_rail=beam)
+
+
+def _switch_rail_nodes(spec: SwitchRailSpec, node_x) -> tuple[int, int]:
+    """Rail node indices of the switch rail's tip (first node at or after the toe) and
+    heel (the node nearest the heel)."""
+    i0 = int(np.searchsorted(node_x, spec.x_toe_m - 1e-9))
+    i1 = int(np.argmin(np.abs(node_x - spec.x_heel_m)))
+    if i1 - i0 < 2:
+        raise ValueError(f"switch rail from {spec.x_toe_m} to {spec.x_heel_m} m spans fewer than 2 "
+                         "rail elements of the track mesh")
+    return i0, i1
+
+
+def _switch_rail_beam(spec: SwitchRailSpec, rail: RailSection, node_x, rail_dofs, sleeper_node,
+                      switch_nodes, switch_dofs) -> SwitchRailBeam:
+    """The switch rail's nodes, DOFs (its own, then the rail's at the heel) and seats."""
+    i0, i1 = switch_nodes
+    node = np.arange(i0, i1 + 1)
+    dofs = np.concatenate([switch_dofs, rail_dofs[spec.rail, i1][None, :]], axis=0)
+    seats = np.flatnonzero((sleeper_node >= i0) & (sleeper_node < i1))
+    L = np.diff(node_x[node])
+    props = _switch_element_properties(spec, 0.5 * (node_x[node][1:] + node_x[node][:-1]))
+    phis = {}
+    for direction, inertia, kappa in (("vertical", props["I_vertical_m4"], rail.kappa_vertical),
+                                      ("lateral", props["I_lateral_m4"], rail.kappa_lateral)):
+        phis[direction] = 12 * rail.young_Pa * inertia / (kappa * rail.shear_modulus_Pa * props["area_m2"] * L**2)
+    return SwitchRailBeam(rail=spec.rail, node=node, dofs=dofs, shear_parameter=phis, seat_sleepers=seats)
+
+
+def _switch_element_properties(spec: SwitchRailSpec, x_mid) -> dict:
+    """Section properties at element midpoints, linear between the spec's stations
+    (held constant beyond its first and last station)."""
+    return {name: np.interp(x_mid, spec.section_x_m, np.asarray(getattr(spec, name), float))
+            for name in ("area_m2", "I_vertical_m4", "I_lateral_m4", "torsion_constant_m4")}
+
+
+def _assemble_switch_rail(spec: SwitchRailSpec, beam: SwitchRailBeam, rail: RailSection, node_x, K, M, H):
+    """The switch rail's Timoshenko bending (both planes), torsion and axial elements,
+    with the main rail's steel and the spec's section along the beam."""
+    xn = node_x[beam.node]
+    L = np.diff(xn)
+    p = _switch_element_properties(spec, 0.5 * (xn[1:] + xn[:-1]))
+    rho, E, G = rail.density_kg_per_m3, rail.young_Pa, rail.shear_modulus_Pa
+    blocks = []
+    for direction, (i0, i1) in BENDING_DOFS.items():
+        inertia = p["I_vertical_m4"] if direction == "vertical" else p["I_lateral_m4"]
+        kappa = rail.kappa_vertical if direction == "vertical" else rail.kappa_lateral
+        Ke, Me, _ = timoshenko_element_matrices(L, E * inertia, kappa * G * p["area_m2"], rho * p["area_m2"],
+                                                rho * inertia)
+        blocks.append(((i0, i1, i0, i1), Ke, Me))
+    blocks.append(((4, 4), *_bar_element_matrices(L, G * p["torsion_constant_m4"],
+                                                   rho * (p["I_vertical_m4"] + p["I_lateral_m4"]))))
+    if beam.dofs.shape[1] == 6:
+        blocks.append(((5, 5), *_bar_element_matrices(L, E * p["area_m2"], rho * p["area_m2"])))
+    for local, Ke, Me in blocks:
+        half = len(local) // 2
+        dofs = np.concatenate([beam.dofs[:-1][:, list(local[:half])], beam.dofs[1:][:, list(local[half:])]], axis=1)
+        K.add(_scatter(dofs, Ke))
+        M.add(_scatter(dofs, Me))
+        if rail.loss_factor > 0:
+            H.add(_scatter(dofs, rail.loss_factor * Ke))
+
+
+def condensed_seat(k, c) -> tuple[np.ndarray, np.ndarray]:
+    """Stiffness and damping among the terminals of springs meeting at a massless node.
+
+    Springs i = 1..m (stiffness k_i, dashpot c_i) join terminal i to one massless node,
+    whose displacement is condensed statically: b = sum k_i t_i / sum k. The exact
+    stiffness among the terminals is K_ij = k_i delta_ij - k_i k_j / sum k; the
+    dashpots are carried by the same transformation, C = T^T diag(c) T with
+    T_mi = delta_mi - k_i / sum k (for m = 2: one spring of (c1 k2^2 + c2 k1^2)/(k1 + k2)^2,
+    exact for equal c/k).
+
+    Parameters
+    ----------
+    k, c : ndarray (n, m)
+        Stiffness (N/m) and dashpot (N s/m) of the m springs of each of n seats.
+
+    Returns
+    -------
+    K, C : ndarray (n, m, m)
+    """
+    k = np.asarray(k, float)
+    c = np.asarray(c, float)
+    w = k / k.sum(axis=1, keepdims=True)
+    eye = np.eye(k.shape[1])[None]
+    T = eye - w[:, None, :]                       # T[s, m, i]
+    K = k[:, :, None] * eye - k[:, :, None] * w[:, None, :]
+    C = np.einsum("smi,sm,smj->sij", T, c, T)
+    return K, C
+
+
+def _assemble_switch_seats(spec: SwitchRailSpec, beam: SwitchRailBeam, sleeper_dofs, sleeper_node,
+                           stock_rail_dofs, y_r, K, C):
+    """Stock rail and switch rail on their shares of the railpad layer, on one
+    baseplate (condensed), on the baseplate pad on the sleeper, at ``beam.seat_sleepers``
+    (vertical with sleeper roll, lateral, and each rail's roll pad)."""
+    j = beam.seat_sleepers
+    if j.size == 0:
+        return
+    n, one, a = len(j), np.ones(len(j)), spec.switch_share
+    stock = stock_rail_dofs[sleeper_node[j]]             # (n, n_dn) stock rail DOFs at the seats
+    switch = beam.dofs[sleeper_node[j] - beam.node[0]]   # (n, n_dn) switch rail DOFs there
+    sz, sy, sr = sleeper_dofs[j, 0], sleeper_dofs[j, 1], sleeper_dofs[j, 2]
+    vertical = (spec.railpad_vertical_N_per_m, spec.railpad_vertical_damping_N_s_per_m,
+                spec.baseplate_pad_vertical_N_per_m, spec.baseplate_pad_vertical_damping_N_s_per_m)
+    lateral = (spec.railpad_lateral_N_per_m, spec.railpad_lateral_damping_N_s_per_m,
+               spec.baseplate_pad_lateral_N_per_m, spec.baseplate_pad_lateral_damping_N_s_per_m)
+    for direction, (kp, cp, kb, cb) in (("vertical", vertical), ("lateral", lateral)):
+        Kt, Ct = condensed_seat(np.stack([(1 - a) * kp * one, a * kp * one, kb * one], 1),
+                                np.stack([(1 - a) * cp * one, a * cp * one, cb * one], 1))
+        if direction == "vertical":  # terminals: stock w, switch w, the sleeper under the seat (z + y_r roll)
+            dofs = np.stack([stock[:, 0], switch[:, 0], sz, sr], 1)
+            A = np.zeros((n, 3, 4))
+            A[:, 0, 0] = A[:, 1, 1] = A[:, 2, 2] = 1.0
+            A[:, 2, 3] = y_r
+        else:                        # terminals: stock v, switch v, sleeper y
+            dofs = np.stack([stock[:, 2], switch[:, 2], sy], 1)
+            A = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
+        K.add(_scatter(dofs, np.einsum("sti,stu,suj->sij", A, Kt, A)))
+        C.add(_scatter(dofs, np.einsum("sti,stu,suj->sij", A, Ct, A)))
+    # roll pads: each rail's share of the seat's vertical stiffness (its pad in series
+    # with its share of the baseplate pad) times b^2/12, against the sleeper's roll
+    kp, cp, kb, cb = vertical
+    for share, phi, b in ((1 - a, stock[:, 4], spec.stock_foot_width_m), (a, switch[:, 4], spec.switch_foot_width_m)):
+        k1, k2, c1, c2 = share * kp, share * kb, share * cp, share * cb
+        k_eq = k1 * k2 / (k1 + k2)
+        c_eq = (c1 * k2**2 + c2 * k1**2) / (k1 + k2) ** 2
+        dofs, coefs = np.stack([phi, sr], 1), np.stack([one, -one], 1)
+        K.add(_springs(dofs, coefs, k_eq * b**2 / 12 * one))
+        C.add(_springs(dofs, coefs, c_eq * b**2 / 12 * one))
 
 
 def _absorber_alpha(node_x, length_m, alpha_max):
@@ -612,8 +881,11 @@ def _assemble_rails(rail, node_x, rail_dofs, K, M, H, C, abs_len, abs_alpha, abs
     return phis
 
 
-def _assemble_supports(par, seat_dofs, sleeper_dofs, rail_y, K, M, C, H):
-    """Pads (rail to sleeper), sleeper masses and ballast (sleeper to ground)."""
+def _assemble_supports(par, seat_dofs, sleeper_dofs, rail_y, K, M, C, H, skip=None):
+    """Pads (rail to sleeper), sleeper masses and ballast (sleeper to ground).
+
+    ``skip = (rail, mask)``: no pad of that rail at the sleepers where mask is True
+    (the switch-rail seats, assembled by :func:`_assemble_switch_seats`)."""
     n_s = sleeper_dofs.shape[0]
     two = sleeper_dofs.shape[1] == 3
     one = np.ones(n_s)
@@ -632,14 +904,20 @@ def _assemble_supports(par, seat_dofs, sleeper_dofs, rail_y, K, M, C, H):
             bal_z = (sz[:, None], one[:, None])
         pad_y = (np.stack([v, sy], 1), np.stack([one, -one], 1))
         bal_y = (sy[:, None], one[:, None])
-        springs += [("pad", *pad_z, "pad_vertical"), ("pad", *pad_y, "pad_lateral"),
-                    ("ballast", *bal_z, "ballast_vertical"), ("ballast", *bal_y, "ballast_lateral")]
-        springs.append(("pad", *pad_roll, "pad_roll"))
-    for group, dofs, coefs, name in springs:
+        springs += [(r, "pad", *pad_z, "pad_vertical"), (r, "pad", *pad_y, "pad_lateral"),
+                    (r, "ballast", *bal_z, "ballast_vertical"), (r, "ballast", *bal_y, "ballast_lateral")]
+        springs.append((r, "pad", *pad_roll, "pad_roll"))
+    for r_of, group, dofs, coefs, name in springs:
         k = par[f"{name}_N_per_m"] if name != "pad_roll" else par["pad_roll_N_m_per_rad"]
-        K.add(_springs(dofs, coefs, k))
-        H[group].add(_springs(dofs, coefs, k * par[f"{name}_loss_factor"]))
         c = par[f"{name}_damping_N_s_per_m"] if name != "pad_roll" else par["pad_roll_damping_N_m_s_per_rad"]
+        if skip is not None and group == "pad" and r_of == skip[0]:
+            keep = ~skip[1]
+            dofs, coefs, k, c = dofs[keep], coefs[keep], k[keep], c[keep]
+            eta = par[f"{name}_loss_factor"][keep]
+        else:
+            eta = par[f"{name}_loss_factor"]
+        K.add(_springs(dofs, coefs, k))
+        H[group].add(_springs(dofs, coefs, k * eta))
         C.add(_springs(dofs, coefs, c))
     m = par["sleeper_mass_kg"]
     masses = [m, m] + ([par["sleeper_roll_inertia_kg_m2"]] if two else [])
@@ -717,7 +995,8 @@ def rail_section_forces(track: TrackModel, u, direction: str = "vertical", rail:
     return moment, f[:, 2]
 
 
-def load_vector_indices_weights(track: TrackModel, x_m, direction: str = "vertical", rail: int = 0):
+def load_vector_indices_weights(track: TrackModel, x_m, direction: str = "vertical", rail: int = 0,
+                                part: int = 0):
     """DOF indices and weights distributing unit point loads at x_m onto the rail's nodes.
 
     A force F at x contributes F*weights[i, :] to the global DOFs indices[i, :] (the
@@ -733,6 +1012,10 @@ def load_vector_indices_weights(track: TrackModel, x_m, direction: str = "vertic
     direction : {'vertical', 'lateral'}
     rail : int
         Rail index.
+    part : {0, 1}
+        0 the rail itself (the stock rail in a switch panel), 1 the switch rail beside
+        rail ``rail`` (a track with :attr:`TrackModel.switch_rail` on that rail; x_m
+        within the switch rail's nodes).
 
     Returns
     -------
@@ -743,15 +1026,22 @@ def load_vector_indices_weights(track: TrackModel, x_m, direction: str = "vertic
         raise ValueError(f"direction must be 'vertical' or 'lateral', got {direction!r}")
     if not 0 <= rail < track.rail_dofs.shape[0]:
         raise ValueError(f"rail must be in [0, {track.rail_dofs.shape[0] - 1}], got {rail!r}")
+    if part not in (0, 1):
+        raise ValueError(f"part must be 0 (rail) or 1 (switch rail), got {part!r}")
+    sw = track.switch_rail
+    if part == 1 and (sw is None or sw.rail != rail):
+        raise ValueError(f"part 1: the track has no switch rail beside rail {rail}")
     x = np.atleast_1d(np.asarray(x_m, dtype=float))
-    xn = track.node_x_m
+    xn = track.node_x_m if part == 0 else track.node_x_m[sw.node]
     if np.any(~np.isfinite(x)) or np.any(x < xn[0] - 1e-12) or np.any(x > xn[-1] + 1e-12):
-        raise ValueError(f"x_m must lie within the rail [{xn[0]}, {xn[-1]}] m, got {x_m!r}")
+        what = "rail" if part == 0 else "switch rail"
+        raise ValueError(f"x_m must lie within the {what} [{xn[0]}, {xn[-1]}] m, got {x_m!r}")
     e = np.clip(np.searchsorted(xn, x, side="right") - 1, 0, len(xn) - 2)
     L = xn[e + 1] - xn[e]
     xi = np.clip((x - xn[e]) / L, 0.0, 1.0)
-    weights = beam_shape_functions(xi, L, track.shear_parameter[direction][e])
+    phi = track.shear_parameter if part == 0 else sw.shear_parameter
+    weights = beam_shape_functions(xi, L, phi[direction][e])
     i0, i1 = BENDING_DOFS[direction]
-    d = track.rail_dofs[rail]
+    d = track.rail_dofs[rail] if part == 0 else sw.dofs
     indices = np.stack([d[e, i0], d[e, i1], d[e + 1, i0], d[e + 1, i1]], axis=1)
     return indices, weights

@@ -30,6 +30,7 @@ from pipeline.track.dynamics import RailSection as RailBeam
 from pipeline.track.dynamics import SupportParams, TrackModel, assemble_track, reference_omegas
 from pipeline.track.receptance import receptance_table
 from pipeline.track.section import rail_section
+from pipeline.track.switch_panel import switch_rail_spec
 from pipeline.track.turnout import TurnoutLayout
 
 __all__ = ["rail_beam", "plain_line_supports", "route_supports", "plain_track_model",
@@ -124,12 +125,16 @@ def plain_track_model(config: Config, n_sleepers: int = 81, n_rails: int = 1,
 
 
 def route_track_model(config: Config, layout: TurnoutLayout, route: str,
-                      elements_per_bay: int = 4, extra_length_m: float = 12.0) -> TrackModel:
+                      elements_per_bay: int = 4, extra_length_m: float = 12.0,
+                      switch_rail_beam: bool = False) -> TrackModel:
     """Both rails of ``route`` over the whole simulated length, on the turnout's bearers,
     extended by ``extra_length_m`` of plain line with absorbing layers at each end.
 
     The model's x is the route's arc length s (bearers are square to the through route;
     along the diverging route the seat positions are the arc lengths at the bearers).
+    With ``switch_rail_beam`` the closed switch rail is its own beam beside the stock
+    rail from the toe to the heel (:mod:`pipeline.track.switch_panel`); without, one
+    60E1 beam stands for both.
     """
     r = layout.routes[layout.routes.route == route]
     s_at = np.interp(layout.sleepers.x_m, r.x_m, r.s_m)
@@ -144,7 +149,8 @@ def route_track_model(config: Config, layout: TurnoutLayout, route: str,
     return assemble_track(rail_beam(config.track), x, route_supports(config.track, sleepers),
                           n_rails=2, rail_spacing_m=config.track.gauge_m + 0.072,
                           elements_per_bay=elements_per_bay,
-                          absorbing_length_m=extra_length_m, absorbing_alpha_per_s=2000.0)
+                          absorbing_length_m=extra_length_m, absorbing_alpha_per_s=2000.0,
+                          switch_rail=switch_rail_spec(config, layout, route) if switch_rail_beam else None)
 
 
 def route_reference_omegas(config: Config, layout: TurnoutLayout, route: str,

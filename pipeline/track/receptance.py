@@ -96,9 +96,9 @@ def _check_frequencies(frequency_hz):
     return f
 
 
-def _weights_matrix(track, x_m, direction, rail):
+def _weights_matrix(track, x_m, direction, rail, part=0):
     """Dense (n_dof, n_points) matrix of shape-function weights."""
-    idx, w = load_vector_indices_weights(track, x_m, direction=direction, rail=rail)
+    idx, w = load_vector_indices_weights(track, x_m, direction=direction, rail=rail, part=part)
     W = np.zeros((track.n_dof, idx.shape[0]))
     np.add.at(W, (idx, np.broadcast_to(np.arange(idx.shape[0])[:, None], idx.shape)), w)
     return W
@@ -107,6 +107,7 @@ def _weights_matrix(track, x_m, direction, rail):
 def receptance(track: TrackModel, frequency_hz, x_load_m, x_response_m=None, *,
                direction: str = "vertical", response_direction: str | None = None,
                rail: int = 0, response_rail: int | None = None,
+               part: int = 0, response_part: int | None = None,
                damping: str = "hysteretic", omega_ref_rad_per_s=None,
                method: str = "splu", permc_spec: str = "NATURAL") -> np.ndarray:
     """Point or transfer receptance of the finite track (m/N, complex).
@@ -122,6 +123,10 @@ def receptance(track: TrackModel, frequency_hz, x_load_m, x_response_m=None, *,
         at each load position is returned, shape (n_f, n_load).
     direction, response_direction : {'vertical', 'lateral'}
         Load and response directions (response defaults to the load's).
+    part, response_part : {0, 1}
+        The rail itself (0) or the switch rail beside it (1, a track with a switch-rail
+        beam, :func:`pipeline.track.dynamics.load_vector_indices_weights`); the response
+        part defaults to the load's.
     damping, omega_ref_rad_per_s : see :class:`DynamicStiffness`.
     method : {'splu', 'banded'}
         Sparse LU per frequency (scipy.sparse.linalg.splu, column order ``permc_spec``)
@@ -136,12 +141,13 @@ def receptance(track: TrackModel, frequency_hz, x_load_m, x_response_m=None, *,
     f = _check_frequencies(frequency_hz)
     if method not in ("splu", "banded"):
         raise ValueError(f"method must be 'splu' or 'banded', got {method!r}")
-    F = _weights_matrix(track, x_load_m, direction, rail)
+    F = _weights_matrix(track, x_load_m, direction, rail, part)
     point = x_response_m is None
+    r_part = part if response_part is None else response_part
     R = F if point else _weights_matrix(track, x_response_m, response_direction or direction,
-                                        rail if response_rail is None else response_rail)
+                                        rail if response_rail is None else response_rail, r_part)
     if point and response_direction not in (None, direction):
-        R = _weights_matrix(track, x_load_m, response_direction, rail)
+        R = _weights_matrix(track, x_load_m, response_direction, rail, part)
     op = DynamicStiffness(track, damping, omega_ref_rad_per_s)
     out = np.empty((len(f), R.shape[1], F.shape[1]), dtype=complex)
     Fc = F.astype(complex)

@@ -243,6 +243,13 @@ DEFERRED_IMPORTS = {
         "pipeline.sensors.stage": "stage modules on demand",
         "pipeline.track.stage": "stage modules on demand",
     },
+    # the MBS switch-rail beam takes its section from the FE switch-rail body; the FE
+    # package's __init__ imports pipeline.track.model, which imports this module (a cycle
+    # at the top). The body's outline belongs in pipeline.track (one home for the
+    # switch-rail section); until it moves there the import waits for the call.
+    "pipeline.track.switch_panel": {
+        "pipeline.fe.switch_rail": "cycle: pipeline.fe imports pipeline.track.model",
+    },
     # optional heavy dependencies, imported where used
     "pipeline.io.serve": {  # the foxglove-sdk server (0.1 s), only for snc replay --serve
         "foxglove": "foxglove-sdk server, --serve only",

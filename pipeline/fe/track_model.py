@@ -86,11 +86,12 @@ from pipeline.fe.reference import reference_receptance_table, track_resonances_h
 from pipeline.fe.section_mesh import polygon_second_moments, rail_section_quads
 from pipeline.fe.solve import ModalBasis, StaticSolver, arpack_start, modal
 from pipeline.track.model import route_supports
+from pipeline.track.switch_panel import seat_flexibility_m_per_N, switch_share
 from pipeline.track.section import rail_section
 
 __all__ = ["TrackFEModel", "Calibration", "TrackParts", "DampingChange", "TrackMesh", "TrackMaterials",
            "RailpadCalibration", "BaseplatePadCalibration", "SeatCalibration", "SeatIteration",
-           "SleeperCalibration", "RailEnds", "MeshRecord", "SwitchRailCalibration", "ChairSeatCalibration",
+           "SleeperCalibration", "RailEnds", "MeshRecord", "SwitchRailCalibration", "ChairSeatCalibration", "ChairSeatIteration",
            "build_track_fe", "mesh_track_fe", "calibrate_track_fe", "assemble_track_fe", "pad_modulus_Pa",
            "seat_stiffness_N_per_m", "select_sleepers", "grid_block", "QUALITY_LIMITS", "switch_side_rail",
            "DEFAULT_ETA", "MATERIAL_NAMES", "sliced_modal", "CHAIR_CLEARANCE_M", "SHELF_BOTTOM_Z_M",
@@ -208,13 +209,25 @@ class MeshRecord:
 
 
 @dataclass(frozen=True)
+class ChairSeatIteration:
+    """One evaluation of the chair-seat calibration: the two pad scales and the seat's
+    flexibility for a load on the stock rail, on the switch rail, and their coupling."""
+
+    scales: tuple
+    flexibility_stock_m_per_N: float
+    flexibility_switch_m_per_N: float
+    flexibility_coupling_m_per_N: float
+
+
+@dataclass(frozen=True)
 class ChairSeatCalibration:
     """The second seat-calibration stage of the switch panel (slide-chair seats)."""
 
     seat: int | None
     railpad_modulus_scale: float
-    iterations: tuple          # of SeatIteration
-    target_rail_seat_stiffness_N_per_m: float
+    chair_pad_modulus_scale: float
+    iterations: tuple          # of ChairSeatIteration
+    target_flexibility_m_per_N: tuple | None
     method: str
 
 
@@ -232,6 +245,8 @@ class SwitchRailCalibration:
     chair_seats: tuple
     chair_seat_railpad_young_kLA_Pa: dict
     chair_seat_railpad_young_Pa: dict
+    chair_pad_young_kLA_Pa: dict
+    chair_pad_young_Pa: dict
     chair_seat_calibration: ChairSeatCalibration
     body: str
     seats: str
@@ -1018,26 +1033,31 @@ def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
               dataclasses.replace(mats[3], E_Pa=scale * E_bpp)]
         return seat_stiffness_N_per_m(*seat_args, m4)
     if sw is not None:
-        # per rail seat of the switch side with a slide chair: stock railpad and chair
-        # pad share k_railpad (E = k L / (A_stock + A_chair)), so the seat as a whole
-        # keeps the MBS railpad stiffness
-        sw_seat_E = {jj: pad_modulus_Pa(rp.stiffness_N_per_m, rp.thickness_m,
-                                        (pad_width[sw["rail"]] + cw) * rp.length_m)
-                     for jj, cw in sw["chair_width_m"].items()}
+        # per rail seat of the switch side with a slide chair: the stock railpad and the
+        # chair pad each carry their share of k_railpad (the MBS two-beam seat,
+        # pipeline.track.switch_panel), E = k_share L / A_own
+        a_sw = switch_share(config)
+        sw_stock_E = {jj: pad_modulus_Pa((1 - a_sw) * rp.stiffness_N_per_m, rp.thickness_m,
+                                         pad_width[sw["rail"]] * rp.length_m) for jj in sw["chair_width_m"]}
+        sw_chair_E = {jj: pad_modulus_Pa(a_sw * rp.stiffness_N_per_m, rp.thickness_m, cw * rp.length_m)
+                      for jj, cw in sw["chair_width_m"].items()}
     pad_scale, seat_hist = _pad_scale(k_seat, k_of) if fe.seat_calibration else (1.0, [])
-    sw_scale, sw_hist, sw_seat = 1.0, [], None
-    if sw is not None and sw_seat_E and fe.seat_calibration:
-        # second stage: the railpad moduli of the seats with a slide chair are scaled so
-        # that such a seat with both rails on it has the MBS rail-seat stiffness (the
-        # baseplate pad keeps the plain calibration; other seats are unchanged)
-        sw_seat = j_c if j_c in sw_seat_E else min(sw_seat_E, key=lambda jj: abs(xs[jj] - centre_x_m))
-        sub = _switch_seat_submesh(mesh, A, sw, sw_seat, tm.seat_grids[sw_seat][0], sw["rail"])
+    sw_scales, sw_hist, sw_seat, sw_target = (1.0, 1.0), [], None, None
+    if sw is not None and sw_chair_E and fe.seat_calibration:
+        # second stage: the stock railpad and the chair pad moduli of the chair seats are
+        # scaled so that one such seat on a rigid sleeper has the MBS two-beam seat's
+        # flexibility for a load on each rail alone (the baseplate pad keeps the plain
+        # calibration; other seats are unchanged)
+        sw_seat = j_c if j_c in sw_chair_E else min(sw_chair_E, key=lambda jj: abs(xs[jj] - centre_x_m))
+        sub, switch_el = _switch_seat_submesh(mesh, A, sw, sw_seat, tm.seat_grids[sw_seat][0], sw["rail"])
+        sw_target = seat_flexibility_m_per_N(config)
 
-        def k_sw(scale, E0=sw_seat_E[sw_seat]):
-            m4 = [mats[0], dataclasses.replace(mats[1], E_Pa=scale * pad_scale * E0), mats[2],
-                  dataclasses.replace(mats[3], E_Pa=pad_scale * E_bpp)]
-            return _submesh_seat_stiffness(sub, m4, tm.z_baseplate_pad_m[0])
-        sw_scale, sw_hist = _pad_scale(k_seat, k_sw)
+        def flex(scales, E_st=sw_stock_E[sw_seat], E_ch=sw_chair_E[sw_seat]):
+            m5 = [mats[0], dataclasses.replace(mats[1], E_Pa=scales[0] * pad_scale * E_st), mats[2],
+                  dataclasses.replace(mats[3], E_Pa=pad_scale * E_bpp),
+                  dataclasses.replace(mats[1], E_Pa=scales[1] * pad_scale * E_ch)]
+            return _submesh_seat_flexibility(sub, switch_el, m5, tm.z_baseplate_pad_m[0])
+        sw_scales, sw_hist = _chair_seat_scales(sw_target, flex)
     E_rp = [pad_scale * e for e in E_rp]
     E_bpp = pad_scale * E_bpp
     mats[1] = dataclasses.replace(mats[1], E_Pa=E_rp[0])
@@ -1051,12 +1071,14 @@ def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
         mesh = HexMesh(mesh.nodes_m, mesh.elements, mat_ids, mesh.node_sets)
     pad_mat_ids = [_RAILPAD, _BPAD] + ([len(mats) - 1] if len(mats) > _SLEEPER0 + len(xs) else [])
     if sw is not None:
-        # own railpad material per switch-side seat with a chair (see sw_seat_E)
-        for jj, e in sw_seat_E.items():
-            mats.append(Material(sw_scale * pad_scale * e, fe.pad_poisson, fe.pad_density_kg_per_m3, beta))
-            el = np.concatenate(A.element_sets[f"railpad{sw['rail']}_s{jj}"] + A.element_sets[f"chair_pad_s{jj}"])
-            mat_ids[el] = len(mats) - 1
-            pad_mat_ids.append(len(mats) - 1)
+        # own stock railpad and chair pad materials per switch-side seat with a chair
+        for jj in sw_chair_E:
+            for scale, E0, sets in ((sw_scales[0], sw_stock_E[jj], [f"railpad{sw['rail']}_s{jj}"]),
+                                    (sw_scales[1], sw_chair_E[jj], [f"chair_pad_s{jj}"])):
+                mats.append(Material(scale * pad_scale * E0, fe.pad_poisson, fe.pad_density_kg_per_m3, beta))
+                el = np.concatenate(sum((A.element_sets[k] for k in sets), []))
+                mat_ids[el] = len(mats) - 1
+                pad_mat_ids.append(len(mats) - 1)
         mesh = HexMesh(mesh.nodes_m, mesh.elements, mat_ids, mesh.node_sets)
 
     sleepers = tm.sleepers
@@ -1094,20 +1116,26 @@ def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
             x_range_m=(float(sw["x_m"][0]), float(sw["x_m"][-1])), running_x_min_m=sw["running_x_min_m"],
             min_head_width_m=sw["w_min_m"], section_nodes=int(sw["local_ids"].shape[1]),
             chair_seats=tuple(sorted(int(k) for k in sw["chair_width_m"])),
-            chair_seat_railpad_young_kLA_Pa={str(k): e for k, e in sw_seat_E.items()},
-            chair_seat_railpad_young_Pa={str(k): sw_scale * pad_scale * e for k, e in sw_seat_E.items()},
+            chair_seat_railpad_young_kLA_Pa={str(k): e for k, e in sw_stock_E.items()},
+            chair_seat_railpad_young_Pa={str(k): sw_scales[0] * pad_scale * e for k, e in sw_stock_E.items()},
+            chair_pad_young_kLA_Pa={str(k): e for k, e in sw_chair_E.items()},
+            chair_pad_young_Pa={str(k): sw_scales[1] * pad_scale * e for k, e in sw_chair_E.items()},
             chair_seat_calibration=ChairSeatCalibration(
-                seat=sw_seat, railpad_modulus_scale=sw_scale, iterations=tuple(SeatIteration(**h) for h in sw_hist),
-                target_rail_seat_stiffness_N_per_m=k_seat,
-                method="railpad and chair pad moduli of the chair seats scaled (after "
-                       "the plain seat calibration) so that one such seat, both rails "
-                       "loaded by volume, on a rigid sleeper has the MBS rail-seat stiffness"),
+                seat=sw_seat, railpad_modulus_scale=sw_scales[0], chair_pad_modulus_scale=sw_scales[1],
+                iterations=tuple(ChairSeatIteration(**h) for h in sw_hist),
+                target_flexibility_m_per_N=(None if sw_target is None else
+                                            tuple(tuple(float(v) for v in row) for row in sw_target)),
+                method="stock railpad and chair pad moduli of the chair seats scaled (after the plain "
+                       "seat calibration) so that one such seat on a rigid sleeper has the MBS two-beam "
+                       "seat's flexibility (pipeline.track.switch_panel.seat_flexibility_m_per_N) for a "
+                       "load on the stock rail alone and on the switch rail alone, each by volume"),
             body="pipeline.fe.switch_rail: planed 60E1 head, 60E1 web, 20 mm foot on a steel slide chair "
                  "with a shelf over the stock rail's foot flange; toe-side of running_x_min_m (head narrower "
                  "than min_head_width_m) the body continues with the head clamped to min_head_width_m, "
                  "not loaded by the wheel",
-            seats="switch rail on a steel slide chair over its own railpad on the stock rail's baseplate; "
-                  "stock railpad and chair pad share the MBS railpad stiffness (E = k L / sum A)")
+            seats="switch rail on a steel slide chair over its own pad on the stock rail's baseplate; "
+                  "stock railpad and chair pad carry their shares of the MBS railpad stiffness "
+                  "(E = k_share L / A_own, shares of pipeline.track.switch_panel.switch_share)")
     return TrackMaterials(materials=mats, mesh=mesh, pad_material_ids=tuple(pad_mat_ids), eta=eta, pad_beta_s=beta,
                           reference_full_track_resonance_hz=f_track_hz, reference_rail_on_pad_resonance_hz=f_pad_hz,
                           omega_pad_rad_per_s=omega_i, omega_track_rad_per_s=omega_1,
@@ -1440,40 +1468,73 @@ def _add_chair(A, sw, j, x0, xp, z_rp, sw_off):
 def _switch_seat_submesh(mesh: HexMesh, A, sw, j, xp, r):
     """Seat j of the switch side cut out of the assembled mesh: stock rail and switch
     rail over the pad length, railpad, slide chair, chair pad, baseplate, baseplate pad;
-    local material ids 0 steel rail, 1 pads, 2 baseplate/chair steel, 3 baseplate pad."""
+    local material ids 0 steel rail, 1 stock railpad, 2 baseplate/chair steel, 3 baseplate
+    pad, 4 chair pad. Returns the sub-mesh and a flag per element: the switch rail's."""
     es = {k: np.concatenate(v) for k, v in A.element_sets.items()}
     X = mesh.nodes_m[mesh.elements, 0]
     over = np.all((X >= xp[0] - 1e-9) & (X <= xp[-1] + 1e-9), axis=1)
-    rail_el = np.concatenate([e[over[e]] for e in (es[f"rail{r}"], es["switch_rail"])])
-    parts = [(rail_el, 0), (es[f"railpad{r}_s{j}"], 1), (es[f"chair_pad_s{j}"], 1),
+    stock_el, switch_el = (e[over[e]] for e in (es[f"rail{r}"], es["switch_rail"]))
+    parts = [(stock_el, 0), (switch_el, 0), (es[f"railpad{r}_s{j}"], 1), (es[f"chair_pad_s{j}"], 4),
              (es[f"slide_chair_s{j}"], 2), (es[f"baseplate{r}_s{j}"], 2), (es[f"baseplate_pad{r}_s{j}"], 3)]
     el = np.concatenate([p for p, _ in parts])
     mid = np.concatenate([np.full(len(p), m) for p, m in parts])
+    is_switch = np.zeros(len(el), bool)
+    is_switch[len(stock_el):len(stock_el) + len(switch_el)] = True
     nodes = np.unique(mesh.elements[el])
     new = np.full(mesh.n_nodes, -1)
     new[nodes] = np.arange(len(nodes))
-    return HexMesh(mesh.nodes_m[nodes], new[mesh.elements[el]], mid)
+    return HexMesh(mesh.nodes_m[nodes], new[mesh.elements[el]], mid), is_switch
 
 
-def _submesh_seat_stiffness(sub: HexMesh, materials, z_fix_m: float) -> float:
-    """Vertical stiffness (N/m) of a seat sub-mesh on a rigid sleeper: bottom nodes at
-    z_fix_m fixed, a uniform load of 1 N on the rail elements (material 0) distributed
-    by volume, stiffness = 1 / (volume-weighted mean rail displacement); the same
-    definition as :func:`seat_stiffness_N_per_m`, for the rails of the seat together."""
-    K, _, _ = assemble(sub, materials[:4])
+def _submesh_seat_flexibility(sub: HexMesh, switch_el, materials, z_fix_m: float) -> np.ndarray:
+    """Flexibility (2 x 2, m/N) of a chair-seat sub-mesh on a rigid sleeper for vertical
+    loads on (stock rail, switch rail): bottom nodes at z_fix_m fixed, 1 N on each
+    rail's elements distributed by volume, the response the volume-weighted mean
+    vertical displacement of each rail (the definition of :func:`seat_stiffness_N_per_m`,
+    per rail)."""
+    K, _, _ = assemble(sub, materials[:5])
     fixed = dofs(np.flatnonzero(np.abs(sub.nodes_m[:, 2] - z_fix_m) < 1e-9))
-    rail = np.flatnonzero(sub.material_ids == 0)
-    Xe = sub.nodes_m[sub.elements[rail]]
     xi, wg = hex8.gauss_points(2)
-    vol = np.linalg.det(hex8.jacobian(Xe, hex8.shape_derivatives(xi))) @ wg
-    w = np.zeros(sub.n_nodes)
-    np.add.at(w, sub.elements[rail].ravel(), np.repeat(vol / 8, 8))
-    w /= w.sum()
-    nodes = np.unique(sub.elements[rail])
-    F = np.zeros(sub.n_dof)
-    F[3 * nodes + 2] = w[nodes]
-    u = StaticSolver(K, fixed).solve(F)
-    return float(1.0 / (w[nodes] @ u[3 * nodes + 2]))
+    W = np.zeros((sub.n_nodes, 2))
+    for col, sel in enumerate((~switch_el & (sub.material_ids == 0), switch_el)):
+        el = np.flatnonzero(sel)
+        vol = np.linalg.det(hex8.jacobian(sub.nodes_m[sub.elements[el]], hex8.shape_derivatives(xi))) @ wg
+        np.add.at(W[:, col], sub.elements[el].ravel(), np.repeat(vol / 8, 8))
+        W[:, col] /= W[:, col].sum()
+    F = np.zeros((sub.n_dof, 2))
+    F[2::3] = W
+    U = StaticSolver(K, fixed).solve(F)
+    return W.T @ U[2::3]
+
+
+def _chair_seat_scales(target, flex_of_scales, n_iter: int = 12, rtol: float = 1e-6) -> tuple[tuple, list]:
+    """Scales (stock railpad, chair pad) with diag(flex_of_scales(s)) = diag(target):
+    Newton on the logarithms, forward-difference Jacobian (each flexibility falls with
+    its own pad's scale)."""
+    goal = np.log(np.diag(target))
+    u = np.zeros(2)
+    hist = []
+
+    def evaluate(u_):
+        F = flex_of_scales(np.exp(u_))
+        hist.append(dict(scales=tuple(float(v) for v in np.exp(u_)), flexibility_stock_m_per_N=float(F[0, 0]),
+                         flexibility_switch_m_per_N=float(F[1, 1]), flexibility_coupling_m_per_N=float(F[0, 1])))
+        return np.log(np.diag(F))
+    r = evaluate(u) - goal
+    for _ in range(n_iter):
+        if np.max(np.abs(r)) < rtol:
+            break
+        h = 1e-3
+        J = np.column_stack([(evaluate(u + h * e) - goal - r) / h for e in np.eye(2)])
+        u = u - np.linalg.solve(J, r)
+        if not np.all(np.isfinite(u)) or np.any(np.abs(u) > 12):
+            raise ValueError("chair-seat calibration: the FE slide-chair seat cannot reach the MBS two-beam "
+                             "seat's flexibility (steel parts too flexible); set fe.seat_calibration = false")
+        r = evaluate(u) - goal
+    else:
+        if np.max(np.abs(r)) >= rtol:
+            raise ValueError(f"chair-seat calibration did not converge (log residual {np.max(np.abs(r)):.2e})")
+    return tuple(float(v) for v in np.exp(u)), hist
 
 
 def _pad_scale(k_target: float, k_of_scale, n_iter: int = 6, rtol: float = 1e-6) -> tuple[float, list]:

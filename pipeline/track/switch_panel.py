@@ -39,8 +39,8 @@ from pipeline.track.dynamics import SwitchRailSpec
 from pipeline.track.section import polygon_properties, rail_section
 from pipeline.track.turnout import TurnoutLayout
 
-__all__ = ["switch_rail_sections", "switch_rail_spec", "closed_switch_rail_index",
-           "SWITCH_FOOT_WIDTH_M", "TORSION_60E1_M4"]
+__all__ = ["switch_rail_sections", "switch_rail_spec", "closed_switch_rail_index", "switch_share",
+           "seat_flexibility_m_per_N", "SWITCH_FOOT_WIDTH_M", "TORSION_60E1_M4"]
 
 #: EN 13674-1 torsion constant of 60E1 (m^4), as :func:`pipeline.track.model.rail_beam`.
 TORSION_60E1_M4 = 209.2e-8
@@ -69,6 +69,25 @@ def closed_switch_rail_index(layout: TurnoutLayout, route: str) -> int:
     turn = -1 if layout.hand == "right" else 1
     side = -turn if route == "diverging" else turn
     return 0 if side > 0 else 1
+
+
+def switch_share(config: Config) -> float:
+    """Share of the railpad layer under the switch rail at a switch-panel seat: its foot
+    width over both rails' (module docstring), -."""
+    stock_foot = rail_section(config.track.rail).foot_width_m
+    return SWITCH_FOOT_WIDTH_M / (SWITCH_FOOT_WIDTH_M + stock_foot)
+
+
+def seat_flexibility_m_per_N(config: Config) -> np.ndarray:
+    """Static flexibility (2 x 2, m/N) of one switch-panel seat on a held sleeper, for
+    vertical loads on (stock rail, switch rail): each rail on its share of the railpad
+    (k1 = (1 - a) k_rp, k2 = a k_rp) over the shared baseplate pad k_b, i.e.
+    F = [[1/k1 + 1/k_b, 1/k_b], [1/k_b, 1/k2 + 1/k_b]] (springs in series; the rail
+    not loaded rides on the baseplate). The FE model's slide-chair seats are calibrated
+    to its diagonal (:func:`pipeline.fe.track_model.calibrate_track_fe`)."""
+    a, kp, kb = switch_share(config), config.track.railpad.stiffness_N_per_m, config.track.baseplate_pad.stiffness_N_per_m
+    k1, k2 = (1 - a) * kp, a * kp
+    return np.array([[1 / k1 + 1 / kb, 1 / kb], [1 / kb, 1 / k2 + 1 / kb]])
 
 
 def switch_rail_sections(slices: pd.DataFrame) -> pd.DataFrame:
@@ -121,7 +140,7 @@ def switch_rail_spec(config: Config, layout: TurnoutLayout, route: str) -> Switc
         x_toe_m=float(s_sec[0]), x_heel_m=float(s_sec[-1]),
         section_x_m=s_sec, area_m2=sec.area_m2.to_numpy(), I_vertical_m4=sec.I_vertical_m4.to_numpy(),
         I_lateral_m4=sec.I_lateral_m4.to_numpy(), torsion_constant_m4=sec.torsion_constant_m4.to_numpy(),
-        switch_share=SWITCH_FOOT_WIDTH_M / (SWITCH_FOOT_WIDTH_M + stock_foot),
+        switch_share=switch_share(config),
         railpad_vertical_N_per_m=rp.stiffness_N_per_m,
         railpad_vertical_damping_N_s_per_m=rp.damping_N_s_per_m,
         railpad_lateral_N_per_m=rp.lateral_stiffness_N_per_m,

@@ -24,6 +24,7 @@ from pipeline.fe.switch_rail import (min_head_width_m, switch_geometry, switch_m
                                      switch_section_counts)
 from pipeline.fe.track_model import QUALITY_LIMITS, build_track_fe
 from pipeline.track import build_turnout
+from pipeline.track.switch_panel import seat_flexibility_m_per_N
 
 COARSE = {"fe.section_element_size_m": 0.03, "fe.length_element_min_m": 0.1,
           "fe.length_element_max_m": 0.15, "fe.far_rail_section_element_size_m": 0.04,
@@ -174,13 +175,20 @@ def test_switch_panel_model_quality_equilibrium_and_head_height():
     assert float((b.k_N_per_m.to_numpy() * u[b.dof.to_numpy()]).sum()) == pytest.approx(-P, rel=1e-6)
 
 
-def test_chair_seat_calibration_reaches_mbs_seat_stiffness():
-    """The seat with a slide chair, both rails on it, on a rigid sleeper: its stiffness
-    after the second calibration stage equals the MBS rail-seat stiffness within 0.1 %
-    (the secant iteration's last evaluation; reference cfg.track.rail_seat_stiffness)."""
+def test_chair_seat_calibration_reaches_the_mbs_two_beam_seat():
+    """The seat with a slide chair on a rigid sleeper: after the second calibration stage
+    its flexibility for a load on the stock rail alone and on the switch rail alone
+    equals the MBS two-beam seat's (pipeline.track.switch_panel.seat_flexibility_m_per_N:
+    each rail's railpad share in series with the shared baseplate pad) within 1e-4
+    (Newton's last evaluation); the coupling term, not fitted, within 25 %."""
     m, cfg, _ = switch_model()
     c = m.calibration.switch_rail.chair_seat_calibration
-    assert c.iterations[-1].k_N_per_m == pytest.approx(cfg.track.rail_seat_stiffness_N_per_m(), rel=1e-3)
+    target = seat_flexibility_m_per_N(cfg)
+    last = c.iterations[-1]
+    assert last.flexibility_stock_m_per_N == pytest.approx(target[0, 0], rel=1e-4)
+    assert last.flexibility_switch_m_per_N == pytest.approx(target[1, 1], rel=1e-4)
+    assert last.flexibility_coupling_m_per_N == pytest.approx(target[0, 1], rel=0.25)
+    assert np.allclose(c.target_flexibility_m_per_N, target)
 
 
 def test_plain_line_and_switch_off_models_unchanged():

@@ -1,0 +1,187 @@
+"""MBS track against the FE model at the FE hotspot: the one-beam and the two-beam
+switch panel (issue 17's "MBS against FE at the hotspot").
+
+Usage::
+
+    python scripts/switch_panel_mbs_vs_fe.py RUN_DIR [--f-max-hz 1500] [--csv OUT.csv]
+
+RUN_DIR is a finished run whose cache holds the fe_model stage (``snc run`` writes it to
+RUN_DIR/.cache). Prints, for the stock rail (FE rail ``fe_rail``) and the switch rail
+along the wheel's path through the FE region:
+
+1. static deflection per kN under a vertical point load (section-averaged in the FE,
+   the beam's in the MBS), FE and both MBS tracks, and their ratio;
+2. the vertical point receptance at the hotspot's sleeper and mid-span, 10-100 Hz
+   (the band of the issue's 10 % criterion), and the rail-on-pad peak frequency in
+   250-900 Hz (the 5 % criterion), FE against both MBS tracks.
+
+FE receptance: the model's own damping (C = beta K_pad + ballast + end dashpots) on a
+modal basis to ``--f-max-hz`` with the residual (static) flexibility of the truncated
+modes, solved per frequency in the reduced (non-proportionally damped) coordinates.
+MBS receptance: :func:`pipeline.track.receptance.receptance` of the route track with the
+MBS's elements per bay (direct sparse solves).
+
+Measured (default run of commit 8da6f26's FE model, x = 4.825 m hotspot, load ~3):
+see the issue-17 note of session 8; the figures are printed, not stored.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import scipy.linalg as sla
+import scipy.sparse.linalg as spla
+
+from pipeline.config.loader import config_from_dict
+from pipeline.fe.solve import factorize, modal
+from pipeline.runner import cache_auth
+from pipeline.runner.execute import authentic_entry
+from pipeline.track.model import route_track_model
+from pipeline.track.receptance import peak_frequencies_hz, receptance
+from pipeline.track.switch_panel import closed_switch_rail_index
+from pipeline.track.turnout import build_turnout
+
+F_LOW_HZ = np.geomspace(10.0, 100.0, 21)
+F_PAD_HZ = np.linspace(250.0, 900.0, 131)
+
+
+def _fe_model(run_dir: Path):
+    """The fe_model stage's value from the run's cache."""
+    stage_dir = run_dir / ".cache" / "fe_model"
+    for entry_dir in sorted(stage_dir.iterdir()):
+        entry = authentic_entry(entry_dir, "fe_model", entry_dir.name)
+        if entry is not None:
+            return cache_auth.load_value(entry_dir, entry)
+    raise SystemExit(f"{stage_dir}: no authentic fe_model entry")
+
+
+def _fe_points(model, part: str, x_lo: float, x_hi: float):
+    """(x, nodes, weights) of the rail stations of ``part`` ('stock' = the FE hotspot
+    rail, 'switch') within [x_lo, x_hi]."""
+    if part == "switch":
+        sw = model.switch_rail
+        x, nodes, w = sw["station_x_m"], sw["station_nodes"], sw["section_weights"]
+        keep = (x >= max(x_lo, sw["running_x_min_m"] - 1e-9)) & (x <= x_hi)
+    else:
+        r = model.hotspot_rail
+        x, nodes, w = model.rail_station_x_m[r], model.rail_station_nodes[r], model.rail_section_weights[r]
+        keep = (x >= x_lo) & (x <= x_hi)
+    return np.asarray(x)[keep], np.asarray(nodes)[keep], np.asarray(w)
+
+
+def _fe_load_matrix(model, nodes, w):
+    """(n_dof, n_points) section-averaged downward unit loads (z is DOF 2 of a node)."""
+    B = np.zeros((model.n_dof, len(nodes)))
+    for c, row in enumerate(nodes):
+        B[3 * row + 2, c] = -w
+    return B
+
+
+def fe_static(model, factor, part, x_lo, x_hi):
+    """Static deflection per N (m/N) of the FE rail ``part`` at its stations."""
+    x, nodes, w = _fe_points(model, part, x_lo, x_hi)
+    B = _fe_load_matrix(model, nodes, w)
+    U = factor.solve(B)
+    return x, np.einsum("ij,ij->j", B, U)
+
+
+def fe_receptance(model, basis, factor, B, f_hz):
+    """Vertical point receptance (n_f, n_points) of the loads B (section averages)."""
+    phi = basis.modes
+    Cr = model.modal_damping_matrix(basis)
+    lam = basis.eigenvalues_rad2_per_s2
+    P = phi.T @ B
+    G = B.T @ factor.solve(B) - (P / lam[:, None]).T @ P   # residual flexibility
+    out = np.empty((len(f_hz), B.shape[1]), complex)
+    for i, w in enumerate(2 * np.pi * f_hz):
+        Z = np.diag(lam - w**2) + 1j * w * Cr
+        q = sla.solve(Z, P.astype(complex))
+        out[i] = np.einsum("ij,ij->j", P, q) + np.diag(G)
+    return out
+
+
+def mbs_static(track, x, rail, part):
+    """Static deflection per N (m/N) of the MBS rail (part 0) or switch rail (part 1)."""
+    idx, w = track.load_vector_indices_weights(x, "vertical", rail=rail, part=part)
+    F = np.zeros((track.n_dof, len(x)))
+    np.add.at(F, (idx, np.broadcast_to(np.arange(len(x))[:, None], idx.shape)), w)
+    U = spla.splu(track.K.tocsc()).solve(F)
+    return np.einsum("ij,ij->j", F, U)
+
+
+def _pad_peak(f, h):
+    peaks = peak_frequencies_hz(f, np.abs(h))
+    return float(peaks[np.argmax(np.interp(peaks, f, np.abs(h)))]) if len(peaks) else float("nan")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--f-max-hz", type=float, default=1500.0)
+    ap.add_argument("--csv", type=Path)
+    a = ap.parse_args(argv)
+    manifest = json.loads((a.run_dir / "manifest.json").read_text())
+    config = config_from_dict(manifest["config"])
+    layout = build_turnout(config)
+    route = config.scenario.route
+    value = _fe_model(a.run_dir)
+    model = value.model
+    if model.switch_rail is None:
+        raise SystemExit("the FE region holds no switch rail: nothing to compare")
+    xs = model.sleeper_x_m
+    centre = float(value.centre_x_m)
+    x_lo, x_hi = float(xs[1]), float(xs[-2])
+    epb = config.mbs.elements_per_bay
+    rail = closed_switch_rail_index(layout, route)
+    tracks = {"one-beam": route_track_model(config, layout, route, elements_per_bay=epb),
+              "two-beam": route_track_model(config, layout, route, elements_per_bay=epb, switch_rail_beam=True)}
+    t0 = time.perf_counter()
+    factor = factorize(model.K)
+    print(f"FE: {model.n_dof} DOF, K factorised in {time.perf_counter() - t0:.1f} s", flush=True)
+    rows = []
+    print("\n1. static deflection per kN along the wheel's path (m/N x 1e-9 = mm/kN x 1e-3)")
+    for part, p in (("stock", 0), ("switch", 1)):
+        x, d_fe = fe_static(model, factor, part, x_lo, x_hi)
+        d1 = mbs_static(tracks["one-beam"], x, rail, 0)
+        d2 = mbs_static(tracks["two-beam"], x, rail, p)
+        for xi, a_, b_, c_ in zip(x, d_fe, d1, d2):
+            rows.append(dict(part=part, x_m=xi, fe_m_per_N=a_, mbs_one_beam_m_per_N=b_, mbs_two_beam_m_per_N=c_))
+        e1, e2 = d1 / d_fe - 1, d2 / d_fe - 1
+        print(f"  {part:6s} {len(x)} stations {x[0]:.2f}-{x[-1]:.2f} m: FE {d_fe.min():.3e}-{d_fe.max():.3e}; "
+              f"one-beam/FE - 1 {e1.min():+.1%}..{e1.max():+.1%} (worst {e1[np.argmax(abs(e1))]:+.1%}); "
+              f"two-beam/FE - 1 {e2.min():+.1%}..{e2.max():+.1%} (worst {e2[np.argmax(abs(e2))]:+.1%})")
+    t0 = time.perf_counter()
+    basis = modal(model.K, model.M, f_max_hz=a.f_max_hz)
+    print(f"\nFE modes to {a.f_max_hz:g} Hz: {len(basis.freqs_hz)} in {time.perf_counter() - t0:.1f} s", flush=True)
+    j_s = int(np.argmin(np.abs(xs - centre)))
+    sleeper = float(xs[j_s]) if xs[j_s] <= centre else float(xs[j_s - 1])
+    points = {"sleeper": sleeper, "midspan": sleeper + 0.5 * float(np.median(np.diff(xs)))}
+    print("\n2. vertical point receptance at the hotspot (|H| in m/N); MBS/FE - 1")
+    f_all = np.concatenate([F_LOW_HZ, F_PAD_HZ])
+    for part, p in (("stock", 0), ("switch", 1)):
+        for loc, x0 in points.items():
+            xq, nodes, w = _fe_points(model, part, x0 - 0.2, x0 + 0.2)
+            k = int(np.argmin(np.abs(xq - x0)))
+            h_fe = fe_receptance(model, basis, factor, _fe_load_matrix(model, nodes[k:k + 1], w), f_all)[:, 0]
+            line = f"  {part:6s} {loc:8s} x {xq[k]:.3f}:"
+            for name, tr in tracks.items():
+                h = receptance(tr, f_all, [xq[k]], direction="vertical", rail=rail,
+                               part=p if tr.switch_rail is not None else 0)[:, 0]
+                lo = np.abs(h[:len(F_LOW_HZ)]) / np.abs(h_fe[:len(F_LOW_HZ)]) - 1
+                pk_fe, pk = _pad_peak(F_PAD_HZ, h_fe[len(F_LOW_HZ):]), _pad_peak(F_PAD_HZ, h[len(F_LOW_HZ):])
+                line += (f" | {name}: 10-100 Hz {lo.min():+.1%}..{lo.max():+.1%}, pad peak {pk:.0f} vs FE "
+                         f"{pk_fe:.0f} Hz ({pk / pk_fe - 1:+.1%})")
+            print(line, flush=True)
+    if a.csv:
+        pd.DataFrame(rows).to_csv(a.csv, index=False)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -310,6 +310,9 @@ class MBSConfig:
                                 doc="bin length of the damage aggregation along the track")
     hotspot_separation_m: float = field(1.0, unit="m", gt=0.0, le=50.0,
                                         doc="minimum distance between two hotspots on one rail")
+    switch_rail_beam: bool = field(False, doc="in the switch panel, the closed switch rail as its own beam beside "
+                                              "the stock rail, on shared seats (pipeline.track.switch_panel); "
+                                              "false: one 60E1 beam for both")
 
 
 @dataclass(frozen=True)

@@ -98,7 +98,9 @@ def local_reference_receptance(config, layout, x_points_m, rail: int = 0, dampin
                                omega_ref_rad_per_s: dict | None = None) -> pd.DataFrame:
     """The MBS track's receptance where the FE region is: the route track of the MBS
     passage (``pipeline.track.model.route_track_model``: both rails on the turnout's
-    bearers, each bearer's mass and ballast shared among its rail seats) at the FE's
+    bearers, each bearer's mass and ballast shared among its rail seats; with
+    ``mbs.switch_rail_beam`` the switch panel's switch rail as its own beam, the
+    receptance then that of rail ``rail`` itself, the stock rail there) at the FE's
     receptance points.
 
     In the switch and crossing panels the bearers differ from plain-line sleepers (the
@@ -147,7 +149,7 @@ def local_reference_receptance(config, layout, x_points_m, rail: int = 0, dampin
     s_points = (float(s[0]), float(s[1]))
     elements_per_bay = max(4, config.mbs.elements_per_bay)
     key = (config_digest(config, ("track", "turnout")), route, s_points, int(rail), damping, elements_per_bay,
-           None if omegas is None else tuple(sorted(omegas.items())))
+           None if omegas is None else tuple(sorted(omegas.items())), bool(config.mbs.switch_rail_beam))
 
     def compute():
         track = route_track_model(config, layout, route, elements_per_bay=elements_per_bay)

@@ -126,16 +126,18 @@ def plain_track_model(config: Config, n_sleepers: int = 81, n_rails: int = 1,
 
 def route_track_model(config: Config, layout: TurnoutLayout, route: str,
                       elements_per_bay: int = 4, extra_length_m: float = 12.0,
-                      switch_rail_beam: bool = False) -> TrackModel:
+                      switch_rail_beam: bool | None = None) -> TrackModel:
     """Both rails of ``route`` over the whole simulated length, on the turnout's bearers,
     extended by ``extra_length_m`` of plain line with absorbing layers at each end.
 
     The model's x is the route's arc length s (bearers are square to the through route;
     along the diverging route the seat positions are the arc lengths at the bearers).
-    With ``switch_rail_beam`` the closed switch rail is its own beam beside the stock
-    rail from the toe to the heel (:mod:`pipeline.track.switch_panel`); without, one
-    60E1 beam stands for both.
+    With ``switch_rail_beam`` (default ``config.mbs.switch_rail_beam``) the closed switch
+    rail is its own beam beside the stock rail from the toe to the heel
+    (:mod:`pipeline.track.switch_panel`); without, one 60E1 beam stands for both.
     """
+    if switch_rail_beam is None:
+        switch_rail_beam = config.mbs.switch_rail_beam
     r = layout.routes[layout.routes.route == route]
     s_at = np.interp(layout.sleepers.x_m, r.x_m, r.s_m)
     spacing = config.turnout.sleepers.plain_spacing_m

@@ -173,3 +173,11 @@ def test_switch_rail_spec_reads_the_config(config, layout):
     assert spec.railpad_vertical_N_per_m == config.track.railpad.stiffness_N_per_m
     assert spec.baseplate_pad_vertical_damping_N_s_per_m == config.track.baseplate_pad.damping_N_s_per_m
     assert spec.switch_share == pytest.approx(0.1 / 0.25)
+
+
+def test_route_track_follows_the_config_key(layout):
+    """route_track_model without the argument takes mbs.switch_rail_beam."""
+    on = load_config(overrides={"mbs.switch_rail_beam": True})
+    off = load_config(overrides={"mbs.switch_rail_beam": False})
+    assert route_track_model(on, layout, "diverging", elements_per_bay=2).switch_rail is not None
+    assert route_track_model(off, layout, "diverging", elements_per_bay=2).switch_rail is None

@@ -34,14 +34,15 @@ it belongs to. Its running surface is where its head is at least
 :func:`pipeline.fe.switch_rail.min_head_width_m` wide; toe-side of that its body
 continues to the region's end (or the toe) with the head clamped to that width (not
 loaded by the wheel; it carries the bending moment the real blade carries there, where
-a free cut would make the rail under the wheel ~3x too soft). It stands on a steel
-slide chair per rail seat (a block gauge-side of the stock rail's foot edge and a shelf
-over the stock foot flange to under the switch web) on its own pad on the stock rail's
-baseplate: real slide
-chairs are steel on the baseplate, without a pad; here the chair pad and the stock
-railpad share the MBS railpad stiffness (E = k·L/ΣA) and a second calibration stage
-scales them so that the seat with both rails has the MBS rail-seat stiffness. Switch
-and stock rail are not tied (no contact at the planed face).
+a free cut would make the rail under the wheel ~3x too soft). It rests, through a
+thin pad where the real blade slides, on a steel slide chair per rail seat (a block
+gauge-side of the stock rail's foot edge and a shelf over the stock foot flange to under
+the switch web) standing on the stock rail's baseplate. The seat is the MBS two-beam
+track's (:mod:`pipeline.track.switch_panel`): the stock railpad and the chair pad carry
+their shares of the railpad stiffness (E = k_share·L/A), and a second calibration stage
+scales the two moduli so that the seat on a rigid sleeper has the MBS seat's flexibility
+for a load on each rail alone. Switch and stock rail are not tied (no contact at the
+planed face).
 
 Rail ends: non-reflecting viscous boundary (Lysmer & Kuhlemeyer 1969) on both end
 faces of each rail: dashpots ρ·c_p·a on the normal (x) and ρ·c_s·a on the tangential
@@ -94,7 +95,7 @@ __all__ = ["TrackFEModel", "Calibration", "TrackParts", "DampingChange", "TrackM
            "SleeperCalibration", "RailEnds", "MeshRecord", "SwitchRailCalibration", "ChairSeatCalibration", "ChairSeatIteration",
            "build_track_fe", "mesh_track_fe", "calibrate_track_fe", "assemble_track_fe", "pad_modulus_Pa",
            "seat_stiffness_N_per_m", "select_sleepers", "grid_block", "QUALITY_LIMITS", "switch_side_rail",
-           "DEFAULT_ETA", "MATERIAL_NAMES", "sliced_modal", "CHAIR_CLEARANCE_M", "SHELF_BOTTOM_Z_M",
+           "DEFAULT_ETA", "MATERIAL_NAMES", "sliced_modal", "CHAIR_CLEARANCE_M", "CHAIR_PAD_THICKNESS_M", "SHELF_BOTTOM_Z_M",
            "RIGID_SLEEPER_YOUNG_SCALE"]
 
 #: Mesh quality limits checked on build.
@@ -1039,7 +1040,7 @@ def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
         a_sw = switch_share(config)
         sw_stock_E = {jj: pad_modulus_Pa((1 - a_sw) * rp.stiffness_N_per_m, rp.thickness_m,
                                          pad_width[sw["rail"]] * rp.length_m) for jj in sw["chair_width_m"]}
-        sw_chair_E = {jj: pad_modulus_Pa(a_sw * rp.stiffness_N_per_m, rp.thickness_m, cw * rp.length_m)
+        sw_chair_E = {jj: pad_modulus_Pa(a_sw * rp.stiffness_N_per_m, CHAIR_PAD_THICKNESS_M, cw * rp.length_m)
                       for jj, cw in sw["chair_width_m"].items()}
     pad_scale, seat_hist = _pad_scale(k_seat, k_of) if fe.seat_calibration else (1.0, [])
     sw_scales, sw_hist, sw_seat, sw_target = (1.0, 1.0), [], None, None
@@ -1293,6 +1294,9 @@ def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, m
 
 #: Lateral clearance between a slide chair and the stock rail's foot edge, m.
 CHAIR_CLEARANCE_M = 0.005
+#: Thickness of the pad between a slide chair and the switch rail's foot, m (a modelling
+#: layer for the sliding contact; its modulus is calibrated, see calibrate_track_fe).
+CHAIR_PAD_THICKNESS_M = 0.005
 #: Bottom of the slide chair's shelf over the stock rail's foot flange, m (that flange's
 #: top is below 16 mm where the shelf reaches, see pipeline.fe.switch_rail).
 SHELF_BOTTOM_Z_M = 0.022
@@ -1426,8 +1430,16 @@ def _quad_section_props(q: QuadMesh):
 
 
 def _add_chair(A, sw, j, x0, xp, z_rp, sw_off):
-    """Slide chair (steel, material of the baseplate) and its pad under the switch rail
-    at seat j; returns the chair's lateral node positions (global y, sorted) or None."""
+    """Slide chair (steel, material of the baseplate) on the baseplate and the pad between
+    it and the switch rail at seat j; returns the lateral node positions (global y,
+    sorted) of the chair's foot on the baseplate, or None.
+
+    The pad (``CHAIR_PAD_THICKNESS_M``) lies between the chair's top and the switch
+    rail's foot, where the real switch rail slides on the chair: the switch rail is not
+    bonded to the steel block, so the block does not stiffen its bending over the chair
+    (with the chair bonded to the rail foot and the pad under the chair, the FE switch
+    rail was 10-35 % stiffer under a static load than the MBS two-beam track's beam,
+    scripts/switch_panel_mbs_vs_fe.py)."""
     x = sw["x_m"]
     if xp[0] < x[0] - 1e-9 or xp[-1] > x[-1] + 1e-9:
         return None
@@ -1438,31 +1450,36 @@ def _add_chair(A, sw, j, x0, xp, z_rp, sw_off):
         return None
     ist = np.array([int(np.argmin(np.abs(x - xi))) for xi in xp])
     i0 = int(np.argmin(np.abs(xp - x0)))
-    # lower part (z 0 .. FOOT_BOTTOM_Z_M) gauge-side of the stock rail's foot edge; the
-    # shelf (SHELF_BOTTOM_Z_M .. FOOT_BOTTOM_Z_M) reaches over the stock foot flange to
-    # under the switch-rail web, so the switch rail is not carried eccentrically
-    parts = [(np.flatnonzero(low), [0.0, SHELF_BOTTOM_Z_M, swr.FOOT_BOTTOM_Z_M])]
+    z_top = swr.FOOT_BOTTOM_Z_M - CHAIR_PAD_THICKNESS_M
+    # lower part (baseplate top .. the pad) gauge-side of the stock rail's foot edge; the
+    # shelf (SHELF_BOTTOM_Z_M .. the pad) reaches over the stock foot flange to under the
+    # switch-rail web, so the switch rail is not carried eccentrically
+    parts = [(np.flatnonzero(low), [z_rp[0], 0.0, SHELF_BOTTOM_Z_M, z_top])]
     if np.any(shelf):
         edge = np.flatnonzero(low)[np.argmax(sw["foot_f_m"][low])]
-        parts.append((np.concatenate([[edge], np.flatnonzero(shelf)]), [SHELF_BOTTOM_Z_M, swr.FOOT_BOTTOM_Z_M]))
-    y_pad = None
+        parts.append((np.concatenate([[edge], np.flatnonzero(shelf)]), [SHELF_BOTTOM_Z_M, z_top]))
+    y_foot, y_lo, y_hi = None, np.inf, -np.inf
     for k, (idx, zz) in enumerate(parts):
         sel = sw["foot_nodes"][idx]
         Y = sw["block"].nodes_m[sw["local_ids"][ist][:, sel], 1]  # (n_xp, n_sel) switch foot nodes
         Y = Y[:, np.argsort(Y[i0])]
         y_fix = Y[i0]
-        blk = grid_block(xp, y_fix, zz, _BASEPLATE)
-        nodes = blk.nodes_m.copy()
         nx, ny = len(xp), len(y_fix)
-        # top layer on the switch rail's (slightly x-dependent) foot nodes: conforming
-        top = ((len(zz) - 1) * ny + np.arange(ny)[None, :]) * nx + np.arange(nx)[:, None]
-        nodes[top, 1] = Y
-        A.add(HexMesh(nodes, blk.elements, blk.material_ids), ["slide_chair", f"slide_chair_s{j}"])
+        for zs, mat, sets in ((zz, _BASEPLATE, ["slide_chair", f"slide_chair_s{j}"]),
+                              ([z_top, swr.FOOT_BOTTOM_Z_M], _RAILPAD, ["railpad", f"chair_pad_s{j}"])):
+            blk = grid_block(xp, y_fix, zs, mat)
+            nodes = blk.nodes_m.copy()
+            # the chair's top and the whole pad on the switch rail's (slightly
+            # x-dependent) foot nodes: conforming, and the pad's sides vertical
+            layers = [len(zs) - 1] if mat == _BASEPLATE else [0, 1]
+            for layer in layers:
+                nodes[(layer * ny + np.arange(ny)[None, :]) * nx + np.arange(nx)[:, None], 1] = Y
+            A.add(HexMesh(nodes, blk.elements, blk.material_ids), sets)
+        y_lo, y_hi = min(y_lo, y_fix[0]), max(y_hi, y_fix[-1])
         if k == 0:
-            y_pad = y_fix
-    A.add(grid_block(xp, y_pad, z_rp, _RAILPAD), ["railpad", f"chair_pad_s{j}"])
-    sw["chair_width_m"][j] = float(y_pad[-1] - y_pad[0])
-    return y_pad
+            y_foot = y_fix
+    sw["chair_width_m"][j] = float(y_hi - y_lo)
+    return y_foot
 
 
 def _switch_seat_submesh(mesh: HexMesh, A, sw, j, xp, r):

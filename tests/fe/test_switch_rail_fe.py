@@ -165,7 +165,9 @@ def test_switch_panel_model_quality_equilibrium_and_head_height():
     stock_top = m.node_sets["rail0_running_top"]
     n_stock = stock_top[np.argmin(np.abs(X[stock_top, 0] - X[n_load, 0]))]
     assert u[3 * n_load + 2] < 0 and u[3 * n_stock + 2] < 0
-    rp = m.element_sets["railpad"]
+    # everything between the rails and the baseplates' top (railpads, slide chairs and
+    # the chair pads on them) passes the whole load on
+    rp = np.union1d(m.element_sets["railpad"], m.element_sets["slide_chair"])
     K_rp, _, _ = assemble(HexMesh(X, m.mesh.elements[rp], m.mesh.material_ids[rp]), m.materials)
     f = K_rp @ u
     bottom = np.unique(m.mesh.elements[rp])

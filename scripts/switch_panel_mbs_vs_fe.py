@@ -21,8 +21,33 @@ modes, solved per frequency in the reduced (non-proportionally damped) coordinat
 MBS receptance: :func:`pipeline.track.receptance.receptance` of the route track with the
 MBS's elements per bay (direct sparse solves).
 
-Measured (default run of commit 8da6f26's FE model, x = 4.825 m hotspot, load ~3):
-see the issue-17 note of session 8; the figures are printed, not stored.
+Measured (FE region pinned at x = 4.8243 m, the default run's hotspot; loads 10-15 on
+2 cores; MBS with mbs.elements_per_bay = 2; FE modes to 1 kHz, 266 of them, ~8 min):
+
+=====================================  =====================  =====================
+                                       FE of 8da6f26          FE of f54d2a6 (chair
+                                       (one chair scale 4.9)  seat = MBS two-beam
+                                                              seat; pad on chair)
+=====================================  =====================  =====================
+static, stock rail 1.5-7.5 m           one-beam +16..+28 %    one-beam +7..+16 %
+  (MBS/FE - 1)                         two-beam +16..+25 %    two-beam +6..+14 %
+static, switch rail 3.9-7.5 m          one-beam -21..+15 %    one-beam -8..+12 %
+                                       two-beam  -8..+29 %    two-beam +9..+26 %
+receptance 10-100 Hz, stock, sleeper   (not run)              one-beam +14..+19 %
+                                                              two-beam  -2..+20 %
+rail-on-pad peak, stock, sleeper       (not run)              one-beam 487 vs 422 Hz
+                                                              two-beam 404 vs 422 Hz
+receptance 10-100 Hz, switch, sleeper  (not run)              one-beam  +4..+15 %
+                                                              two-beam  +2..+25 %
+rail-on-pad peak, switch, sleeper      (not run)              two-beam 413 vs 519 Hz
+=====================================  =====================  =====================
+
+The FE's pad damping (the eta study's 0.4, or beta = the declared c/k, eta 0.254) moves
+these by < 1 %. The two-beam track's worst 10-100 Hz point is its track resonance
+(63 Hz, 20 % above the FE's); at 10 Hz the FE is 12 % (stock) and 18 % (switch) stiffer
+than the two-beam MBS, while the FE's plain-seat rail 1 is 4-17 % SOFTER than the MBS's
+rail there (static, same run): the remaining misfit is not the seats (calibrated to the
+same flexibility, coupling term within 0.3 %) but the FE's region and bearers.
 """
 
 from __future__ import annotations
@@ -162,24 +187,38 @@ def main(argv=None) -> int:
     j_s = int(np.argmin(np.abs(xs - centre)))
     sleeper = float(xs[j_s]) if xs[j_s] <= centre else float(xs[j_s - 1])
     points = {"sleeper": sleeper, "midspan": sleeper + 0.5 * float(np.median(np.diff(xs)))}
-    print("\n2. vertical point receptance at the hotspot (|H| in m/N); MBS/FE - 1")
     f_all = np.concatenate([F_LOW_HZ, F_PAD_HZ])
-    for part, p in (("stock", 0), ("switch", 1)):
-        for loc, x0 in points.items():
-            xq, nodes, w = _fe_points(model, part, x0 - 0.2, x0 + 0.2)
-            k = int(np.argmin(np.abs(xq - x0)))
-            h_fe = fe_receptance(model, basis, factor, _fe_load_matrix(model, nodes[k:k + 1], w), f_all)[:, 0]
-            line = f"  {part:6s} {loc:8s} x {xq[k]:.3f}:"
-            for name, tr in tracks.items():
-                h = receptance(tr, f_all, [xq[k]], direction="vertical", rail=rail,
-                               part=p if tr.switch_rail is not None else 0)[:, 0]
-                lo = np.abs(h[:len(F_LOW_HZ)]) / np.abs(h_fe[:len(F_LOW_HZ)]) - 1
-                pk_fe, pk = _pad_peak(F_PAD_HZ, h_fe[len(F_LOW_HZ):]), _pad_peak(F_PAD_HZ, h[len(F_LOW_HZ):])
-                line += (f" | {name}: 10-100 Hz {lo.min():+.1%}..{lo.max():+.1%}, pad peak {pk:.0f} vs FE "
-                         f"{pk_fe:.0f} Hz ({pk / pk_fe - 1:+.1%})")
-            print(line, flush=True)
+    # the FE's pad damping: the eta study's choice, and beta = the declared c/k of the rail
+    # seat (the MBS track's dashpots), the "one declared damping model" of issue 17
+    t = config.track
+    beta_declared = t.rail_seat_damping_N_s_per_m() / t.rail_seat_stiffness_N_per_m()
+    eta_declared = beta_declared * model.calibration.omega_pad_rad_per_s
+    variants = {f"eta {model.calibration.eta:g}": model, f"beta c/k (eta {eta_declared:.3f})": model.with_eta(eta_declared)}
+    curves = []
+    for vname, fe_variant in variants.items():
+        print(f"\n2. vertical point receptance at the hotspot, FE pad damping {vname}; MBS/FE - 1")
+        for part, p in (("stock", 0), ("switch", 1)):
+            for loc, x0 in points.items():
+                xq, nodes, w = _fe_points(model, part, x0 - 0.2, x0 + 0.2)
+                k = int(np.argmin(np.abs(xq - x0)))
+                h_fe = fe_receptance(fe_variant, basis, factor, _fe_load_matrix(model, nodes[k:k + 1], w), f_all)[:, 0]
+                curves.append(pd.DataFrame({"fe_damping": vname, "part": part, "location": loc, "x_m": xq[k],
+                                            "frequency_hz": f_all, "model": "fe", "abs_m_per_N": np.abs(h_fe)}))
+                line = f"  {part:6s} {loc:8s} x {xq[k]:.3f}:"
+                for name, tr in tracks.items():
+                    h = receptance(tr, f_all, [xq[k]], direction="vertical", rail=rail,
+                                   part=p if tr.switch_rail is not None else 0)[:, 0]
+                    curves.append(pd.DataFrame({"fe_damping": vname, "part": part, "location": loc, "x_m": xq[k],
+                                                "frequency_hz": f_all, "model": name, "abs_m_per_N": np.abs(h)}))
+                    lo = np.abs(h[:len(F_LOW_HZ)]) / np.abs(h_fe[:len(F_LOW_HZ)]) - 1
+                    pk_fe, pk = _pad_peak(F_PAD_HZ, h_fe[len(F_LOW_HZ):]), _pad_peak(F_PAD_HZ, h[len(F_LOW_HZ):])
+                    worst = F_LOW_HZ[np.argmax(np.abs(lo))]
+                    line += (f" | {name}: 10-100 Hz {lo.min():+.1%}..{lo.max():+.1%} (worst at {worst:.0f} Hz), "
+                             f"pad peak {pk:.0f} vs FE {pk_fe:.0f} Hz ({pk / pk_fe - 1:+.1%})")
+                print(line, flush=True)
     if a.csv:
         pd.DataFrame(rows).to_csv(a.csv, index=False)
+        pd.concat(curves, ignore_index=True).to_csv(a.csv.with_name(a.csv.stem + "_receptance.csv"), index=False)
     return 0
 
 

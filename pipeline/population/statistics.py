@@ -173,7 +173,7 @@ def held_out_pod(value, info: dict, estimator, selected_ids, pod: pd.DataFrame, 
     claimed_pod (0.9), false_alarms / n_healthy_held_out, note.
     """
     s = _split(value)
-    feats, passages, ids, healthy = s["feats"], s["passages"], s["ids"], s["healthy"]
+    feats, passages, ids = s["feats"], s["passages"], s["ids"]
     held = feats[feats["held_out"].astype(bool) & ~feats["scenario_id"].isin(info.get("excluded", []))]
     if held.empty:
         return pd.DataFrame(columns=["fault_kind", "claimed_a90", "n_trials", "n_detected", "measured_pod_at_a90",

@@ -1,0 +1,239 @@
+"""Kik-Piotrowski contact of one wheel as the MBS needs it: the rail parts of a switch
+station on strips, the wheel's gap on them with lateral shift, roll AND yaw (compiled).
+
+The normal problem (`pipeline.contact.kik_piotrowski.kp_normal`) and strip FASTSIM
+(`kp_creep`) work on one wheel's gap on the strips of one rail part. This module supplies
+that gap inside the MBS force evaluation:
+
+* Rail parts from one precomputed set of strips. A switch station's parts are exact
+  transforms of the stock rail profile (:func:`pipeline.contact.profiles.switch_station_parts`):
+  the stock rail is the profile moved towards the field by the switch-rail head width w,
+  the switch rail is the profile clipped at ``y_gauge + w`` and lowered by the height
+  below the stock rail h. So the profile is cut into strips of equal length along it
+  ONCE (`kp_rail_data`), and a station's parts are that set shifted, or clipped (the
+  last strip's width trimmed to the clip) and lowered (`station_strips`). w and h are
+  interpolated linearly in s between the track's switch slices, so that the rail surface
+  and with it the forces are continuous in s between stations (no table cells).
+  Outside the switch panel and on the plain side the part is the profile itself.
+* The gap with yaw (`wheel_gap_yawed`). For a wheelset yawed by psi against the track,
+  the lowest point of the wheel of revolution above a rail point lies ahead of or behind
+  the axle: with the rolling radius R(Y) and its lateral slope R' the wheel surface at a
+  fixed track-lateral position is ``-R / sqrt(1 - (R' tan psi)^2)`` below the axle (the
+  minimum over x of ``-sqrt(R(Y - x tan psi)^2 - x^2)`` with R linear over the small
+  lateral shift x tan psi; exact on the piecewise-linear sampled wheel), and the axle's
+  lateral extent is shortened by cos psi. At psi = 14 mrad on a 70 deg flange the
+  wheel is 0.35 mm lower than the unyawed one: yaw changes the flange contact, not the
+  tread (R' ~ 0.05: 0.1 um). With psi = 0 the kernel is the validated
+  `pipeline.contact.kik_piotrowski.wheel_gap_on_strips` (the same arithmetic).
+
+SI units; profile frames of :mod:`pipeline.contact.geometry` (y to the field side, z up).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .kik_piotrowski import UNCOVERED_M, rail_strips, wheel_samples
+from .profiles import Profile, gauge_point, rail_offset_m, rail_profile, wheel_offset_m
+
+__all__ = ["KPRailData", "kp_rail_data", "station_strips", "wheel_gap_yawed", "slice_at",
+           "GAUGE_SIDE_DEPTH_M", "FIELD_SIDE_DEPTH_M", "STRIP_M"]
+
+#: depth below the rail crown down to which the gauge side (gauge corner and face) is cut
+#: into strips, m: the switch rail is lowered by up to 14 mm and the S1002 flange tip is
+#: 28 mm below its tread datum, so its gauge corner is in reach down to about 25 mm
+GAUGE_SIDE_DEPTH_M = 0.025
+#: the same on the field side of the head, m (the wheel's outer tread reaches the field
+#: corner only at large lateral shifts)
+FIELD_SIDE_DEPTH_M = 0.012
+#: default strip length along the rail profile, m (`kp_rail_data`; 0.1 mm in the
+#: Manchester validation, where a flange patch is ~2 mm wide across)
+STRIP_M = 0.2e-3
+
+
+class KPRailData(NamedTuple):
+    """Static rail and wheel data of the MBS Kik-Piotrowski law (arrays for numba).
+
+    y, width, slope, z, lo, hi : (n,)
+        Strips of the rail profile (centre, lateral width, dz/dy, height, lateral edges).
+    wheel_z : (m,)
+        Wheel profile height sampled from ``wheel_y0`` every ``wheel_dy`` (`wheel_samples`).
+    slice_s, slice_w, slice_h : (k,)
+        Switch slices: s from the toe, switch-rail head width and height below the stock
+        rail (m); empty without a switch panel.
+    reals : (N_REALS,)
+        wheel_y0, wheel_dy, rail offset, wheel offset, r0, y of the gauge point (m).
+    """
+
+    y: np.ndarray
+    width: np.ndarray
+    slope: np.ndarray
+    z: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    wheel_z: np.ndarray
+    slice_s: np.ndarray
+    slice_w: np.ndarray
+    slice_h: np.ndarray
+    reals: np.ndarray
+
+
+(KR_WY0, KR_WDY, KR_OFF_R, KR_OFF_W, KR_R0, KR_YG, N_KR) = range(7)
+
+
+def kp_rail_data(wheel: Profile, stock: Profile | None = None, slices=None, ds_m: float = STRIP_M,
+                 r0_m: float = 0.46, gauge_m: float = 1.435) -> KPRailData:
+    """Strips of the stock rail profile and the sampled wheel for `station_strips` and
+    `wheel_gap_yawed`.
+
+    Parameters
+    ----------
+    wheel : Profile
+        Wheel profile (S1002 for the default vehicle).
+    stock : Profile, optional
+        Stock/plain rail profile (default 60E1 1:40).
+    slices : (s_m, head_width_m, height_below_stock_m) arrays, optional
+        The track's switch slices (``TurnoutLayout.switch_slices``); None: plain track.
+    ds_m : float
+        Strip length along the profile, m, in [1e-5, 1e-3].
+    r0_m : float
+        Wheel radius at the tread datum, m.
+    gauge_m : float
+        Track gauge (rail offset, :func:`pipeline.contact.profiles.rail_offset_m`), m.
+    """
+    if not (1e-5 <= ds_m <= 1e-3):
+        raise ValueError(f"ds_m: must be in [1e-5, 1e-3] m, got {ds_m}")
+    stock = stock or rail_profile("60E1", 1 / 40)
+    top = float(stock.z_m.max())
+    y_top = float(stock.y_m[np.argmax(stock.z_m)])
+    keep = np.where(stock.y_m <= y_top, stock.z_m >= top - GAUGE_SIDE_DEPTH_M,
+                    stock.z_m >= top - FIELD_SIDE_DEPTH_M)
+    idx = np.flatnonzero(keep)
+    part = Profile(stock.y_m[idx[0]:idx[-1] + 1], stock.z_m[idx[0]:idx[-1] + 1], stock.name,
+                   "rail", stock.frame)
+    y, width, slope, z = rail_strips(part, ds_m)
+    # the strips tile the profile from its first point (`rail_strips`: widths = the
+    # differences of the strip edges)
+    edges = float(part.y_m[0]) + np.concatenate([[0.0], np.cumsum(width)])
+    lo, hi = edges[:-1], edges[1:]
+    w0, wd, wz = wheel_samples(wheel)
+    if slices is None:
+        s_sl = w_sl = h_sl = np.zeros(0)
+    else:
+        s_sl, w_sl, h_sl = (np.ascontiguousarray(a, float) for a in slices)
+        if s_sl.ndim != 1 or s_sl.size < 2 or np.any(np.diff(s_sl) <= 0):
+            raise ValueError("slices: s_m must be strictly increasing with >= 2 slices")
+    reals = np.zeros(N_KR)
+    reals[KR_WY0], reals[KR_WDY] = w0, wd
+    reals[KR_OFF_R] = rail_offset_m(stock, gauge_m)
+    reals[KR_OFF_W] = wheel_offset_m()
+    reals[KR_R0] = r0_m
+    reals[KR_YG] = gauge_point(stock)[0]
+    c = np.ascontiguousarray
+    return KPRailData(c(y), c(width), c(slope), c(z), c(lo), c(hi), c(wz), c(s_sl), c(w_sl),
+                      c(h_sl), reals)
+
+
+@njit(cache=True, nogil=True)
+def slice_at(s, slice_s, slice_w, slice_h):
+    """Switch-rail head width and height below the stock rail at s (m), linear between
+    the slices, clamped at the ends."""
+    n = slice_s.shape[0]
+    if s <= slice_s[0]:
+        return slice_w[0], slice_h[0]
+    if s >= slice_s[n - 1]:
+        return slice_w[n - 1], slice_h[n - 1]
+    j = np.searchsorted(slice_s, s, side="right") - 1
+    u = (s - slice_s[j]) / (slice_s[j + 1] - slice_s[j])
+    return (slice_w[j] + u * (slice_w[j + 1] - slice_w[j]),
+            slice_h[j] + u * (slice_h[j + 1] - slice_h[j]))
+
+
+@njit(cache=True, nogil=True)
+def station_strips(part, head_width, height_below, y_gauge, y, width, slope, z, lo, hi,
+                   sy, sw, ssl, sz):
+    """Strips of one rail part at a station (compiled): part 0 the stock (or plain) rail,
+    the profile moved ``head_width`` towards the field; part 1 the switch rail, the
+    profile clipped at ``y_gauge + head_width`` (the clipped strip keeps its centre, its
+    width trimmed to the clip, so that it vanishes continuously) and lowered by
+    ``height_below``. Out: sy, sw, ssl, sz (centre, width, slope, height); returns the
+    strip count."""
+    n = y.shape[0]
+    if part == 0:
+        for j in range(n):
+            sy[j] = y[j] + head_width
+            sw[j] = width[j]
+            ssl[j] = slope[j]
+            sz[j] = z[j]
+        return n
+    clip = y_gauge + head_width
+    k = 0
+    for j in range(n):
+        if lo[j] >= clip:
+            break
+        sy[k] = y[j]
+        sw[k] = min(hi[j], clip) - lo[j]
+        ssl[k] = slope[j]
+        sz[k] = z[j] - height_below
+        k += 1
+    return k
+
+
+@njit(cache=True, nogil=True)
+def wheel_gap_yawed(w_y0, w_dy, w_z, rail_y, rail_z, n, sign, off_w, off_r, r0, y_shift, roll,
+                    tan_yaw, gap, radius, y_wheel):
+    """Vertical wheel-rail gap on the first n strips of a rail part, axle centre at z = 0,
+    with yaw (compiled; module docstring).
+
+    As :func:`pipeline.contact.kik_piotrowski.wheel_gap_on_strips` (``sign`` +1 the right
+    wheel, -1 the left one mirrored; ``y_shift`` towards the right rail, ``roll`` positive
+    lifting the right wheel), and the wheelset yawed by atan(tan_yaw): the wheel point
+    above strip j solves ``Y cos(psi) cos(roll) - Z sin(roll) = y_track - y_shift`` with
+    the yawed wheel's lowest line ``Z = -R(Y) / sqrt(1 - (R'(Y) tan psi)^2)``. Out: gap
+    (m, `UNCOVERED_M` where the wheel does not reach), rolling radius and wheel profile
+    coordinate above the strip (m)."""
+    c = math.cos(roll)
+    s = math.sin(roll)
+    t2 = tan_yaw * tan_yaw
+    cy = 1.0 / math.sqrt(1.0 + t2)
+    cc = c * cy
+    inv_c = 1.0 / cc
+    inv_dy = 1.0 / w_dy
+    nw = w_z.shape[0]
+    y_end = w_y0 + w_dy * (nw - 1)
+    Z = -r0
+    for j in range(n):
+        target = sign * (off_r + rail_y[j]) - y_shift
+        Y = (target + Z * s) * inv_c
+        zw = 0.0
+        yw = 0.0
+        inside = False
+        for _ in range(6):
+            yw = sign * Y - off_w
+            if yw < w_y0 or yw > y_end:
+                inside = False
+                break
+            inside = True
+            u = (yw - w_y0) * inv_dy
+            k = min(int(u), nw - 2)
+            dzdy = (w_z[k + 1] - w_z[k]) * inv_dy
+            zw = w_z[k] + (u - k) * (w_z[k + 1] - w_z[k])
+            q = 1.0 / math.sqrt(1.0 - dzdy * dzdy * t2)
+            Z = (zw - r0) * q
+            f = Y * cc - Z * s - target
+            if abs(f) < 1e-13:
+                break
+            Y = Y - f / (cc - sign * dzdy * q * s)
+        if not inside:
+            gap[j] = UNCOVERED_M
+            radius[j] = r0
+            y_wheel[j] = yw
+            Z = -r0
+            continue
+        gap[j] = Y * s + Z * c - rail_z[j]
+        radius[j] = r0 - zw
+        y_wheel[j] = yw

@@ -35,12 +35,14 @@ import math
 import numpy as np
 from numba import njit
 
-__all__ = ["NORMAL_HERTZ", "CREEP_SHE", "FIELD_C_H", "FIELD_A1", "FIELD_B1", "FIELD_C11",
+__all__ = ["NORMAL_HERTZ", "NORMAL_KP", "CREEP_SHE", "FIELD_C_H", "FIELD_A1", "FIELD_B1", "FIELD_C11",
            "FIELD_C22", "FIELD_C23", "N_FIELD_INDICES", "interp1", "blend_contacts",
            "lookup_wheel", "normal_contact", "creep_forces", "she_forces"]
 
-#: normal-contact methods of `normal_contact`
+#: normal-contact methods of `normal_contact`; NORMAL_KP is the Kik-Piotrowski law of
+#: :mod:`pipeline.mbs.wheel_rail_compiled` (its own per-wheel kernel, no table slots)
 NORMAL_HERTZ = 0
+NORMAL_KP = 1
 #: tangential-contact methods of `creep_forces`
 CREEP_SHE = 0
 

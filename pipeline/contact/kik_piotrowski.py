@@ -114,6 +114,7 @@ __all__ = [
     "kp_creep",
     "kp_tangential",
     "creep_tables",
+    "creep_coefficient",
     "PATCH_FIELDS",
 ]
 
@@ -868,7 +869,9 @@ def creep_tables(poisson: float):
 
 
 @njit(cache=True, nogil=True)
-def _coef(log_ab, lg0, dlg, C, i):
+def creep_coefficient(log_ab, lg0, dlg, C, i):
+    """Kalker's C11 (i = 0), C22 (1) or C23 (2) at log(a/b) from `creep_tables` (linear,
+    clamped at the ends; -)."""
     n = C.shape[1]
     t = (log_ab - lg0) / dlg
     if t <= 0.0:
@@ -901,9 +904,9 @@ def kp_creep(patch_id, N, a_eq, b_eq, s_ref, strip_patch, strip_s, strip_half, s
     if N <= 0.0:
         return 0.0, 0.0, 0.0
     lab = math.log(a_eq / b_eq)
-    c11 = _coef(lab, lg0, dlg, C, 0)
-    c22 = _coef(lab, lg0, dlg, C, 1)
-    c23 = _coef(lab, lg0, dlg, C, 2)
+    c11 = creep_coefficient(lab, lg0, dlg, C, 0)
+    c22 = creep_coefficient(lab, lg0, dlg, C, 1)
+    c23 = creep_coefficient(lab, lg0, dlg, C, 2)
     l1 = 8.0 * a_eq / (3.0 * c11 * G)
     l2 = 8.0 * a_eq / (3.0 * c22 * G)
     l3 = math.pi * a_eq * math.sqrt(a_eq / b_eq) / (4.0 * c23 * G)

@@ -29,8 +29,9 @@ from pipeline.contact.profiles import s1002
 from pipeline.mbs.irregularities import track_irregularity
 from pipeline.mbs.track_coupling import NoWheelRailForces, attach_flexible_track, solve_static_sparse
 from pipeline.mbs.vehicle_model import build_vehicle_model
-from pipeline.mbs.wheel_rail import ContactTables, RouteFrame, WheelRailContact, build_contact_tables
-from pipeline.mbs.wheel_rail_compiled import CompiledTrackCoupling
+from pipeline.mbs.wheel_rail import (ContactTables, KPContactLaw, KPTrack, RouteFrame,
+                                     WheelRailContact, build_contact_tables, build_kp_track)
+from pipeline.mbs.wheel_rail_compiled import CompiledKPWheelRail, CompiledTrackCoupling
 from pipeline.track.model import route_track_model
 from pipeline.track.turnout import build_turnout
 
@@ -105,13 +106,17 @@ def _extended_layout(config, layout, need_m: float):
     return cfg, build_turnout(cfg), True
 
 
-def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables | None = None, *,
+#: wheel-rail laws of `simulate_passage`
+CONTACT_LAWS = ("kik_piotrowski", "multi_hertz")
+
+
+def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables | KPTrack | None = None, *,
                      t_step_s: float = 1e-3, record_every: int = 2, t_end_s: float | None = None,
                      s_start_m: float | None = None, irregularity=None,
                      elements_per_bay: int = 2, newton_tolerance_N: float = 10.0,
                      newton_relative_tolerance: float = 1e-6, modified_newton: bool = True,
                      jacobian_update_per_step: bool = False, newton_contractivity: float = 0.5,
-                     compiled: bool = True):
+                     compiled: bool = True, contact_law: str = "kik_piotrowski"):
     """Simulate one passage of ``vehicle_data`` over ``config.scenario``'s route and move.
 
     Parameters
@@ -120,8 +125,14 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     layout : TurnoutLayout
         From ``build_turnout(config)``; extended if its plain ends are too short.
     vehicle_data : VehicleData
-    contact_tables : ContactTables, optional
-        Default: `build_contact_tables` with S1002 on 60E1 1:40 and the switch stations.
+    contact_tables : ContactTables or KPTrack, optional
+        The rails of the law: `ContactTables` for the multi-Hertz table law, `KPTrack` for
+        the Kik-Piotrowski law (its type selects the law). Default: built for
+        ``contact_law`` with S1002 on 60E1 1:40 and the switch slices.
+    contact_law : {'kik_piotrowski', 'multi_hertz'}
+        The wheel-rail law when ``contact_tables`` is None: the Kik-Piotrowski method on
+        rail strips (:class:`pipeline.mbs.wheel_rail.KPContactLaw`, compiled; the default)
+        or the table-blended multi-Hertz law (`WheelRailContact`).
     t_step_s : float
         Time step (s).
     record_every : int
@@ -182,11 +193,16 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
         raise ValueError(f"t_end_s: must be > 0, got {t_end_s!r}")
     track = route_track_model(config, layout, sc.route, elements_per_bay=elements_per_bay)
     timings["track_model_s"] = time.perf_counter() - t0
+    if contact_law not in CONTACT_LAWS:
+        raise ValueError(f"contact_law: must be one of {CONTACT_LAWS}, got {contact_law!r}")
     if contact_tables is None:
         t1 = time.perf_counter()
-        contact_tables = build_contact_tables(s1002(), layout, sc.route,
-                                              young_Pa=config.track.rail_material.young_Pa,
-                                              poisson=config.track.rail_material.poisson)
+        if contact_law == "kik_piotrowski":
+            contact_tables = build_kp_track(s1002(), layout, sc.route)
+        else:
+            contact_tables = build_contact_tables(s1002(), layout, sc.route,
+                                                  young_Pa=config.track.rail_material.young_Pa,
+                                                  poisson=config.track.rail_material.poisson)
         timings["contact_tables_s"] = time.perf_counter() - t1
     r = layout.routes[layout.routes.route == sc.route]
     frame = RouteFrame.from_plan(r.s_m.to_numpy(), r.x_m.to_numpy(), r.y_m.to_numpy(),
@@ -194,9 +210,14 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     if irregularity is None and sc.irregularity != "none":
         irregularity = track_irregularity((track.node_x_m[0], track.node_x_m[-1]),
                                           sc.irregularity, seed=config.run.seed)
-    law = WheelRailContact(contact_tables, frame, friction=sc.friction,
-                           shear_modulus_Pa=config.track.rail_material.shear_modulus_Pa,
-                           poisson=config.track.rail_material.poisson, irregularity=irregularity)
+    steel = dict(friction=sc.friction, shear_modulus_Pa=config.track.rail_material.shear_modulus_Pa,
+                 poisson=config.track.rail_material.poisson, irregularity=irregularity)
+    if isinstance(contact_tables, KPTrack):
+        # the compiled law also gives the recorded per-contact details (its numpy
+        # reference, KPContactLaw.evaluate, is for tests: ~0.1 s a wheelset state)
+        law = CompiledKPWheelRail(KPContactLaw(contact_tables, frame, **steel))
+    else:
+        law = WheelRailContact(contact_tables, frame, **steel)
     model = build_vehicle_model(vehicle_data, NoWheelRailForces(), speed_mps=sc.speed_mps)
     tc = attach_flexible_track(model, track, law)
     uf = CompiledTrackCoupling(tc).install() if compiled else tc

@@ -124,7 +124,7 @@ def mbs_stage(inputs: StageInputs) -> StageResult:
     sc, mc = config.scenario, config.mbs
     passage = simulate_passage(seeded, layout, vehicle, t_step_s=mc.time_step_s,
                                record_every=mc.record_every,
-                               elements_per_bay=mc.elements_per_bay)
+                               elements_per_bay=mc.elements_per_bay, contact_law=mc.contact_law)
     # a derailed or blown-up passage is a failed stage, not a result (pipeline.mbs.plausibility)
     tc = config.track
     check_passage(passage.wheelsets, passage.wheel_rail, passage.static_wheel_loads_N,

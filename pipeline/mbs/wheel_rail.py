@@ -36,17 +36,22 @@ classic linear creepage), as :class:`pipeline.mbs.simple_contact.LinearWheelRail
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
 from pipeline.contact.hertz import hertz_contact
 from pipeline.contact.kalker import kalker_coefficients
+from pipeline.contact.kik_piotrowski import (EPS_KP, METHOD_KP, METHOD_KP_HERTZ, UNCOVERED_M,
+                                             StripGap, kik_piotrowski, kp_tangential)
+from pipeline.contact.kp_wheel import (KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0, KR_YG,
+                                       STRIP_M, kp_rail_data, wheel_gap_yawed)
 from pipeline.contact.tables import ContactTable, contact_table, switch_stations
 from pipeline.mbs.vehicle_model import WheelsetState
 
 __all__ = ["RouteFrame", "ContactTables", "WheelRailContact", "build_contact_tables",
+           "KPTrack", "KPContactLaw", "build_kp_track",
            "straight_route", "with_hertz", "HERTZ_FIELDS", "KALKER_FIELDS"]
 
 _SIDE = np.array([1.0, -1.0])          # vehicle wheel 0 = left, 1 = right
@@ -518,6 +523,345 @@ class WheelRailContact:
                 "y_contact_m": np.where(active, L["y_rail_m"], np.nan), "part": L["part"],
                 "active": on, "in_switch": np.repeat(in_sw[:, None], 2, axis=1),
                 "s_m": s, "lateral_m": lat, "yaw_rad": yaw, "roll_rad": roll, "n_slots": K}
+        return force, moment, rail_fz, rail_fy, s, info
+
+    def __call__(self, state: WheelsetState):
+        """Force and moment on each wheelset on rigid rails (WheelRailForces protocol)."""
+        f, mo, *_ = self.evaluate(state)
+        return f, mo
+
+
+# =========================================================================== Kik-Piotrowski
+@dataclass(frozen=True, eq=False)
+class KPTrack:
+    """The rails along a route for the Kik-Piotrowski law (no tables).
+
+    Attributes
+    ----------
+    rail : pipeline.contact.kp_wheel.KPRailData
+        Strips of the stock/plain rail profile, the sampled wheel and the switch slices.
+    switch_s_range_m : (float, float)
+        Route s of the first and last switch slice (the switch panel); (inf, -inf): none.
+    switch_side : +1 if the closed switch rail is on the left of increasing s, -1 right
+    zone_edges_m, zone_names : zones along s, as `ContactTables`
+    z_datum_m : float
+        Axle height of the centred, unrolled wheelset touching the plain rails minus r0
+        (m, profile frame): the MBS wheelset's z = r0 + its z coordinate is that height.
+    """
+
+    rail: tuple
+    switch_s_range_m: tuple = (np.inf, -np.inf)
+    switch_side: int = 1
+    zone_edges_m: np.ndarray = field(default_factory=lambda: np.array([-np.inf, np.inf]))
+    zone_names: tuple = ("plain",)
+    z_datum_m: float = 0.0
+
+    @property
+    def has_switch(self) -> bool:
+        """Whether the route has a switch panel (switch slices)."""
+        return self.rail.slice_s.size > 0
+
+    def zone(self, s_m) -> np.ndarray:
+        """Zone name at route arc lengths s."""
+        i = np.clip(np.searchsorted(self.zone_edges_m, s_m, side="right") - 1, 0,
+                    len(self.zone_names) - 1)
+        return np.asarray(self.zone_names, dtype=object)[i]
+
+
+def _touching_axle_height(rail) -> float:
+    """Axle height (m) at which the centred, unrolled wheelset touches the plain rails."""
+    R = rail.reals
+    n = rail.y.size
+    g, r, yw = np.empty(n), np.empty(n), np.empty(n)
+    wheel_gap_yawed(R[KR_WY0], R[KR_WDY], rail.wheel_z, rail.y, rail.z, n, 1.0, R[KR_OFF_W],
+                    R[KR_OFF_R], R[KR_R0], 0.0, 0.0, 0.0, g, r, yw)
+    return float(-g[g < UNCOVERED_M / 2].min())
+
+
+def build_kp_track(wheel, layout=None, route: str = "through", *, ds_m: float = STRIP_M,
+                   r0_m: float = 0.46) -> KPTrack:
+    """The Kik-Piotrowski law's rails of a route: 60E1 1:40 and, with a layout, its switch
+    slices (every slice; w and h are linear between them) on the side of the closed
+    switch rail, zones as :func:`build_contact_tables`.
+
+    Parameters
+    ----------
+    wheel : Profile
+    layout : TurnoutLayout, optional
+    route : {'through', 'diverging'}
+    ds_m : float
+        Strip length along the rail profile, m.
+    r0_m : float
+        Wheel radius at the tread datum, m.
+    """
+    if route not in ("through", "diverging"):
+        raise ValueError(f"route: must be 'through' or 'diverging', got {route!r}")
+    if layout is None:
+        rail = kp_rail_data(wheel, ds_m=ds_m, r0_m=r0_m)
+        return KPTrack(rail, z_datum_m=_touching_axle_height(rail) - r0_m)
+    sl = layout.switch_slices
+    s = sl.s_m.to_numpy()
+    rail = kp_rail_data(wheel, slices=(s, sl.head_width_m.to_numpy(),
+                                       sl.height_below_stock_m.to_numpy()),
+                        ds_m=ds_m, r0_m=r0_m, gauge_m=layout.gauge_m)
+    turn = -1 if layout.hand == "right" else 1
+    switch_side = -turn if route == "diverging" else turn
+    r = layout.routes[layout.routes.route == route]
+    s_of_x = lambda x: float(np.interp(x, r.x_m, r.s_m))  # noqa: E731
+    half = layout.crossing_panel_length_m / 2
+    edges = np.array([-np.inf, 0.0, s[-1], s_of_x(layout.crossing_nose_x_m - half),
+                      s_of_x(layout.crossing_nose_x_m + half), np.inf])
+    return KPTrack(rail, (float(s[0]), float(s[-1])), switch_side, edges,
+                   ("approach", "switch", "closure", "crossing", "run_off"),
+                   _touching_axle_height(rail) - r0_m)
+
+
+def _gap_yawed_numpy(rail, y_strip, z_strip, sign, y_shift, roll, tan_yaw):
+    """`pipeline.contact.kp_wheel.wheel_gap_yawed` in numpy (all strips at once, Newton
+    from the unrolled guess): gap (m, axle at 0; UNCOVERED_M where the wheel does not
+    reach), rolling radius, wheel profile coordinate."""
+    R = rail.reals
+    w_y0, w_dy, wz = R[KR_WY0], R[KR_WDY], rail.wheel_z
+    off_w, off_r, r0 = R[KR_OFF_W], R[KR_OFF_R], R[KR_R0]
+    c, s = np.cos(roll), np.sin(roll)
+    t2 = tan_yaw * tan_yaw
+    cc = c * (1.0 / np.sqrt(1.0 + t2))
+    nw = wz.size
+    y_end = w_y0 + w_dy * (nw - 1)
+    target = sign * (off_r + y_strip) - y_shift
+    Y = (target - r0 * s) / cc
+    Z = np.full(Y.shape, -r0)
+    zw = np.zeros_like(Y)
+    yw = np.zeros_like(Y)
+    inside = np.ones(Y.shape, bool)
+    todo = np.ones(Y.shape, bool)
+    for _ in range(12):
+        yw = np.where(todo, sign * Y - off_w, yw)
+        out = todo & ((yw < w_y0) | (yw > y_end))
+        inside &= ~out
+        todo &= ~out
+        u = (np.clip(yw, w_y0, y_end) - w_y0) / w_dy
+        k = np.minimum(u.astype(np.int64), nw - 2)
+        dzdy = (wz[k + 1] - wz[k]) / w_dy
+        zk = wz[k] + (u - k) * (wz[k + 1] - wz[k])
+        q = 1.0 / np.sqrt(1.0 - dzdy * dzdy * t2)
+        zw = np.where(todo, zk, zw)
+        Z = np.where(todo, (zk - r0) * q, Z)
+        f = Y * cc - Z * s - target
+        done = todo & (np.abs(f) < 1e-13)
+        todo &= ~done
+        if not todo.any():
+            break
+        Y = np.where(todo, Y - f / (cc - sign * dzdy * q * s), Y)
+    gap = np.where(inside, Y * s + Z * c - z_strip, UNCOVERED_M)
+    radius = np.where(inside, r0 - zw, r0)
+    return gap, radius, yw
+
+
+def _station_strips_numpy(rail, part, head_w, head_h):
+    """`pipeline.contact.kp_wheel.station_strips` in numpy: (y, width, slope, z)."""
+    if part == 0:
+        return rail.y + head_w, rail.width.copy(), rail.slope.copy(), rail.z.copy()
+    clip = rail.reals[KR_YG] + head_w
+    k = np.flatnonzero(rail.lo < clip)      # the edges increase: a leading run
+    return (rail.y[k].copy(), np.minimum(rail.hi[k], clip) - rail.lo[k], rail.slope[k].copy(),
+            rail.z[k] - head_h)
+
+
+@dataclass
+class KPContactLaw:
+    """Wheel-rail forces of n wheelsets by the Kik-Piotrowski method on the rail strips:
+    the numpy reference of the compiled law
+    (:func:`pipeline.mbs.wheel_rail_compiled.kp_wheelset_law`, which the passage runs).
+
+    Per wheel: the rail parts of its side at the wheel's s (the stock and the switch rail
+    in the switch panel, `pipeline.contact.kp_wheel`), the wheel's undeformed gap on each
+    part's strips with the wheelset's lateral shift against its rail, roll and yaw
+    against the track, its axle height and the rail's vertical displacement; the
+    Kik-Piotrowski normal problem on each part (:func:`pipeline.contact.kik_piotrowski
+    .kik_piotrowski`, ``method``; the parts share the vertical datum and do not interact
+    elastically), one contact per patch, its normal the rail's at the patch's deepest
+    point; creep by strip FASTSIM on the patch (`kp_tangential`, ``n_x`` elements per
+    strip) from the rigid slip at the patch's pressure centroid. Contact frames,
+    creepages, forces on the wheelset and the opposite forces on the rail as
+    `WheelRailContact`; each contact carries its rail part (0 stock or plain, 1 switch)
+    and the rail forces are also given per part.
+
+    Parameters
+    ----------
+    track : KPTrack
+    route : RouteFrame
+    friction, shear_modulus_Pa, poisson, include_roll_rate, irregularity, min_speed_mps
+        As `WheelRailContact`.
+    method : int
+        :data:`pipeline.contact.kik_piotrowski.METHOD_KP_HERTZ` (default) or ``METHOD_KP``.
+    eps : float
+        Virtual penetration of ``METHOD_KP``.
+    n_x : int
+        FASTSIM elements per strip.
+    max_patches : int
+        Patches per rail part.
+    """
+
+    track: KPTrack
+    route: RouteFrame
+    friction: float = 0.3
+    shear_modulus_Pa: float = 81e9
+    poisson: float = 0.3
+    include_roll_rate: bool = True
+    irregularity: Callable | None = None
+    min_speed_mps: float = 0.1
+    method: int = METHOD_KP_HERTZ
+    eps: float = EPS_KP
+    n_x: int = 20
+    max_patches: int = 3
+
+    def __post_init__(self):
+        if not 0 < self.friction <= 1:
+            raise ValueError(f"friction: must be in (0, 1], got {self.friction!r}")
+        if not self.min_speed_mps > 0:
+            raise ValueError(f"min_speed_mps: must be > 0, got {self.min_speed_mps!r}")
+        if self.method not in (METHOD_KP, METHOD_KP_HERTZ):
+            raise ValueError(f"method: must be METHOD_KP or METHOD_KP_HERTZ, got {self.method!r}")
+        if isinstance(self.n_x, bool) or not isinstance(self.n_x, (int, np.integer)) or self.n_x < 2:
+            raise ValueError(f"n_x: must be an integer >= 2, got {self.n_x!r}")
+        if not (isinstance(self.max_patches, (int, np.integer)) and 1 <= self.max_patches <= 8):
+            raise ValueError(f"max_patches: must be an integer in [1, 8], got {self.max_patches!r}")
+
+    @property
+    def tables(self) -> KPTrack:
+        """The track description (zones, switch side; named as `WheelRailContact.tables`)."""
+        return self.track
+
+    def rail_of_wheel(self) -> np.ndarray:
+        """Track rail index (0 left, 1 right of increasing s) of vehicle wheels (left, right)."""
+        return np.array([0, 1]) if self.route.direction == 1 else np.array([1, 0])
+
+    @property
+    def n_slots(self) -> int:
+        """Contact slots per wheel: ``max_patches`` per rail part, two parts."""
+        return 2 * self.max_patches
+
+    def evaluate(self, state: WheelsetState, rail_z_m=None, rail_y_m=None, details: bool = False):
+        """Forces on the wheelsets and on the rails (the outputs of
+        `WheelRailContact.evaluate`), numpy reference.
+
+        With ``details`` also ``info`` as there, per contact (n, 2, slots) with slot =
+        part * max_patches + patch, and per wheel and part the rail forces
+        ``rail_part_fz_N``, ``rail_part_fy_N`` (n, 2, 2)."""
+        n = state.n
+        c, Rm = state.position_m, state.rotation
+        v, w_ = state.velocity_mps, state.angular_velocity_rad_per_s
+        rz = np.zeros((n, 2)) if rail_z_m is None else np.asarray(rail_z_m, float)
+        ry = np.zeros((n, 2)) if rail_y_m is None else np.asarray(rail_y_m, float)
+        s, lat, t, l = self.route.locate(c)
+        d = self.route.direction
+        if self.irregularity is not None:
+            zi, yi = self.irregularity(s)
+            k = self.rail_of_wheel()
+            rz = rz + zi[:, k]
+            ry = ry + d * yi[:, k]
+        tk = self.track
+        rail = tk.rail
+        P = self.max_patches
+        K = 2 * P
+        axle = Rm[:, :, 1]
+        roll = np.arcsin(np.clip(axle[:, 2], -1, 1))
+        yaw = np.arctan2(-np.sum(axle * t, axis=1), np.sum(axle * l, axis=1))
+        m = tk.switch_side * d
+        in_sw = np.zeros(n, bool)
+        if tk.has_switch:
+            in_sw = (s >= tk.switch_s_range_m[0]) & (s <= tk.switch_s_range_m[1])
+        z_c = c[:, 2] + tk.z_datum_m
+        V = np.maximum(np.abs(np.sum(v * t, axis=1)), self.min_speed_mps)
+        ez = np.array([0.0, 0.0, 1.0])
+        if self.include_roll_rate:
+            w_slip = w_
+        else:
+            t_ws = _cross(axle, np.broadcast_to(ez, axle.shape))
+            t_ws /= np.linalg.norm(t_ws, axis=1, keepdims=True)
+            w_slip = w_ - np.sum(w_ * t_ws, axis=1, keepdims=True) * t_ws
+        G, mu = self.shear_modulus_Pa, self.friction
+        names = ("Q_N", "Y_N", "Tx_N", "N_N", "creep_long", "creep_lat", "spin_per_m", "a_m",
+                 "b_m", "p0_Pa", "tgamma_N", "Fy_contact_N", "contact_angle_rad",
+                 "rolling_radius_m", "y_contact_m", "stiffness_N_per_m", "approach_m", "area_m2")
+        info = {k: np.zeros((n, 2, K)) for k in names}
+        info["part"] = np.full((n, 2, K), -1, np.int64)
+        info["active"] = np.zeros((n, 2, K), bool)
+        force = np.zeros((n, 3))
+        moment = np.zeros((n, 3))
+        rail_fz = np.zeros((n, 2))
+        rail_fy = np.zeros((n, 2))
+        part_fz = np.zeros((n, 2, 2))
+        part_fy = np.zeros((n, 2, 2))
+        off_r = rail.reals[KR_OFF_R]
+        for i in range(n):
+            for wi in range(2):
+                side = (0 if wi == 0 else 1) if m == 1 else (1 if wi == 0 else 0)
+                sgn = 1.0 if side == 0 else -1.0
+                y_tab = m * (lat[i] - ry[i, wi])
+                zc_rz = z_c[i] - rz[i, wi]
+                sw_side = bool(in_sw[i]) and side == 0
+                head_w = head_h = 0.0
+                if sw_side:
+                    head_w = float(np.interp(s[i], rail.slice_s, rail.slice_w))
+                    head_h = float(np.interp(s[i], rail.slice_s, rail.slice_h))
+                Fw = np.zeros(3)
+                for part in range(2 if sw_side else 1):
+                    ys, ws, sl, zs = _station_strips_numpy(rail, part, head_w, head_h)
+                    gap, rad, ywh = _gap_yawed_numpy(rail, ys, zs, sgn, y_tab, m * roll[i],
+                                                     np.tan(yaw[i]))
+                    gap = gap + zc_rz
+                    gmin = gap.min()
+                    if not gmin < 0.0:
+                        continue
+                    sg = StripGap(ys, ws, gap - gmin, sl, zs, rad, ywh)
+                    kc = kik_piotrowski(sg, -gmin, G, self.poisson, self.eps, P, self.method)
+                    se = m * sgn
+                    pt = kc.patches
+                    if se < 0:
+                        pt = dict(pt, s_centroid_m=-pt["s_centroid_m"])
+                        kc = replace(kc, patches=pt, strip_s_m=-kc.strip_s_m)
+                    for p in range(kc.n_patches):
+                        N = float(pt["normal_force_N"][p])
+                        if not N > 0.0:
+                            continue
+                        gam = float(pt["contact_angle_rad"][p])
+                        radius = float(pt["rolling_radius_m"][p])
+                        dk = sgn * (off_r + float(pt["y_rail_m"][p])) - y_tab
+                        cg, sgm = np.cos(gam), np.sin(gam)
+                        arm = m * dk * l[i] - radius * ez
+                        nvec = m * (-sgn * sgm) * l[i] + cg * ez
+                        evec = cg * l[i] + (m * sgn * sgm) * ez
+                        slip = v[i] + np.cross(w_slip[i], arm)
+                        xi_x = slip @ t[i] / V[i]
+                        xi_y = slip @ evec / V[i]
+                        spin = w_[i] @ nvec / V[i]
+                        fx, fy, _ = kp_tangential(kc, p, xi_x, xi_y, spin, G, self.poisson,
+                                                  mu, self.n_x)
+                        F = N * nvec + fx * t[i] + fy * evec
+                        Fw += F
+                        force[i] += F
+                        moment[i] += np.cross(arm, F)
+                        part_fz[i, wi, part] -= F[2]
+                        part_fy[i, wi, part] -= F @ l[i]
+                        slot = part * P + p
+                        vals = (F[2], -_SIDE[wi] * (F @ l[i]), fx, N, xi_x, xi_y, spin,
+                                pt["a_equiv_m"][p], pt["b_equiv_m"][p], pt["pmax_Pa"][p],
+                                abs(fx * xi_x) + abs(fy * xi_y), fy, gam, radius,
+                                pt["y_rail_m"][p], pt["stiffness_N_per_m"][p],
+                                pt["approach_m"][p], pt["area_m2"][p])
+                        for k_, val in zip(names, vals):
+                            info[k_][i, wi, slot] = val
+                        info["part"][i, wi, slot] = part
+                        info["active"][i, wi, slot] = True
+                rail_fz[i, wi] = -Fw[2]
+                rail_fy[i, wi] = -(Fw @ l[i])
+        if not details:
+            return force, moment, rail_fz, rail_fy, s
+        info.update({"in_switch": np.repeat(in_sw[:, None], 2, axis=1), "s_m": s,
+                     "lateral_m": lat, "yaw_rad": yaw, "roll_rad": roll, "n_slots": K,
+                     "rail_part_fz_N": part_fz, "rail_part_fy_N": part_fy})
         return force, moment, rail_fz, rail_fy, s, info
 
     def __call__(self, state: WheelsetState):

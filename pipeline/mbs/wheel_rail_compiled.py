@@ -38,14 +38,24 @@ from numba import njit
 
 from pipeline.contact.compiled import (CREEP_SHE, FIELD_A1, FIELD_B1, FIELD_C11, FIELD_C22,
                                        FIELD_C23, FIELD_C_H, N_FIELD_INDICES, NORMAL_HERTZ,
-                                       creep_forces, interp1, lookup_wheel, normal_contact)
+                                       NORMAL_KP, creep_forces, interp1, lookup_wheel,
+                                       normal_contact, she_forces)
 from pipeline.contact.geometry import FIELDS
+from pipeline.contact.kik_piotrowski import (CALIB_DEPTH, N_PATCH_FIELDS, P_AEQ, P_ANGLE,
+                                             P_AREA, P_BEQ, P_DELTA0, P_DNDZ, P_N, P_PMAX, P_R,
+                                             P_SC, P_Y, creep_coefficient, creep_tables,
+                                             hertz_calibration, kernel_tables, kp_creep,
+                                             kp_normal)
+from pipeline.contact.kp_wheel import (KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0, KR_YG, N_KR,
+                                       KPRailData, slice_at, station_strips, wheel_gap_yawed)
 from pipeline.contact.tables import MAX_JUMP_M
 from pipeline.mbs.irregularities import TrackIrregularity
 from pipeline.mbs.vehicle_model import WheelsetState
-from pipeline.mbs.wheel_rail import HERTZ_FIELDS, KALKER_FIELDS, WheelRailContact
+from pipeline.mbs.wheel_rail import HERTZ_FIELDS, KALKER_FIELDS, KPContactLaw, WheelRailContact
 
-__all__ = ["CompiledWheelRail", "CompiledTrackCoupling", "LawArrays", "TableArrays",
+__all__ = ["CompiledWheelRail", "CompiledKPWheelRail", "CompiledTrackCoupling", "LawArrays",
+           "TableArrays", "KPArrays", "compiled_law", "kp_wheelset_law", "contact_law",
+           "DETAIL_FIELDS",
            "coupling_forces", "coupling_jacobian", "wheelset_law", "JACOBIAN_TRIPLETS"]
 
 #: triplets per wheelset in the coupling Jacobian: ws-ws 6x6, ws-rail 6x16, rail-ws 16x6,
@@ -61,6 +71,10 @@ _NB = 1 + 12 + 12 + 8
 (R_S_LO, R_S_HI, R_Z_DATUM, R_G, R_MU, R_MIN_SPEED, R_HALF_GAUGE, R_MAX_JUMP, R_N) = range(9)
 # table field indices (LawArrays.geo)
 (G_Y_TRACK, G_Y_RAIL, G_GAP, G_ANGLE, G_RADIUS, G_N) = range(6)
+#: law output row: force (3), moment (3), rail forces per wheel [fz, fy] (4), s, then
+#: the rail forces per wheel and rail part (0 stock/plain, 1 switch) [fz, fy] (8)
+O_PART = 11
+N_OUT = 19
 
 
 class TableArrays(NamedTuple):
@@ -93,6 +107,7 @@ class LawArrays(NamedTuple):
     reals: np.ndarray        # R_* constants
     geo: np.ndarray          # G_* field indices
     fidx: np.ndarray         # pipeline.contact.compiled FIELD_* indices
+    kp: tuple                # KPArrays (the Kik-Piotrowski law; a stub for the tables' law)
 
 
 def _table_arrays(table) -> TableArrays:
@@ -172,7 +187,7 @@ class CompiledWheelRail:
             np.array(r.y_m, float), np.array(r.heading_rad, float),
             np.array(r.x_m[order], float), np.array(r.s_m[order], float),
             pt, pt if switch is None else _table_arrays(switch), *irr_arrays, ints, reals, geo,
-            fidx)
+            fidx, _kp_stub())
         assert len(FIELDS) <= self.n_fields
 
     def evaluate(self, state: WheelsetState, rail_z_m=None, rail_y_m=None):
@@ -188,13 +203,13 @@ class CompiledWheelRail:
         n = state.n
         rz = np.zeros((n, 2)) if rail_z_m is None else np.asarray(rail_z_m, float).reshape(n, 2)
         ry = np.zeros((n, 2)) if rail_y_m is None else np.asarray(rail_y_m, float).reshape(n, 2)
-        out = np.empty((n, 11))
+        out = np.empty((n, N_OUT))
         law_batch(np.ascontiguousarray(state.position_m, float),
                   np.ascontiguousarray(state.rotation[:, :, 1], float),
                   np.ascontiguousarray(state.velocity_mps, float),
                   np.ascontiguousarray(state.angular_velocity_rad_per_s, float),
                   np.ascontiguousarray(rz), np.ascontiguousarray(ry), self.arrays,
-                  self.n_slots, self.n_fields, out)
+                  self.n_slots, self.n_fields, out, np.empty((n, 2, 2, N_DETAIL)))
         return (out[:, 0:3], out[:, 3:6], out[:, 6:10:2].copy(), out[:, 7:10:2].copy(),
                 out[:, 10].copy())
 
@@ -270,7 +285,7 @@ def wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, work, ou
         wx, wy = wx - dot * fx_, wy - dot * fy_
     p, v, g, sp, sv, sg = work
     K = p.shape[0]
-    for k in range(11):
+    for k in range(N_OUT):
         out[k] = 0.0
     for w in range(2):
         side = (0 if w == 0 else 1) if m == 1 else (1 if w == 0 else 0)
@@ -314,6 +329,9 @@ def wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, work, ou
             Fw0 += F0
             Fw1 += F1
             Fw2 += F2
+            pp = 0 if p[j] <= 0 else 1
+            out[O_PART + 4 * w + 2 * pp] -= F2
+            out[O_PART + 4 * w + 2 * pp + 1] -= F0 * lx + F1 * ly
             out[3] += ay * F2 - az * F1
             out[4] += az * F0 - ax * F2
             out[5] += ax * F1 - ay * F0
@@ -333,13 +351,15 @@ def law_work(K, F):
 
 
 @njit(cache=True, nogil=True)
-def law_batch(pos, axle, vel, omg, rz, ry, la, K, F, out):
-    """`wheelset_law` for n wheelsets (rows of the (n, 3) and (n, 2) inputs); out (n, 11)."""
+def law_batch(pos, axle, vel, omg, rz, ry, la, K, F, out, det):
+    """`contact_law` for n wheelsets (rows of the (n, 3) and (n, 2) inputs); out (n, N_OUT),
+    det (n, 2, slots, N_DETAIL) the Kik-Piotrowski law's details (unused by the tables' law)."""
     work = law_work(K, F)
+    kw = kp_work(la)
     for i in range(pos.shape[0]):
         s, lat, tx, ty = route_locate(pos[i, 0], pos[i, 1], la)
-        wheelset_law(pos[i], axle[i], vel[i], omg[i], rz[i], ry[i], s, lat, tx, ty, la, work,
-                     out[i])
+        contact_law(pos[i], axle[i], vel[i], omg[i], rz[i], ry[i], s, lat, tx, ty, la, work, kw,
+                    out[i], det[i], 0)
 
 
 @njit(cache=True, nogil=True)
@@ -447,9 +467,11 @@ def coupling_forces(q, qt, ltg, n_ws, ref_pos, la, node_x, dofs, phi, rail_of_wh
     wts = np.empty((2, 2, 4))
     r = np.empty(4)
     rz, ry = np.empty(2), np.empty(2)
-    out = np.empty(11)
+    out = np.empty(N_OUT)
     gen = np.empty(6)
     work = law_work(K, F)
+    kw = kp_work(la)
+    det = np.empty((2, 2 * la.kp.ints[KI_P], N_DETAIL))
     m = 0
     for i in range(nw):
         for k in range(6):
@@ -460,7 +482,7 @@ def coupling_forces(q, qt, ltg, n_ws, ref_pos, la, node_x, dofs, phi, rail_of_wh
         _gather(s, node_x, dofs, phi, direction, rail_of_wheel, idx, wts)
         _rail_inputs(q, ltg, n_ws, idx, wts, r)
         rz[0], rz[1], ry[0], ry[1] = r[0], r[2], r[1], r[3]
-        wheelset_law(pos, axle, vi[0:3], omg, rz, ry, s, lat, tx, ty, la, work, out)
+        contact_law(pos, axle, vi[0:3], omg, rz, ry, s, lat, tx, ty, la, work, kw, out, det, 0)
         _generalized(G, out, gen)
         for k in range(6):
             force[6 * i + k] = gen[k]
@@ -513,9 +535,12 @@ def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi
     idx = np.empty((2, 2, 4), np.int64)
     wts = np.empty((2, 2, 4))
     rz, ry = np.empty(2), np.empty(2)
-    out = np.empty(11)
+    out = np.empty(N_OUT)
     gen = np.empty(6)
     work = law_work(K, F)
+    kw = kp_work(la)
+    det = np.empty((2, 2 * la.kp.ints[KI_P], N_DETAIL))
+    kp_law = la.ints[I_NORMAL] == NORMAL_KP
     res = np.empty((_NB, 10))
     qb, vb, r0, rb = np.empty(6), np.empty(6), np.empty(4), np.empty(4)
     Dx = np.empty((10, 6))
@@ -531,6 +556,23 @@ def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi
         s, lat, tx, ty = route_locate(pos[0], pos[1], la)
         _gather(s, node_x, dofs, phi, direction, rail_of_wheel, idx, wts)
         _rail_inputs(q, ltg, n_ws, idx, wts, r0)
+        mode = 0
+        if kp_law:
+            # the base state once, its patches stored: the perturbed states below evaluate
+            # the law linearised about it (analytic contact stiffness, `kp_wheelset_law`);
+            # a wheel without contact has no stiffness there, and a perturbation may close
+            # it (at rest on the rails the patches have N = 0): then the full law
+            rz[0], rz[1], ry[0], ry[1] = r0[0], r0[2], r0[1], r0[3]
+            contact_law(pos, axle, vi[0:3], omg, rz, ry, s, lat, tx, ty, la, work, kw, out, det, 1)
+            mode = 2
+            store = kw[3]
+            for wh in range(2):
+                on = False
+                for k in range(store.shape[1]):
+                    if store[wh, k, S_ACTIVE] != 0.0:
+                        on = True
+                if not on:
+                    mode = 0
         for b in range(1, _NB):
             for k in range(6):
                 qb[k] = qi[k]
@@ -552,7 +594,8 @@ def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi
             _kinematics(qb, vb, ref_pos[i], pos, axle, omg, G)
             sb, latb, txb, tyb = route_locate(pos[0], pos[1], la)
             rz[0], rz[1], ry[0], ry[1] = rb[0], rb[2], rb[1], rb[3]
-            wheelset_law(pos, axle, vb[0:3], omg, rz, ry, sb, latb, txb, tyb, la, work, out)
+            contact_law(pos, axle, vb[0:3], omg, rz, ry, sb, latb, txb, tyb, la, work, kw, out,
+                        det, mode)
             _generalized(G, out, gen)
             for k in range(6):
                 res[b, k] = gen[k]
@@ -623,7 +666,7 @@ class CompiledTrackCoupling:
         if tc.object_number is None:
             raise ValueError("tc: the TrackCoupling is not attached (attach_flexible_track)")
         self.tc = tc
-        self.law = CompiledWheelRail(tc.law)
+        self.law = compiled_law(tc.law)
         self.n_ws, self.n = tc.n_ws, tc.n
         self.nw = tc.nw
         dofs, phi = tc._gather_tables()
@@ -746,3 +789,448 @@ class CompiledTrackCoupling:
         mbs.SetPreNewtonResidualUserFunction(self.pre_newton_residual)
         self.refresh()
         return self
+
+
+# ============================================================ Kik-Piotrowski law
+#: per-contact detail columns of the compiled laws (`CompiledKPWheelRail.evaluate`)
+DETAIL_FIELDS = ("Q_N", "Y_N", "Tx_N", "N_N", "creep_long", "creep_lat", "spin_per_m", "a_m",
+                 "b_m", "p0_Pa", "tgamma_N", "Fy_contact_N", "contact_angle_rad",
+                 "rolling_radius_m", "y_contact_m", "part", "active", "stiffness_N_per_m",
+                 "approach_m", "area_m2")
+(D_Q, D_Y, D_TX, D_N, D_XIX, D_XIY, D_SPIN, D_A, D_B, D_P0, D_TG, D_FY, D_ANGLE, D_R, D_YC,
+ D_PART, D_ACTIVE, D_K, D_DELTA, D_AREA) = range(len(DETAIL_FIELDS))
+N_DETAIL = len(DETAIL_FIELDS)
+
+# KPArrays.reals
+(KP_LOG0, KP_DLOG, KP_C0, KP_CD, KP_LG0, KP_DLG, KP_ESTAR, KP_EPS, KP_CALIB, KP_N) = range(10)
+# KPArrays.ints
+(KI_METHOD, KI_NX, KI_P, KI_N) = range(4)
+# per-slot base of the linearised law (the Jacobian's perturbed states), `kp_work` store
+(S_N, S_K, S_ANGLE, S_YT, S_R, S_A, S_B, S_C11, S_C22, S_C23, S_ACTIVE, S_PART, S_NF) = range(13)
+# per-wheel base: y_tab, roll in the table frame, axle height minus rail displacement
+(SW_Y, SW_ROLL, SW_Z, SW_NF) = range(4)
+#: contact stiffness (N/m) of the Kik-Piotrowski linearisation for a wheel without a
+#: patch whose closest point is within CANDIDATE_GAP_KP_M (the stiffness of a tread patch
+#: at about a fifth of the static wheel load)
+K_FLOOR_N_PER_M = 5e8
+CANDIDATE_GAP_KP_M = 5e-3
+
+
+class KPArrays(NamedTuple):
+    """What the compiled Kik-Piotrowski law reads besides `LawArrays`' route and constants."""
+
+    rail: tuple              # pipeline.contact.kp_wheel.KPRailData
+    tab_H: np.ndarray        # kernel_tables
+    tab_F: np.ndarray
+    c_eps: np.ndarray        # hertz_calibration
+    c_k: np.ndarray
+    creep_C: np.ndarray      # creep_tables (3, n)
+    reals: np.ndarray        # KP_*
+    ints: np.ndarray         # KI_*
+
+
+@njit(cache=True, nogil=True)
+def kp_work(la):
+    """Work arrays of `kp_wheelset_law`: per strip (13 arrays), the patches of a part, and
+    the linearisation base of one wheelset (wheel and slot stores)."""
+    n = la.kp.rail.y.shape[0]
+    P = la.kp.ints[KI_P]
+    f = np.empty((11, n))
+    sp = np.empty(n, np.int64)
+    patch = np.zeros((P, N_PATCH_FIELDS))
+    store = np.zeros((2, 2 * P, S_NF))
+    wstore = np.zeros((2, SW_NF))
+    return f, sp, patch, store, wstore
+
+
+@njit(cache=True, nogil=True)
+def _contact_assembly(N, fx, fy, gamma, dk, radius, sgn, m, lx, ly, tx, ty, out):
+    """Add one contact's force N n + fx t + fy e (on the wheel) and its moment to ``out``
+    and return the force (F0, F1, F2) (the frame of `wheelset_law`)."""
+    cg, sgam = math.cos(gamma), math.sin(gamma)
+    lat_arm = m * dk
+    ax, ay, az = lat_arm * lx, lat_arm * ly, -radius
+    nyv = m * (-sgn * sgam)
+    nx, ny, nz = nyv * lx, nyv * ly, cg
+    ex, ey, ez = cg * lx, cg * ly, (m * sgn) * sgam
+    F0 = (N * nx + fx * tx) + fy * ex
+    F1 = (N * ny + fx * ty) + fy * ey
+    F2 = N * nz + fy * ez
+    out[0] += F0
+    out[1] += F1
+    out[2] += F2
+    out[3] += ay * F2 - az * F1
+    out[4] += az * F0 - ax * F2
+    out[5] += ax * F1 - ay * F0
+    return F0, F1, F2
+
+
+@njit(cache=True, nogil=True)
+def _creepages(gamma, dk, radius, sgn, m, lx, ly, tx, ty, vel, wx, wy, wz, omg, V):
+    """Creepages (longitudinal, lateral along e) and spin (1/m) of a contact: the rigid
+    slip v + omega x arm of the wheel material over the forward speed V."""
+    cg, sgam = math.cos(gamma), math.sin(gamma)
+    lat_arm = m * dk
+    ax, ay, az = lat_arm * lx, lat_arm * ly, -radius
+    nyv = m * (-sgn * sgam)
+    nx, ny, nz = nyv * lx, nyv * ly, cg
+    ex, ey, ez = cg * lx, cg * ly, (m * sgn) * sgam
+    slx = vel[0] + (wy * az - wz * ay)
+    sly = vel[1] + (wz * ax - wx * az)
+    slz = vel[2] + (wx * ay - wy * ax)
+    xi_x = (slx * tx + sly * ty) / V
+    xi_y = ((slx * ex + sly * ey) + slz * ez) / V
+    spin = ((omg[0] * nx + omg[1] * ny) + omg[2] * nz) / V
+    return xi_x, xi_y, spin
+
+
+@njit(cache=True, nogil=True)
+def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, out, det, mode):
+    """Kik-Piotrowski contact forces of one wheelset (compiled; the arithmetic of
+    :meth:`pipeline.mbs.wheel_rail.KPContactLaw.evaluate`).
+
+    Inputs as `wheelset_law`. ``kw`` = `kp_work`; ``det`` (2, 2 P, N_DETAIL) out: the
+    per-contact details (slot = part * P + patch). ``mode`` 0: the law; 1: the law, and
+    its linearisation base stored in ``kw``; 2: the linearised law about that base (the
+    Jacobian's perturbed states: each stored patch keeps its place on the rail, normal
+    and shape; its normal force follows the approach with the method's analytic
+    stiffness dN/d(dz), N = N0 + k (-(change of the vertical gap at the patch)); creep
+    by Shen-Hedrick-Elkins on the patch's equivalent ellipse, a, b ~ N^(1/3)).
+    """
+    ints, reals = la.ints, la.reals
+    kp = la.kp
+    rd = kp.rail
+    kr = kp.reals
+    P = kp.ints[KI_P]
+    d = ints[I_DIRECTION]
+    lx, ly = -ty, tx
+    rz0, rz1, ry0, ry1 = rz_in[0], rz_in[1], ry_in[0], ry_in[1]
+    if ints[I_HAS_IRREGULARITY]:
+        zv = interp1(s, la.irr_s, la.irr_vertical)
+        cl = reals[R_HALF_GAUGE] * interp1(s, la.irr_s, la.irr_cross)
+        ya = interp1(s, la.irr_s, la.irr_alignment)
+        z_rail0, z_rail1 = zv + cl, zv - cl
+        if d == 1:
+            rz0, rz1 = rz0 + z_rail0, rz1 + z_rail1
+        else:
+            rz0, rz1 = rz0 + z_rail1, rz1 + z_rail0
+        ry0, ry1 = ry0 + d * ya, ry1 + d * ya
+    roll = math.asin(min(max(axle[2], -1.0), 1.0))
+    # yaw against the route: the axle's components along -t and l
+    yaw = math.atan2(-(axle[0] * tx + axle[1] * ty), axle[0] * lx + axle[1] * ly)
+    tan_yaw = math.tan(yaw)
+    m = ints[I_SWITCH_SIDE] * d
+    in_sw = (ints[I_HAS_SWITCH] != 0) and s >= reals[R_S_LO] and s <= reals[R_S_HI]
+    z_c = pos[2] + reals[R_Z_DATUM]
+    V = max(abs(vel[0] * tx + vel[1] * ty), reals[R_MIN_SPEED])
+    wx, wy, wz = omg[0], omg[1], omg[2]
+    if ints[I_ROLL_RATE] == 0:
+        fx_, fy_ = axle[1], -axle[0]
+        nrm = math.sqrt(fx_ * fx_ + fy_ * fy_)
+        fx_, fy_ = fx_ / nrm, fy_ / nrm
+        dot = wx * fx_ + wy * fy_
+        wx, wy = wx - dot * fx_, wy - dot * fy_
+    f, strip_patch, patch, store, wstore = kw
+    sy, sw, ssl, sz, gap, rad, yw, ss, sh, sq, sd = (f[0], f[1], f[2], f[3], f[4], f[5], f[6],
+                                                     f[7], f[8], f[9], f[10])
+    G, mu = reals[R_G], reals[R_MU]
+    for k in range(N_OUT):
+        out[k] = 0.0
+    for w in range(2):
+        for k in range(2 * P):
+            for c in range(N_DETAIL):
+                det[w, k, c] = 0.0
+            det[w, k, D_PART] = -1.0
+    for w in range(2):
+        side = (0 if w == 0 else 1) if m == 1 else (1 if w == 0 else 0)
+        sgn = 1.0 if side == 0 else -1.0
+        y_tab = m * (lat - (ry0 if w == 0 else ry1))
+        zc_rz = z_c - (rz0 if w == 0 else rz1)
+        roll_t = m * roll
+        sw_side = in_sw and side == 0
+        n_parts = 2 if sw_side else 1
+        head_w, head_h = 0.0, 0.0
+        if sw_side:
+            head_w, head_h = slice_at(s, rd.slice_s, rd.slice_w, rd.slice_h)
+        if mode == 1:
+            wstore[w, SW_Y], wstore[w, SW_ROLL], wstore[w, SW_Z] = y_tab, roll_t, zc_rz
+            for k in range(2 * P):
+                store[w, k, S_ACTIVE] = 0.0
+        Fw0 = Fw1 = Fw2 = 0.0
+        # the closest strip of the wheel (part, gap, angle, track y, radius): the stiffness
+        # floor of the linearisation of a wheel without contact
+        c_part, c_gap, c_ang, c_yt, c_r = -1, CANDIDATE_GAP_KP_M, 0.0, 0.0, 0.0
+        for part in range(n_parts):
+            if mode == 2:
+                dy = y_tab - wstore[w, SW_Y]
+                dphi = roll_t - wstore[w, SW_ROLL]
+                dzz = zc_rz - wstore[w, SW_Z]
+                for i in range(P):
+                    st = store[w, part * P + i]
+                    if st[S_ACTIVE] == 0.0:
+                        continue
+                    gamma = st[S_ANGLE]
+                    dk0 = st[S_YT] - wstore[w, SW_Y]
+                    dgap = dzz + dk0 * dphi - sgn * math.tan(gamma) * (dy + st[S_R] * dphi)
+                    N = st[S_N] - st[S_K] * dgap
+                    # a virtual patch (S_A = 0: no contact) is a two-sided linear spring: its
+                    # derivative is what the Jacobian takes
+                    if not N > 0.0 and st[S_A] != 0.0:
+                        continue
+                    dk = st[S_YT] - y_tab
+                    xi_x, xi_y, spin = _creepages(gamma, dk, st[S_R], sgn, m, lx, ly, tx, ty,
+                                                  vel, wx, wy, wz, omg, V)
+                    sc = (N / st[S_N]) ** (1.0 / 3.0) if st[S_N] > 0.0 else 0.0
+                    fx, fy = she_forces(N, st[S_A] * sc, st[S_B] * sc, xi_x, xi_y, spin,
+                                        st[S_C11], st[S_C22], st[S_C23], G, mu)
+                    F0, F1, F2 = _contact_assembly(N, fx, fy, gamma, dk, st[S_R], sgn, m,
+                                                   lx, ly, tx, ty, out)
+                    Fw0 += F0
+                    Fw1 += F1
+                    Fw2 += F2
+                    out[O_PART + 4 * w + 2 * part] -= F2
+                    out[O_PART + 4 * w + 2 * part + 1] -= F0 * lx + F1 * ly
+                continue
+            n = station_strips(part, head_w, head_h, rd.reals[KR_YG], rd.y, rd.width, rd.slope,
+                               rd.z, rd.lo, rd.hi, sy, sw, ssl, sz)
+            wheel_gap_yawed(rd.reals[KR_WY0], rd.reals[KR_WDY], rd.wheel_z, sy, sz, n, sgn,
+                            rd.reals[KR_OFF_W], rd.reals[KR_OFF_R], rd.reals[KR_R0], y_tab,
+                            roll_t, tan_yaw, gap, rad, yw)
+            for j in range(n):
+                gap[j] += zc_rz
+            if mode == 1:
+                for j in range(n):
+                    if gap[j] < c_gap:
+                        c_part, c_gap, c_ang, c_r = part, gap[j], math.atan(ssl[j]), rad[j]
+                        c_yt = sgn * (rd.reals[KR_OFF_R] + sy[j])
+            n_p = kp_normal(gap[:n], ssl[:n], sz[:n], rad[:n], yw[:n], sy[:n], sw[:n], 0.0,
+                            kr[KP_ESTAR], kr[KP_EPS], kr[KP_LOG0], kr[KP_DLOG], kp.tab_H,
+                            kp.tab_F, kp.ints[KI_METHOD], kr[KP_CALIB], kr[KP_C0], kr[KP_CD],
+                            kp.c_eps, kp.c_k, patch, strip_patch[:n], ss[:n], sh[:n], sq[:n],
+                            sd[:n])
+            # FASTSIM's lateral axis is e (the contact frame's): the patch coordinate s runs
+            # along e on the side where the profile's y points along the table's +y
+            se = m * sgn
+            if se < 0:
+                for j in range(n):
+                    ss[j] = -ss[j]
+            for i in range(n_p):
+                N = patch[i, P_N]
+                if not N > 0.0:
+                    continue
+                gamma = patch[i, P_ANGLE]
+                radius = patch[i, P_R]
+                y_t = sgn * (rd.reals[KR_OFF_R] + patch[i, P_Y])
+                dk = y_t - y_tab
+                xi_x, xi_y, spin = _creepages(gamma, dk, radius, sgn, m, lx, ly, tx, ty, vel,
+                                              wx, wy, wz, omg, V)
+                a_eq, b_eq = patch[i, P_AEQ], patch[i, P_BEQ]
+                fx, fy, _ = kp_creep(i, N, a_eq, b_eq, se * patch[i, P_SC], strip_patch[:n],
+                                     ss[:n], sh[:n], sq[:n], sd[:n], xi_x, xi_y, spin, G, mu,
+                                     kr[KP_LG0], kr[KP_DLG], kp.creep_C, kp.ints[KI_NX])
+                F0, F1, F2 = _contact_assembly(N, fx, fy, gamma, dk, radius, sgn, m, lx, ly,
+                                               tx, ty, out)
+                Fw0 += F0
+                Fw1 += F1
+                Fw2 += F2
+                out[O_PART + 4 * w + 2 * part] -= F2
+                out[O_PART + 4 * w + 2 * part + 1] -= F0 * lx + F1 * ly
+                slot = part * P + i
+                dt = det[w, slot]
+                dt[D_Q] = F2
+                dt[D_Y] = -(1.0 if w == 0 else -1.0) * (F0 * lx + F1 * ly)
+                dt[D_TX] = fx
+                dt[D_N] = N
+                dt[D_XIX] = xi_x
+                dt[D_XIY] = xi_y
+                dt[D_SPIN] = spin
+                dt[D_A] = a_eq
+                dt[D_B] = b_eq
+                dt[D_P0] = patch[i, P_PMAX]
+                dt[D_TG] = abs(fx * xi_x) + abs(fy * xi_y)
+                dt[D_FY] = fy
+                dt[D_ANGLE] = gamma
+                dt[D_R] = radius
+                dt[D_YC] = patch[i, P_Y]
+                dt[D_PART] = part
+                dt[D_ACTIVE] = 1.0
+                dt[D_K] = patch[i, P_DNDZ]
+                dt[D_DELTA] = patch[i, P_DELTA0]
+                dt[D_AREA] = patch[i, P_AREA]
+                if mode == 1:
+                    st = store[w, slot]
+                    # a patch just closing has dN/dz -> 0: the floor keeps Newton's step finite
+                    st[S_N], st[S_K], st[S_ANGLE] = N, max(patch[i, P_DNDZ], K_FLOOR_N_PER_M), gamma
+                    st[S_YT], st[S_R], st[S_A], st[S_B] = y_t, radius, a_eq, b_eq
+                    lab = math.log(a_eq / b_eq)
+                    st[S_C11] = creep_coefficient(lab, kr[KP_LG0], kr[KP_DLG], kp.creep_C, 0)
+                    st[S_C22] = creep_coefficient(lab, kr[KP_LG0], kr[KP_DLG], kp.creep_C, 1)
+                    st[S_C23] = creep_coefficient(lab, kr[KP_LG0], kr[KP_DLG], kp.creep_C, 2)
+                    st[S_ACTIVE], st[S_PART] = 1.0, part
+        if mode == 1 and c_part >= 0:
+            on = False
+            for k in range(2 * P):
+                if store[w, k, S_ACTIVE] != 0.0:
+                    on = True
+            if not on:
+                # no patch: the nearest point closes with the floor stiffness, so that
+                # Newton does not see a free wheel (a wheel at rest on the rail has N = 0
+                # and dN/dz = 0, and one off the rail none; one Newton step would then sink
+                # it by millimetres)
+                st = store[w, c_part * P]
+                st[S_N], st[S_K], st[S_ANGLE] = 0.0, K_FLOOR_N_PER_M, c_ang
+                st[S_YT], st[S_R], st[S_A], st[S_B] = c_yt, c_r, 0.0, 0.0
+                st[S_C11] = st[S_C22] = st[S_C23] = 0.0
+                st[S_ACTIVE], st[S_PART] = 1.0, c_part
+        out[6 + 2 * w] = -Fw2
+        out[7 + 2 * w] = -(Fw0 * lx + Fw1 * ly)
+    out[10] = s
+
+
+@njit(cache=True, nogil=True)
+def contact_law(pos, axle, vel, omg, rz, ry, s, lat, tx, ty, la, work, kw, out, det, mode):
+    """The law of ``la`` for one wheelset: `wheelset_law` (multi-Hertz tables) or
+    `kp_wheelset_law` (Kik-Piotrowski; ``mode`` as there, ``det`` its details)."""
+    if la.ints[I_NORMAL] == NORMAL_KP:
+        kp_wheelset_law(pos, axle, vel, omg, rz, ry, s, lat, tx, ty, la, kw, out, det, mode)
+    else:
+        wheelset_law(pos, axle, vel, omg, rz, ry, s, lat, tx, ty, la, work, out)
+
+
+def _kp_stub() -> KPArrays:
+    """KPArrays of the right types for a law that does not use them (the tables' law)."""
+    z1 = np.zeros(1)
+    rail = KPRailData(*(np.zeros(3) for _ in range(6)), np.zeros(3), z1, z1, z1, np.zeros(N_KR))
+    ints = np.zeros(KI_N, np.int64)
+    ints[KI_P] = 1
+    return KPArrays(rail, z1, z1, z1, z1, np.zeros((3, 2)), np.zeros(KP_N), ints)
+
+
+def _stub_table() -> TableArrays:
+    return TableArrays(np.array([0.0, 1.0]), np.zeros(1), np.zeros((1, 2)), np.zeros((1, 2)),
+                       np.full((1, 2, 2, 1), -1, np.int64), np.zeros((1, 2, 2, 1, G_N)))
+
+
+def _route_and_irregularity(law):
+    r = law.route
+    order = slice(None) if r.direction == 1 else slice(None, None, -1)
+    irr = law.irregularity
+    if irr is not None and not isinstance(irr, TrackIrregularity):
+        raise ValueError("irregularity: the compiled law takes a sampled "
+                         f"TrackIrregularity or None, got {type(irr).__name__}")
+    empty = np.zeros(0)
+    if irr is None:
+        return r, order, (empty, empty, empty, empty), 0.0
+    return r, order, tuple(np.ascontiguousarray(a, float) for a in
+                           (irr.s_m, irr.vertical_m, irr.cross_level_rad, irr.alignment_m)), \
+        float(irr.half_gauge_m)
+
+
+class CompiledKPWheelRail:
+    """A `KPContactLaw` as the arrays of the compiled law (`kp_wheelset_law`), with the
+    reference's interface: `evaluate` (forces, and the per-contact details the passage
+    records), ``route``, ``tables``, `rail_of_wheel`.
+
+    Parameters
+    ----------
+    law : KPContactLaw
+        Its ``irregularity`` must be None or a sampled `TrackIrregularity`.
+    """
+
+    def __init__(self, law: KPContactLaw):
+        if not isinstance(law, KPContactLaw):
+            raise ValueError(f"law: expected a KPContactLaw, got {type(law).__name__}")
+        self.law = law
+        self.route, self.tables, self.irregularity = law.route, law.tables, law.irregularity
+        r, order, irr_arrays, half_gauge = _route_and_irregularity(law)
+        tk = law.track
+        ints = np.zeros(I_N, np.int64)
+        ints[I_DIRECTION] = r.direction
+        ints[I_SWITCH_SIDE] = tk.switch_side
+        ints[I_HAS_SWITCH] = tk.has_switch
+        ints[I_HAS_IRREGULARITY] = law.irregularity is not None
+        ints[I_ROLL_RATE] = bool(law.include_roll_rate)
+        ints[I_NORMAL] = NORMAL_KP
+        ints[I_CREEP] = CREEP_SHE
+        reals = np.zeros(R_N)
+        reals[R_S_LO], reals[R_S_HI] = tk.switch_s_range_m
+        reals[R_Z_DATUM] = tk.z_datum_m
+        reals[R_G] = law.shear_modulus_Pa
+        reals[R_MU] = law.friction
+        reals[R_MIN_SPEED] = law.min_speed_mps
+        reals[R_HALF_GAUGE] = half_gauge
+        reals[R_MAX_JUMP] = MAX_JUMP_M
+        log0, dlog, tH, tF = kernel_tables()
+        c0, cd, ce, ck = hertz_calibration()
+        lg0, dlg, C = creep_tables(float(law.poisson))
+        kr = np.zeros(KP_N)
+        kr[KP_LOG0], kr[KP_DLOG], kr[KP_C0], kr[KP_CD] = log0, dlog, c0, cd
+        kr[KP_LG0], kr[KP_DLG] = lg0, dlg
+        kr[KP_ESTAR] = law.shear_modulus_Pa / (1.0 - law.poisson)
+        kr[KP_EPS] = law.eps
+        kr[KP_CALIB] = CALIB_DEPTH
+        ki = np.zeros(KI_N, np.int64)
+        ki[KI_METHOD], ki[KI_NX], ki[KI_P] = law.method, law.n_x, law.max_patches
+        kp = KPArrays(tk.rail, tH, tF, ce, ck, np.ascontiguousarray(C), kr, ki)
+        st = _stub_table()
+        self.n_slots = 2 * law.max_patches
+        self.n_fields = G_N
+        self.arrays = LawArrays(
+            np.array(r.s_m, float), np.array(r.x_m, float), np.array(r.y_m, float),
+            np.array(r.heading_rad, float), np.array(r.x_m[order], float),
+            np.array(r.s_m[order], float), st, st, *irr_arrays, ints, reals,
+            np.arange(G_N, dtype=np.int64), np.zeros(N_FIELD_INDICES, np.int64), kp)
+
+    def rail_of_wheel(self) -> np.ndarray:
+        """Track rail index (0 left, 1 right of increasing s) of vehicle wheels (left, right)."""
+        return self.law.rail_of_wheel()
+
+    def evaluate(self, state: WheelsetState, rail_z_m=None, rail_y_m=None, details: bool = False):
+        """`KPContactLaw.evaluate`, compiled (same outputs and details)."""
+        n = state.n
+        rz = np.zeros((n, 2)) if rail_z_m is None else np.asarray(rail_z_m, float).reshape(n, 2)
+        ry = np.zeros((n, 2)) if rail_y_m is None else np.asarray(rail_y_m, float).reshape(n, 2)
+        out = np.empty((n, N_OUT))
+        det = np.empty((n, 2, self.n_slots, N_DETAIL))
+        pos = np.ascontiguousarray(state.position_m, float)
+        axle = np.ascontiguousarray(state.rotation[:, :, 1], float)
+        law_batch(pos, axle, np.ascontiguousarray(state.velocity_mps, float),
+                  np.ascontiguousarray(state.angular_velocity_rad_per_s, float),
+                  np.ascontiguousarray(rz), np.ascontiguousarray(ry), self.arrays,
+                  1, G_N, out, det)
+        s = out[:, 10].copy()
+        res = (out[:, 0:3], out[:, 3:6], out[:, 6:10:2].copy(), out[:, 7:10:2].copy(), s)
+        if not details:
+            return res
+        info = {k: det[..., i].copy() for i, k in enumerate(DETAIL_FIELDS)}
+        info["part"] = info["part"].astype(np.int64)
+        info["active"] = info["active"] > 0.5
+        for k in ("rolling_radius_m", "y_contact_m"):      # as the tables' law: NaN off contact
+            info[k] = np.where(info["active"], info[k], np.nan)
+        tk = self.law.track
+        in_sw = np.zeros(n, bool)
+        if tk.has_switch:
+            in_sw = (s >= tk.switch_s_range_m[0]) & (s <= tk.switch_s_range_m[1])
+        _, lat, t, l = self.route.locate(pos)
+        info.update({"in_switch": np.repeat(in_sw[:, None], 2, axis=1), "s_m": s,
+                     "lateral_m": lat,
+                     "yaw_rad": np.arctan2(-np.sum(axle * t, axis=1), np.sum(axle * l, axis=1)),
+                     "roll_rad": np.arcsin(np.clip(axle[:, 2], -1, 1)), "n_slots": self.n_slots,
+                     "rail_part_fz_N": out[:, O_PART::2].reshape(n, 2, 2).copy(),
+                     "rail_part_fy_N": out[:, O_PART + 1::2].reshape(n, 2, 2).copy()})
+        return res + (info,)
+
+    def __call__(self, state: WheelsetState):
+        """Force and moment on each wheelset on rigid rails (WheelRailForces protocol)."""
+        f, mo, *_ = self.evaluate(state)
+        return f, mo
+
+
+def compiled_law(law):
+    """The compiled counterpart of a law: `CompiledWheelRail` of a `WheelRailContact`,
+    `CompiledKPWheelRail` of a `KPContactLaw` (itself if already compiled)."""
+    if isinstance(law, (CompiledWheelRail, CompiledKPWheelRail)):
+        return law
+    if isinstance(law, KPContactLaw):
+        return CompiledKPWheelRail(law)
+    return CompiledWheelRail(law)

@@ -1,0 +1,165 @@
+"""The Kik-Piotrowski wheel-rail law of the MBS: compiled (kp_wheelset_law) against its
+numpy reference (KPContactLaw.evaluate), its Jacobian against central differences of
+its forces, the yawed gap, continuity in s.
+
+The compiled law repeats the reference's arithmetic (the same KP kernels; the gap by the
+same Newton iteration, started differently, exact on the piecewise-linear wheel), so
+forces agree to rounding amplified by the normal problem: tolerance 1e-9 relative to the
+largest value of each output (issue #16).
+"""
+
+import numpy as np
+import pytest
+
+exu = pytest.importorskip("exudyn")
+
+from pipeline.config import load_config  # noqa: E402
+from pipeline.contact.kik_piotrowski import wheel_gap_on_strips  # noqa: E402
+from pipeline.contact.kp_wheel import (KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0,  # noqa: E402
+                                       wheel_gap_yawed)
+from pipeline.contact.profiles import s1002  # noqa: E402
+from pipeline.mbs.passage import _extended_layout, simulate_passage  # noqa: E402
+from pipeline.mbs.track_coupling import NoWheelRailForces, attach_flexible_track  # noqa: E402
+from pipeline.mbs.vehicle_model import (P_WHEELSET, WHEELSET_REF_ANGLES, WheelsetState,  # noqa: E402
+                                        build_vehicle_model, rotxyz_matrix)
+from pipeline.mbs.wheel_rail import KPContactLaw, RouteFrame, build_kp_track  # noqa: E402
+from pipeline.mbs.wheel_rail_compiled import CompiledKPWheelRail, CompiledTrackCoupling  # noqa: E402
+from pipeline.track.model import route_track_model  # noqa: E402
+from pipeline.track.turnout import build_turnout  # noqa: E402
+from pipeline.vehicle import manchester_passenger  # noqa: E402
+
+REL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def setting():
+    """Default config and vehicle, the layout lengthened for the passage, the diverging
+    route's Kik-Piotrowski rails."""
+    cfg = load_config()
+    veh = manchester_passenger()
+    half = veh.geometry.bogie_semi_spacing_m + veh.geometry.semi_wheelbase_m
+    cfg, layout, _ = _extended_layout(cfg, build_turnout(cfg), 2 * half + 3.0)
+    return cfg, layout, veh, build_kp_track(s1002(), layout, "diverging"), half
+
+
+def _frame(layout, s0):
+    r = layout.routes[layout.routes.route == "diverging"]
+    return RouteFrame.from_plan(r.s_m.to_numpy(), r.x_m.to_numpy(), r.y_m.to_numpy(),
+                                r.heading_rad.to_numpy(), 1, s0)
+
+
+def test_compiled_law_equals_reference_over_switch_panel_passage(setting):
+    """Reference: KPContactLaw.evaluate. A compiled passage of 0.1 s from the leading axle
+    1 m past the toe (the switch rail taking the flange) records the wheelset states and
+    rail displacements; both laws evaluate every 4th of them (forces, rail forces, the
+    per-contact normal forces)."""
+    cfg, layout, veh, tk, half = setting
+    res = simulate_passage(cfg, layout, veh, tk, t_step_s=1e-3, t_end_s=0.1,
+                           s_start_m=1.0 - half, record_every=4)
+    st = res.wheelset_states
+    nt, nw = st["q"].shape[:2]
+    law = KPContactLaw(tk, _frame(layout, 1.0 - half), friction=cfg.scenario.friction,
+                       shear_modulus_Pa=cfg.track.rail_material.shear_modulus_Pa,
+                       poisson=cfg.track.rail_material.poisson)
+    model = build_vehicle_model(veh, NoWheelRailForces(), speed_mps=cfg.scenario.speed_mps)
+    states = model.coupling.wheelset_state(0.0, st["q"].reshape(-1, 6), st["v"].reshape(-1, 6))
+    rz, ry = st["rail_z_m"].reshape(-1, 2), st["rail_y_m"].reshape(-1, 2)
+    ref = law.evaluate(states, rz, ry, details=True)
+    got = CompiledKPWheelRail(law).evaluate(states, rz, ry, details=True)
+    for a, b, name in zip(ref[:4], got[:4], ("force", "moment", "rail_fz", "rail_fy")):
+        scale = np.abs(a).max()
+        assert np.abs(a - b).max() <= REL * scale, (name, np.abs(a - b).max() / scale)
+    for k in ("N_N", "rail_part_fz_N"):
+        scale = np.abs(ref[5][k]).max()
+        assert np.abs(ref[5][k] - got[5][k]).max() <= REL * scale, k
+    assert np.array_equal(ref[5]["active"], got[5]["active"])
+    # the stretch is in the switch panel and loads the switch rail (part 1)
+    assert ref[5]["in_switch"].all()
+    assert np.abs(ref[5]["rail_part_fz_N"][..., 1]).max() > 1e3
+
+
+def test_jacobian_stiffness_against_central_differences(setting):
+    """The coupling Jacobian (the law linearised about its patches with the method's
+    dN/d(dz)) against central differences of the coupling forces, at wheelset states in
+    tread contact on the switch panel: the vertical, roll and lateral diagonal entries of
+    each wheelset within 10 % (the linearisation keeps the patches' places and normals;
+    measured <= 2 % vertical)."""
+    cfg, layout, veh, tk, half = setting
+    track = route_track_model(cfg, layout, "diverging", elements_per_bay=2)
+    law = CompiledKPWheelRail(KPContactLaw(tk, _frame(layout, 1.0 - half)))
+    model = build_vehicle_model(veh, NoWheelRailForces(), speed_mps=cfg.scenario.speed_mps)
+    tc = attach_flexible_track(model, track, law)
+    ct = CompiledTrackCoupling(tc)
+    rng = np.random.default_rng(1)
+    q, v = np.zeros(tc.n), np.zeros(tc.n)
+    qw, vw = q[:tc.n_ws].reshape(-1, 6), v[:tc.n_ws].reshape(-1, 6)
+    qw[:, 1] = rng.normal(0, 2e-3, tc.nw)
+    qw[:, 2] = -7e-5
+    qw[:, 3] = rng.normal(0, 2e-5, tc.nw)
+    vw[:, 0] = 11.1
+    vw[:, 5] = -11.1 / 0.46
+    trip = ct.jacobian_triplets(q, v, 1.0, 0.0)
+    J = np.zeros((tc.n, tc.n))
+    np.add.at(J, (trip[:, 0].astype(int), trip[:, 1].astype(int)), trip[:, 2])
+    h = 1e-8
+    for i in range(tc.nw):
+        for k in (1, 2, 3):
+            c = 6 * i + k
+            e = np.zeros(tc.n)
+            e[c] = h
+            fd = -(ct.force_vector(q + e, v)[c] - ct.force_vector(q - e, v)[c]) / (2 * h)
+            assert J[c, c] == pytest.approx(fd, rel=0.10), (i, k, J[c, c], fd)
+
+
+def test_yawed_gap(setting):
+    """With yaw 0 the yawed gap is the validated wheel_gap_on_strips bit for bit; with
+    yaw psi the wheel sinks by R (1/sqrt(1 - (R' tan psi)^2) - 1) (the lowest line of the
+    yawed wheel; module docstring of pipeline.contact.kp_wheel), ~R R'^2 psi^2 / 2:
+    0.1 um on the tread, tenths of a millimetre on the flange at 14 mrad."""
+    tk = setting[3]
+    rd = tk.rail
+    R = rd.reals
+    n = rd.y.size
+    args = (R[KR_WY0], R[KR_WDY], rd.wheel_z, rd.y, rd.z)
+    g0, r0, y0 = (np.empty(n) for _ in range(3))
+    g1, r1, y1 = (np.empty(n) for _ in range(3))
+    wheel_gap_on_strips(*args, 1.0, R[KR_OFF_W], R[KR_OFF_R], R[KR_R0], 0.006, 0.0, g0, r0, y0)
+    wheel_gap_yawed(*args, n, 1.0, R[KR_OFF_W], R[KR_OFF_R], R[KR_R0], 0.006, 0.0, 0.0, g1, r1, y1)
+    assert np.array_equal(g0, g1) and np.array_equal(r0, r1)
+    psi = 0.014
+    t = np.tan(psi)
+    wheel_gap_yawed(*args, n, 1.0, R[KR_OFF_W], R[KR_OFF_R], R[KR_R0], 0.006, 0.0, t, g1, r1, y1)
+    # the same wheel unyawed on an axle lengthened by 1/cos(psi) (rail points at
+    # (off_r + y)/cos psi, shift / cos psi): the yawed wheel is that one's lowest line lowered
+    cy = np.cos(psi)
+    ys = (R[KR_OFF_R] + rd.y) / cy - R[KR_OFF_R]
+    wheel_gap_on_strips(R[KR_WY0], R[KR_WDY], rd.wheel_z, ys, rd.z, 1.0, R[KR_OFF_W], R[KR_OFF_R],
+                        R[KR_R0], 0.006 / cy, 0.0, g0, r0, y0)
+    on = g0 < 0.5
+    k = np.minimum(((y0[on] - R[KR_WY0]) / R[KR_WDY]).astype(int), rd.wheel_z.size - 2)
+    slope = (rd.wheel_z[k + 1] - rd.wheel_z[k]) / R[KR_WDY]   # R' of the sampled wheel
+    expect = r0[on] * (1.0 / np.sqrt(1.0 - (slope * t) ** 2) - 1.0)
+    drop = g0[on] - g1[on]
+    assert drop.max() > 1e-4                       # the flange: > 0.1 mm
+    assert np.abs(drop - expect).max() < 1e-9
+
+
+def test_forces_continuous_in_s_through_the_switch_panel(setting):
+    """A wheelset at fixed lateral shift, height and attitude moved along the switch panel
+    in 1 mm steps: the vertical force changes by < 0.5 % of the static wheel load per
+    millimetre (no jump at the slices, which are 0.25 m apart: w and h are linear in s)."""
+    cfg, layout, veh, tk, half = setting
+    frame = _frame(layout, 0.0)
+    law = CompiledKPWheelRail(KPContactLaw(tk, frame))
+    s = np.arange(0.2, 3.0, 1e-3)
+    px, py = np.interp(s, frame.s_m, frame.x_m), np.interp(s, frame.s_m, frame.y_m)
+    hd = np.interp(s, frame.s_m, frame.heading_rad)
+    lat = 0.004
+    pos = np.stack([px - np.sin(hd) * lat, py + np.cos(hd) * lat, np.full(s.size, 0.46 - 8e-5)], 1)
+    ang = np.stack([np.full(s.size, WHEELSET_REF_ANGLES[0]), np.zeros(s.size), hd], 1)
+    Rm = rotxyz_matrix(ang) @ P_WHEELSET
+    vel = np.stack([11.1 * np.cos(hd), 11.1 * np.sin(hd), np.zeros(s.size)], 1)
+    omg = (-11.1 / 0.46) * Rm[:, :, 1]
+    f = law.evaluate(WheelsetState(0.0, pos, Rm, vel, omg))[0]
+    assert f[:, 2].min() > 5e3
+    assert np.abs(np.diff(f[:, 2])).max() < 0.005 * 54e3

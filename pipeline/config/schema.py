@@ -304,11 +304,12 @@ class MBSConfig:
                                doc="integration time step (1 ms: NOT converged in the switch panel while the "
                                    "contact chatters - the leading outer wheel's peak Q over 0-6 m is 12 % below "
                                    "the 0.25 ms run's, its RMS within 0.3 %: scripts/mbs_time_step_study.py)")
-    contact_law: str = field("kik_piotrowski", choices=("kik_piotrowski", "multi_hertz"),
-                             doc="wheel-rail law: 'kik_piotrowski' (the Kik-Piotrowski method on rail strips, "
-                                 "stock and switch rail as their own parts, yaw in the gap; "
-                                 "pipeline.mbs.wheel_rail.KPContactLaw) or 'multi_hertz' (the table-blended "
-                                 "multi-Hertz law of before)")
+    contact_law: str = field("multi_hertz", choices=("kik_piotrowski", "multi_hertz"),
+                             doc="wheel-rail law: 'multi_hertz' (the table-blended multi-Hertz law) or "
+                                 "'kik_piotrowski' (the Kik-Piotrowski method on rail strips, stock and switch "
+                                 "rail as their own parts, yaw in the gap; pipeline.mbs.wheel_rail.KPContactLaw; "
+                                 "NOT yet the default: on the default passage Newton fails 0.42 s in, the "
+                                 "strip-level normal problem is not smooth enough for the integrator)")
     record_every: int = field(1, ge=1, le=1000, doc="record every n-th step")
     elements_per_bay: int = field(2, ge=1, le=16, doc="rail beam elements between sleepers")
     damage_bin_m: float = field(0.05, unit="m", gt=0.001, le=1.0,

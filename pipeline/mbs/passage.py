@@ -116,7 +116,7 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
                      elements_per_bay: int = 2, newton_tolerance_N: float = 10.0,
                      newton_relative_tolerance: float = 1e-6, modified_newton: bool = True,
                      jacobian_update_per_step: bool = False, newton_contractivity: float = 0.5,
-                     compiled: bool = True, contact_law: str = "kik_piotrowski"):
+                     compiled: bool = True, contact_law: str = "multi_hertz"):
     """Simulate one passage of ``vehicle_data`` over ``config.scenario``'s route and move.
 
     Parameters
@@ -129,10 +129,11 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
         The rails of the law: `ContactTables` for the multi-Hertz table law, `KPTrack` for
         the Kik-Piotrowski law (its type selects the law). Default: built for
         ``contact_law`` with S1002 on 60E1 1:40 and the switch slices.
-    contact_law : {'kik_piotrowski', 'multi_hertz'}
-        The wheel-rail law when ``contact_tables`` is None: the Kik-Piotrowski method on
-        rail strips (:class:`pipeline.mbs.wheel_rail.KPContactLaw`, compiled; the default)
-        or the table-blended multi-Hertz law (`WheelRailContact`).
+    contact_law : {'multi_hertz', 'kik_piotrowski'}
+        The wheel-rail law when ``contact_tables`` is None: the table-blended multi-Hertz
+        law (`WheelRailContact`, the default) or the Kik-Piotrowski method on rail strips
+        (:class:`pipeline.mbs.wheel_rail.KPContactLaw`, compiled; config
+        ``mbs.contact_law``).
     t_step_s : float
         Time step (s).
     record_every : int

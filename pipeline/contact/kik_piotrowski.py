@@ -94,6 +94,7 @@ __all__ = [
     "EPS_KP",
     "METHOD_KP",
     "METHOD_KP_HERTZ",
+    "METHOD_KP_HERTZ_SMOOTH",
     "CALIB_DEPTH",
     "hertz_calibration",
     "StripGap",
@@ -123,6 +124,9 @@ EPS_KP = 0.55
 #: `kp_normal` methods: the published one, and the Hertz-calibrated virtual penetration
 METHOD_KP = 0
 METHOD_KP_HERTZ = 1
+#: the calibrated method with the patch frame (contact angle, origin) from the
+#: overlap-weighted strips instead of the deepest strip: continuous in the state (the MBS)
+METHOD_KP_HERTZ_SMOOTH = 2
 #: depth fraction of the overlap over which the calibrated method takes the patch's lateral
 #: curvature (`hertz_calibration`)
 CALIB_DEPTH = 0.5
@@ -484,6 +488,32 @@ def _deepest(gap, slope, y_strip, z_rail, jp, dz, gp, cp, sp, yp, zp):
     return fv, sv, sv - sc
 
 
+#: `METHOD_KP_HERTZ_SMOOTH`: a local maximum of the gap splits a patch only if it stands
+#: above both neighbouring minima by this fraction of the deeper lobe's overlap: the
+#: sampled wheel's kinks make micro-saddles (~1e-10 m) on a flat tread overlap, whose
+#: splits come and go as the wheel moves and make the force jump
+SADDLE_PROMINENCE = 0.05
+
+
+@njit(cache=True, nogil=True)
+def _prominent_saddle(gap, dz, j0, j, n):
+    """Whether the local maximum of the gap at strip j (in the run from j0) is a saddle
+    between two lobes: above both neighbouring minima (left within the run, right up to
+    the end of the overlap or a higher gap) by `SADDLE_PROMINENCE` of the deeper overlap."""
+    left = gap[j]
+    for i in range(j0, j):
+        if gap[i] < left:
+            left = gap[i]
+    right = gap[j]
+    k = j + 1
+    while k < n and dz - gap[k] > 0.0 and gap[k] <= gap[j]:
+        if gap[k] < right:
+            right = gap[k]
+        k += 1
+    deep = dz - min(left, right)
+    return gap[j] - max(left, right) > SADDLE_PROMINENCE * deep
+
+
 @njit(cache=True, nogil=True)
 def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star, eps, log0, dlog, tab_H, tab_F,
               method, calib_depth, c0, cd, c_eps, c_k,
@@ -549,8 +579,9 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
             if gap[j] > gap[j - 1] and j + 1 < n and gap[j + 1] < gap[j]:
                 # a saddle of the overlap (local maximum of the gap) closes the patch, so
                 # that two lobes stay two patches when their rigid overlaps merge
-                j += 1
-                break
+                if method != METHOD_KP_HERTZ_SMOOTH or _prominent_saddle(gap, dz, j0, j, n):
+                    j += 1
+                    break
             j += 1
         j1 = j  # patch strips [j0, j1)
         # deepest strip; the deepest point from a parabola through it and its
@@ -574,6 +605,32 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
                     gp = math.atan(slope[jp] + w_ * (slope[jn] - slope[jp]))
                     yp = y_strip[jp] + w_ * (y_strip[jn] - y_strip[jp])
                     zp = z_rail[jp] + w_ * (z_rail[jn] - z_rail[jp])
+        if method == METHOD_KP_HERTZ_SMOOTH:
+            # the patch frame from the overlap-weighted strips (weights o^2 x width: they
+            # enter and leave the patch with zero weight, so that the frame and the force
+            # are continuous in the state), not from the deepest strip, whose switch to
+            # its neighbour turns the frame by up to a strip's change of slope
+            sw_ = 0.0
+            sg_ = 0.0
+            sy_ = 0.0
+            sz_ = 0.0
+            for i in range(j0, j1):
+                o = dz - gap[i]
+                if o > 0.0:
+                    wgt = o * o * w_strip[i]
+                    sw_ += wgt
+                    sg_ += wgt * math.atan(slope[i])
+                    sy_ += wgt * y_strip[i]
+                    sz_ += wgt * z_rail[i]
+            if sw_ > 0.0:
+                gp = sg_ / sw_
+                yp = sy_ / sw_
+                zp = sz_ / sw_
+                delta0, s0, u = _deepest(gap, slope, y_strip, z_rail, jp, dz, gp, math.cos(gp),
+                                         math.sin(gp), yp, zp)
+                # the elastic approach is matched at the weighted centre (the frame's
+                # origin), not at the parabola's vertex, which moves when jp does
+                s0 = 0.0
         cp, sp = math.cos(gp), math.sin(gp)
         # normal overlap and in-plane coordinate of each strip of the patch
         for i in range(j0, j1):
@@ -586,7 +643,7 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
         ddelta0 = cp  # d(delta0)/d(dz)
         eps_p = eps
         lam = 1.0  # strip half-lengths are lam sqrt(2 r f / cos gamma_p)
-        if method == METHOD_KP_HERTZ:
+        if method != METHOD_KP:
             # secant lateral curvature of the normal overlap, B = beta delta0 / w^2, w the
             # half-width where the overlap exceeds (1 - beta) delta0 (exact for a quadric)
             level = (1.0 - calib_depth) * delta0
@@ -786,8 +843,9 @@ def kik_piotrowski(strips: StripGap, dz_m: float, G_Pa: float = 82e9, poisson: f
         raise ValueError(f"dz_m: must be finite and >= 0, got {dz_m}")
     if not (0.0 < eps <= 1.0):
         raise ValueError(f"eps: must be in (0, 1], got {eps}")
-    if method not in (METHOD_KP, METHOD_KP_HERTZ):
-        raise ValueError(f"method: must be METHOD_KP (0) or METHOD_KP_HERTZ (1), got {method!r}")
+    if method not in (METHOD_KP, METHOD_KP_HERTZ, METHOD_KP_HERTZ_SMOOTH):
+        raise ValueError("method: must be METHOD_KP (0), METHOD_KP_HERTZ (1) or "
+                         f"METHOD_KP_HERTZ_SMOOTH (2), got {method!r}")
     if not (0.0 < calib_depth <= 1.0):
         raise ValueError(f"calib_depth: must be in (0, 1], got {calib_depth}")
     e_star = _moduli(G_Pa, poisson)

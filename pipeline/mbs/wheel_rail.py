@@ -43,7 +43,8 @@ import numpy as np
 
 from pipeline.contact.hertz import hertz_contact
 from pipeline.contact.kalker import kalker_coefficients
-from pipeline.contact.kik_piotrowski import (EPS_KP, METHOD_KP, METHOD_KP_HERTZ, UNCOVERED_M,
+from pipeline.contact.kik_piotrowski import (EPS_KP, METHOD_KP, METHOD_KP_HERTZ,
+                                             METHOD_KP_HERTZ_SMOOTH, UNCOVERED_M,
                                              StripGap, kik_piotrowski, kp_tangential)
 from pipeline.contact.kp_wheel import (KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0, KR_YG,
                                        STRIP_M, kp_rail_data, wheel_gap_yawed)
@@ -694,7 +695,12 @@ class KPContactLaw:
     friction, shear_modulus_Pa, poisson, include_roll_rate, irregularity, min_speed_mps
         As `WheelRailContact`.
     method : int
-        :data:`pipeline.contact.kik_piotrowski.METHOD_KP_HERTZ` (default) or ``METHOD_KP``.
+        :data:`pipeline.contact.kik_piotrowski.METHOD_KP_HERTZ_SMOOTH` (default: the
+        Hertz-calibrated virtual penetration -- Hertz's N(delta) and ellipse for quadric
+        gaps, pmax and position within 10 % on Manchester A-2.2, where the published eps
+        0.55 is 14-25 % low in pmax on the slender flange patches -- with the patch frame
+        from the overlap-weighted strips, continuous in the state), ``METHOD_KP_HERTZ`` or
+        ``METHOD_KP``.
     eps : float
         Virtual penetration of ``METHOD_KP``.
     n_x : int
@@ -711,7 +717,7 @@ class KPContactLaw:
     include_roll_rate: bool = True
     irregularity: Callable | None = None
     min_speed_mps: float = 0.1
-    method: int = METHOD_KP_HERTZ
+    method: int = METHOD_KP_HERTZ_SMOOTH
     eps: float = EPS_KP
     n_x: int = 20
     max_patches: int = 3
@@ -721,8 +727,9 @@ class KPContactLaw:
             raise ValueError(f"friction: must be in (0, 1], got {self.friction!r}")
         if not self.min_speed_mps > 0:
             raise ValueError(f"min_speed_mps: must be > 0, got {self.min_speed_mps!r}")
-        if self.method not in (METHOD_KP, METHOD_KP_HERTZ):
-            raise ValueError(f"method: must be METHOD_KP or METHOD_KP_HERTZ, got {self.method!r}")
+        if self.method not in (METHOD_KP, METHOD_KP_HERTZ, METHOD_KP_HERTZ_SMOOTH):
+            raise ValueError("method: must be METHOD_KP, METHOD_KP_HERTZ or METHOD_KP_HERTZ_SMOOTH, "
+                             f"got {self.method!r}")
         if isinstance(self.n_x, bool) or not isinstance(self.n_x, (int, np.integer)) or self.n_x < 2:
             raise ValueError(f"n_x: must be an integer >= 2, got {self.n_x!r}")
         if not (isinstance(self.max_patches, (int, np.integer)) and 1 <= self.max_patches <= 8):

@@ -85,7 +85,7 @@ import scipy.sparse as sp
 from pipeline.config import load_config
 from pipeline.contact.profiles import s1002
 from pipeline.mbs.passage import MAX_STEP_REDUCTION, _extended_layout, _vehicle_half_length, simulate_passage
-from pipeline.mbs.wheel_rail import build_contact_tables
+from pipeline.mbs.wheel_rail import build_contact_tables, build_kp_track
 from pipeline.track.dynamics import reference_omegas
 from pipeline.track.model import route_track_model
 from pipeline.track.turnout import build_turnout
@@ -199,6 +199,8 @@ def main():
     p.add_argument("--lead-start", type=float, default=None,
                    help="leading axle start (route m from the toe)")
     p.add_argument("--bare-steps", type=int, default=1500, help="N of the bare-exudyn runs")
+    p.add_argument("--law", choices=("multi_hertz", "kik_piotrowski"), default=None,
+                   help="wheel-rail law (default: the config's mbs.contact_law)")
     p.add_argument("--reference", type=float, default=0.0,
                    help="also run this many s with the numpy law (same start)")
     a = p.parse_args()
@@ -210,9 +212,11 @@ def main():
     half = _vehicle_half_length(veh)
     t0 = time.perf_counter()
     cfg_x, layout_x, _ = _extended_layout(cfg, layout, 2 * half + 3.0)
-    tables = build_contact_tables(s1002(), layout_x, cfg.scenario.route)
+    law = a.law or cfg.mbs.contact_law
+    tables = (build_kp_track(s1002(), layout_x, cfg.scenario.route) if law == "kik_piotrowski"
+              else build_contact_tables(s1002(), layout_x, cfg.scenario.route))
     t_tab = time.perf_counter() - t0
-    print(f"contact tables ({cfg.scenario.route}): {t_tab:.1f} s")
+    print(f"wheel-rail law {law}; its rails ({cfg.scenario.route}): {t_tab:.1f} s")
     s_start = None if a.lead_start is None else a.lead_start - half
     res = simulate_passage(cfg, layout, veh, tables, t_step_s=a.step, t_end_s=a.t_end,
                            s_start_m=s_start, record_every=cfg.mbs.record_every)

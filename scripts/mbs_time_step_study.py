@@ -37,7 +37,7 @@ import numpy as np
 from pipeline.config import load_config
 from pipeline.contact.profiles import s1002
 from pipeline.mbs.passage import _extended_layout, simulate_passage
-from pipeline.mbs.wheel_rail import build_contact_tables
+from pipeline.mbs.wheel_rail import build_contact_tables, build_kp_track
 from pipeline.track.turnout import build_turnout
 from pipeline.vehicle import manchester_passenger
 
@@ -60,6 +60,8 @@ def main():
     p.add_argument("--steps", type=float, nargs="+", default=None,
                    help="time steps, s (default: the config's step, half and a quarter of it)")
     p.add_argument("--t-end", type=float, default=0.9)
+    p.add_argument("--law", choices=("multi_hertz", "kik_piotrowski"), default=None,
+                   help="wheel-rail law (default: the config's mbs.contact_law)")
     p.add_argument("--lead-start", type=float, default=-0.5, help="leading axle start, m from the toe")
     p.add_argument("--window", type=float, nargs=2, default=[0.0, 6.0], metavar=("X0", "X1"),
                    help="stretch past the toe over which peak and RMS Q are taken, m")
@@ -71,7 +73,9 @@ def main():
     veh = manchester_passenger()
     half = veh.geometry.bogie_semi_spacing_m + veh.geometry.semi_wheelbase_m
     _, layout_x, _ = _extended_layout(cfg, layout, 2 * half + 3.0)
-    tables = build_contact_tables(s1002(), layout_x, cfg.scenario.route)
+    law = a.law or cfg.mbs.contact_law
+    tables = (build_kp_track(s1002(), layout_x, cfg.scenario.route) if law == "kik_piotrowski"
+              else build_contact_tables(s1002(), layout_x, cfg.scenario.route))
     runs, stats = {}, {}
     for dt in sorted(steps, reverse=True):
         t0 = time.perf_counter()

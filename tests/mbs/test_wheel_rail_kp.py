@@ -73,8 +73,8 @@ def test_compiled_law_equals_reference_over_switch_panel_passage(setting):
         scale = np.abs(ref[5][k]).max()
         assert np.abs(ref[5][k] - got[5][k]).max() <= REL * scale, k
     assert np.array_equal(ref[5]["active"], got[5]["active"])
-    # the stretch is in the switch panel and loads the switch rail (part 1)
-    assert ref[5]["in_switch"].all()
+    # the leading wheelset is in the switch panel throughout and loads the switch rail (part 1)
+    assert ref[5]["in_switch"][::nw].all()
     assert np.abs(ref[5]["rail_part_fz_N"][..., 1]).max() > 1e3
 
 

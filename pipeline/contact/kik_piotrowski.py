@@ -116,6 +116,11 @@ __all__ = [
     "kp_tangential",
     "creep_tables",
     "creep_coefficient",
+    "saddle_prominence",
+    "saddle_blend",
+    "SADDLE_PROMINENCE",
+    "SADDLE_LO",
+    "SADDLE_HI",
     "PATCH_FIELDS",
 ]
 
@@ -493,13 +498,18 @@ def _deepest(gap, slope, y_strip, z_rail, jp, dz, gp, cp, sp, yp, zp):
 #: sampled wheel's kinks make micro-saddles (~1e-10 m) on a flat tread overlap, whose
 #: splits come and go as the wheel moves and make the force jump
 SADDLE_PROMINENCE = 0.05
+#: the MBS law blends the patches split at saddles above SADDLE_HI and above SADDLE_LO
+#: over prominences between the two (`saddle_blend`)
+SADDLE_LO = 0.03
+SADDLE_HI = 0.08
 
 
 @njit(cache=True, nogil=True)
-def _prominent_saddle(gap, dz, j0, j, n):
-    """Whether the local maximum of the gap at strip j (in the run from j0) is a saddle
-    between two lobes: above both neighbouring minima (left within the run, right up to
-    the end of the overlap or a higher gap) by `SADDLE_PROMINENCE` of the deeper overlap."""
+def saddle_prominence(gap, dz, j0, j, n):
+    """Relative prominence (-) of the local maximum of the gap at strip j in the overlap
+    run starting at j0: its height above the higher of the neighbouring minima (left
+    within the run, right up to the end of the overlap or a higher gap), over the deeper
+    lobe's overlap."""
     left = gap[j]
     for i in range(j0, j):
         if gap[i] < left:
@@ -511,13 +521,38 @@ def _prominent_saddle(gap, dz, j0, j, n):
             right = gap[k]
         k += 1
     deep = dz - min(left, right)
-    return gap[j] - max(left, right) > SADDLE_PROMINENCE * deep
+    return (gap[j] - max(left, right)) / deep if deep > 0.0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def saddle_blend(gap, dz, n, lo, hi):
+    """Blend weight (0 ... 1) between the patches split at saddles of relative prominence
+    > hi (weight 0) and > lo (weight 1): the largest linear ramp (r - lo) / (hi - lo) over
+    the saddles with prominence r in [lo, hi] (0 if none), so that a patch splitting in
+    two as its saddle deepens changes the force continuously (`METHOD_KP_HERTZ_SMOOTH`)."""
+    w = 0.0
+    j = 0
+    while j < n:
+        if dz - gap[j] <= 0.0:
+            j += 1
+            continue
+        j0 = j
+        j += 1
+        while j < n and dz - gap[j] > 0.0:
+            if gap[j] > gap[j - 1] and j + 1 < n and gap[j + 1] < gap[j]:
+                r = saddle_prominence(gap, dz, j0, j, n)
+                if r > hi:
+                    j0 = j
+                elif r > lo:
+                    w = max(w, (r - lo) / (hi - lo))
+            j += 1
+    return w
 
 
 @njit(cache=True, nogil=True)
 def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star, eps, log0, dlog, tab_H, tab_F,
               method, calib_depth, c0, cd, c_eps, c_k,
-              patch, strip_patch, strip_s, strip_half, strip_q, strip_ds):
+              patch, strip_patch, strip_s, strip_half, strip_q, strip_ds, saddle=SADDLE_PROMINENCE):
     """Kik-Piotrowski normal contact of one wheel at vertical approach ``dz`` (compiled).
 
     Parameters
@@ -541,6 +576,9 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
     calib_depth : float
         `CALIB_DEPTH`: the calibration's lateral curvature is taken over the part of
         the overlap deeper than (1 - calib_depth) delta0, (0, 1].
+    saddle : float
+        `METHOD_KP_HERTZ_SMOOTH` only: a local maximum of the gap splits a patch if its
+        relative prominence (`saddle_prominence`) exceeds this (`SADDLE_PROMINENCE`).
     c0, cd, c_eps, c_k
         `hertz_calibration()` tables.
     patch : (K, N_PATCH_FIELDS) float64
@@ -579,7 +617,7 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
             if gap[j] > gap[j - 1] and j + 1 < n and gap[j + 1] < gap[j]:
                 # a saddle of the overlap (local maximum of the gap) closes the patch, so
                 # that two lobes stay two patches when their rigid overlaps merge
-                if method != METHOD_KP_HERTZ_SMOOTH or _prominent_saddle(gap, dz, j0, j, n):
+                if method != METHOD_KP_HERTZ_SMOOTH or saddle_prominence(gap, dz, j0, j, n) > saddle:
                     j += 1
                     break
             j += 1
@@ -811,7 +849,8 @@ def _moduli(G_Pa, poisson):
 
 def kik_piotrowski(strips: StripGap, dz_m: float, G_Pa: float = 82e9, poisson: float = 0.28,
                    eps: float = EPS_KP, max_patches: int = 4, method: int = METHOD_KP,
-                   calib_depth: float = CALIB_DEPTH) -> KPContact:
+                   calib_depth: float = CALIB_DEPTH,
+                   saddle: float = SADDLE_PROMINENCE) -> KPContact:
     """Kik-Piotrowski normal contact of one wheel at vertical approach ``dz_m``.
 
     Parameters
@@ -830,6 +869,8 @@ def kik_piotrowski(strips: StripGap, dz_m: float, G_Pa: float = 82e9, poisson: f
         `METHOD_KP` (published, ``eps``) or `METHOD_KP_HERTZ` (`hertz_calibration`).
     calib_depth : float
         `CALIB_DEPTH` (calibrated method only).
+    saddle : float
+        `METHOD_KP_HERTZ_SMOOTH`: relative prominence above which a saddle splits a patch.
 
     Returns
     -------
@@ -859,7 +900,7 @@ def kik_piotrowski(strips: StripGap, dz_m: float, G_Pa: float = 82e9, poisson: f
                   strips.y_rail_m, strips.width_m,
                   float(dz_m), e_star, float(eps), log0, dlog, tH, tF, int(method), float(calib_depth),
                   c0, cd, ce, ck,
-                  patch, sp, ss, sh, sq, sd)
+                  patch, sp, ss, sh, sq, sd, float(saddle))
     patches = {f: patch[:k, i].copy() for i, f in enumerate(PATCH_FIELDS)}
     return KPContact(float(dz_m), patches, sp, ss, sh, sq, sd, strips)
 

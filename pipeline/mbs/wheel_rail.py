@@ -44,7 +44,8 @@ import numpy as np
 from pipeline.contact.hertz import hertz_contact
 from pipeline.contact.kalker import kalker_coefficients
 from pipeline.contact.kik_piotrowski import (EPS_KP, METHOD_KP, METHOD_KP_HERTZ,
-                                             METHOD_KP_HERTZ_SMOOTH, UNCOVERED_M,
+                                             METHOD_KP_HERTZ_SMOOTH, SADDLE_HI, SADDLE_LO,
+                                             UNCOVERED_M, saddle_blend,
                                              StripGap, kik_piotrowski, kp_tangential)
 from pipeline.contact.kp_wheel import (KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0, KR_YG,
                                        STRIP_M, kp_rail_data, wheel_gap_yawed)
@@ -746,8 +747,11 @@ class KPContactLaw:
 
     @property
     def n_slots(self) -> int:
-        """Contact slots per wheel: ``max_patches`` per rail part, two parts."""
-        return 2 * self.max_patches
+        """Contact slots per wheel: ``max_patches`` per rail part and blend variant (a
+        patch splitting at a saddle: the solutions without and with the split, weighted
+        over the saddle's prominence, `pipeline.contact.kik_piotrowski.saddle_blend`),
+        two parts."""
+        return 4 * self.max_patches
 
     def evaluate(self, state: WheelsetState, rail_z_m=None, rail_y_m=None, details: bool = False):
         """Forces on the wheelsets and on the rails (the outputs of
@@ -771,7 +775,7 @@ class KPContactLaw:
         tk = self.track
         rail = tk.rail
         P = self.max_patches
-        K = 2 * P
+        K = 4 * P
         axle = Rm[:, :, 1]
         roll = np.arcsin(np.clip(axle[:, 2], -1, 1))
         yaw = np.arctan2(-np.sum(axle * t, axis=1), np.sum(axle * l, axis=1))
@@ -823,45 +827,51 @@ class KPContactLaw:
                     if not gmin < 0.0:
                         continue
                     sg = StripGap(ys, ws, gap - gmin, sl, zs, rad, ywh)
-                    kc = kik_piotrowski(sg, -gmin, G, self.poisson, self.eps, P, self.method)
-                    se = m * sgn
-                    pt = kc.patches
-                    if se < 0:
-                        pt = dict(pt, s_centroid_m=-pt["s_centroid_m"])
-                        kc = replace(kc, patches=pt, strip_s_m=-kc.strip_s_m)
-                    for p in range(kc.n_patches):
-                        N = float(pt["normal_force_N"][p])
-                        if not N > 0.0:
+                    wb = saddle_blend(gap, 0.0, gap.size, SADDLE_LO, SADDLE_HI)
+                    for var in range(2):
+                        wv = (1.0 - wb) if var == 0 else wb
+                        if wv <= 0.0:
                             continue
-                        gam = float(pt["contact_angle_rad"][p])
-                        radius = float(pt["rolling_radius_m"][p])
-                        dk = sgn * (off_r + float(pt["y_rail_m"][p])) - y_tab
-                        cg, sgm = np.cos(gam), np.sin(gam)
-                        arm = m * dk * l[i] - radius * ez
-                        nvec = m * (-sgn * sgm) * l[i] + cg * ez
-                        evec = cg * l[i] + (m * sgn * sgm) * ez
-                        slip = v[i] + np.cross(w_slip[i], arm)
-                        xi_x = slip @ t[i] / V[i]
-                        xi_y = slip @ evec / V[i]
-                        spin = w_[i] @ nvec / V[i]
-                        fx, fy, _ = kp_tangential(kc, p, xi_x, xi_y, spin, G, self.poisson,
-                                                  mu, self.n_x)
-                        F = N * nvec + fx * t[i] + fy * evec
-                        Fw += F
-                        force[i] += F
-                        moment[i] += np.cross(arm, F)
-                        part_fz[i, wi, part] -= F[2]
-                        part_fy[i, wi, part] -= F @ l[i]
-                        slot = part * P + p
-                        vals = (F[2], -_SIDE[wi] * (F @ l[i]), fx, N, xi_x, xi_y, spin,
-                                pt["a_equiv_m"][p], pt["b_equiv_m"][p], pt["pmax_Pa"][p],
-                                abs(fx * xi_x) + abs(fy * xi_y), fy, gam, radius,
-                                pt["y_rail_m"][p], pt["stiffness_N_per_m"][p],
-                                pt["approach_m"][p], pt["area_m2"][p])
-                        for k_, val in zip(names, vals):
-                            info[k_][i, wi, slot] = val
-                        info["part"][i, wi, slot] = part
-                        info["active"][i, wi, slot] = True
+                        kc = kik_piotrowski(sg, -gmin, G, self.poisson, self.eps, P, self.method,
+                                            saddle=SADDLE_HI if var == 0 else SADDLE_LO)
+                        se = m * sgn
+                        pt = kc.patches
+                        if se < 0:
+                            pt = dict(pt, s_centroid_m=-pt["s_centroid_m"])
+                            kc = replace(kc, patches=pt, strip_s_m=-kc.strip_s_m)
+                        for p in range(kc.n_patches):
+                            N = float(pt["normal_force_N"][p])
+                            if not N > 0.0:
+                                continue
+                            gam = float(pt["contact_angle_rad"][p])
+                            radius = float(pt["rolling_radius_m"][p])
+                            dk = sgn * (off_r + float(pt["y_rail_m"][p])) - y_tab
+                            cg, sgm = np.cos(gam), np.sin(gam)
+                            arm = m * dk * l[i] - radius * ez
+                            nvec = m * (-sgn * sgm) * l[i] + cg * ez
+                            evec = cg * l[i] + (m * sgn * sgm) * ez
+                            slip = v[i] + np.cross(w_slip[i], arm)
+                            xi_x = slip @ t[i] / V[i]
+                            xi_y = slip @ evec / V[i]
+                            spin = w_[i] @ nvec / V[i]
+                            fx, fy, _ = kp_tangential(kc, p, xi_x, xi_y, spin, G, self.poisson,
+                                                      mu, self.n_x)
+                            F = wv * (N * nvec + fx * t[i] + fy * evec)
+                            Fw += F
+                            force[i] += F
+                            moment[i] += np.cross(arm, F)
+                            part_fz[i, wi, part] -= F[2]
+                            part_fy[i, wi, part] -= F @ l[i]
+                            slot = (2 * part + var) * P + p
+                            vals = (F[2], -_SIDE[wi] * (F @ l[i]), wv * fx, wv * N, xi_x, xi_y, spin,
+                                    pt["a_equiv_m"][p], pt["b_equiv_m"][p], pt["pmax_Pa"][p],
+                                    wv * (abs(fx * xi_x) + abs(fy * xi_y)), wv * fy, gam, radius,
+                                    pt["y_rail_m"][p], pt["stiffness_N_per_m"][p],
+                                    pt["approach_m"][p], pt["area_m2"][p])
+                            for k_, val in zip(names, vals):
+                                info[k_][i, wi, slot] = val
+                            info["part"][i, wi, slot] = part
+                            info["active"][i, wi, slot] = True
                 rail_fz[i, wi] = -Fw[2]
                 rail_fy[i, wi] = -(Fw @ l[i])
         if not details:

@@ -43,9 +43,9 @@ from pipeline.contact.compiled import (CREEP_SHE, FIELD_A1, FIELD_B1, FIELD_C11,
 from pipeline.contact.geometry import FIELDS
 from pipeline.contact.kik_piotrowski import (CALIB_DEPTH, N_PATCH_FIELDS, P_AEQ, P_ANGLE,
                                              P_AREA, P_BEQ, P_DELTA0, P_DNDZ, P_N, P_PMAX, P_R,
-                                             P_SC, P_Y, creep_coefficient, creep_tables,
-                                             hertz_calibration, kernel_tables, kp_creep,
-                                             kp_normal)
+                                             P_SC, P_Y, SADDLE_HI, SADDLE_LO, creep_coefficient,
+                                             creep_tables, hertz_calibration, kernel_tables,
+                                             kp_creep, kp_normal, saddle_blend)
 from pipeline.contact.kp_wheel import (KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0, KR_YG, N_KR,
                                        KPRailData, slice_at, station_strips, wheel_gap_yawed)
 from pipeline.contact.tables import MAX_JUMP_M
@@ -471,7 +471,7 @@ def coupling_forces(q, qt, ltg, n_ws, ref_pos, la, node_x, dofs, phi, rail_of_wh
     gen = np.empty(6)
     work = law_work(K, F)
     kw = kp_work(la)
-    det = np.empty((2, 2 * la.kp.ints[KI_P], N_DETAIL))
+    det = np.empty((2, 4 * la.kp.ints[KI_P], N_DETAIL))
     m = 0
     for i in range(nw):
         for k in range(6):
@@ -539,7 +539,7 @@ def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi
     gen = np.empty(6)
     work = law_work(K, F)
     kw = kp_work(la)
-    det = np.empty((2, 2 * la.kp.ints[KI_P], N_DETAIL))
+    det = np.empty((2, 4 * la.kp.ints[KI_P], N_DETAIL))
     kp_law = la.ints[I_NORMAL] == NORMAL_KP
     res = np.empty((_NB, 10))
     qb, vb, r0, rb = np.empty(6), np.empty(6), np.empty(4), np.empty(4)
@@ -838,7 +838,7 @@ def kp_work(la):
     f = np.empty((11, n))
     sp = np.empty(n, np.int64)
     patch = np.zeros((P, N_PATCH_FIELDS))
-    store = np.zeros((2, 2 * P, S_NF))
+    store = np.zeros((2, 4 * P, S_NF))
     wstore = np.zeros((2, SW_NF))
     return f, sp, patch, store, wstore
 
@@ -890,7 +890,8 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
     :meth:`pipeline.mbs.wheel_rail.KPContactLaw.evaluate`).
 
     Inputs as `wheelset_law`. ``kw`` = `kp_work`; ``det`` (2, 2 P, N_DETAIL) out: the
-    per-contact details (slot = part * P + patch). ``mode`` 0: the law; 1: the law, and
+    per-contact details (slot = (2 part + variant) P + patch, the variants of a
+    saddle's blend). ``mode`` 0: the law; 1: the law, and
     its linearisation base stored in ``kw``; 2: the linearised law about that base (the
     Jacobian's perturbed states: each stored patch keeps its place on the rail, normal
     and shape; its normal force follows the approach with the method's analytic
@@ -937,7 +938,7 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
     for k in range(N_OUT):
         out[k] = 0.0
     for w in range(2):
-        for k in range(2 * P):
+        for k in range(4 * P):
             for c in range(N_DETAIL):
                 det[w, k, c] = 0.0
             det[w, k, D_PART] = -1.0
@@ -954,7 +955,7 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
             head_w, head_h = slice_at(s, rd.slice_s, rd.slice_w, rd.slice_h)
         if mode == 1:
             wstore[w, SW_Y], wstore[w, SW_ROLL], wstore[w, SW_Z] = y_tab, roll_t, zc_rz
-            for k in range(2 * P):
+            for k in range(4 * P):
                 store[w, k, S_ACTIVE] = 0.0
         Fw0 = Fw1 = Fw2 = 0.0
         # the closest strip of the wheel (part, gap, angle, track y, radius): the stiffness
@@ -965,8 +966,8 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
                 dy = y_tab - wstore[w, SW_Y]
                 dphi = roll_t - wstore[w, SW_ROLL]
                 dzz = zc_rz - wstore[w, SW_Z]
-                for i in range(P):
-                    st = store[w, part * P + i]
+                for i in range(2 * P):
+                    st = store[w, 2 * part * P + i]
                     if st[S_ACTIVE] == 0.0:
                         continue
                     gamma = st[S_ANGLE]
@@ -1003,73 +1004,83 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
                     if gap[j] < c_gap:
                         c_part, c_gap, c_ang, c_r = part, gap[j], math.atan(ssl[j]), rad[j]
                         c_yt = sgn * (rd.reals[KR_OFF_R] + sy[j])
-            n_p = kp_normal(gap[:n], ssl[:n], sz[:n], rad[:n], yw[:n], sy[:n], sw[:n], 0.0,
-                            kr[KP_ESTAR], kr[KP_EPS], kr[KP_LOG0], kr[KP_DLOG], kp.tab_H,
-                            kp.tab_F, kp.ints[KI_METHOD], kr[KP_CALIB], kr[KP_C0], kr[KP_CD],
-                            kp.c_eps, kp.c_k, patch, strip_patch[:n], ss[:n], sh[:n], sq[:n],
-                            sd[:n])
-            # FASTSIM's lateral axis is e (the contact frame's): the patch coordinate s runs
-            # along e on the side where the profile's y points along the table's +y
-            se = m * sgn
-            if se < 0:
-                for j in range(n):
-                    ss[j] = -ss[j]
-            for i in range(n_p):
-                N = patch[i, P_N]
-                if not N > 0.0:
+            # a patch splitting in two at a saddle: the solutions without (A) and with (B)
+            # that split, blended over the saddle's prominence (continuous force)
+            wb = saddle_blend(gap[:n], 0.0, n, SADDLE_LO, SADDLE_HI)
+            for var in range(2):
+                wv = (1.0 - wb) if var == 0 else wb
+                if wv <= 0.0:
                     continue
-                gamma = patch[i, P_ANGLE]
-                radius = patch[i, P_R]
-                y_t = sgn * (rd.reals[KR_OFF_R] + patch[i, P_Y])
-                dk = y_t - y_tab
-                xi_x, xi_y, spin = _creepages(gamma, dk, radius, sgn, m, lx, ly, tx, ty, vel,
-                                              wx, wy, wz, omg, V)
-                a_eq, b_eq = patch[i, P_AEQ], patch[i, P_BEQ]
-                fx, fy, _ = kp_creep(i, N, a_eq, b_eq, se * patch[i, P_SC], strip_patch[:n],
-                                     ss[:n], sh[:n], sq[:n], sd[:n], xi_x, xi_y, spin, G, mu,
-                                     kr[KP_LG0], kr[KP_DLG], kp.creep_C, kp.ints[KI_NX])
-                F0, F1, F2 = _contact_assembly(N, fx, fy, gamma, dk, radius, sgn, m, lx, ly,
-                                               tx, ty, out)
-                Fw0 += F0
-                Fw1 += F1
-                Fw2 += F2
-                out[O_PART + 4 * w + 2 * part] -= F2
-                out[O_PART + 4 * w + 2 * part + 1] -= F0 * lx + F1 * ly
-                slot = part * P + i
-                dt = det[w, slot]
-                dt[D_Q] = F2
-                dt[D_Y] = -(1.0 if w == 0 else -1.0) * (F0 * lx + F1 * ly)
-                dt[D_TX] = fx
-                dt[D_N] = N
-                dt[D_XIX] = xi_x
-                dt[D_XIY] = xi_y
-                dt[D_SPIN] = spin
-                dt[D_A] = a_eq
-                dt[D_B] = b_eq
-                dt[D_P0] = patch[i, P_PMAX]
-                dt[D_TG] = abs(fx * xi_x) + abs(fy * xi_y)
-                dt[D_FY] = fy
-                dt[D_ANGLE] = gamma
-                dt[D_R] = radius
-                dt[D_YC] = patch[i, P_Y]
-                dt[D_PART] = part
-                dt[D_ACTIVE] = 1.0
-                dt[D_K] = patch[i, P_DNDZ]
-                dt[D_DELTA] = patch[i, P_DELTA0]
-                dt[D_AREA] = patch[i, P_AREA]
-                if mode == 1:
-                    st = store[w, slot]
-                    # a patch just closing has dN/dz -> 0: the floor keeps Newton's step finite
-                    st[S_N], st[S_K], st[S_ANGLE] = N, max(patch[i, P_DNDZ], K_FLOOR_N_PER_M), gamma
-                    st[S_YT], st[S_R], st[S_A], st[S_B] = y_t, radius, a_eq, b_eq
-                    lab = math.log(a_eq / b_eq)
-                    st[S_C11] = creep_coefficient(lab, kr[KP_LG0], kr[KP_DLG], kp.creep_C, 0)
-                    st[S_C22] = creep_coefficient(lab, kr[KP_LG0], kr[KP_DLG], kp.creep_C, 1)
-                    st[S_C23] = creep_coefficient(lab, kr[KP_LG0], kr[KP_DLG], kp.creep_C, 2)
-                    st[S_ACTIVE], st[S_PART] = 1.0, part
+                thr = SADDLE_HI if var == 0 else SADDLE_LO
+                n_p = kp_normal(gap[:n], ssl[:n], sz[:n], rad[:n], yw[:n], sy[:n], sw[:n], 0.0,
+                                kr[KP_ESTAR], kr[KP_EPS], kr[KP_LOG0], kr[KP_DLOG], kp.tab_H,
+                                kp.tab_F, kp.ints[KI_METHOD], kr[KP_CALIB], kr[KP_C0], kr[KP_CD],
+                                kp.c_eps, kp.c_k, patch, strip_patch[:n], ss[:n], sh[:n], sq[:n],
+                                sd[:n], thr)
+                # FASTSIM's lateral axis is e (the contact frame's): the patch coordinate s runs
+                # along e on the side where the profile's y points along the table's +y
+                se = m * sgn
+                if se < 0:
+                    for j in range(n):
+                        ss[j] = -ss[j]
+                for i in range(n_p):
+                    N = patch[i, P_N]
+                    if not N > 0.0:
+                        continue
+                    gamma = patch[i, P_ANGLE]
+                    radius = patch[i, P_R]
+                    y_t = sgn * (rd.reals[KR_OFF_R] + patch[i, P_Y])
+                    dk = y_t - y_tab
+                    xi_x, xi_y, spin = _creepages(gamma, dk, radius, sgn, m, lx, ly, tx, ty, vel,
+                                                  wx, wy, wz, omg, V)
+                    a_eq, b_eq = patch[i, P_AEQ], patch[i, P_BEQ]
+                    fx, fy, _ = kp_creep(i, N, a_eq, b_eq, se * patch[i, P_SC], strip_patch[:n],
+                                         ss[:n], sh[:n], sq[:n], sd[:n], xi_x, xi_y, spin, G, mu,
+                                         kr[KP_LG0], kr[KP_DLG], kp.creep_C, kp.ints[KI_NX])
+                    F0, F1, F2 = _contact_assembly(wv * N, wv * fx, wv * fy, gamma, dk, radius,
+                                                   sgn, m, lx, ly, tx, ty, out)
+                    Fw0 += F0
+                    Fw1 += F1
+                    Fw2 += F2
+                    out[O_PART + 4 * w + 2 * part] -= F2
+                    out[O_PART + 4 * w + 2 * part + 1] -= F0 * lx + F1 * ly
+                    slot = (2 * part + var) * P + i
+                    dt = det[w, slot]
+                    dt[D_Q] = F2
+                    dt[D_Y] = -(1.0 if w == 0 else -1.0) * (F0 * lx + F1 * ly)
+                    dt[D_TX] = wv * fx
+                    dt[D_N] = wv * N
+                    dt[D_XIX] = xi_x
+                    dt[D_XIY] = xi_y
+                    dt[D_SPIN] = spin
+                    dt[D_A] = a_eq
+                    dt[D_B] = b_eq
+                    dt[D_P0] = patch[i, P_PMAX]
+                    dt[D_TG] = wv * (abs(fx * xi_x) + abs(fy * xi_y))
+                    dt[D_FY] = wv * fy
+                    dt[D_ANGLE] = gamma
+                    dt[D_R] = radius
+                    dt[D_YC] = patch[i, P_Y]
+                    dt[D_PART] = part
+                    dt[D_ACTIVE] = 1.0
+                    dt[D_K] = patch[i, P_DNDZ]
+                    dt[D_DELTA] = patch[i, P_DELTA0]
+                    dt[D_AREA] = patch[i, P_AREA]
+                    if mode == 1:
+                        st = store[w, slot]
+                        # a patch just closing has dN/dz -> 0: the floor keeps Newton's step finite
+                        st[S_N] = wv * N
+                        st[S_K] = wv * max(patch[i, P_DNDZ], K_FLOOR_N_PER_M)
+                        st[S_ANGLE] = gamma
+                        st[S_YT], st[S_R], st[S_A], st[S_B] = y_t, radius, a_eq, b_eq
+                        lab = math.log(a_eq / b_eq)
+                        st[S_C11] = creep_coefficient(lab, kr[KP_LG0], kr[KP_DLG], kp.creep_C, 0)
+                        st[S_C22] = creep_coefficient(lab, kr[KP_LG0], kr[KP_DLG], kp.creep_C, 1)
+                        st[S_C23] = creep_coefficient(lab, kr[KP_LG0], kr[KP_DLG], kp.creep_C, 2)
+                        st[S_ACTIVE], st[S_PART] = 1.0, part
         if mode == 1 and c_part >= 0:
             on = False
-            for k in range(2 * P):
+            for k in range(4 * P):
                 if store[w, k, S_ACTIVE] != 0.0:
                     on = True
             if not on:
@@ -1077,7 +1088,7 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
                 # Newton does not see a free wheel (a wheel at rest on the rail has N = 0
                 # and dN/dz = 0, and one off the rail none; one Newton step would then sink
                 # it by millimetres)
-                st = store[w, c_part * P]
+                st = store[w, 2 * c_part * P]
                 st[S_N], st[S_K], st[S_ANGLE] = 0.0, K_FLOOR_N_PER_M, c_ang
                 st[S_YT], st[S_R], st[S_A], st[S_B] = c_yt, c_r, 0.0, 0.0
                 st[S_C11] = st[S_C22] = st[S_C23] = 0.0
@@ -1173,7 +1184,7 @@ class CompiledKPWheelRail:
         ki[KI_METHOD], ki[KI_NX], ki[KI_P] = law.method, law.n_x, law.max_patches
         kp = KPArrays(tk.rail, tH, tF, ce, ck, np.ascontiguousarray(C), kr, ki)
         st = _stub_table()
-        self.n_slots = 2 * law.max_patches
+        self.n_slots = 4 * law.max_patches
         self.n_fields = G_N
         self.arrays = LawArrays(
             np.array(r.s_m, float), np.array(r.x_m, float), np.array(r.y_m, float),

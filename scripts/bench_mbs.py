@@ -20,8 +20,28 @@ contracts the residual by less than 0.5 (from the third iteration on), sparse LU
 (EigenSparse), Newton goals 10 N absolute / 1e-6 relative, generalized-alpha spectral
 radius 0.8, 1 ms step.
 
+Kik-Piotrowski law (``--law kik_piotrowski``, config ``mbs.contact_law``), measured
+2026-12-21 on the heavily loaded machine (load average 10-11 on 2 cores, so wall times
+are ~4 x CPU), 1 ms step, leading axle from 0.5 m before the toe (the switch panel; not
+the whole passage: Newton fails at t = 0.43 s, leading axle 4.3 m past the toe):
+* 0.40 s (400 steps) at commit 3eeb7f1: 5.54 Newton iterations and 0.36 Jacobians per
+  step, 6 step retries; integration 21.3 s wall, 4.83 s CPU = 12.1 ms CPU per step; the
+  compiled law 7.6 s wall of it (the pre-residual calls 7.9 s), exudyn 11.7 s.
+* 0.43 s at commit 5c5e11a (saddle blend): 5.33 iterations per step, 21.8 s CPU for 576
+  attempted steps (exudyn's tCPU), 11 failed Newton solves (25 iterations) before the
+  stop.
+* The law per wheelset: ~50-200 us (gap on 469 strips of 0.2 mm per part, 40-90 us
+  loaded; normal problem; strip FASTSIM 20 elements per strip) against 2.5-3 us for the
+  table law: the Jacobian is therefore the law linearised about its patches (analytic
+  dN/d(dz), no re-evaluation of the gaps) and costs ~1 law evaluation per wheelset.
+* Not reached: <= 3 Newton iterations per step (5.3-5.5), ratio to bare exudyn <= 10 (not
+  measured on a quiet machine). Newton stalls at relative errors 1e-3 - 0.2 in the
+  flange/switch-rail contact: the remaining non-smoothness of the strip-level normal
+  problem (see the session note) and the linearisation's missing contact-angle terms.
+  No solver-setting study was made for this law.
+
 Measured 2026-12-20 on the shared 2-core machine (other sessions' runs), CPU times unless
-said; the figures move by 30 % with the load:
+said; the figures move by 30 % with the load (table-blended multi-Hertz law):
 
 * Whole default passage (4055 steps) on the quiet machine (load 0.1-0.7, nothing else
   running): integration 30.9 s wall = 30.9 s CPU, 7.63 ms per step, 40.2 s with the

@@ -1070,7 +1070,7 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
                         st = store[w, slot]
                         # a patch just closing has dN/dz -> 0: the floor keeps Newton's step finite
                         st[S_N] = wv * N
-                        st[S_K] = wv * max(patch[i, P_DNDZ], K_FLOOR_N_PER_M)
+                        st[S_K] = wv * patch[i, P_DNDZ]
                         st[S_ANGLE] = gamma
                         st[S_YT], st[S_R], st[S_A], st[S_B] = y_t, radius, a_eq, b_eq
                         lab = math.log(a_eq / b_eq)
@@ -1079,17 +1079,20 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
                         st[S_C23] = creep_coefficient(lab, kr[KP_LG0], kr[KP_DLG], kp.creep_C, 2)
                         st[S_ACTIVE], st[S_PART] = 1.0, part
         if mode == 1 and c_part >= 0:
-            on = False
+            ksum = 0.0
+            free = -1
             for k in range(4 * P):
                 if store[w, k, S_ACTIVE] != 0.0:
-                    on = True
-            if not on:
-                # no patch: the nearest point closes with the floor stiffness, so that
-                # Newton does not see a free wheel (a wheel at rest on the rail has N = 0
-                # and dN/dz = 0, and one off the rail none; one Newton step would then sink
-                # it by millimetres)
-                st = store[w, 2 * c_part * P]
-                st[S_N], st[S_K], st[S_ANGLE] = 0.0, K_FLOOR_N_PER_M, c_ang
+                    ksum += store[w, k, S_K]
+                elif free < 0 and 2 * c_part * P <= k < 2 * (c_part + 1) * P:
+                    free = k        # in the closest point's part: mode 2 reads it there
+            if ksum < K_FLOOR_N_PER_M and free >= 0:
+                # a wheel without contact, or with patches just closing (dN/dz -> 0 as
+                # sqrt(approach)), would look free to Newton: at rest on the rail one step
+                # would sink it by millimetres. The nearest point closes with the
+                # missing stiffness up to the floor, a two-sided linear spring (N0 = 0)
+                st = store[w, free]
+                st[S_N], st[S_K], st[S_ANGLE] = 0.0, K_FLOOR_N_PER_M - ksum, c_ang
                 st[S_YT], st[S_R], st[S_A], st[S_B] = c_yt, c_r, 0.0, 0.0
                 st[S_C11] = st[S_C22] = st[S_C23] = 0.0
                 st[S_ACTIVE], st[S_PART] = 1.0, c_part

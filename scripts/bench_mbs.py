@@ -30,6 +30,10 @@ the whole passage: Newton fails at t = 0.43 s, leading axle 4.3 m past the toe):
 * 0.43 s at commit 5c5e11a (saddle blend): 5.33 iterations per step, 21.8 s CPU for 576
   attempted steps (exudyn's tCPU), 11 failed Newton solves (25 iterations) before the
   stop.
+* 0.42 s (420 steps) at commit 4677c32 (blend, per-wheel stiffness floor): 6.61
+  iterations and 1.0 Jacobians per step, 30 step retries, 9.40 s CPU = 22.4 ms CPU per
+  step (35.2 s wall: law 9.35 s, exudyn 18.5 s); at 5c5e11a 6.68 / 0.89 / 26 retries /
+  19.2 ms CPU. The saddle blend made the force continuous but not the iterations fewer.
 * The law per wheelset: ~50-200 us (gap on 469 strips of 0.2 mm per part, 40-90 us
   loaded; normal problem; strip FASTSIM 20 elements per strip) against 2.5-3 us for the
   table law: the Jacobian is therefore the law linearised about its patches (analytic

@@ -20,8 +20,32 @@ contracts the residual by less than 0.5 (from the third iteration on), sparse LU
 (EigenSparse), Newton goals 10 N absolute / 1e-6 relative, generalized-alpha spectral
 radius 0.8, 1 ms step.
 
+Kik-Piotrowski law (``--law kik_piotrowski``, config ``mbs.contact_law``), measured
+2026-12-21 on the heavily loaded machine (load average 10-11 on 2 cores, so wall times
+are ~4 x CPU), 1 ms step, leading axle from 0.5 m before the toe (the switch panel; not
+the whole passage: Newton fails at t = 0.43 s, leading axle 4.3 m past the toe):
+* 0.40 s (400 steps) at commit 3eeb7f1: 5.54 Newton iterations and 0.36 Jacobians per
+  step, 6 step retries; integration 21.3 s wall, 4.83 s CPU = 12.1 ms CPU per step; the
+  compiled law 7.6 s wall of it (the pre-residual calls 7.9 s), exudyn 11.7 s.
+* 0.43 s at commit 5c5e11a (saddle blend): 5.33 iterations per step, 21.8 s CPU for 576
+  attempted steps (exudyn's tCPU), 11 failed Newton solves (25 iterations) before the
+  stop.
+* 0.42 s (420 steps) at commit 4677c32 (blend, per-wheel stiffness floor): 6.61
+  iterations and 1.0 Jacobians per step, 30 step retries, 9.40 s CPU = 22.4 ms CPU per
+  step (35.2 s wall: law 9.35 s, exudyn 18.5 s); at 5c5e11a 6.68 / 0.89 / 26 retries /
+  19.2 ms CPU. The saddle blend made the force continuous but not the iterations fewer.
+* The law per wheelset: ~50-200 us (gap on 469 strips of 0.2 mm per part, 40-90 us
+  loaded; normal problem; strip FASTSIM 20 elements per strip) against 2.5-3 us for the
+  table law: the Jacobian is therefore the law linearised about its patches (analytic
+  dN/d(dz), no re-evaluation of the gaps) and costs ~1 law evaluation per wheelset.
+* Not reached: <= 3 Newton iterations per step (5.3-5.5), ratio to bare exudyn <= 10 (not
+  measured on a quiet machine). Newton stalls at relative errors 1e-3 - 0.2 in the
+  flange/switch-rail contact: the remaining non-smoothness of the strip-level normal
+  problem (see the session note) and the linearisation's missing contact-angle terms.
+  No solver-setting study was made for this law.
+
 Measured 2026-12-20 on the shared 2-core machine (other sessions' runs), CPU times unless
-said; the figures move by 30 % with the load:
+said; the figures move by 30 % with the load (table-blended multi-Hertz law):
 
 * Whole default passage (4055 steps) on the quiet machine (load 0.1-0.7, nothing else
   running): integration 30.9 s wall = 30.9 s CPU, 7.63 ms per step, 40.2 s with the
@@ -85,7 +109,7 @@ import scipy.sparse as sp
 from pipeline.config import load_config
 from pipeline.contact.profiles import s1002
 from pipeline.mbs.passage import MAX_STEP_REDUCTION, _extended_layout, _vehicle_half_length, simulate_passage
-from pipeline.mbs.wheel_rail import build_contact_tables
+from pipeline.mbs.wheel_rail import build_contact_tables, build_kp_track
 from pipeline.track.dynamics import reference_omegas
 from pipeline.track.model import route_track_model
 from pipeline.track.turnout import build_turnout
@@ -199,6 +223,8 @@ def main():
     p.add_argument("--lead-start", type=float, default=None,
                    help="leading axle start (route m from the toe)")
     p.add_argument("--bare-steps", type=int, default=1500, help="N of the bare-exudyn runs")
+    p.add_argument("--law", choices=("multi_hertz", "kik_piotrowski"), default=None,
+                   help="wheel-rail law (default: the config's mbs.contact_law)")
     p.add_argument("--reference", type=float, default=0.0,
                    help="also run this many s with the numpy law (same start)")
     a = p.parse_args()
@@ -210,9 +236,11 @@ def main():
     half = _vehicle_half_length(veh)
     t0 = time.perf_counter()
     cfg_x, layout_x, _ = _extended_layout(cfg, layout, 2 * half + 3.0)
-    tables = build_contact_tables(s1002(), layout_x, cfg.scenario.route)
+    law = a.law or cfg.mbs.contact_law
+    tables = (build_kp_track(s1002(), layout_x, cfg.scenario.route) if law == "kik_piotrowski"
+              else build_contact_tables(s1002(), layout_x, cfg.scenario.route))
     t_tab = time.perf_counter() - t0
-    print(f"contact tables ({cfg.scenario.route}): {t_tab:.1f} s")
+    print(f"wheel-rail law {law}; its rails ({cfg.scenario.route}): {t_tab:.1f} s")
     s_start = None if a.lead_start is None else a.lead_start - half
     res = simulate_passage(cfg, layout, veh, tables, t_step_s=a.step, t_end_s=a.t_end,
                            s_start_m=s_start, record_every=cfg.mbs.record_every)

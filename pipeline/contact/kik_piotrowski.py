@@ -94,6 +94,7 @@ __all__ = [
     "EPS_KP",
     "METHOD_KP",
     "METHOD_KP_HERTZ",
+    "METHOD_KP_HERTZ_SMOOTH",
     "CALIB_DEPTH",
     "hertz_calibration",
     "StripGap",
@@ -114,6 +115,12 @@ __all__ = [
     "kp_creep",
     "kp_tangential",
     "creep_tables",
+    "creep_coefficient",
+    "saddle_prominence",
+    "saddle_blend",
+    "SADDLE_PROMINENCE",
+    "SADDLE_LO",
+    "SADDLE_HI",
     "PATCH_FIELDS",
 ]
 
@@ -122,6 +129,9 @@ EPS_KP = 0.55
 #: `kp_normal` methods: the published one, and the Hertz-calibrated virtual penetration
 METHOD_KP = 0
 METHOD_KP_HERTZ = 1
+#: the calibrated method with the patch frame (contact angle, origin) from the
+#: overlap-weighted strips instead of the deepest strip: continuous in the state (the MBS)
+METHOD_KP_HERTZ_SMOOTH = 2
 #: depth fraction of the overlap over which the calibrated method takes the patch's lateral
 #: curvature (`hertz_calibration`)
 CALIB_DEPTH = 0.5
@@ -483,10 +493,66 @@ def _deepest(gap, slope, y_strip, z_rail, jp, dz, gp, cp, sp, yp, zp):
     return fv, sv, sv - sc
 
 
+#: `METHOD_KP_HERTZ_SMOOTH`: a local maximum of the gap splits a patch only if it stands
+#: above both neighbouring minima by this fraction of the deeper lobe's overlap: the
+#: sampled wheel's kinks make micro-saddles (~1e-10 m) on a flat tread overlap, whose
+#: splits come and go as the wheel moves and make the force jump
+SADDLE_PROMINENCE = 0.05
+#: the MBS law blends the patches split at saddles above SADDLE_HI and above SADDLE_LO
+#: over prominences between the two (`saddle_blend`)
+SADDLE_LO = 0.03
+SADDLE_HI = 0.08
+
+
+@njit(cache=True, nogil=True)
+def saddle_prominence(gap, dz, j0, j, n):
+    """Relative prominence (-) of the local maximum of the gap at strip j in the overlap
+    run starting at j0: its height above the higher of the neighbouring minima (left
+    within the run, right up to the end of the overlap or a higher gap), over the deeper
+    lobe's overlap."""
+    left = gap[j]
+    for i in range(j0, j):
+        if gap[i] < left:
+            left = gap[i]
+    right = gap[j]
+    k = j + 1
+    while k < n and dz - gap[k] > 0.0 and gap[k] <= gap[j]:
+        if gap[k] < right:
+            right = gap[k]
+        k += 1
+    deep = dz - min(left, right)
+    return (gap[j] - max(left, right)) / deep if deep > 0.0 else 0.0
+
+
+@njit(cache=True, nogil=True)
+def saddle_blend(gap, dz, n, lo, hi):
+    """Blend weight (0 ... 1) between the patches split at saddles of relative prominence
+    > hi (weight 0) and > lo (weight 1): the largest linear ramp (r - lo) / (hi - lo) over
+    the saddles with prominence r in [lo, hi] (0 if none), so that a patch splitting in
+    two as its saddle deepens changes the force continuously (`METHOD_KP_HERTZ_SMOOTH`)."""
+    w = 0.0
+    j = 0
+    while j < n:
+        if dz - gap[j] <= 0.0:
+            j += 1
+            continue
+        j0 = j
+        j += 1
+        while j < n and dz - gap[j] > 0.0:
+            if gap[j] > gap[j - 1] and j + 1 < n and gap[j + 1] < gap[j]:
+                r = saddle_prominence(gap, dz, j0, j, n)
+                if r > hi:
+                    j0 = j
+                elif r > lo:
+                    w = max(w, (r - lo) / (hi - lo))
+            j += 1
+    return w
+
+
 @njit(cache=True, nogil=True)
 def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star, eps, log0, dlog, tab_H, tab_F,
               method, calib_depth, c0, cd, c_eps, c_k,
-              patch, strip_patch, strip_s, strip_half, strip_q, strip_ds):
+              patch, strip_patch, strip_s, strip_half, strip_q, strip_ds, saddle=SADDLE_PROMINENCE):
     """Kik-Piotrowski normal contact of one wheel at vertical approach ``dz`` (compiled).
 
     Parameters
@@ -510,6 +576,9 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
     calib_depth : float
         `CALIB_DEPTH`: the calibration's lateral curvature is taken over the part of
         the overlap deeper than (1 - calib_depth) delta0, (0, 1].
+    saddle : float
+        `METHOD_KP_HERTZ_SMOOTH` only: a local maximum of the gap splits a patch if its
+        relative prominence (`saddle_prominence`) exceeds this (`SADDLE_PROMINENCE`).
     c0, cd, c_eps, c_k
         `hertz_calibration()` tables.
     patch : (K, N_PATCH_FIELDS) float64
@@ -548,8 +617,9 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
             if gap[j] > gap[j - 1] and j + 1 < n and gap[j + 1] < gap[j]:
                 # a saddle of the overlap (local maximum of the gap) closes the patch, so
                 # that two lobes stay two patches when their rigid overlaps merge
-                j += 1
-                break
+                if method != METHOD_KP_HERTZ_SMOOTH or saddle_prominence(gap, dz, j0, j, n) > saddle:
+                    j += 1
+                    break
             j += 1
         j1 = j  # patch strips [j0, j1)
         # deepest strip; the deepest point from a parabola through it and its
@@ -573,6 +643,32 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
                     gp = math.atan(slope[jp] + w_ * (slope[jn] - slope[jp]))
                     yp = y_strip[jp] + w_ * (y_strip[jn] - y_strip[jp])
                     zp = z_rail[jp] + w_ * (z_rail[jn] - z_rail[jp])
+        if method == METHOD_KP_HERTZ_SMOOTH:
+            # the patch frame from the overlap-weighted strips (weights o^2 x width: they
+            # enter and leave the patch with zero weight, so that the frame and the force
+            # are continuous in the state), not from the deepest strip, whose switch to
+            # its neighbour turns the frame by up to a strip's change of slope
+            sw_ = 0.0
+            sg_ = 0.0
+            sy_ = 0.0
+            sz_ = 0.0
+            for i in range(j0, j1):
+                o = dz - gap[i]
+                if o > 0.0:
+                    wgt = o * o * w_strip[i]
+                    sw_ += wgt
+                    sg_ += wgt * math.atan(slope[i])
+                    sy_ += wgt * y_strip[i]
+                    sz_ += wgt * z_rail[i]
+            if sw_ > 0.0:
+                gp = sg_ / sw_
+                yp = sy_ / sw_
+                zp = sz_ / sw_
+                delta0, s0, u = _deepest(gap, slope, y_strip, z_rail, jp, dz, gp, math.cos(gp),
+                                         math.sin(gp), yp, zp)
+                # the elastic approach is matched at the weighted centre (the frame's
+                # origin), not at the parabola's vertex, which moves when jp does
+                s0 = 0.0
         cp, sp = math.cos(gp), math.sin(gp)
         # normal overlap and in-plane coordinate of each strip of the patch
         for i in range(j0, j1):
@@ -585,7 +681,7 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
         ddelta0 = cp  # d(delta0)/d(dz)
         eps_p = eps
         lam = 1.0  # strip half-lengths are lam sqrt(2 r f / cos gamma_p)
-        if method == METHOD_KP_HERTZ:
+        if method != METHOD_KP:
             # secant lateral curvature of the normal overlap, B = beta delta0 / w^2, w the
             # half-width where the overlap exceeds (1 - beta) delta0 (exact for a quadric)
             level = (1.0 - calib_depth) * delta0
@@ -753,7 +849,8 @@ def _moduli(G_Pa, poisson):
 
 def kik_piotrowski(strips: StripGap, dz_m: float, G_Pa: float = 82e9, poisson: float = 0.28,
                    eps: float = EPS_KP, max_patches: int = 4, method: int = METHOD_KP,
-                   calib_depth: float = CALIB_DEPTH) -> KPContact:
+                   calib_depth: float = CALIB_DEPTH,
+                   saddle: float = SADDLE_PROMINENCE) -> KPContact:
     """Kik-Piotrowski normal contact of one wheel at vertical approach ``dz_m``.
 
     Parameters
@@ -772,6 +869,8 @@ def kik_piotrowski(strips: StripGap, dz_m: float, G_Pa: float = 82e9, poisson: f
         `METHOD_KP` (published, ``eps``) or `METHOD_KP_HERTZ` (`hertz_calibration`).
     calib_depth : float
         `CALIB_DEPTH` (calibrated method only).
+    saddle : float
+        `METHOD_KP_HERTZ_SMOOTH`: relative prominence above which a saddle splits a patch.
 
     Returns
     -------
@@ -785,8 +884,9 @@ def kik_piotrowski(strips: StripGap, dz_m: float, G_Pa: float = 82e9, poisson: f
         raise ValueError(f"dz_m: must be finite and >= 0, got {dz_m}")
     if not (0.0 < eps <= 1.0):
         raise ValueError(f"eps: must be in (0, 1], got {eps}")
-    if method not in (METHOD_KP, METHOD_KP_HERTZ):
-        raise ValueError(f"method: must be METHOD_KP (0) or METHOD_KP_HERTZ (1), got {method!r}")
+    if method not in (METHOD_KP, METHOD_KP_HERTZ, METHOD_KP_HERTZ_SMOOTH):
+        raise ValueError("method: must be METHOD_KP (0), METHOD_KP_HERTZ (1) or "
+                         f"METHOD_KP_HERTZ_SMOOTH (2), got {method!r}")
     if not (0.0 < calib_depth <= 1.0):
         raise ValueError(f"calib_depth: must be in (0, 1], got {calib_depth}")
     e_star = _moduli(G_Pa, poisson)
@@ -800,7 +900,7 @@ def kik_piotrowski(strips: StripGap, dz_m: float, G_Pa: float = 82e9, poisson: f
                   strips.y_rail_m, strips.width_m,
                   float(dz_m), e_star, float(eps), log0, dlog, tH, tF, int(method), float(calib_depth),
                   c0, cd, ce, ck,
-                  patch, sp, ss, sh, sq, sd)
+                  patch, sp, ss, sh, sq, sd, float(saddle))
     patches = {f: patch[:k, i].copy() for i, f in enumerate(PATCH_FIELDS)}
     return KPContact(float(dz_m), patches, sp, ss, sh, sq, sd, strips)
 
@@ -868,7 +968,9 @@ def creep_tables(poisson: float):
 
 
 @njit(cache=True, nogil=True)
-def _coef(log_ab, lg0, dlg, C, i):
+def creep_coefficient(log_ab, lg0, dlg, C, i):
+    """Kalker's C11 (i = 0), C22 (1) or C23 (2) at log(a/b) from `creep_tables` (linear,
+    clamped at the ends; -)."""
     n = C.shape[1]
     t = (log_ab - lg0) / dlg
     if t <= 0.0:
@@ -901,9 +1003,9 @@ def kp_creep(patch_id, N, a_eq, b_eq, s_ref, strip_patch, strip_s, strip_half, s
     if N <= 0.0:
         return 0.0, 0.0, 0.0
     lab = math.log(a_eq / b_eq)
-    c11 = _coef(lab, lg0, dlg, C, 0)
-    c22 = _coef(lab, lg0, dlg, C, 1)
-    c23 = _coef(lab, lg0, dlg, C, 2)
+    c11 = creep_coefficient(lab, lg0, dlg, C, 0)
+    c22 = creep_coefficient(lab, lg0, dlg, C, 1)
+    c23 = creep_coefficient(lab, lg0, dlg, C, 2)
     l1 = 8.0 * a_eq / (3.0 * c11 * G)
     l2 = 8.0 * a_eq / (3.0 * c22 * G)
     l3 = math.pi * a_eq * math.sqrt(a_eq / b_eq) / (4.0 * c23 * G)

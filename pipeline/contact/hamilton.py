@@ -51,6 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from numba import njit
 
 __all__ = ["hamilton_normal_stress", "point_load_stress", "patch_stress", "rolling_profile",
            "von_mises_Pa", "principal_shear_Pa", "dang_van", "RollingProfile", "DANG_VAN_ALPHA",
@@ -212,12 +213,13 @@ def _patch_nodes(a, b, n_t, n_theta):
 
 def patch_stress(points_m, a_m: float, b_m: float, p0_Pa: float, mu_x: float = 0.0, mu_y: float = 0.0,
                  poisson: float = 0.3, n_t: int = 96, n_theta: int = 192,
-                 chunk: int = 400_000) -> np.ndarray:
+                 chunk: int = 400_000, compiled: bool = True) -> np.ndarray:
     """Stresses (Pa, (n, 6), :data:`VOIGT`) at ``points_m`` (n, 3) under an elliptic Hertz
     patch (semi-axes a along x, b along y; pressure p0 sqrt(1 - x^2/a^2 - y^2/b^2)) with
     the full-sliding traction (mu_x, mu_y) times the pressure, by quadrature of
     :func:`point_load_stress` (module docstring). Points need z > 0; the quadrature
-    error grows below a depth of about the spacing, min(a, b) / n_t."""
+    error grows below a depth of about the node spacing, about pi a / (2 n_t) along x.
+    ``compiled`` (default) sums in a numba loop, else in numpy (the reference, same terms)."""
     a, b = _check("a_m", a_m), _check("b_m", b_m)
     p0 = _check("p0_Pa", p0_Pa, strict=False)
     for name, v in (("mu_x", mu_x), ("mu_y", mu_y)):
@@ -227,16 +229,85 @@ def patch_stress(points_m, a_m: float, b_m: float, p0_Pa: float, mu_x: float = 0
     if P.shape[1] != 3 or np.any(~(P[:, 2] > 0)) or not np.all(np.isfinite(P)):
         raise ValueError("points_m must be (n, 3), finite, with z > 0")
     X, Y, w = _patch_nodes(a, b, int(n_t), int(n_theta))
-    fz = p0 * w
-    out = np.zeros((len(P), 6))
-    step = max(1, int(chunk) // len(w))
-    for i in range(0, len(P), step):
-        p = P[i:i + step]
-        dx = p[:, 0, None] - X[None, :]
-        dy = p[:, 1, None] - Y[None, :]
-        dz = np.broadcast_to(p[:, 2, None], dx.shape)
-        s = point_load_stress(dx, dy, dz, mu_x * fz, mu_y * fz, fz, poisson)
-        out[i:i + step] = s.sum(axis=1)
+    nu = _check_nu(poisson)
+    if not compiled:
+        fz = p0 * w
+        out = np.zeros((len(P), 6))
+        step = max(1, int(chunk) // len(w))
+        for i in range(0, len(P), step):
+            p = P[i:i + step]
+            dx = p[:, 0, None] - X[None, :]
+            dy = p[:, 1, None] - Y[None, :]
+            dz = np.broadcast_to(p[:, 2, None], dx.shape)
+            s = point_load_stress(dx, dy, dz, mu_x * fz, mu_y * fz, fz, nu)
+            out[i:i + step] = s.sum(axis=1)
+        return out
+    return _patch_sum(np.ascontiguousarray(P), X, Y, p0 * w, float(mu_x), float(mu_y), nu)
+
+
+@njit(cache=True, nogil=True)
+def _patch_sum(P, X, Y, fz, mu_x, mu_y, nu):
+    """Compiled sum of :func:`point_load_stress` over the patch nodes (same terms)."""
+    n, m = P.shape[0], X.shape[0]
+    out = np.zeros((n, 6))
+    k = 1.0 - 2.0 * nu
+    c0 = 1.0 / (2.0 * np.pi)
+    for i in range(n):
+        acc = np.zeros(6)
+        for j in range(m):
+            x = P[i, 0] - X[j]
+            y = P[i, 1] - Y[j]
+            z = P[i, 2]
+            r2 = x * x + y * y
+            rho2 = r2 + z * z
+            rho = np.sqrt(rho2)
+            rho3 = rho2 * rho
+            rho5 = rho3 * rho2
+            rpz = rho + z
+            c = c0 * fz[j]
+            # Boussinesq
+            if r2 > 0.0:
+                rz = rho * rpz
+                acc[0] += c * (k * ((x * x - y * y) / (r2 * rz) + z * y * y / (rho3 * r2)) - 3 * z * x * x / rho5)
+                acc[1] += c * (k * ((y * y - x * x) / (r2 * rz) + z * x * x / (rho3 * r2)) - 3 * z * y * y / rho5)
+            else:
+                acc[0] += c * k / (2 * z * z)
+                acc[1] += c * k / (2 * z * z)
+            acc[3] += c * (k * x * y * (2 * rho + z) / (rho3 * rpz * rpz) - 3 * x * y * z / rho5)
+            acc[2] += -3 * c * z * z * z / rho5
+            acc[5] += -3 * c * x * z * z / rho5
+            acc[4] += -3 * c * y * z * z / rho5
+            # Cerruti along x (q = mu_x p) and along y (the x solution rotated by 90 deg)
+            for d in range(2):
+                q = c * (mu_x if d == 0 else mu_y)
+                if q == 0.0:
+                    continue
+                u, v = (x, y) if d == 0 else (y, -x)
+                sxx = q * (-3 * u ** 3 / rho5 + k * (u / rho3 - 3 * u / (rho * rpz ** 2) + u ** 3 / (rho3 * rpz ** 2)
+                                                     + 2 * u ** 3 / (rho2 * rpz ** 3)))
+                syy = q * (-3 * u * v * v / rho5 + k * (u / rho3 - u / (rho * rpz ** 2) + u * v * v / (rho3 * rpz ** 2)
+                                                        + 2 * u * v * v / (rho2 * rpz ** 3)))
+                sxy = q * (-3 * u * u * v / rho5 + k * (-v / (rho * rpz ** 2) + u * u * v / (rho3 * rpz ** 2)
+                                                         + 2 * u * u * v / (rho2 * rpz ** 3)))
+                szz = -3 * q * u * z * z / rho5
+                szx = -3 * q * u * u * z / rho5
+                syz = -3 * q * u * v * z / rho5
+                if d == 0:
+                    acc[0] += sxx
+                    acc[1] += syy
+                    acc[2] += szz
+                    acc[3] += sxy
+                    acc[4] += syz
+                    acc[5] += szx
+                else:
+                    acc[0] += syy
+                    acc[1] += sxx
+                    acc[2] += szz
+                    acc[3] -= sxy
+                    acc[4] += szx
+                    acc[5] -= syz
+        for c_ in range(6):
+            out[i, c_] = acc[c_]
     return out
 
 

@@ -123,7 +123,7 @@ def patch_nodal_forces(x_m, y_m, a_m, b_m, p0_Pa, mu_x=0.0, mu_y=0.0, n_gauss: i
 
 def contact_submodel(a_m: float, b_m: float, p0_Pa: float, mu_x: float = 0.0, mu_y: float = 0.0, *,
                      young_Pa: float = 210e9, poisson: float = 0.3, extent: float = 4.0,
-                     n_a: int = 6, n_b: int = 6, n_depth: int = 10, growth: float = 1.5,
+                     n_a: int = 4, n_b: int = 6, n_depth: int = 8, growth: float = 1.5,
                      depth_growth: float = 1.3,
                      n_gauss: int = 6) -> ContactSubmodel:
     """Build, load and solve the rail-head block under the patch (module docstring).

@@ -11,8 +11,17 @@ into :class:`FEStageResult` (:func:`fe_stage_result`):
    in Hertz contact, (b) on a rigid substructure (rail seats fixed) under the constant
    MBS static wheel load; both against the MBS contact force and wheel displacement
    with RMS errors (fe/passage.parquet, headline metric ``headline_rms_ratio``).
-2. Subsurface stress in the rail head under the wheel at the hotspot: global FE field
-   plus the local Hertz field (fe/subsurface.parquet).
+2. Subsurface stress in the rail head under the wheel at the hotspot
+   (fe/subsurface.parquet, :func:`subsurface_table`): (a) on the crown line, the global
+   FE field plus the local Hertz field of the FE wheel's crown contact (columns
+   ``*_fe_Pa``, ``*_hertz_Pa``, ``*_total_Pa``); (b) for the MBS contact patch of the
+   same wheel at the same instant (:func:`mbs_contact_patch`: its place on the profile,
+   gauge corner or flange root, a, b, p0 and the tangential traction), the half-space
+   solution with traction (:func:`pipeline.contact.hamilton.rolling_profile`, columns
+   ``*_halfspace*``) and the fine-meshed rail-head submodel under the same load
+   (:func:`pipeline.fe.contact_submodel.contact_submodel`, columns ``*_submodel*``):
+   orthogonal shear, von Mises and the Dang Van index against depth along the patch's
+   normal.
 3. fe/calibration.json: the model's calibration record with the region (the hotspot,
    route, move, speed), the wheel, the passage's errors and the subsurface peak.
 
@@ -28,8 +37,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from matplotlib.figure import Figure
 
 from pipeline import progress
+from pipeline.contact.hamilton import DANG_VAN_ALPHA, DANG_VAN_TAU_E_PA, rolling_profile
+from pipeline.fe.contact_submodel import contact_submodel
 from pipeline.fe.figures import plot_passage, plot_subsurface
 from pipeline.fe.mbs_input import (along, leading_wheelset, mbs_rail_dz, mbs_rail_geometry,
                                    mbs_wheel_input, move_direction, passage_window, route_table,
@@ -42,13 +54,17 @@ from pipeline.fe.wheel_input import GRAVITY_MPS2, WheelInput, WheelParams
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 
 __all__ = ["FEPassageResult", "FEStageResult", "fe_stage_result", "fe_passage_stage",
-           "FE_PASSAGE_STAGE", "fe_rail_part", "rms_m", "RIGID_N_MODES", "SUBSURFACE_DEPTH_M"]
+           "FE_PASSAGE_STAGE", "fe_rail_part", "rms_m", "RIGID_N_MODES", "SUBSURFACE_DEPTH_M",
+           "mbs_contact_patch", "patch_subsurface", "plot_patch_subsurface"]
 
 #: Modes of the rigid-substructure model (its passage is quasi-static under a constant
 #: load; the static correction carries the truncated modes).
 RIGID_N_MODES = 40
-#: Depths below the running surface of the subsurface profile, m (rail head ~ 49 mm).
-SUBSURFACE_DEPTH_M = np.linspace(0.0, 0.03, 61)
+#: Depths below the running surface of the subsurface profile, m (rail head ~ 49 mm):
+#: 0.1 mm steps from 0.05 mm to 6 mm (an MBS gauge-corner patch is ~1.5 mm wide, its
+#: shear peak ~1 mm deep), then 0.5 mm steps to 30 mm. The half-space quadrature needs
+#: a depth > 0 (pipeline.contact.hamilton).
+SUBSURFACE_DEPTH_M = np.round(np.r_[np.arange(0.05e-3, 6.0e-3, 0.1e-3), np.arange(6.5e-3, 30.01e-3, 0.5e-3)], 9)
 
 
 # --------------------------------------------------------------------------- results
@@ -260,6 +276,136 @@ def _subsurface(model, passage: FEPassage, x_hot_m: float, rail, wheel: WheelPar
     return table, info
 
 
+def mbs_contact_patch(wheel_rail: pd.DataFrame, time_s: float, wheelset: int, side: str) -> dict:
+    """The MBS contact patch of one wheel at the MBS step nearest ``time_s``: of that
+    wheel's contacts there the one carrying the largest normal force.
+
+    The MBS table (``MBSResult.wheel_rail``, pipeline/mbs/passage.py) records per contact
+    its place (``y_contact_m`` on the rail profile, ``wheel_part``, ``contact_angle_rad``
+    gamma), the Hertz patch (a along the rolling direction, b across, p0 = 1.5 N /
+    (pi a b)), the vertical and lateral forces Q, Y and the longitudinal creep force Tx.
+    The normal force is N = pi a b p0 / 1.5; the lateral creep force in the contact
+    plane follows from Q = N cos(gamma) - Fy sin(gamma), Y = N sin(gamma) + Fy cos(gamma)
+    as Fy = Y cos(gamma) - Q sin(gamma) (checked: Q cos(gamma) + Y sin(gamma) must give N
+    back within 2 %, else ValueError). Traction coefficients mu_x = Tx / N, mu_y = |Fy| / N
+    (the sign of Fy mirrors the field about y = 0; the profile on y = 0 does not depend on it).
+
+    Returns
+    -------
+    dict
+        time_s, x_m (route s), contact, y_contact_m, wheel_part, rail, contact_angle_rad,
+        a_m, b_m, p0_Pa, normal_force_N, Q_N, Y_N, Tx_N, Fy_contact_N, mu_x, mu_y,
+        normal_force_check_N.
+    """
+    w = wheel_rail[(wheel_rail.wheelset == wheelset) & (wheel_rail.side == side) & (wheel_rail.a_m > 0)
+                   & (wheel_rail.p0_Pa > 0)]
+    if w.empty:
+        raise ValueError(f"the MBS wheel_rail table has no loaded contact of wheelset {wheelset}, side {side}")
+    t = w.time_s.to_numpy()
+    w = w[t == t[np.argmin(np.abs(t - time_s))]]
+    N = np.pi * w.a_m * w.b_m * w.p0_Pa / 1.5
+    r = w.loc[N.idxmax()]
+    g = float(r.contact_angle_rad)
+    n = float(np.pi * r.a_m * r.b_m * r.p0_Pa / 1.5)
+    check = float(r.Q_N * np.cos(g) + r.Y_N * np.sin(g))
+    if abs(check / n - 1) > 0.02:
+        raise ValueError(f"MBS contact at t = {r.time_s} s: Q cos(gamma) + Y sin(gamma) = {check:.1f} N is "
+                         f"not the patch's normal force {n:.1f} N")
+    fy = float(r.Y_N * np.cos(g) - r.Q_N * np.sin(g))
+    return {"time_s": float(r.time_s), "x_m": float(r.x_m), "contact": int(r.contact),
+            "y_contact_m": float(r.y_contact_m), "wheel_part": str(r.wheel_part), "rail": str(r.rail),
+            "contact_angle_rad": g, "a_m": float(r.a_m), "b_m": float(r.b_m), "p0_Pa": float(r.p0_Pa),
+            "normal_force_N": n, "normal_force_check_N": check, "Q_N": float(r.Q_N), "Y_N": float(r.Y_N),
+            "Tx_N": float(r.Tx_N), "Fy_contact_N": fy, "mu_x": float(r.Tx_N) / n, "mu_y": abs(fy) / n}
+
+
+def patch_subsurface(patch: dict, depth_m, poisson: float, young_Pa: float, submodel: bool = True):
+    """Half-space and FE-submodel measures against depth for an MBS patch
+    (:func:`mbs_contact_patch`): a DataFrame of ``*_halfspace*`` and ``*_submodel*``
+    columns on ``depth_m`` (m, > 0) and a dict of the peaks (Pa, m) and the applied load.
+
+    Half-space: :func:`pipeline.contact.hamilton.rolling_profile` (elliptic patch,
+    full-sliding traction mu p; Hamilton 1983 for the circle), NaN above 0.1 min(a, b)
+    (the quadrature's limit). Submodel: :func:`pipeline.fe.contact_submodel.contact_submodel`,
+    same load, down to 8 min(a, b) (NaN below: its coarse far field)."""
+    d = np.asarray(depth_m, dtype=float)
+    a, b, p0, mx, my = (patch[k] for k in ("a_m", "b_m", "p0_Pa", "mu_x", "mu_y"))
+    # the quadrature's node spacing along the sweep (pi a / (2 n_t) along x, b dtheta
+    # across) is kept below half the shallowest depth computed, z_min = 0.1 min(a, b)
+    z_min = 0.1 * min(a, b)
+    deep = d >= z_min
+    n_t = int(max(64, np.ceil(np.pi * a / z_min)))
+    n_theta = int(max(128, np.ceil(4 * np.pi * b / z_min)))
+    hs = rolling_profile(a, b, p0, d[deep], mx, my, poisson, n_x=41, x_range=2.5, n_t=n_t, n_theta=n_theta)
+    part = hs.frame("halfspace").drop(columns="depth_m")
+    table = pd.DataFrame({"depth_m": d})
+    for col in part.columns:
+        v = np.full(len(d), np.nan)
+        v[deep] = part[col].to_numpy()
+        table[col] = v
+    i = int(np.nanargmax(table.tau_max_halfspace_Pa.to_numpy()))
+    info_hs = {"halfspace_min_depth_m": float(z_min), "halfspace_quadrature": [n_t, n_theta]}
+    info = {"patch": patch, "dang_van_alpha": DANG_VAN_ALPHA, "dang_van_tau_e_Pa": DANG_VAN_TAU_E_PA,
+            "tau_max_halfspace_Pa": float(table.tau_max_halfspace_Pa.iloc[i]),
+            "tau_max_halfspace_depth_m": float(d[i]),
+            "orthogonal_shear_amplitude_halfspace_Pa": float(hs.orthogonal_shear_amplitude_Pa.max()),
+            "von_mises_max_halfspace_Pa": float(hs.von_mises_max_Pa.max()),
+            "dang_van_index_halfspace": float(hs.dang_van_index.max()), **info_hs}
+    if submodel:
+        near = d <= 8.0 * min(a, b)          # the submodel's fine region (its far field is coarse)
+        sm = contact_submodel(a, b, p0, mx, my, young_Pa=young_Pa, poisson=poisson)
+        pr = sm.depth_profile(d[near], n_x=41, x_range=2.5)
+        for key, col in (("centre_principal_shear_Pa", "tau_max_submodel_Pa"),
+                         ("centre_von_mises_Pa", "von_mises_submodel_Pa"),
+                         ("orthogonal_shear_amplitude_Pa", "orthogonal_shear_amplitude_submodel_Pa"),
+                         ("von_mises_max_Pa", "von_mises_max_submodel_Pa"),
+                         ("dang_van_Pa", "dang_van_submodel_Pa"), ("dang_van_index", "dang_van_index_submodel")):
+            v = np.full(len(d), np.nan)
+            v[near] = pr[key]
+            table[col] = v
+        j = int(np.nanargmax(table.tau_max_submodel_Pa.to_numpy()))
+        info.update(tau_max_submodel_Pa=float(table.tau_max_submodel_Pa.iloc[j]),
+                    tau_max_submodel_depth_m=float(d[j]), submodel_n_dof=sm.n_dof,
+                    submodel_applied_normal_force_N=sm.applied_normal_force_N,
+                    submodel_applied_p0_Pa=sm.applied_p0_Pa,
+                    submodel_applied_p0_over_mbs_p0=sm.applied_p0_Pa / p0,
+                    tau_max_submodel_over_halfspace=float(table.tau_max_submodel_Pa.iloc[j]) / info["tau_max_halfspace_Pa"],
+                    tau_max_depth_submodel_over_halfspace=float(d[j]) / info["tau_max_halfspace_depth_m"])
+    return table.drop(columns="depth_m"), info
+
+
+def plot_patch_subsurface(table: pd.DataFrame, info: dict):
+    """Figure: principal shear under the patch centre, orthogonal shear amplitude and
+    the largest von Mises against depth, half-space and submodel; Dang Van index."""
+    fig = Figure(figsize=(10, 5))
+    ax, ax2 = fig.subplots(1, 2, sharey=True)
+    d = table.depth_m.to_numpy() * 1e3
+    for col, lab, c in (("tau_max", "max principal shear (centre)", "tab:blue"),
+                        ("orthogonal_shear_amplitude", "orthogonal shear amplitude", "tab:green"),
+                        ("von_mises_max", "von Mises (max over passage)", "tab:red")):
+        ax.plot(table[f"{col}_halfspace_Pa"] / 1e6, d, "-", color=c, label=f"{lab}, half-space")
+        if f"{col}_submodel_Pa" in table:
+            ax.plot(table[f"{col}_submodel_Pa"] / 1e6, d, "--", color=c, label=f"{lab}, FE submodel")
+    ax.plot(table.tau_max_Pa / 1e6, d, ":", color="0.4", label="crown line: FE global + Hertz (FE wheel)")
+    ax2.plot(table.dang_van_index_halfspace, d, "-", color="k", label="half-space")
+    if "dang_van_index_submodel" in table:
+        ax2.plot(table.dang_van_index_submodel, d, "--", color="k", label="FE submodel")
+    ax2.axvline(1.0, color="0.6", lw=0.8)
+    p = info["patch"]
+    ax.set_ylim(min(12.0, d.max()), 0)
+    ax.set_xlabel("stress (MPa)")
+    ax.set_ylabel("depth below the contact (mm)")
+    ax2.set_xlabel(f"Dang Van index (alpha {info['dang_van_alpha']:.2f}, tau_e {info['dang_van_tau_e_Pa'] / 1e6:.0f} MPa)")
+    fig.suptitle(f"MBS patch at s = {p['x_m']:.3f} m ({p['wheel_part']}, gamma {np.degrees(p['contact_angle_rad']):.0f} deg): "
+                 f"a {p['a_m'] * 1e3:.2f} mm, b {p['b_m'] * 1e3:.2f} mm, p0 {p['p0_Pa'] / 1e9:.2f} GPa, "
+                 f"mu_x {p['mu_x']:.2f}, mu_y {p['mu_y']:.2f}", fontsize=9)
+    for a_ in (ax, ax2):
+        a_.grid(True, alpha=0.3)
+        a_.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
 # --------------------------------------------------------------------------- stage
 
 
@@ -376,6 +522,15 @@ def fe_passage_stage(inputs: StageInputs) -> StageResult:
     with progress.task("subsurface stress"):
         subsurface, sub_info = _subsurface(model, cal, x_hot, rail_sel, wheel)
     timings["subsurface_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    # the MBS patch of the same wheel at the same instant: half-space and FE submodel
+    patch = mbs_contact_patch(mbs.wheel_rail, sub_info["subsurface_time_s"], ws_id, ["left", "right"][side])
+    with progress.task("subsurface stress of the MBS contact patch (half-space, FE submodel)"):
+        patch_cols, patch_info = patch_subsurface(patch, subsurface.depth_m.to_numpy(), wheel.poisson,
+                                                  config.track.rail_material.young_Pa)
+    subsurface = pd.concat([subsurface, patch_cols], axis=1)
+    sub_info["mbs_patch"] = patch_info
+    timings["subsurface_patch_s"] = time.perf_counter() - t
 
     record = dict(fem.calibration)
     record["fe_region"] = {"centre_x_m": centre_x, "hotspot": hotspot, "fe_rail": rail,
@@ -387,6 +542,7 @@ def fe_passage_stage(inputs: StageInputs) -> StageResult:
     metrics = {"centre_x_m": centre_x, "fe_rail": rail,
                **{k: v for k, v in summary.items() if isinstance(v, (int, float)) and k != "time_step_s"},
                **{k: v for k, v in sub_info.items() if k.startswith("subsurface_tau")},
+               **{f"subsurface_patch_{k}": v for k, v in patch_info.items() if isinstance(v, (int, float))},
                **{f"time_{k}": v for k, v in timings.items()}}
     value = FEPassageResult(wheel_input=inp, passage=cal, centre_x_m=centre_x, hotspot=hotspot,
                             calibration=record, rail=rail, rigid_passage=rig, rail_geometry_m=geometry)
@@ -394,7 +550,8 @@ def fe_passage_stage(inputs: StageInputs) -> StageResult:
         tables={"fe/passage.parquet": passage_tab, "fe/subsurface.parquet": subsurface},
         documents={"fe/calibration.json": record},
         figures={"figures/fe_passage.png": plot_passage(passage_tab, summary),
-                 "figures/fe_subsurface.png": plot_subsurface(subsurface, sub_info)},
+                 "figures/fe_subsurface.png": plot_subsurface(subsurface, sub_info),
+                 "figures/fe_subsurface_patch.png": plot_patch_subsurface(subsurface, patch_info)},
         value=value, metrics=metrics)
 
 

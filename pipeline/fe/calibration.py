@@ -13,6 +13,41 @@ Pads (Pillai et al. 2022, sec. 2.2)
     (:func:`pipeline.fe.track_model.pad_modulus_Pa`). With a pad Poisson's ratio
     of 0 (``fe.pad_poisson``, the default) a block between rigid plates is in uniaxial
     stress and k = E·A/L holds exactly; with ν > 0 the lateral restraint stiffens it.
+Why E = kL/A misses the seat (scripts/pad_calibration_study.py, default config)
+    One FE rail seat on a rigid sleeper at E = kL/A has k = 219 MN/m on the plain line
+    (x = -15 m) and 220 MN/m at the default hotspot, against the MBS seat's 300 MN/m
+    (railpad and baseplate pad of 600 MN/m each in series, 3.333 um/kN). Its
+    compliance, 4.563 um/kN on the plain line, taken apart by making the steel parts
+    rigid (E x 1000) one at a time:
+
+    - the pads in uniaxial compression (rail and baseplate rigid): 3.336 um/kN (73 %),
+      the declared 3.333 um/kN: E = kL/A on the as-meshed footprints is exact for the
+      blocks themselves. The footprint matters only through A: the railpad is meshed as
+      wide as the flat of the rail foot (101.4 mm, the pad's nominal width is 150 mm);
+      E from the nominal area would give a seat of 186 MN/m;
+    - the rail foot's bending and local deformation over the railpad: 0.062 um/kN (1.4 %);
+    - the baseplate's bending over the baseplate pad: 1.166 um/kN (25.6 %): the railpad
+      loads the middle 101 x 150 mm of a 380 x 200 mm baseplate, which bends, so the
+      baseplate pad is compressed unevenly and is softer than its kL/A block;
+    - the mesh: the default seat mesh's compliance is 3.8 % above that of a mesh with
+      half the section and substructure element sizes (coarse hexahedra are stiff, so
+      the mesh hides part of the softening rather than causing it).
+
+    At the default hotspot (switch panel) the stock rail stands 60 mm off its baseplate's
+    centre (the stock rail is moved by the switch rail's head width, the baseplates are
+    not): the eccentric load tilts the baseplate, and even with rigid steel the seat
+    gives 261 MN/m (its baseplate bending 0.649 um/kN). The seat calibration therefore
+    scales both pad moduli (x1.41 at the hotspot, x1.44 on the plain line) to reach
+    300 MN/m; the MBS rail-seat spring lumps all of this into one k.
+
+    Check (tests/fe/test_calibration_static.py, :func:`seat_static_test`): the seat cut
+    from the assembled model, loaded on the rail head at 20 and 95 kN and measured at the
+    rail foot (EN 13146-9 style secant), has 301-305 MN/m, within 3 % of the declared
+    300 MN/m (tolerance of the test). The railpad alone on a rigid base (its own static
+    test) is 846-860 MN/m against its declared 600 MN/m (x1.41-1.43, the scale factor):
+    the correction belongs to the baseplate layer, not the railpad. Scaling only the
+    baseplate pad modulus (x2.0 on the plain line, x1.94 at the hotspot) would pass both
+    tests; the calibration does not do that yet (pipeline.fe.track_model).
 Damping
     Stiffness-proportional Rayleigh damping of the pad materials, α = 0, β = η/ω_i, so
     the modal damping ratio ζ(ω) = β·ω/2 equals η/2 at ω_i, the rail-on-pad resonance of
@@ -41,11 +76,18 @@ import numpy as np
 import pandas as pd
 
 from pipeline import progress
+from pipeline.fe.assembly import assemble
+from pipeline.fe.mesh import HexMesh, dofs
 from pipeline.fe.receptance import point_receptance
 from pipeline.fe.reference import local_reference_receptance
+from pipeline.fe.solve import StaticSolver
 from pipeline.fe.track_model import build_track_fe
 
-__all__ = ["receptance_misfit_db", "eta_study", "choose_eta", "calibration_record", "calibrated_track_fe"]
+__all__ = ["receptance_misfit_db", "eta_study", "choose_eta", "calibration_record", "calibrated_track_fe",
+           "seat_static_test", "SEAT_TEST_LOADS_N"]
+
+#: Rail-seat loads of the static test (EN 13146-9 style secant between two load levels), N.
+SEAT_TEST_LOADS_N = (20e3, 95e3)
 
 
 def receptance_misfit_db(frequency_hz, h_fe, h_ref, f_min_hz: float = 10.0,
@@ -191,3 +233,79 @@ def calibrated_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int 
                       cache=receptance_cache)
     chosen = model.with_eta(choose_eta(study))
     return chosen, calibration_record(chosen, study), study
+
+
+def seat_static_test(model, seat: int | None = None, rail: int | None = None,
+                     loads_N=SEAT_TEST_LOADS_N, parts=("railpad", "baseplate", "baseplate_pad")) -> dict:
+    """Static test of one rail seat of the assembled model, as a pad is tested (EN 13146-9
+    style): a short rail piece (the rail over the railpad's length) on the seat, the
+    sleeper face under the baseplate pad held, a vertical load on the rail head's crown
+    line, the deflection the mean vertical displacement of the rail foot's bottom nodes;
+    the static stiffness the secant between the two load levels.
+
+    The seat is cut from the assembled model with its calibrated materials (not rebuilt
+    as the calibration's seat sub-model is), loaded on the head (not over the section)
+    and measured at the foot (not as the section-mean displacement), so it checks the
+    calibration rather than repeating it. ``parts`` chooses the layers under the rail:
+    ("railpad",) alone with the railpad's bottom held is the railpad's own test.
+
+    Parameters
+    ----------
+    model : TrackFEModel
+    seat, rail : int, optional
+        Sleeper index (default: the one nearest the centre) and FE rail (default the
+        hotspot rail).
+    loads_N : (F1, F2)
+        Load levels, N.
+    parts : tuple of {"railpad", "baseplate", "baseplate_pad"}
+        Layers under the rail, top down.
+
+    Returns
+    -------
+    dict
+        deflection_m (at F1, F2), stiffness_N_per_m (secant), deflection_per_kN_m,
+        declared_N_per_m (the MBS rail-seat stiffness, or k_railpad for the railpad alone),
+        ratio (FE / declared), n_dof.
+    """
+    r = model.hotspot_rail if rail is None else int(rail)
+    j = int(np.argmin(np.abs(model.sleeper_x_m - model.centre_x_m))) if seat is None else int(seat)
+    names = {"railpad": f"railpad{r}_s{j}", "baseplate": f"baseplate{r}_s{j}", "baseplate_pad": f"baseplate_pad{r}_s{j}"}
+    if not parts or list(parts) != list(names)[:len(parts)]:
+        raise ValueError(f"parts must be the top layers of {tuple(names)} in that order, got {parts}")
+    if f"railpad{r}_s{j}" not in model.element_sets:
+        raise ValueError(f"the model has no seat {j} on rail {r}")
+    mesh = model.mesh
+    pad = model.element_sets[names["railpad"]]
+    xp = mesh.nodes_m[mesh.elements[pad], 0]
+    x0, x1 = xp.min(), xp.max()
+    rail_el = model.element_sets[f"rail{r}"]
+    X = mesh.nodes_m[mesh.elements[rail_el], 0]
+    rail_el = rail_el[np.all((X >= x0 - 1e-9) & (X <= x1 + 1e-9), axis=1)]
+    el = np.concatenate([rail_el] + [model.element_sets[names[p]] for p in parts])
+    nodes = np.unique(mesh.elements[el])
+    new = np.full(mesh.n_nodes, -1)
+    new[nodes] = np.arange(len(nodes))
+    sub = HexMesh(mesh.nodes_m[nodes], new[mesh.elements[el]], mesh.material_ids[el])
+    K, _, _ = assemble(sub, model.materials)
+    last = model.element_sets[names[parts[-1]]]
+    z_fix = mesh.nodes_m[mesh.elements[last], 2].min()
+    fixed = dofs(np.flatnonzero(np.abs(sub.nodes_m[:, 2] - z_fix) < 1e-9))
+    def in_piece(ids):
+        ids = np.asarray(ids)
+        ids = ids[(new[ids] >= 0)]
+        x = mesh.nodes_m[ids, 0]
+        return new[ids[(x >= x0 - 1e-9) & (x <= x1 + 1e-9)]]
+    top = in_piece(model.node_sets[f"rail{r}_running_top"])
+    foot = in_piece(model.node_sets[f"rail{r}_foot_bottom"])
+    F = np.zeros((sub.n_dof, 2))
+    for k, f in enumerate(loads_N):
+        F[3 * top + 2, k] = -float(f) / len(top)
+    u = StaticSolver(K, fixed).solve(F)
+    defl = -u[3 * foot + 2].mean(axis=0)
+    k_fe = (loads_N[1] - loads_N[0]) / (defl[1] - defl[0])
+    declared = (model.calibration.railpad.stiffness_N_per_m if tuple(parts) == ("railpad",)
+                else model.calibration.rail_seat_stiffness_N_per_m)
+    return {"seat": j, "rail": r, "parts": list(parts), "loads_N": [float(f) for f in loads_N],
+            "deflection_m": defl.tolist(), "stiffness_N_per_m": float(k_fe),
+            "deflection_per_kN_m": float(1e3 / k_fe), "declared_N_per_m": float(declared),
+            "ratio": float(k_fe / declared), "n_dof": int(sub.n_dof)}

@@ -51,11 +51,12 @@ from pipeline.fe.passage import FEPassage, simulate_fe_passage
 from pipeline.fe.response import subsurface_under_wheel
 from pipeline.fe.structure import LinearStructure, rail_part, structure_of
 from pipeline.fe.wheel_input import GRAVITY_MPS2, WheelInput, WheelParams
+from pipeline.runner.plausibility import declare_not_applicable
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 
 __all__ = ["FEPassageResult", "FEStageResult", "fe_stage_result", "fe_passage_stage",
            "FE_PASSAGE_STAGE", "fe_rail_part", "rms_m", "RIGID_N_MODES", "SUBSURFACE_DEPTH_M",
-           "mbs_contact_patch", "patch_subsurface", "plot_patch_subsurface"]
+           "mbs_contact_patch", "crown_patch", "patch_subsurface", "plot_patch_subsurface", "PATCH_COLUMNS"]
 
 #: Modes of the rigid-substructure model (its passage is quasi-static under a constant
 #: load; the static correction carries the truncated modes).
@@ -276,6 +277,33 @@ def _subsurface(model, passage: FEPassage, x_hot_m: float, rail, wheel: WheelPar
     return table, info
 
 
+#: Measures of the MBS patch's profile (columns <measure>_<halfspace|submodel>[_Pa]).
+_PATCH_MEASURES = ("tau_max", "von_mises", "orthogonal_shear_amplitude", "von_mises_max", "dang_van")
+declare_not_applicable("fe/subsurface.parquet", {
+    **{c: "above 0.1 min(a, b) of the MBS patch: the half-space quadrature's limit"
+       for c in [f"sigma_{k}_halfspace_Pa" for k in ("xx", "yy", "zz", "xy", "yz", "zx")]
+       + [f"{m}_halfspace_Pa" for m in _PATCH_MEASURES]
+       + ["dang_van_index_halfspace", "tau_yz_amplitude_halfspace_Pa", "principal_shear_max_halfspace_Pa"]},
+    **{c: "deeper than 8 min(a, b) of the MBS patch: outside the submodel's fine region"
+       for c in [f"{m}_submodel_Pa" for m in _PATCH_MEASURES] + ["dang_van_index_submodel"]}})
+
+#: The MBS wheel_rail columns :func:`mbs_contact_patch` reads.
+PATCH_COLUMNS = ("time_s", "wheelset", "side", "contact", "x_m", "y_contact_m", "rail", "wheel_part", "Q_N",
+                 "Y_N", "Tx_N", "a_m", "b_m", "p0_Pa", "contact_angle_rad")
+
+
+def crown_patch(wheel: WheelParams, Q_N: float, time_s: float, x_m: float) -> dict:
+    """The FE wheel's Hertz patch on the rail crown under ``Q_N`` (no traction), in the
+    form of :func:`mbs_contact_patch` (``source`` "fe_wheel_crown"): the stand-in when
+    the MBS table has no patch columns."""
+    c = wheel.contact(float(Q_N))
+    return {"source": "fe_wheel_crown", "time_s": float(time_s), "x_m": float(x_m), "contact": 0,
+            "y_contact_m": 0.0, "wheel_part": "tread", "rail": "", "contact_angle_rad": 0.0,
+            "a_m": float(c.a_m), "b_m": float(c.b_m), "p0_Pa": float(c.p0_Pa), "normal_force_N": float(Q_N),
+            "normal_force_check_N": float(Q_N), "Q_N": float(Q_N), "Y_N": 0.0, "Tx_N": 0.0, "Fy_contact_N": 0.0,
+            "mu_x": 0.0, "mu_y": 0.0}
+
+
 def mbs_contact_patch(wheel_rail: pd.DataFrame, time_s: float, wheelset: int, side: str) -> dict:
     """The MBS contact patch of one wheel at the MBS step nearest ``time_s``: of that
     wheel's contacts there the one carrying the largest normal force.
@@ -293,7 +321,7 @@ def mbs_contact_patch(wheel_rail: pd.DataFrame, time_s: float, wheelset: int, si
     Returns
     -------
     dict
-        time_s, x_m (route s), contact, y_contact_m, wheel_part, rail, contact_angle_rad,
+        source ("mbs"), time_s, x_m (route s), contact, y_contact_m, wheel_part, rail, contact_angle_rad,
         a_m, b_m, p0_Pa, normal_force_N, Q_N, Y_N, Tx_N, Fy_contact_N, mu_x, mu_y,
         normal_force_check_N.
     """
@@ -312,7 +340,7 @@ def mbs_contact_patch(wheel_rail: pd.DataFrame, time_s: float, wheelset: int, si
         raise ValueError(f"MBS contact at t = {r.time_s} s: Q cos(gamma) + Y sin(gamma) = {check:.1f} N is "
                          f"not the patch's normal force {n:.1f} N")
     fy = float(r.Y_N * np.cos(g) - r.Q_N * np.sin(g))
-    return {"time_s": float(r.time_s), "x_m": float(r.x_m), "contact": int(r.contact),
+    return {"source": "mbs", "time_s": float(r.time_s), "x_m": float(r.x_m), "contact": int(r.contact),
             "y_contact_m": float(r.y_contact_m), "wheel_part": str(r.wheel_part), "rail": str(r.rail),
             "contact_angle_rad": g, "a_m": float(r.a_m), "b_m": float(r.b_m), "p0_Pa": float(r.p0_Pa),
             "normal_force_N": n, "normal_force_check_N": check, "Q_N": float(r.Q_N), "Y_N": float(r.Y_N),
@@ -524,7 +552,11 @@ def fe_passage_stage(inputs: StageInputs) -> StageResult:
     timings["subsurface_s"] = time.perf_counter() - t
     t = time.perf_counter()
     # the MBS patch of the same wheel at the same instant: half-space and FE submodel
-    patch = mbs_contact_patch(mbs.wheel_rail, sub_info["subsurface_time_s"], ws_id, ["left", "right"][side])
+    if set(PATCH_COLUMNS) <= set(mbs.wheel_rail.columns):
+        patch = mbs_contact_patch(mbs.wheel_rail, sub_info["subsurface_time_s"], ws_id, ["left", "right"][side])
+    else:   # an MBS table without the patch (a synthetic one): the FE wheel's crown contact
+        patch = crown_patch(wheel, sub_info["subsurface_Q_N"], sub_info["subsurface_time_s"],
+                            sub_info["subsurface_x_m"])
     with progress.task("subsurface stress of the MBS contact patch (half-space, FE submodel)"):
         patch_cols, patch_info = patch_subsurface(patch, subsurface.depth_m.to_numpy(), wheel.poisson,
                                                   config.track.rail_material.young_Pa)

@@ -314,8 +314,12 @@ TABLES: tuple[Table, ...] = (
            Column("method", None, "time integration: 'modal' or 'newmark'"))),
     Table("fe/subsurface.parquet", "fe/subsurface.parquet", "fe_passage",
           "one depth below the running surface under the wheel at the hotspot (the passage step "
-          "nearest it): FE field, local Hertz field and their sum",
-          (Column("depth_m", "m", "depth below the running surface"),
+          "nearest it): on the crown line the FE field, the local Hertz field of the FE wheel and their "
+          "sum; for the MBS contact patch of the same wheel and instant (gauge corner or flange root, "
+          "with its traction; fe/calibration.json subsurface.mbs_patch) the half-space and the FE "
+          "submodel, their depth along the patch's normal",
+          (Column("depth_m", "m", "depth below the running surface (for the MBS patch: below the contact, "
+                                  "along its normal)"),
            *(Column(f"sigma_{c}_{f}_Pa", "Pa", f"stress component {c} of the {what} (x rolling, y lateral, "
                                                f"z vertical; tension positive)")
              for f, what in (("fe", "global FE field"), ("hertz", "Hertz field on the contact axis"),
@@ -323,7 +327,28 @@ TABLES: tuple[Table, ...] = (
              for c in ("xx", "yy", "zz", "xy", "yz", "zx")),
            Column("tau_max_Pa", "Pa", "principal (maximum) shear stress of the total field, "
                                       "(sigma_1 - sigma_3) / 2"),
-           Column("tau_max_hertz_Pa", "Pa", "principal shear stress of the Hertz field alone"))),
+           Column("tau_max_hertz_Pa", "Pa", "principal shear stress of the Hertz field alone"),
+           *(Column(f"sigma_{c}_halfspace_Pa", "Pa", f"stress component {c} under the centre of the MBS contact "
+                                                   f"patch of the same wheel and instant, half-space with traction "
+                                                   f"(x rolling, y across the patch, z along its inward normal; "
+                                                   f"NaN above 0.1 min(a, b))")
+             for c in ("xx", "yy", "zz", "xy", "yz", "zx")),
+           *(Column(f"{m}_{f}{'_Pa' if u else ''}", "Pa" if u else None,
+                    f"{what} under the MBS contact patch, {src}, against the depth along its normal")
+             for f, src in (("halfspace", "half-space with traction (Hamilton 1983; Boussinesq-Cerruti "
+                                          "quadrature over the ellipse; NaN above 0.1 min(a, b))"),
+                            ("submodel", "fine-meshed rail-head FE submodel (NaN below 8 min(a, b))"))
+             for m, u, what in (("tau_max", True, "principal shear stress at the patch centre"),
+                                ("von_mises", True, "von Mises stress at the patch centre"),
+                                ("orthogonal_shear_amplitude", True, "(max - min)/2 of tau_zx over the passage"),
+                                ("von_mises_max", True, "largest von Mises stress over the passage"),
+                                ("dang_van", True, "Dang Van equivalent stress max_t[tau_meso + alpha p_h]"),
+                                ("dang_van_index", False, "Dang Van index: Dang Van stress / tau_e (> 1: crack "
+                                                          "initiation predicted)"))),
+           Column("tau_yz_amplitude_halfspace_Pa", "Pa", "(max - min)/2 of tau_yz over the passage, half-space "
+                                                         "(the lateral traction's shear)"),
+           Column("principal_shear_max_halfspace_Pa", "Pa", "largest principal shear over the passage, "
+                                                            "half-space"))),
     # ------------------------------------------------------------------ sensors
     Table("sensors/candidates.parquet", "sensors/candidates.parquet", "sensors",
           "one candidate sensor channel (docs/sensor_ids.md explains the ids)",
@@ -508,6 +533,9 @@ FIGURES: Mapping[str, str] = {
                               "rigid FE under the static load (Pillai et al. 2022, Fig. 3).",
     "figures/fe_subsurface.png": "Principal shear stress against depth under the wheel at the hotspot: FE "
                                  "plus Hertz, and Hertz alone.",
+    "figures/fe_subsurface_patch.png": "Under the MBS contact patch at the hotspot (gauge corner or flange root, "
+                                       "with traction): principal shear, orthogonal shear amplitude and von "
+                                       "Mises against depth, half-space and FE submodel; Dang Van index.",
     "figures/sensor_candidates.png": "Candidate sensors in plan (x, y) and in the rail cross-section (y, z), "
                                      "by kind.",
     "figures/sensor_signals.png": "Example sensor signals (a strain gauge, a shear bridge, an accelerometer) "

@@ -19,8 +19,10 @@ Ellipse, normal pressure and traction (:func:`patch_stress`)
     superposition over the patch of the point-load solutions: Boussinesq's for the
     normal pressure p = p0 sqrt(1 - x^2/a^2 - y^2/b^2) and Cerruti's for the traction
     q = (mu_x, mu_y) p (full sliding: traction proportional to pressure, Hamilton's
-    assumption); Johnson (1985) eqs. 3.? (Boussinesq) and 2.?/3.? (Cerruti) in
-    Cartesian form, implemented in :func:`point_load_stress`. The quadrature is a
+    assumption); Boussinesq's and Cerruti's point-force solutions (Johnson 1985 ch. 3)
+    in Cartesian form, implemented in :func:`point_load_stress`. Hamilton's explicit
+    equations for the traction part are not implemented: for the circle the traction
+    part is this quadrature, checked against Hamilton's published surface stresses. The quadrature is a
     Gauss-Legendre rule in t (rho = sin t on the mapped unit disc, which makes the
     sqrt edge of the pressure smooth) times the periodic trapezoid rule in theta. It is
     accurate where the depth is larger than the quadrature spacing: tests state the
@@ -141,8 +143,10 @@ def point_load_stress(x_m, y_m, z_m, fx_N, fy_N, fz_N, poisson: float) -> np.nda
     of a half-space at the origin: fz normal (positive pressing into the body,
     Boussinesq), fx, fy tangential (Cerruti; fy by rotating the fx solution).
 
-    Johnson (1985) sec. 3.2 (Boussinesq) and sec. 3.4 (Cerruti), Cartesian form, with
-    1 - z/rho written r^2/(rho (rho + z)) to avoid cancellation near the axis; z > 0.
+    Johnson (1985) ch. 3 (Boussinesq, Cerruti), Cartesian form (tau_xy of Boussinesq's
+    as (1 - 2 nu) x y (2 rho + z) / (rho^3 (rho + z)^2) - 3 x y z / rho^5, which is
+    free of 1/r^2), with 1 - z/rho written r^2/(rho (rho + z)) to avoid cancellation
+    near the axis; z > 0. Checked: div sigma = 0 and the force balance (tests).
     """
     nu = _check_nu(poisson)
     x, y, z, fx, fy, fz = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in

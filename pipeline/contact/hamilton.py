@@ -146,7 +146,7 @@ def point_load_stress(x_m, y_m, z_m, fx_N, fy_N, fz_N, poisson: float) -> np.nda
     Johnson (1985) ch. 3 (Boussinesq, Cerruti), Cartesian form (tau_xy of Boussinesq's
     as (1 - 2 nu) x y (2 rho + z) / (rho^3 (rho + z)^2) - 3 x y z / rho^5, which is
     free of 1/r^2), with 1 - z/rho written r^2/(rho (rho + z)) to avoid cancellation
-    near the axis; z > 0. Checked: div sigma = 0 and the force balance (tests).
+    near the axis; z > 0. Checked: div sigma = 0, and the surface traction of a patch (tests).
     """
     nu = _check_nu(poisson)
     x, y, z, fx, fy, fz = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in

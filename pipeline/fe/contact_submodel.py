@@ -57,6 +57,11 @@ class ContactSubmodel:
     applied_normal_force_N: float
 
     @property
+    def block_depth_m(self) -> float:
+        """Depth of the block below the loaded surface, m."""
+        return float(-self.mesh.nodes_m[:, 2].min())
+
+    @property
     def applied_p0_Pa(self) -> float:
         """Peak pressure of the applied load, 1.5 F / (pi a b), Pa (= p0 up to the face quadrature)."""
         return 1.5 * self.applied_normal_force_N / (np.pi * self.a_m * self.b_m)

@@ -284,7 +284,7 @@ declare_not_applicable("fe/subsurface.parquet", {
        for c in [f"sigma_{k}_halfspace_Pa" for k in ("xx", "yy", "zz", "xy", "yz", "zx")]
        + [f"{m}_halfspace_Pa" for m in _PATCH_MEASURES]
        + ["dang_van_index_halfspace", "tau_yz_amplitude_halfspace_Pa", "principal_shear_max_halfspace_Pa"]},
-    **{c: "deeper than 8 min(a, b) of the MBS patch: outside the submodel's fine region"
+    **{c: "deeper than 8 min(a, b) of the MBS patch or half its block: outside the submodel's fine region"
        for c in [f"{m}_submodel_Pa" for m in _PATCH_MEASURES] + ["dang_van_index_submodel"]}})
 
 #: The MBS wheel_rail columns :func:`mbs_contact_patch` reads.
@@ -355,7 +355,7 @@ def patch_subsurface(patch: dict, depth_m, poisson: float, young_Pa: float, subm
     Half-space: :func:`pipeline.contact.hamilton.rolling_profile` (elliptic patch,
     full-sliding traction mu p; Hamilton 1983 for the circle), NaN above 0.1 min(a, b)
     (the quadrature's limit). Submodel: :func:`pipeline.fe.contact_submodel.contact_submodel`,
-    same load, down to 8 min(a, b) (NaN below: its coarse far field)."""
+    same load, down to 8 min(a, b) and half the block's depth (NaN below: its coarse far field)."""
     d = np.asarray(depth_m, dtype=float)
     a, b, p0, mx, my = (patch[k] for k in ("a_m", "b_m", "p0_Pa", "mu_x", "mu_y"))
     # the quadrature's node spacing along the sweep (pi a / (2 n_t) along x, b dtheta
@@ -380,8 +380,9 @@ def patch_subsurface(patch: dict, depth_m, poisson: float, young_Pa: float, subm
             "von_mises_max_halfspace_Pa": float(hs.von_mises_max_Pa.max()),
             "dang_van_index_halfspace": float(hs.dang_van_index.max()), **info_hs}
     if submodel:
-        near = d <= 8.0 * min(a, b)          # the submodel's fine region (its far field is coarse)
         sm = contact_submodel(a, b, p0, mx, my, young_Pa=young_Pa, poisson=poisson)
+        # the submodel's fine region (its far field is coarse), and well inside the block
+        near = d <= min(8.0 * min(a, b), 0.5 * sm.block_depth_m)
         pr = sm.depth_profile(d[near], n_x=41, x_range=2.5)
         for key, col in (("centre_principal_shear_Pa", "tau_max_submodel_Pa"),
                          ("centre_von_mises_Pa", "von_mises_submodel_Pa"),

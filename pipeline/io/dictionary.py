@@ -150,6 +150,12 @@ _RECEPTANCE_VALUES = (
 )
 _DAMAGE = "WLRM/Burstow RCF damage (dimensionless damage index; Burstow 2003, RSSB)"
 
+
+#: NaN meanings of fe/subsurface.parquet's MBS-patch columns (the same words as the
+#: fe_passage stage's declaration, pipeline.fe.passage_stage).
+_HALFSPACE_NAN = "above 0.1 min(a, b) of the MBS patch: the half-space quadrature's limit"
+_SUBMODEL_NAN = "deeper than 8 min(a, b) of the MBS patch or half its block: outside the submodel's fine region"
+
 TABLES: tuple[Table, ...] = (
     # ------------------------------------------------------------------ track
     Table("track/sleepers.parquet", "track/sleepers.parquet", "track",
@@ -330,14 +336,15 @@ TABLES: tuple[Table, ...] = (
            Column("tau_max_hertz_Pa", "Pa", "principal shear stress of the Hertz field alone"),
            *(Column(f"sigma_{c}_halfspace_Pa", "Pa", f"stress component {c} under the centre of the MBS contact "
                                                    f"patch of the same wheel and instant, half-space with traction "
-                                                   f"(x rolling, y across the patch, z along its inward normal; "
-                                                   f"NaN above 0.1 min(a, b))")
+                                                   f"(x rolling, y across the patch, z along its inward normal)",
+                    nan=_HALFSPACE_NAN)
              for c in ("xx", "yy", "zz", "xy", "yz", "zx")),
-           *(Column(f"{m}_{f}{'_Pa' if u else ''}", "Pa" if u else None,
-                    f"{what} under the MBS contact patch, {src}, against the depth along its normal")
+           *(Column(f"{m}_{f}{'_Pa' if u else ''}", "Pa" if u else "1",
+                    f"{what} under the MBS contact patch, {src}, against the depth along its normal",
+                    nan=_HALFSPACE_NAN if f == "halfspace" else _SUBMODEL_NAN)
              for f, src in (("halfspace", "half-space with traction (Hamilton 1983; Boussinesq-Cerruti "
-                                          "quadrature over the ellipse; NaN above 0.1 min(a, b))"),
-                            ("submodel", "fine-meshed rail-head FE submodel (NaN below 8 min(a, b))"))
+                                          "quadrature over the ellipse)"),
+                            ("submodel", "fine-meshed rail-head FE submodel"))
              for m, u, what in (("tau_max", True, "principal shear stress at the patch centre"),
                                 ("von_mises", True, "von Mises stress at the patch centre"),
                                 ("orthogonal_shear_amplitude", True, "(max - min)/2 of tau_zx over the passage"),
@@ -346,9 +353,9 @@ TABLES: tuple[Table, ...] = (
                                 ("dang_van_index", False, "Dang Van index: Dang Van stress / tau_e (> 1: crack "
                                                           "initiation predicted)"))),
            Column("tau_yz_amplitude_halfspace_Pa", "Pa", "(max - min)/2 of tau_yz over the passage, half-space "
-                                                         "(the lateral traction's shear)"),
+                                                         "(the lateral traction's shear)", nan=_HALFSPACE_NAN),
            Column("principal_shear_max_halfspace_Pa", "Pa", "largest principal shear over the passage, "
-                                                            "half-space"))),
+                                                            "half-space", nan=_HALFSPACE_NAN))),
     # ------------------------------------------------------------------ sensors
     Table("sensors/candidates.parquet", "sensors/candidates.parquet", "sensors",
           "one candidate sensor channel (docs/sensor_ids.md explains the ids)",

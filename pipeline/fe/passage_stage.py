@@ -56,7 +56,8 @@ from pipeline.runner.stage import Stage, StageInputs, StageResult
 
 __all__ = ["FEPassageResult", "FEStageResult", "fe_stage_result", "fe_passage_stage",
            "FE_PASSAGE_STAGE", "fe_rail_part", "rms_m", "RIGID_N_MODES", "SUBSURFACE_DEPTH_M",
-           "mbs_contact_patch", "crown_patch", "patch_subsurface", "plot_patch_subsurface", "PATCH_COLUMNS"]
+           "mbs_contact_patch", "crown_patch", "patch_subsurface", "plot_patch_subsurface", "PATCH_COLUMNS",
+           "peak_depth_m"]
 
 #: Modes of the rigid-substructure model (its passage is quasi-static under a constant
 #: load; the static correction carries the truncated modes).
@@ -393,14 +394,35 @@ def patch_subsurface(patch: dict, depth_m, poisson: float, young_Pa: float, subm
             v[near] = pr[key]
             table[col] = v
         j = int(np.nanargmax(table.tau_max_submodel_Pa.to_numpy()))
+        z_hs = peak_depth_m(d, table.tau_max_halfspace_Pa.to_numpy())
+        z_sm = peak_depth_m(d, table.tau_max_submodel_Pa.to_numpy())
         info.update(tau_max_submodel_Pa=float(table.tau_max_submodel_Pa.iloc[j]),
                     tau_max_submodel_depth_m=float(d[j]), submodel_n_dof=sm.n_dof,
+                    tau_max_halfspace_peak_depth_m=z_hs, tau_max_submodel_peak_depth_m=z_sm,
+                    tau_max_peak_depth_submodel_over_halfspace=z_sm / z_hs,
                     submodel_applied_normal_force_N=sm.applied_normal_force_N,
                     submodel_applied_p0_Pa=sm.applied_p0_Pa,
                     submodel_applied_p0_over_mbs_p0=sm.applied_p0_Pa / p0,
                     tau_max_submodel_over_halfspace=float(table.tau_max_submodel_Pa.iloc[j]) / info["tau_max_halfspace_Pa"],
                     tau_max_depth_submodel_over_halfspace=float(d[j]) / info["tau_max_halfspace_depth_m"])
     return table.drop(columns="depth_m"), info
+
+
+def peak_depth_m(depth_m, tau_Pa, frac: float = 0.95) -> float:
+    """Depth (m) of the peak of a stress profile: the vertex of the parabola fitted to
+    the points within ``frac`` of the largest value (NaN skipped). The principal shear
+    is flat to a few per cent over about a patch semi-axis around its peak, and the FE
+    submodel's profile has element-wise steps, so its argmax is not a stable depth."""
+    d, t = np.asarray(depth_m, float), np.asarray(tau_Pa, float)
+    ok = np.isfinite(t)
+    d, t = d[ok], t[ok]
+    sel = t >= frac * t.max()
+    if sel.sum() < 3:
+        return float(d[np.argmax(t)])
+    scale = float(d[sel].max())
+    c = np.polyfit(d[sel] / scale, t[sel] / t.max(), 2)
+    z = -c[1] / (2 * c[0]) * scale if c[0] < 0 else float(d[np.argmax(t)])
+    return float(np.clip(z, d[sel].min(), d[sel].max()))
 
 
 def plot_patch_subsurface(table: pd.DataFrame, info: dict):

@@ -6,7 +6,13 @@ pipeline.contact.subsurface.subsurface_stress) for the pure normal load; the hal
 quadrature with traction (pipeline.contact.hamilton, itself checked against Hamilton
 1983 in tests/contact/test_hamilton.py) for the MBS patch. Tolerance: 10 % on the peak
 principal shear and on its depth (the issue's), the element-wise stress of the
-8-node hexahedra over ~0.2 mm layers being the error.
+8-node hexahedra over ~0.2 mm layers being the error. The depth of the peak is taken as
+the vertex of a parabola through the top 5 % of each profile (peak_depth_m): the
+profiles are flat there, and the argmax moves by a grid step with the sampling.
+For a wide crown patch (a 6.5 mm, b 4.9 mm) the submodel's peak depth is not
+converged with the block's extent (-16 % at 4 max(a, b), +19 % at 8 max(a, b), measured
+2026-12-20), so the stage's default use, the narrow gauge-corner patch, is what is
+checked against the half-space.
 """
 
 import numpy as np
@@ -57,8 +63,17 @@ def test_mbs_patch_submodel_vs_halfspace_within_10_percent():
     table, info = patch_subsurface(PATCH, SUBSURFACE_DEPTH_M, 0.3, 210e9)
     assert info["submodel_applied_p0_over_mbs_p0"] == pytest.approx(1.0, abs=0.05)
     assert info["tau_max_submodel_over_halfspace"] == pytest.approx(1.0, abs=0.10)
-    assert info["tau_max_depth_submodel_over_halfspace"] == pytest.approx(1.0, abs=0.10)
+    # the depth of the peak: the vertex of a parabola through the top 5 % of each profile
+    # (measured -4.2 %; the argmax on the 0.1 mm grid gives -9.5 %)
+    assert info["tau_max_peak_depth_submodel_over_halfspace"] == pytest.approx(1.0, abs=0.10)
     assert isinstance(table, pd.DataFrame) and len(table) == len(SUBSURFACE_DEPTH_M)
+
+
+def test_peak_depth_of_a_parabola_is_its_vertex():
+    from pipeline.fe.passage_stage import peak_depth_m
+    d = np.linspace(0.1e-3, 3e-3, 30)
+    tau = 600e6 * (1 - ((d - 1.234e-3) / 2e-3) ** 2)
+    assert peak_depth_m(d, tau) == pytest.approx(1.234e-3, rel=1e-9)
 
 
 def test_mbs_contact_patch_recovers_the_normal_and_lateral_creep_force():

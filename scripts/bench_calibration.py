@@ -10,6 +10,15 @@ decomposition and receptance (pipeline.fe.receptance). Then the misfit at the pa
 damping of the declared dashpots, beta = c/k of the railpad (track.railpad.damping_N_s_per_m
 / stiffness_N_per_m; both pads have the same c/k by default), i.e. eta = beta omega_i,
 next to the eta study's choice. Prints the machine load (os.getloadavg) before and after.
+
+Measured 2026-12-20 (default config, 42 969 DOFs, 719 modes to 3 kHz, OMP_NUM_THREADS=1,
+machine heavily shared: load average 16.2 before, 10.5 after, on 2 cores): build 26.4 s,
+reference 22.7 s, modal basis 736.6 s, eta study 292.9 s (10 decompositions, 29.3 s per
+eta); calibration 1078.6 s. Chosen eta 0.2 (beta 6.5611e-05 s), misfit 2.7370 dB; the
+declared c/k (beta 8.3333e-05 s = eta 0.2540) gives 2.7587 dB (+0.0217 dB). A cProfile of
+the same calls at load ~5 (272 s in all): modal basis 202 s (9 slices; 3 939 SuperLU
+single-vector solves 104 s, ARPACK's own work 65 s, 9 factorisations 20 s), eta study
+61 s (dense eig of the 1 438-state reduced system 35 s, its inverse 15 s).
 """
 
 import argparse

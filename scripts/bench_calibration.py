@@ -11,8 +11,11 @@ damping of the declared dashpots, beta = c/k of the railpad (track.railpad.dampi
 / stiffness_N_per_m; both pads have the same c/k by default), i.e. eta = beta omega_i,
 next to the eta study's choice. Prints the machine load (os.getloadavg) before and after.
 
-Measured 2026-12-20 (default config, 42 969 DOFs, 719 modes to 3 kHz, OMP_NUM_THREADS=1,
-machine heavily shared: load average 16.2 before, 10.5 after, on 2 cores): build 26.4 s,
+Measured 2026-12-21 00:21 UTC (default config, 42 969 DOFs, 719 modes to 3 kHz,
+OMP_NUM_THREADS=1, load average 2.1 before, 2.7 after, 2 cores): build 3.5 s, reference
+2.7 s, modal basis 117.4 s, eta study 42.6 s (10 decompositions, 4.3 s per eta);
+calibration 166.2 s; misfits as below (identical).
+Measured 2026-12-20 (same, machine heavily shared: load average 16.2 before, 10.5 after, on 2 cores): build 26.4 s,
 reference 22.7 s, modal basis 736.6 s, eta study 292.9 s (10 decompositions, 29.3 s per
 eta); calibration 1078.6 s. Chosen eta 0.2 (beta 6.5611e-05 s), misfit 2.7370 dB; the
 declared c/k (beta 8.3333e-05 s = eta 0.2540) gives 2.7587 dB (+0.0217 dB). A cProfile of

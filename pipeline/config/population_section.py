@@ -46,9 +46,9 @@ class PopulationConfig:
     n_passages: int = field(12, ge=0, le=100000,
                             doc="healthy passages of the traffic mix (0: no population; the placement then "
                                 "uses the sensors stage's scenarios)")
-    vehicle_presets: list[str] = field(default_factory=lambda: ["manchester_passenger"],
+    vehicle_presets: list[str] = field(default_factory=lambda: ("manchester_passenger",),
                                        doc="vehicle presets of the traffic mix")
-    vehicle_shares: list[float] = field(default_factory=lambda: [1.0], gt=0.0, le=1e6,
+    vehicle_shares: list[float] = field(default_factory=lambda: (1.0,), gt=0.0, le=1e6,
                                         doc="share of each vehicle preset (normalised)")
     axle_load_min_N: float = field(95e3, unit="N", gt=10e3, le=400e3, doc="smallest static axle load")
     axle_load_max_N: float = field(125e3, unit="N", gt=10e3, le=400e3, doc="largest static axle load")
@@ -65,19 +65,19 @@ class PopulationConfig:
                                            doc="realisations of the irregularity the passages are spread over")
     fault_half_length_m: float = field(1.2, unit="m", gt=0.0, le=50.0,
                                        doc="faults at every place within this distance of the FE centre")
-    fault_rails: list[int] = field(default_factory=lambda: [0], ge=0, le=1,
+    fault_rails: list[int] = field(default_factory=lambda: (0,), ge=0, le=1,
                                    doc="rails of pad and fastening faults (0: the hotspot's)")
     crack_spacing_m: float = field(0.8, unit="m", gt=0.01, le=10.0,
                                    doc="spacing of switch-rail crack positions along the rail")
-    pad_severities: list[float] = field(default_factory=lambda: [0.2, 0.5, 0.8], ge=0.0, lt=1.0,
+    pad_severities: list[float] = field(default_factory=lambda: (0.2, 0.5, 0.8), ge=0.0, lt=1.0,
                                         doc="pad deterioration severities (fraction of pad modulus lost)")
-    fastening_severities: list[float] = field(default_factory=lambda: [0.2, 0.5, 0.8], ge=0.0, lt=1.0,
+    fastening_severities: list[float] = field(default_factory=lambda: (0.2, 0.5, 0.8), ge=0.0, lt=1.0,
                                               doc="loose fastening severities (fraction of shear restraint lost)")
-    void_severities: list[float] = field(default_factory=lambda: [0.3, 0.6, 0.95], ge=0.0, lt=1.0,
+    void_severities: list[float] = field(default_factory=lambda: (0.3, 0.6, 0.95), ge=0.0, lt=1.0,
                                          doc="voided sleeper severities (fraction of ballast support lost)")
-    crack_severities: list[float] = field(default_factory=lambda: [0.2, 0.5, 0.8], ge=0.0, lt=1.0,
+    crack_severities: list[float] = field(default_factory=lambda: (0.2, 0.5, 0.8), ge=0.0, lt=1.0,
                                           doc="switch-rail crack severities (fraction of head modulus lost)")
-    flat_severities_m: list[float] = field(default_factory=lambda: [0.01, 0.03, 0.06], unit="m", gt=0.0, le=0.2,
+    flat_severities_m: list[float] = field(default_factory=lambda: (0.01, 0.03, 0.06), unit="m", gt=0.0, le=0.2,
                                            doc="wheel flat lengths")
     fault_passages: int = field(1, ge=1, le=1000,
                                 doc="population passages each fault condition is re-analysed on")

@@ -1,8 +1,10 @@
 """Vectorised assembly of sparse stiffness, mass and Rayleigh damping matrices.
 
 Element matrices for all elements are built at once (in chunks to bound memory) by
-:mod:`pipeline.fe.hex8`, scattered as COO triplets and summed into CSR. DOF ``3*n + c``
-is component c (x, y, z) of node n.
+:mod:`pipeline.fe.hex8` (8-node meshes) or :mod:`pipeline.fe.hex20` (20-node meshes),
+scattered as COO triplets and summed into CSR. DOF ``3*n + c`` is component c (x, y, z)
+of node n. :func:`element_stiffness` / :func:`element_mass` are the one dispatch on the
+element type (by the node count of the coordinates passed).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from pipeline.fe import hex8
+from pipeline.fe import hex8, hex20
 from pipeline.fe.mesh import HexMesh
 
 
@@ -73,8 +75,32 @@ def rayleigh_beta(eta: float, omega_rad_per_s: float) -> float:
 
 
 def element_dofs(elements: np.ndarray) -> np.ndarray:
-    """Global DOF numbers per element, shape (n_el, 24), node-major."""
-    return (3 * np.asarray(elements)[:, :, None] + np.arange(3)).reshape(len(elements), 24)
+    """Global DOF numbers per element, shape (n_el, 3 * nodes per element), node-major."""
+    el = np.asarray(elements)
+    return (3 * el[:, :, None] + np.arange(3)).reshape(len(el), 3 * el.shape[1])
+
+
+def element_stiffness(coords_m: np.ndarray, D_Pa: np.ndarray, formulation: str = "incompatible") -> np.ndarray:
+    """Element stiffness matrices (n_el, 3n, 3n), N/m, of 8-node (``formulation`` of
+    :func:`pipeline.fe.hex8.stiffness`) or 20-node (:func:`pipeline.fe.hex20.stiffness`,
+    ``formulation`` ignored: the serendipity element needs no incompatible modes)
+    hexahedra, chosen by the node count of ``coords_m`` (n_el, n, 3)."""
+    n = np.shape(coords_m)[1]
+    if n == 8:
+        return hex8.stiffness(coords_m, D_Pa, formulation)
+    if n == 20:
+        return hex20.stiffness(coords_m, D_Pa)
+    raise ValueError(f"coords_m: elements must have 8 or 20 nodes, got {n}")
+
+
+def element_mass(coords_m: np.ndarray, rho_kg_per_m3) -> np.ndarray:
+    """Consistent element mass matrices (n_el, 3n, 3n), kg, of 8- or 20-node hexahedra."""
+    n = np.shape(coords_m)[1]
+    if n == 8:
+        return hex8.mass(coords_m, rho_kg_per_m3)
+    if n == 20:
+        return hex20.mass(coords_m, rho_kg_per_m3)
+    raise ValueError(f"coords_m: elements must have 8 or 20 nodes, got {n}")
 
 
 def element_matrices(mesh: HexMesh, materials, formulation: str = "incompatible",
@@ -92,14 +118,14 @@ def element_matrices(mesh: HexMesh, materials, formulation: str = "incompatible"
 
     Returns
     -------
-    Ke : ndarray (n, 24, 24), N/m
-    Me : ndarray (n, 24, 24), kg
+    Ke : ndarray (n, 3k, 3k), N/m (k = 8 or 20 nodes per element)
+    Me : ndarray (n, 3k, 3k), kg
     """
     ids = np.arange(len(mesh.elements)) if element_ids is None else np.asarray(element_ids)
     E, nu, rho, _ = material_arrays(mesh, materials)
     X = mesh.nodes_m[mesh.elements[ids]]
     D = hex8.isotropic_elasticity(E[ids], nu[ids])
-    return hex8.stiffness(X, D, formulation), hex8.mass(X, rho[ids])
+    return element_stiffness(X, D, formulation), element_mass(X, rho[ids])
 
 
 def assemble(mesh: HexMesh, materials, formulation: str = "incompatible",
@@ -114,7 +140,8 @@ def assemble(mesh: HexMesh, materials, formulation: str = "incompatible",
     formulation : {"incompatible", "full"}
         Element formulation, see :mod:`pipeline.fe.hex8`.
     chunk : int
-        Elements per vectorised batch (bounds memory; ~30 kB per element).
+        Elements per vectorised batch (bounds memory; ~30 kB per 8-node element, ~10x
+        that per 20-node element, whose batches are cut to chunk / 8).
 
     Returns
     -------
@@ -127,20 +154,24 @@ def assemble(mesh: HexMesh, materials, formulation: str = "incompatible",
     E, nu, rho, beta = material_arrays(mesh, materials)
     n_el = len(mesh.elements)
     edofs = element_dofs(mesh.elements)
-    rows = np.repeat(edofs, 24, axis=1).reshape(-1)
-    cols = np.tile(edofs, (1, 24)).reshape(-1)
-    kv = np.empty(n_el * 576)
-    mv = np.empty(n_el * 576)
+    nd = edofs.shape[1]
+    nn = nd * nd
+    if nd > 24:
+        chunk = max(1, chunk // 8)
+    rows = np.repeat(edofs, nd, axis=1).reshape(-1)
+    cols = np.tile(edofs, (1, nd)).reshape(-1)
+    kv = np.empty(n_el * nn)
+    mv = np.empty(n_el * nn)
     for s in range(0, n_el, chunk):
         ids = np.arange(s, min(s + chunk, n_el))
         X = mesh.nodes_m[mesh.elements[ids]]
-        Ke = hex8.stiffness(X, hex8.isotropic_elasticity(E[ids], nu[ids]), formulation)
-        kv[s * 576:(ids[-1] + 1) * 576] = Ke.reshape(-1)
-        mv[s * 576:(ids[-1] + 1) * 576] = hex8.mass(X, rho[ids]).reshape(-1)
+        Ke = element_stiffness(X, hex8.isotropic_elasticity(E[ids], nu[ids]), formulation)
+        kv[s * nn:(ids[-1] + 1) * nn] = Ke.reshape(-1)
+        mv[s * nn:(ids[-1] + 1) * nn] = element_mass(X, rho[ids]).reshape(-1)
     n = mesh.n_dof
     K = _to_csr(kv, rows, cols, n)
     M = _to_csr(mv, rows, cols, n)
-    C = _to_csr(kv * np.repeat(beta, 576), rows, cols, n)
+    C = _to_csr(kv * np.repeat(beta, nn), rows, cols, n)
     return K, M, C
 
 
@@ -188,11 +219,12 @@ def spring_matrix(n_dof: int, dofs, k_N_per_m) -> sp.csr_matrix:
     return sp.coo_matrix((k, (d, d)), shape=(n_dof, n_dof)).tocsr()
 
 
-def face_load(mesh: HexMesh, node_ids, traction_Pa, normal_axis: int) -> np.ndarray:
-    """Consistent nodal forces of a uniform traction on a planar face of the mesh.
+def face_load(mesh: HexMesh, node_ids, traction_Pa, normal_axis: int, lumped: bool = False) -> np.ndarray:
+    """Nodal forces of a uniform traction on a planar face of the mesh.
 
-    The face is made of element faces whose four nodes are all in ``node_ids``; each
-    such bilinear quad is integrated exactly (2x2 Gauss).
+    The face is made of element faces whose nodes (4 corners; on a 20-node mesh also the
+    4 mid-edge nodes) are all in ``node_ids``. Each face is integrated exactly: bilinear
+    quads by 2x2 Gauss, 8-node serendipity quads by 3x3 Gauss.
 
     Parameters
     ----------
@@ -203,41 +235,75 @@ def face_load(mesh: HexMesh, node_ids, traction_Pa, normal_axis: int) -> np.ndar
         Traction vector, Pa.
     normal_axis : int
         Axis (0, 1, 2) normal to the face; its area is measured in the other two.
+    lumped : bool
+        Row-sum-free HRZ lumping (Hinton, Rock & Zienkiewicz 1976): each face's area is
+        shared in proportion to int N_a^2, so every node gets a positive share (the
+        consistent 8-node face load is negative at the corners; dashpots need >= 0). On
+        bilinear faces it is the consistent load (equal quarters on a parallelogram).
 
     Returns
     -------
     ndarray (n_dof,)
-        Nodal force vector, N.
+        Nodal force vector, N (the total is traction times area in both cases).
     """
     if normal_axis not in (0, 1, 2):
         raise ValueError(f"normal_axis must be 0, 1 or 2, got {normal_axis}")
     t = np.asarray(traction_Pa, dtype=float)
     if t.shape != (3,):
         raise ValueError(f"traction_Pa must be 3 values, got {traction_Pa}")
+    quadratic = mesh.nodes_per_element == 20
     faces = _element_faces(mesh.elements)
     on = np.zeros(mesh.n_nodes, bool)
     on[np.asarray(node_ids)] = True
     f = faces[on[faces].all(axis=1)]
     f = f[np.unique(np.sort(f, axis=1), axis=0, return_index=True)[1]]
     ax = [a for a in range(3) if a != normal_axis]
-    p = mesh.nodes_m[f][:, :, ax]  # (n_f, 4, 2)
-    g = np.array([-1, 1]) / np.sqrt(3)
-    s, r = np.meshgrid(g, g)
-    s, r = s.ravel(), r.ravel()
-    sgn = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
-    N = (1 + s[:, None] * sgn[:, 0]) * (1 + r[:, None] * sgn[:, 1]) / 4  # (4 gp, 4 nodes)
-    dNs = sgn[:, 0] * (1 + r[:, None] * sgn[:, 1]) / 4
-    dNr = sgn[:, 1] * (1 + s[:, None] * sgn[:, 0]) / 4
+    p = mesh.nodes_m[f][:, :, ax]  # (n_f, 4 or 8, 2)
+    N, dNs, dNr, wg = _face_shape(quadratic)
     J = np.stack([np.einsum("ga,fai->fgi", dNs, p), np.einsum("ga,fai->fgi", dNr, p)], axis=-2)
-    detJ = np.abs(np.linalg.det(J))  # (n_f, 4)
-    w = np.einsum("fg,ga->fa", detJ, N)  # tributary areas, m^2
+    detJ = np.abs(np.linalg.det(J)) * wg  # (n_f, n_gp)
+    if lumped and quadratic:
+        d = np.einsum("fg,ga->fa", detJ, N ** 2)
+        w = d / d.sum(axis=1, keepdims=True) * detJ.sum(axis=1, keepdims=True)
+    else:
+        w = np.einsum("fg,ga->fa", detJ, N)  # tributary areas, m^2
     F = np.zeros((mesh.n_nodes, 3))
     np.add.at(F, f.reshape(-1), (w.reshape(-1, 1) * t))
     return F.reshape(-1)
 
 
 _FACES = np.array([[0, 1, 2, 3], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]])
+# mid-edge nodes (C3D20 numbering) of each face's edges, in the order of its corners
+_FACE_MID = np.array([[8, 9, 10, 11], [12, 13, 14, 15], [8, 17, 12, 16], [9, 18, 13, 17],
+                      [10, 19, 14, 18], [11, 16, 15, 19]])
+_QUAD_SGN = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], float)
+
+
+def _face_shape(quadratic: bool):
+    """Shape functions of a face quad at its Gauss points: (N, dN/ds, dN/dr, weights)."""
+    g, wg = np.polynomial.legendre.leggauss(3 if quadratic else 2)
+    s, r = (a.ravel() for a in np.meshgrid(g, g))
+    w = np.outer(wg, wg).ravel()
+    c = _QUAD_SGN
+    if not quadratic:
+        N = (1 + s[:, None] * c[:, 0]) * (1 + r[:, None] * c[:, 1]) / 4
+        dNs = c[:, 0] * (1 + r[:, None] * c[:, 1]) / 4
+        dNr = c[:, 1] * (1 + s[:, None] * c[:, 0]) / 4
+        return N, dNs, dNr, w
+    m = 0.5 * (c + np.roll(c, -1, axis=0))        # mid-edge points of the edges c_i -> c_i+1
+    S, R = s[:, None], r[:, None]
+    Nc = (1 + S * c[:, 0]) * (1 + R * c[:, 1]) * (S * c[:, 0] + R * c[:, 1] - 1) / 4
+    dNcs = c[:, 0] * (1 + R * c[:, 1]) * (2 * S * c[:, 0] + R * c[:, 1]) / 4
+    dNcr = c[:, 1] * (1 + S * c[:, 0]) * (S * c[:, 0] + 2 * R * c[:, 1]) / 4
+    along_s = m[:, 0] == 0
+    Nm = np.where(along_s, (1 - S ** 2) * (1 + R * m[:, 1]) / 2, (1 + S * m[:, 0]) * (1 - R ** 2) / 2)
+    dNms = np.where(along_s, -S * (1 + R * m[:, 1]), m[:, 0] * (1 - R ** 2) / 2)
+    dNmr = np.where(along_s, (1 - S ** 2) * m[:, 1] / 2, -R * (1 + S * m[:, 0]))
+    return np.hstack([Nc, Nm]), np.hstack([dNcs, dNms]), np.hstack([dNcr, dNmr]), w
 
 
 def _element_faces(elements):
-    return np.asarray(elements)[:, _FACES].reshape(-1, 4)
+    el = np.asarray(elements)
+    if el.shape[1] == 20:
+        return np.concatenate([el[:, _FACES], el[:, _FACE_MID]], axis=2).reshape(-1, 8)
+    return el[:, _FACES].reshape(-1, 4)

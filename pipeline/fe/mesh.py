@@ -41,14 +41,16 @@ class QuadMesh:
 
 @dataclass(frozen=True)
 class HexMesh:
-    """8-node hexahedral mesh.
+    """Hexahedral mesh of 8-node (trilinear) or 20-node (serendipity) elements.
 
     Attributes
     ----------
     nodes_m : ndarray, shape (n, 3)
         (x, y, z) in m; x along the track, y lateral, z vertical.
-    elements : ndarray of int, shape (n_el, 8)
-        Node numbers in the order of :data:`pipeline.fe.hex8.NODE_XI`.
+    elements : ndarray of int, shape (n_el, 8) or (n_el, 20)
+        Node numbers in the order of :data:`pipeline.fe.hex8.NODE_XI` (8 corners) or of
+        :data:`pipeline.fe.hex20.NODE_XI` (the 8 corners first, then the 12 mid-edge
+        nodes); :func:`quadratic_mesh` makes the second from the first.
     material_ids : ndarray of int, shape (n_el,)
     node_sets : dict of str -> ndarray of int
         Named node sets.
@@ -61,7 +63,7 @@ class HexMesh:
 
     def __post_init__(self):
         _check_array("nodes_m", self.nodes_m, 3)
-        _check_connectivity("elements", self.elements, 8, len(self.nodes_m))
+        _check_connectivity("elements", self.elements, (8, 20), len(self.nodes_m))
         if np.shape(self.material_ids) != (len(self.elements),):
             raise ValueError(f"material_ids: need shape ({len(self.elements)},), got {np.shape(self.material_ids)}")
 
@@ -70,12 +72,22 @@ class HexMesh:
         return len(self.nodes_m)
 
     @property
+    def nodes_per_element(self) -> int:
+        """8 (trilinear hexahedra) or 20 (serendipity hexahedra)."""
+        return int(np.shape(self.elements)[1])
+
+    @property
+    def corners(self) -> np.ndarray:
+        """Corner node numbers per element, shape (n_el, 8) (the first 8 of either type)."""
+        return np.asarray(self.elements)[:, :8]
+
+    @property
     def n_dof(self) -> int:
         """Number of displacement DOFs (3 per node, ordered node-major)."""
         return 3 * len(self.nodes_m)
 
     def element_coords_m(self) -> np.ndarray:
-        """Nodal coordinates per element, shape (n_el, 8, 3), m."""
+        """Nodal coordinates per element, shape (n_el, nodes_per_element, 3), m."""
         return self.nodes_m[self.elements]
 
     def with_node_set(self, name: str, node_ids) -> "HexMesh":
@@ -445,7 +457,7 @@ def mesh_quality(mesh: HexMesh) -> MeshQuality:
     MeshQuality
         Scaled Jacobian as defined in the Verdict library (Stimpson et al. 2007).
     """
-    X = mesh.element_coords_m()
+    X = mesh.nodes_m[mesh.corners]
     xi, _ = hex8.gauss_points(2)
     detJ = np.linalg.det(hex8.jacobian(X, hex8.shape_derivatives(xi)))
     e = X[:, _CORNER_NB] - X[:, :, None, :]  # (n_el, 8, 3, 3)
@@ -453,6 +465,50 @@ def mesh_quality(mesh: HexMesh) -> MeshQuality:
     sj = np.linalg.det(e) / np.maximum(lens.prod(axis=-1), 1e-300)
     el = np.linalg.norm(X[:, _EDGES[:, 1]] - X[:, _EDGES[:, 0]], axis=-1)
     return MeshQuality(detJ.min(axis=1), sj.min(axis=1), el.max(axis=1) / el.min(axis=1))
+
+
+def quadratic_mesh(mesh: HexMesh, element_mask=None) -> HexMesh:
+    """The mesh with 20-node serendipity hexahedra: a node at the midpoint of every edge.
+
+    Every edge shared by several elements gets one mid-edge node, so the quadratic mesh
+    is conforming. The mid-edge nodes lie on the straight edges (the geometry is the
+    trilinear mesh's; boundary curvature is not refined).
+
+    Parameters
+    ----------
+    mesh : HexMesh
+        8-node mesh.
+    element_mask : bool array (n_el,), optional
+        Not supported for mixed meshes (all elements become quadratic); must be None.
+
+    Returns
+    -------
+    HexMesh
+        Nodes 0..n-1 are the input's (same numbers); mid-edge nodes follow, numbered by
+        their sorted edge (deterministic). Elements (n_el, 20) in C3D20 order
+        (:data:`pipeline.fe.hex20.EDGES`). A node set gains the mid-edge nodes of the
+        edges whose two end nodes are both in it (faces and lines stay whole).
+    """
+    from pipeline.fe.hex20 import EDGES  # hex20 imports hex8 only: no cycle at module load
+    if element_mask is not None:
+        raise ValueError("element_mask: mixed linear/quadratic meshes are not supported")
+    if mesh.nodes_per_element != 8:
+        raise ValueError(f"mesh must have 8-node elements, got {mesh.nodes_per_element}")
+    el = np.asarray(mesh.elements, dtype=np.int64)
+    e = np.sort(el[:, EDGES].reshape(-1, 2), axis=1)          # (n_el * 12, 2)
+    uniq, inv = np.unique(e, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    n0 = mesh.n_nodes
+    mid = 0.5 * (mesh.nodes_m[uniq[:, 0]] + mesh.nodes_m[uniq[:, 1]])
+    nodes = np.vstack([mesh.nodes_m, mid])
+    el20 = np.hstack([el, n0 + inv.reshape(len(el), 12)])
+    sets = {}
+    for k, v in mesh.node_sets.items():
+        on = np.zeros(n0, bool)
+        on[np.asarray(v, dtype=np.int64)] = True
+        add = n0 + np.flatnonzero(on[uniq[:, 0]] & on[uniq[:, 1]])
+        sets[k] = np.concatenate([np.asarray(v, dtype=np.int64), add])
+    return HexMesh(nodes, el20, mesh.material_ids, sets)
 
 
 def _check_array(name, a, ncol):
@@ -463,7 +519,9 @@ def _check_array(name, a, ncol):
 
 def _check_connectivity(name, c, ncol, n_nodes):
     c = np.asarray(c)
-    if c.ndim != 2 or c.shape[1] != ncol or not np.issubdtype(c.dtype, np.integer):
-        raise ValueError(f"{name} must be an integer (n, {ncol}) array, got {c.dtype} {c.shape}")
+    ok = (ncol,) if np.isscalar(ncol) else tuple(ncol)
+    if c.ndim != 2 or c.shape[1] not in ok or not np.issubdtype(c.dtype, np.integer):
+        want = " or ".join(f"(n, {k})" for k in ok)
+        raise ValueError(f"{name} must be an integer {want} array, got {c.dtype} {c.shape}")
     if c.size and (c.min() < 0 or c.max() >= n_nodes):
         raise ValueError(f"{name} refers to nodes outside 0..{n_nodes - 1}")

@@ -35,7 +35,7 @@ import numpy as np
 
 from pipeline.faults.kinds import fault_kind
 from pipeline.fe import hex8
-from pipeline.fe.assembly import element_dofs, material_arrays
+from pipeline.fe.assembly import element_dofs, element_stiffness, material_arrays
 from pipeline.fe.reanalysis import StiffnessChange
 from pipeline.fe.structure import named_nodes, rail_part, rail_seat_nodes
 
@@ -87,15 +87,16 @@ def _element_change(model, eids, D_new, kind, params, formulation="incompatible"
     E, nu, _, beta = material_arrays(mesh, model.materials)
     X = mesh.nodes_m[mesh.elements[eids]]
     D_old = hex8.isotropic_elasticity(E[eids], nu[eids])
-    dKe = hex8.stiffness(X, D_new(D_old), formulation) - hex8.stiffness(X, D_old, formulation)
+    dKe = element_stiffness(X, D_new(D_old), formulation) - element_stiffness(X, D_old, formulation)
     edofs = element_dofs(mesh.elements[eids])
     dofs = np.unique(edofs)
     loc = np.searchsorted(dofs, edofs)
     m = len(dofs)
     dK = np.zeros((m, m))
     dC = np.zeros((m, m))
-    r = np.repeat(loc, 24, axis=1).reshape(len(eids), 24, 24)
-    c = np.tile(loc, (1, 24)).reshape(len(eids), 24, 24)
+    nd = edofs.shape[1]                      # 24 (hex8) or 60 (hex20)
+    r = np.repeat(loc, nd, axis=1).reshape(len(eids), nd, nd)
+    c = np.tile(loc, (1, nd)).reshape(len(eids), nd, nd)
     np.add.at(dK, (r, c), dKe)
     np.add.at(dC, (r, c), dKe * beta[eids][:, None, None])
     return StiffnessChange(kind, params, dofs, 0.5 * (dK + dK.T), 0.5 * (dC + dC.T), eids,
@@ -261,7 +262,7 @@ def voided_sleeper_fault(model, sleeper: int, severity: float) -> StiffnessChang
     touch = np.flatnonzero(np.isin(mesh.elements, bot).any(axis=1))
     E, nu, _, beta = material_arrays(mesh, model.materials)
     Xe = mesh.nodes_m[mesh.elements[touch]]
-    Ke = hex8.stiffness(Xe, hex8.isotropic_elasticity(E[touch], nu[touch]))
+    Ke = element_stiffness(Xe, hex8.isotropic_elasticity(E[touch], nu[touch]))
     edofs = element_dofs(mesh.elements[touch])
     diag_k = np.zeros(mesh.n_dof)
     diag_c = np.zeros(mesh.n_dof)

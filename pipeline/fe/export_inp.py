@@ -1,7 +1,10 @@
 """Abaqus/CalculiX input deck of the FE track model.
 
 Written: *NODE; *ELEMENT, TYPE=C3D8I (incompatible-mode 8-node brick, matching
-:mod:`pipeline.fe.hex8`'s "incompatible" formulation; supported by CalculiX 2.20) per
+:mod:`pipeline.fe.hex8`'s "incompatible" formulation; supported by CalculiX 2.20) or,
+for a 20-node mesh, TYPE=C3D20 (serendipity brick with 3x3x3 integration, as
+:mod:`pipeline.fe.hex20`; same node order; 15 nodes on the first data line, the rest
+on a continuation line, as the 16-entries-per-line rule of the format requires) per
 material; *MATERIAL with *ELASTIC, *DENSITY and the Rayleigh β as a comment (CalculiX
 has no per-material Rayleigh damping; Abaqus users can turn it into *DAMPING, BETA=);
 *SOLID SECTION per material; ballast springs as grounded SPRING1 elements with *SPRING
@@ -57,7 +60,9 @@ def write_inp(model, path, n_modes: int = 20, title: str = "snc-pipeline FE trac
         raise ValueError(f"n_modes must be >= 1, got {n_modes}")
     path = Path(path)
     mesh = model.mesh
-    out = [f"*HEADING\n{title}; SI units (m, N, kg, s); C3D8I incompatible-mode bricks\n"]
+    etype = {8: "C3D8I", 20: "C3D20"}[mesh.nodes_per_element]
+    kind = "incompatible-mode" if etype == "C3D8I" else "20-node serendipity"
+    out = [f"*HEADING\n{title}; SI units (m, N, kg, s); {etype} {kind} bricks\n"]
     ids = np.arange(1, mesh.n_nodes + 1)
     out.append("*NODE, NSET=NALL\n" + _rows(np.column_stack([ids, mesh.nodes_m]), "%d, %.12e, %.12e, %.12e"))
     eid = 1
@@ -66,7 +71,8 @@ def write_inp(model, path, n_modes: int = 20, title: str = "snc-pipeline FE trac
         if not len(el):
             continue
         conn = np.column_stack([np.arange(eid, eid + len(el)), mesh.elements[el] + 1])
-        out.append(f"*ELEMENT, TYPE=C3D8I, ELSET=M{m_id}\n" + _rows(conn, "%d" + ", %d" * 8))
+        fmt = "%d" + ", %d" * 8 if etype == "C3D8I" else "%d" + ", %d" * 15 + ",\n" + ", ".join(["%d"] * 5)
+        out.append(f"*ELEMENT, TYPE={etype}, ELSET=M{m_id}\n" + _rows(conn, fmt))
         eid += len(el)
     for m_id, mat in enumerate(model.materials):
         if not np.any(mesh.material_ids == m_id):

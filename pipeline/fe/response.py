@@ -28,7 +28,7 @@ from pipeline.contact.subsurface import subsurface_stress
 from pipeline.fe import hex8
 from pipeline.fe.assembly import element_dofs, material_arrays
 from pipeline.fe.mesh import HexMesh
-from pipeline.fe.strain import _kinematics_at, locate
+from pipeline.fe.strain import locate, point_operators
 from pipeline.fe.structure import rail_part
 
 __all__ = ["ResponsePoints", "PointResponse", "SubsurfaceProfile", "response_points", "rail_response_points",
@@ -107,16 +107,12 @@ def response_points(mesh, materials, points_m, names=None,
     X = mesh.nodes_m[mesh.elements[eid]]
     E, nu, _, _ = material_arrays(mesh, materials)
     D = hex8.isotropic_elasticity(E[eid], nu[eid])
-    B, Ba, _ = _kinematics_at(X, xi, formulation)
-    T = B
-    if formulation == "incompatible":
-        _, R = hex8.stiffness(X, D, formulation, return_recovery=True)
-        T = B + Ba @ R                                   # (n_p, 6, 24)
-    N = hex8.shape_functions(xi)                         # (n_p, 8)
-    Nu = np.zeros((len(p), 3, 8, 3))
+    N, T = point_operators(X, xi, D, formulation)      # (n_p, n), (n_p, 6, 3 n)
+    n = N.shape[1]
+    Nu = np.zeros((len(p), 3, n, 3))
     for c in range(3):
         Nu[:, c, :, c] = N
-    blk = np.concatenate([Nu.reshape(len(p), 3, 24), T], axis=1)  # (n_p, 9, 24)
+    blk = np.concatenate([Nu.reshape(len(p), 3, 3 * n), T], axis=1)  # (n_p, 9, 3 n)
     cols = np.broadcast_to(element_dofs(mesh.elements[eid])[:, None, :], blk.shape)
     rows = np.broadcast_to((ROWS_PER_POINT * np.arange(len(p)))[:, None, None]
                            + np.arange(ROWS_PER_POINT)[None, :, None], blk.shape)

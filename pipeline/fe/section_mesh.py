@@ -93,7 +93,9 @@ def rail_section_quads(outline_m, h_m: float = 0.006, z_foot_m: float | None = N
     Returns
     -------
     QuadMesh
-        Seven mapped blocks (see module docstring); boundary nodes lie on the outline.
+        Seven mapped blocks (see module docstring); boundary nodes lie on the outline, with
+        nodes at both ends of the flat foot bottom (the railpad footprint is the full flat
+        width at any h_m).
     """
     P = _clean_outline(outline_m)
     if not h_m > 0:
@@ -105,8 +107,14 @@ def rail_section_quads(outline_m, h_m: float = 0.006, z_foot_m: float | None = N
     head = P[:, 1] > zh
     score = lambda s, mask: np.flatnonzero(mask)[np.argmax(s[mask])]
     y, z = P[:, 0], P[:, 1]
-    BR, TR = P[score(y - z, foot)], P[score(y + z, foot)]
-    BL, TL = P[score(-y - z, foot)], P[score(-y + z, foot)]
+    TR, TL = P[score(y + z, foot)], P[score(-y + z, foot)]
+    # the foot flanges' bottom corners at the ends of the flat foot bottom (not at the
+    # rounded foot edge): a node sits there at every element size, so the railpad
+    # footprint (the foot-bottom nodes at the lowest z) is the whole flat width whatever
+    # h_m (at the rounded corner it lost about one cell per side: 101 mm of 146 mm at
+    # h = 25 mm, 129 mm at 15 mm, a mesh-dependent seat)
+    flat = np.flatnonzero(np.abs(z - z.min()) <= 1e-9 * max(1.0, abs(z.min())) + 1e-12)
+    BR, BL = P[flat[np.argmax(y[flat])]], P[flat[np.argmin(y[flat])]]
     HBR, HTR = P[score(y - z, head)], P[score(y + z, head)]
     HBL, HTL = P[score(-y - z, head)], P[score(-y + z, head)]
     a_lf, a_rf = np.array([ylf, zf]), np.array([yrf, zf])

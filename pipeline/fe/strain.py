@@ -1,9 +1,13 @@
 """Strain and stress at arbitrary points inside hexahedral elements.
 
 Points are located (element and reference coordinates) by a vectorised Newton inverse
-map; the strain there is B(xi) u_e plus, for the incompatible-mode element, the
-contribution of the condensed bubble modes recovered from u_e (so a bending element
-reports its exact linear strain, not the parasitic compatible part alone).
+map of the elements' corners (exact for 20-node elements too: their mid-edge nodes sit
+at the edge midpoints, so their geometry map is the trilinear one); the strain there is
+B(xi) u_e plus, for the incompatible-mode element, the contribution of the condensed
+bubble modes recovered from u_e (so a bending element reports its exact linear strain,
+not the parasitic compatible part alone). 20-node serendipity elements
+(:mod:`pipeline.fe.hex20`) use their own B(xi); :func:`point_operators` is the one
+dispatch on the element type for interpolation and strain.
 Voigt order [xx, yy, zz, xy, yz, zx], engineering shear strain.
 """
 
@@ -12,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from pipeline.fe import hex8
+from pipeline.fe import hex8, hex20
 from pipeline.fe.assembly import material_arrays, element_dofs
 from pipeline.fe.mesh import HexMesh
 
@@ -42,7 +46,7 @@ def locate(mesh: HexMesh, points_m, n_candidates: int = 8, tol: float = 1e-8):
     p = np.atleast_2d(np.asarray(points_m, dtype=float))
     if p.shape[1] != 3:
         raise ValueError(f"points_m must have shape (n, 3), got {p.shape}")
-    X = mesh.element_coords_m()
+    X = mesh.nodes_m[mesh.corners]
     tree = cKDTree(X.mean(axis=1))
     element_ids = np.full(len(p), -1)
     xi_found = np.zeros((len(p), 3))
@@ -82,6 +86,52 @@ def _inverse_map(X, p, n_iter: int = 30):
     return xi
 
 
+def shape_functions_at(n_nodes: int, xi) -> np.ndarray:
+    """Shape functions (n_p, n_nodes) at reference points of 8- or 20-node hexahedra."""
+    if n_nodes == 8:
+        return hex8.shape_functions(xi)
+    if n_nodes == 20:
+        return hex20.shape_functions(xi)
+    raise ValueError(f"elements must have 8 or 20 nodes, got {n_nodes}")
+
+
+def point_operators(X, xi, D_Pa, formulation: str = "incompatible"):
+    """Interpolation and strain operators at one reference point per element.
+
+    Parameters
+    ----------
+    X : ndarray (n_p, n, 3)
+        Nodal coordinates of the element holding point p (n = 8 or 20), m.
+    xi : ndarray (n_p, 3)
+    D_Pa : ndarray (n_p, 6, 6)
+        Elasticity of each element (needed to recover the incompatible modes), Pa.
+    formulation : {"incompatible", "full"}
+        Of 8-node elements (ignored for 20-node ones).
+
+    Returns
+    -------
+    N : ndarray (n_p, n)
+        Shape functions: u(xi) = N u_e per component.
+    T : ndarray (n_p, 6, 3 n)
+        Engineering strain per element DOF, 1/m: B + B_a R for the incompatible-mode
+        hex8 (Wilson et al. 1973, Taylor's correction), B for the others.
+    """
+    X = np.asarray(X, dtype=float)
+    xi = np.atleast_2d(np.asarray(xi, dtype=float))
+    n = X.shape[1]
+    if n == 20:
+        J = np.einsum("nak,naj->nkj", hex20.shape_derivatives(xi), X)
+        if np.any(np.linalg.det(J) <= 0):
+            raise ValueError("element with det J <= 0 at a requested point")
+        dN_dx = np.einsum("nak,njk->naj", hex20.shape_derivatives(xi), np.linalg.inv(J))
+        return hex20.shape_functions(xi), hex8.strain_matrix(dN_dx)
+    B, Ba, _ = _kinematics_at(X, xi, formulation)
+    if formulation == "incompatible":
+        _, R = hex8.stiffness(X, D_Pa, formulation, return_recovery=True)
+        B = B + Ba @ R
+    return hex8.shape_functions(xi), B
+
+
 def strain_at(mesh: HexMesh, materials, u_m, element_ids, xi,
               formulation: str = "incompatible") -> np.ndarray:
     """Engineering strain (Voigt) at reference points of given elements.
@@ -89,6 +139,7 @@ def strain_at(mesh: HexMesh, materials, u_m, element_ids, xi,
     Parameters
     ----------
     mesh : HexMesh
+        8- or 20-node elements.
     materials : sequence of Material
         Needed to recover the incompatible modes (their condensation depends on D).
     u_m : ndarray (n_dof,) or (n_dof, n_cases)
@@ -96,7 +147,7 @@ def strain_at(mesh: HexMesh, materials, u_m, element_ids, xi,
     element_ids : array of int (n_p,)
     xi : array (n_p, 3)
     formulation : {"incompatible", "full"}
-        Must match the one used to compute u.
+        Must match the one used to compute u (8-node elements only).
 
     Returns
     -------
@@ -109,22 +160,18 @@ def strain_at(mesh: HexMesh, materials, u_m, element_ids, xi,
     u = np.asarray(u_m, dtype=float)
     if u.shape[0] != mesh.n_dof:
         raise ValueError(f"u_m must have n_dof = {mesh.n_dof} rows, got {u.shape[0]}")
-    uel = u[element_dofs(mesh.elements[eid])]  # (n_p, 24[, n_c])
+    uel = u[element_dofs(mesh.elements[eid])]  # (n_p, 3 n[, n_c])
     if uel.ndim == 2:
         uel = uel[..., None]
     X = mesh.nodes_m[mesh.elements[eid]]
-    B, Ba, _ = _kinematics_at(X, xi, formulation)
-    eps = B @ uel
-    if formulation == "incompatible":
-        E, nu, _, _ = material_arrays(mesh, materials)
-        _, R = hex8.stiffness(X, hex8.isotropic_elasticity(E[eid], nu[eid]), formulation,
-                              return_recovery=True)
-        eps = eps + Ba @ (R @ uel)
+    E, nu, _, _ = material_arrays(mesh, materials)
+    _, T = point_operators(X, xi, hex8.isotropic_elasticity(E[eid], nu[eid]), formulation)
+    eps = T @ uel
     return eps[..., 0] if np.ndim(u_m) == 1 else eps
 
 
 def _kinematics_at(X, xi, formulation):
-    """B and Ba for one reference point per element (point p in element p)."""
+    """B and Ba for one reference point per 8-node element (point p in element p)."""
     J = np.einsum("nak,naj->nkj", hex8.shape_derivatives(xi), X)
     detJ = np.linalg.det(J)
     if np.any(detJ <= 0):

@@ -18,10 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from pipeline.fe import hex8
 from pipeline.fe.mesh import HexMesh
 from pipeline.fe.solve import Factor, ModalBasis, StaticSolver, free_dofs, modal, sdof_foh_coefficients
-from pipeline.fe.strain import locate
+from pipeline.fe.strain import locate, shape_functions_at
 
 __all__ = ["LinearStructure", "structure_of", "SUBSTRUCTURES", "SWITCH_RAIL", "RailPart", "rail_part",
            "rail_parts", "part_key", "named_nodes", "rail_seat_nodes", "contact_weights", "as_csr"]
@@ -473,6 +472,6 @@ def contact_weights(model, x_m, rail=0, y_m=None):
         # rail's gauge face, a point near it must not fall into the stock rail
         el = np.asarray(model.element_sets[part.element_set], dtype=np.int64)
         eid, xi = locate(HexMesh(mesh.nodes_m, mesh.elements[el], mesh.material_ids[el]), p)
-        return mesh.elements[el[eid]], hex8.shape_functions(xi)
+        return mesh.elements[el[eid]], shape_functions_at(mesh.nodes_per_element, xi)
     eid, xi = locate(mesh, p)
-    return mesh.elements[eid], hex8.shape_functions(xi)
+    return mesh.elements[eid], shape_functions_at(mesh.nodes_per_element, xi)

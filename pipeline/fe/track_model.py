@@ -81,14 +81,15 @@ from scipy.spatial import cKDTree
 from pipeline.fe import hex8
 from pipeline.fe import switch_rail as swr
 from pipeline.fe.assembly import Material, assemble, face_load, rayleigh_beta, spring_matrix
-from pipeline.fe.mesh import HexMesh, QuadMesh, dofs, graded_spacing, merge_coincident_nodes, mesh_quality
+from pipeline.fe.mesh import (HexMesh, QuadMesh, dofs, graded_spacing, merge_coincident_nodes, mesh_quality,
+                               quadratic_mesh)
 from pipeline.fe.reference import reference_receptance_table, track_resonances_hz
 from pipeline.fe.section_mesh import polygon_second_moments, rail_section_quads
 from pipeline.fe.solve import ModalBasis, StaticSolver, arpack_start, modal
 from pipeline.track.model import route_supports
 from pipeline.track.section import rail_section
 
-__all__ = ["TrackFEModel", "Calibration", "TrackParts", "DampingChange", "TrackMesh", "TrackMaterials",
+__all__ = ["ELEMENT_ORDERS", "TrackFEModel", "Calibration", "TrackParts", "DampingChange", "TrackMesh", "TrackMaterials",
            "RailpadCalibration", "BaseplatePadCalibration", "SeatCalibration", "SeatIteration",
            "SleeperCalibration", "RailEnds", "MeshRecord", "SwitchRailCalibration", "ChairSeatCalibration",
            "build_track_fe", "mesh_track_fe", "calibrate_track_fe", "assemble_track_fe", "pad_modulus_Pa",
@@ -96,6 +97,10 @@ __all__ = ["TrackFEModel", "Calibration", "TrackParts", "DampingChange", "TrackM
            "DEFAULT_ETA", "MATERIAL_NAMES", "sliced_modal", "CHAIR_CLEARANCE_M", "SHELF_BOTTOM_Z_M",
            "RIGID_SLEEPER_YOUNG_SCALE"]
 
+#: ``element_order`` of :func:`build_track_fe`: 1, 8-node incompatible-mode hexahedra
+#: (:mod:`pipeline.fe.hex8`); 2, 20-node serendipity hexahedra everywhere
+#: (:mod:`pipeline.fe.hex20`, conforming; the mesh is the order-1 mesh with mid-edge nodes).
+ELEMENT_ORDERS = {1: "hex8 incompatible modes (C3D8I)", 2: "hex20 serendipity (C3D20)"}
 #: Mesh quality limits checked on build.
 QUALITY_LIMITS = {"min_detJ_gauss": 0.0, "min_scaled_jacobian": 0.5, "max_aspect_ratio": 50.0}
 #: Pad loss factor used when neither ``eta`` nor ``fe.eta`` is given and no study is run
@@ -205,6 +210,7 @@ class MeshRecord:
     x_range_m: tuple
     quality: dict
     quality_limits: dict
+    element: str = ELEMENT_ORDERS[1]
 
 
 @dataclass(frozen=True)
@@ -744,6 +750,10 @@ class TrackMesh:
         chair seat), None outside the switch panel.
     switch_offset : int or None
         Pre-merge number of the switch rail block's first node.
+    element_order : int
+        1 (8-node hexahedra) or 2 (20-node: :func:`pipeline.fe.mesh.quadratic_mesh` of
+        the merged mesh; pre-merge numbers, station nodes and the assembler's sets refer
+        to the corner nodes, which keep their numbers).
     """
 
     mesh: HexMesh
@@ -773,6 +783,7 @@ class TrackMesh:
     sleeper_nodes: list
     switch: dict | None
     switch_offset: int | None
+    element_order: int = 1
 
 
 @dataclass(frozen=True)
@@ -803,7 +814,7 @@ class TrackMaterials:
 
 
 def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = None,
-                   hotspot_rail: int = 0) -> TrackFEModel:
+                   hotspot_rail: int = 0, element_order: int = 1) -> TrackFEModel:
     """Build and assemble the calibrated FE track model around ``centre_x_m``:
     :func:`mesh_track_fe`, :func:`calibrate_track_fe`, :func:`assemble_track_fe`.
 
@@ -821,6 +832,8 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
         :func:`pipeline.fe.calibration.calibrated_track_fe` for the η study).
     hotspot_rail : {0, 1}
         Rail meshed with ``fe.section_element_size_m``.
+    element_order : {1, 2}
+        :data:`ELEMENT_ORDERS`: 8-node incompatible-mode or 20-node serendipity hexahedra.
 
     Returns
     -------
@@ -837,7 +850,7 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
     if not eta > 0:
         raise ValueError(f"eta must be > 0, got {eta}")
     _check_seat_dimensions(config.track)
-    tm = mesh_track_fe(config, layout, centre_x_m, hotspot_rail=hotspot_rail)
+    tm = mesh_track_fe(config, layout, centre_x_m, hotspot_rail=hotspot_rail, element_order=element_order)
     return assemble_track_fe(config, tm, calibrate_track_fe(config, tm, eta))
 
 
@@ -853,11 +866,15 @@ def _check_seat_dimensions(track) -> None:
                          f"track.baseplate.width_m ({bp.width_m})")
 
 
-def mesh_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0) -> TrackMesh:
+def mesh_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0,
+                  element_order: int = 1) -> TrackMesh:
     """The FE region's mesh (geometry only, SI units): both rails extruded through the
     graded stations, per rail seat railpad, baseplate and baseplate pad, per sleeper a
     block, in the switch panel the switch rail and its slide chairs; coincident nodes
-    merged. Parameters as :func:`build_track_fe`."""
+    merged; with ``element_order`` 2 a mid-edge node on every edge (20-node elements).
+    Parameters as :func:`build_track_fe`."""
+    if element_order not in ELEMENT_ORDERS:
+        raise ValueError(f"element_order must be one of {sorted(ELEMENT_ORDERS)}, got {element_order!r}")
     fe, track = config.fe, config.track
     _check_seat_dimensions(track)
     rp, bp, bpp, sl = track.railpad, track.baseplate, track.baseplate_pad, track.sleeper
@@ -952,6 +969,8 @@ def mesh_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0) -
     mesh = merge_coincident_nodes(raw, tol_m=1e-7)
     inv = _merge_map(raw, mesh)
     station_nodes = tuple(inv[s] for s in station_nodes)
+    if element_order == 2:
+        mesh = quadratic_mesh(mesh)
     mesh = _sort_running_top(mesh, station_nodes)
     return TrackMesh(mesh=mesh, assembler=A, node_map=inv, centre_x_m=float(centre_x_m),
                      hotspot_rail=hotspot_rail, sleeper_index=sel, sleepers=sleepers, sleeper_x_m=xs,
@@ -959,7 +978,8 @@ def mesh_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0) -
                      section_quads=quads, z_railpad_m=z_rp, z_baseplate_m=z_bp, z_baseplate_pad_m=z_bpp,
                      z_sleeper_m=z_sl, station_x_m=x_st, x_range_m=(x_lo, x_hi), station_nodes=station_nodes,
                      section_weights=tuple(weights), seat_y_m=seat_y, railpad_width_m=pad_width,
-                     seat_grids=seat_grids, sleeper_nodes=sleeper_nodes, switch=sw, switch_offset=sw_off)
+                     seat_grids=seat_grids, sleeper_nodes=sleeper_nodes, switch=sw, switch_offset=sw_off,
+                     element_order=element_order)
 
 
 def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
@@ -1016,7 +1036,7 @@ def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
     def k_of(scale, E0=E_rp[r_c]):
         m4 = [mats[0], dataclasses.replace(mats[1], E_Pa=scale * E0), mats[2],
               dataclasses.replace(mats[3], E_Pa=scale * E_bpp)]
-        return seat_stiffness_N_per_m(*seat_args, m4)
+        return seat_stiffness_N_per_m(*seat_args, m4, element_order=tm.element_order)
     if sw is not None:
         # per rail seat of the switch side with a slide chair: stock railpad and chair
         # pad share k_railpad (E = k L / (A_stock + A_chair)), so the seat as a whole
@@ -1138,8 +1158,9 @@ def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEMode
 
     # ballast springs and dashpots
     rows = []
-    for j, (bottom, side) in enumerate(tm.sleeper_nodes):
-        b, s = np.unique(inv[bottom]), np.unique(inv[side])
+    for j in range(len(tm.sleeper_nodes)):
+        # the merged mesh's sets: on a 20-node mesh they hold the mid-edge nodes too
+        b, s = (np.unique(mesh.node_sets[f"sleeper{j}_{k}"]) for k in ("bottom", "side"))
         for nodes_j, comp, k_tot, name in ((b, 2, kbv[j], "vertical"), (s, 1, kbl[j], "lateral"),
                                            (b, 0, kbl[j], "longitudinal")):
             rows.append(pd.DataFrame({"sleeper": j, "node": nodes_j, "dof": 3 * nodes_j + comp,
@@ -1160,7 +1181,7 @@ def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEMode
                         section_element_size_m=tuple(tm.section_element_size_m),
                         rail_section_nodes=tuple(len(q.nodes_m) for q in tm.section_quads),
                         n_rail_stations=len(tm.station_x_m), x_range_m=(float(x_lo), float(x_hi)),
-                        quality=qsum, quality_limits=QUALITY_LIMITS)
+                        quality=qsum, quality_limits=QUALITY_LIMITS, element=ELEMENT_ORDERS[tm.element_order])
     fe = config.fe
     calibration = Calibration(
         eta=cal.eta, pad_beta_s=cal.pad_beta_s, pad_zeta_at_omega_pad=cal.pad_beta_s * cal.omega_pad_rad_per_s / 2,
@@ -1228,7 +1249,8 @@ def pad_modulus_Pa(stiffness_N_per_m: float, thickness_m: float, area_m2: float)
     return float(stiffness_N_per_m * thickness_m / area_m2)
 
 
-def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, materials) -> float:
+def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, materials,
+                           element_order: int = 1) -> float:
     """Static vertical stiffness of one FE rail seat on a rigid sleeper (N/m).
 
     Sub-model: the rail over the railpad's length (section mesh q), railpad, baseplate
@@ -1236,7 +1258,8 @@ def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, m
     a uniform vertical load on the rail segment (section-area weighted at every
     station); stiffness = load / section-weighted mean rail displacement. It includes
     the bending of the baseplate over the baseplate pad and of the rail-foot flanges
-    over the railpad, which the MBS rail-seat spring lumps into one k.
+    over the railpad, which the MBS rail-seat spring lumps into one k. ``element_order``
+    as :func:`build_track_fe` (load and mean displacement on the corner nodes).
     """
     A = _Assembler()
     A.add(_rail_block(q, 0.0, xp))
@@ -1244,18 +1267,20 @@ def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, m
     A.add(grid_block(xb, yb, z_bp, _BASEPLATE))
     A.add(grid_block(xb, yb, z_bpp, _BPAD))
     mesh = merge_coincident_nodes(A.mesh(), tol_m=1e-7)
+    if element_order == 2:
+        mesh = quadratic_mesh(mesh)
     K, _, _ = assemble(mesh, materials[:4])
     z = mesh.nodes_m[:, 2]
     fixed = dofs(np.flatnonzero(np.abs(z - z_bpp[0]) < 1e-9))
     rail = np.flatnonzero(mesh.material_ids == _RAIL)
-    rail_nodes = np.unique(mesh.elements[rail])
+    rail_nodes = np.unique(mesh.corners[rail])
     w = np.zeros(mesh.n_nodes)
-    # weight of each rail node: its share of the rail segment's volume (lumped)
-    X = mesh.nodes_m[mesh.elements[rail]]
+    # weight of each rail corner node: its share of the rail segment's volume (lumped)
+    X = mesh.nodes_m[mesh.corners[rail]]
     xi, wg = hex8.gauss_points(2)
     detJ = np.linalg.det(hex8.jacobian(X, hex8.shape_derivatives(xi)))
     vol = detJ @ wg
-    np.add.at(w, mesh.elements[rail].ravel(), np.repeat(vol / 8, 8))
+    np.add.at(w, mesh.corners[rail].ravel(), np.repeat(vol / 8, 8))
     w /= w.sum()
     F = np.zeros(mesh.n_dof)
     F[3 * rail_nodes + 2] = w[rail_nodes]
@@ -1463,13 +1488,13 @@ def _submesh_seat_stiffness(sub: HexMesh, materials, z_fix_m: float) -> float:
     K, _, _ = assemble(sub, materials[:4])
     fixed = dofs(np.flatnonzero(np.abs(sub.nodes_m[:, 2] - z_fix_m) < 1e-9))
     rail = np.flatnonzero(sub.material_ids == 0)
-    Xe = sub.nodes_m[sub.elements[rail]]
+    Xe = sub.nodes_m[sub.corners[rail]]
     xi, wg = hex8.gauss_points(2)
     vol = np.linalg.det(hex8.jacobian(Xe, hex8.shape_derivatives(xi))) @ wg
     w = np.zeros(sub.n_nodes)
-    np.add.at(w, sub.elements[rail].ravel(), np.repeat(vol / 8, 8))
+    np.add.at(w, sub.corners[rail].ravel(), np.repeat(vol / 8, 8))
     w /= w.sum()
-    nodes = np.unique(sub.elements[rail])
+    nodes = np.unique(sub.corners[rail])
     F = np.zeros(sub.n_dof)
     F[3 * nodes + 2] = w[nodes]
     u = StaticSolver(K, fixed).solve(F)
@@ -1532,7 +1557,7 @@ def _end_dashpots(mesh: HexMesh, steel, free_ends=()):
         if not (name.startswith(("rail", "switch_rail")) and ("_end_min" in name or "_end_max" in name)) \
                 or name in free_ends:
             continue
-        a = face_load(mesh, ids, (1.0, 0.0, 0.0), 0).reshape(-1, 3)[ids, 0]
+        a = face_load(mesh, ids, (1.0, 0.0, 0.0), 0, lumped=True).reshape(-1, 3)[ids, 0]
         area_total += a.sum()
         C = C + spring_matrix(mesh.n_dof, dofs(ids, (0,)), rho * cp * a)
         C = C + spring_matrix(mesh.n_dof, dofs(ids, (1,)), rho * cs * a)

@@ -9,15 +9,18 @@ receptance of the rail on rigid seats (every railpad node fixed: the rail's own 
 and the local deformation under the section load), to separate rail from supports.
 The last block prints each mesh's receptance relative to the first mesh's.
 
-Run: PYTHONPATH=. python scripts/fe_mesh_diagnosis.py [--meshes default,both] [--order 2]
+Run: PYTHONPATH=.:scripts python scripts/fe_mesh_diagnosis.py [--meshes default,both] [--order 2]
 """
 import argparse
 import time
 
 import numpy as np
 
+import scipy.sparse as sp
+
+from fe_mesh_convergence import direct_receptance
 from pipeline.config import load_config
-from pipeline.fe.receptance import load_weights, point_receptance
+from pipeline.fe.receptance import load_weights
 from pipeline.fe.solve import StaticSolver
 from pipeline.fe.track_model import build_track_fe
 from pipeline.track import build_turnout
@@ -41,18 +44,22 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--meshes", default="default,section,length,both")
     ap.add_argument("--order", type=int, default=1)
+    ap.add_argument("--bays", type=int, default=None, help="fe.n_bays (default: the config's, 12)")
     a = ap.parse_args()
+    bays = {} if a.bays is None else {"fe.n_bays": a.bays}
     head = " ".join(f"{d[0]}{f:g}" .rjust(10) for d in ("vertical", "lateral") for f in FREQ_HZ)
-    print(f"element order {a.order}; receptance |H| in m/N over the centre sleeper, x = -15 m, eta 0.3")
+    print(f"element order {a.order}; receptance |H| in m/N over the centre sleeper, x = -15 m, eta 0.3, "
+          f"{a.bays or 'config'} bays")
     print(f"{'mesh':9s} {'dof':>6s} {'pad_mm':>6s} {'E_MPa':>7s} {'scale':>6s} {head} {'rigidseat':>10s} {'t_s':>5s}")
     rows = {}
     for name in a.meshes.split(","):
         t0 = time.perf_counter()
-        cfg = load_config(overrides=MESHES[name])
+        cfg = load_config(overrides={**MESHES[name], **bays})
         m = build_track_fe(cfg, build_turnout(cfg), -15.0, eta=0.3, element_order=a.order)
         x = m.receptance_points_m()[:1]
-        h = np.concatenate([np.abs(point_receptance(m, FREQ_HZ, x, d, method="direct")[:, 0])
-                            for d in ("vertical", "lateral")])
+        Wvl = sp.hstack([load_weights(m, x, d) for d in ("vertical", "lateral")]).tocsc()
+        H = direct_receptance(m, FREQ_HZ, Wvl)
+        h = np.abs(np.concatenate([H[:, 0, 0], H[:, 1, 1]]))
         rp = np.unique(m.mesh.elements[m.element_sets["railpad"]])
         fixed = np.sort((3 * rp[:, None] + np.arange(3)).ravel())
         W = load_weights(m, x, "vertical").toarray()[:, 0]

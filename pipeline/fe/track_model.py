@@ -6,15 +6,20 @@ left), z up with z = 0 at the rail-foot bottom. Rail 0 lies at y = +(gauge/2 + 3
 rail 1 at y = -(gauge/2 + 36 mm), as in :mod:`pipeline.track.dynamics`. The rails stand
 upright (the 1:40 cant is not modelled).
 
-Parts, all 8-node hexahedra with incompatible modes (:mod:`pipeline.fe.hex8`):
+Parts, all 8-node hexahedra with incompatible modes (:mod:`pipeline.fe.hex8`), or with
+``element_order=2`` all 20-node serendipity hexahedra (:mod:`pipeline.fe.hex20`, the same
+mesh with a node on every edge midpoint, so conforming everywhere; they do not lose
+their bending accuracy on the distorted cells of the rail sections as the
+incompatible-mode element does, tests/fe/test_hex20.py):
 
 - both rails as solid 60E1, the rail the hotspot is on meshed with
   ``fe.section_element_size_m``, the other with ``fe.far_rail_section_element_size_m``;
   extruded along x with the element length graded from ``fe.length_element_min_m`` at
   the centre to ``fe.length_element_max_m``, stations forced at pad edges, sleeper
   centres and mid-spans;
-- per rail seat a railpad (footprint: the flat part of the rail-foot bottom times the
-  pad length, conforming with the rail's nodes), a steel baseplate and a baseplate pad;
+- per rail seat a railpad (footprint: the flat part of the rail-foot bottom, 146 mm for
+  60E1 at any section element size, times the pad length, conforming with the rail's
+  nodes), a steel baseplate and a baseplate pad;
 - per sleeper a concrete block of the plain-line sleeper's length, width and depth whose
   density gives the route's share of the bearer mass (as the MBS track,
   :func:`pipeline.track.model.route_supports`);

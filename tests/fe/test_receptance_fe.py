@@ -91,8 +91,11 @@ def test_fe_against_mbs_full_size():
 
 
 @pytest.mark.validation
-@pytest.mark.xfail(reason="failed in its first run (2026-12-13): the default FE mesh's receptance is "
-                          "not yet within 5 % of the finer mesh's (issue 5, mesh convergence)",
+@pytest.mark.xfail(reason="not converged (issue 21): with the railpad footprint now mesh-independent "
+                          "(146 mm) the default mesh is still 6.8 % above the finer one's static and "
+                          "10 Hz vertical receptance, 10 % at 50 Hz, 7.8 % at 1 kHz (6 bays, "
+                          "scripts/fe_mesh_diagnosis.py); the rail alone converges "
+                          "(scripts/fe_rail_element_study.py)",
                    strict=False)
 def test_receptance_mesh_convergence():
     """Default mesh against a finer one (section 15 mm, length 40-100 mm), direct solves

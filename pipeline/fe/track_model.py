@@ -24,7 +24,8 @@ incompatible-mode element does, tests/fe/test_hex20.py):
   density gives the route's share of the bearer mass (as the MBS track,
   :func:`pipeline.track.model.route_supports`);
 - ballast as grounded springs and dashpots: the per-sleeper MBS vertical stiffness
-  divided equally among the sleeper's bottom nodes (z), the lateral stiffness among the
+  divided among the sleeper's bottom nodes (z) by tributary area (a uniform bed,
+  independent of the mesh), the lateral stiffness among the
   nodes of its two side faces (the crib faces, normal to x; y). The MBS track has no
   longitudinal DOF; the FE needs one, so the bottom nodes also get the lateral value in
   x. Dashpots c = η_b·k/ω_b with ω_b the MBS track's time-domain ballast reference
@@ -1166,10 +1167,16 @@ def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEMode
     for j in range(len(tm.sleeper_nodes)):
         # the merged mesh's sets: on a 20-node mesh they hold the mid-edge nodes too
         b, s = (np.unique(mesh.node_sets[f"sleeper{j}_{k}"]) for k in ("bottom", "side"))
-        for nodes_j, comp, k_tot, name in ((b, 2, kbv[j], "vertical"), (s, 1, kbl[j], "lateral"),
-                                           (b, 0, kbl[j], "longitudinal")):
+        # shares by tributary area (a uniform Winkler bed): an equal share per node made
+        # the bed stiffest where the sleeper's grid is densest, under the rail seats,
+        # whose node count grows with the rail section mesh (6 bays, x = -15 m: the
+        # ballast layer's static compliance 9 % lower on the issue's refined mesh)
+        a_b = _tributary_areas(mesh, b, 2)
+        a_s = _tributary_areas(mesh, s, 0)
+        for nodes_j, comp, k_tot, name, a in ((b, 2, kbv[j], "vertical", a_b), (s, 1, kbl[j], "lateral", a_s),
+                                              (b, 0, kbl[j], "longitudinal", a_b)):
             rows.append(pd.DataFrame({"sleeper": j, "node": nodes_j, "dof": 3 * nodes_j + comp,
-                                      "direction": name, "k_N_per_m": k_tot / len(nodes_j)}))
+                                      "direction": name, "k_N_per_m": k_tot * a / a.sum()}))
     ballast = pd.concat(rows, ignore_index=True)
     ballast["c_N_s_per_m"] = cal.sleepers.ballast_c_over_k_s * ballast.k_N_per_m
     K_b = spring_matrix(n_dof, ballast.dof.to_numpy(), ballast.k_N_per_m.to_numpy())
@@ -1218,6 +1225,16 @@ def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEMode
                         reference_tables={"hysteretic": cal.reference_receptance,
                                           "viscous": reference_receptance_table(config, "viscous")},
                         switch_rail=switch_info)
+
+
+def _tributary_areas(mesh: HexMesh, nodes, normal_axis: int) -> np.ndarray:
+    """Tributary area (m^2) of each of ``nodes`` on the planar faces they span normal to
+    ``normal_axis`` (HRZ-lumped on 20-node faces, so every share is positive)."""
+    a = face_load(mesh, nodes, np.eye(3)[normal_axis], normal_axis, lumped=True).reshape(-1, 3)
+    a = a[nodes, normal_axis]
+    if not np.all(a > 0):
+        raise ValueError("ballast: a sleeper face node has no tributary area (face not meshed)")
+    return a
 
 
 def _rail_block(q: QuadMesh, y_m: float, x_m: np.ndarray) -> HexMesh:

@@ -118,7 +118,7 @@ def test_node_sets_positions():
 
 
 def test_ballast_totals_and_mass_conserved():
-    """Equal division: the springs of each sleeper add up to the MBS per-sleeper values
+    """Shares by tributary area: the springs of each sleeper add up to the MBS per-sleeper values
     (2 x the per-rail-seat ballast, exact to 1e-12); the FE sleepers' mass equals the
     route's share of the bearer mass (1e-9) and the rails' mass ρ·A_mesh·L."""
     m, cfg = coarse_model()

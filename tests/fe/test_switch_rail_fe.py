@@ -30,7 +30,7 @@ COARSE = {"fe.section_element_size_m": 0.03, "fe.length_element_min_m": 0.1,
           "fe.n_bays": 4, "fe.substructure_element_size_m": 0.15, "fe.sleeper_layers": 1}
 SWITCH_X_M = 4.82  # the default run's top hotspot, on the diverging route's switch rail
 PLAIN_X_M = -15.0
-PLAIN_COARSE_N_DOF = 12276  # build_track_fe at PLAIN_X_M with COARSE before this change
+PLAIN_COARSE_N_DOF = 13716  # build_track_fe at PLAIN_X_M with COARSE (12 276 before the rail section got nodes at the flat foot-bottom ends)
 
 
 @lru_cache

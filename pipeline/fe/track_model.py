@@ -6,20 +6,26 @@ left), z up with z = 0 at the rail-foot bottom. Rail 0 lies at y = +(gauge/2 + 3
 rail 1 at y = -(gauge/2 + 36 mm), as in :mod:`pipeline.track.dynamics`. The rails stand
 upright (the 1:40 cant is not modelled).
 
-Parts, all 8-node hexahedra with incompatible modes (:mod:`pipeline.fe.hex8`):
+Parts, all 8-node hexahedra with incompatible modes (:mod:`pipeline.fe.hex8`), or with
+``element_order=2`` all 20-node serendipity hexahedra (:mod:`pipeline.fe.hex20`, the same
+mesh with a node on every edge midpoint, so conforming everywhere; they do not lose
+their bending accuracy on the distorted cells of the rail sections as the
+incompatible-mode element does, tests/fe/test_hex20.py):
 
 - both rails as solid 60E1, the rail the hotspot is on meshed with
   ``fe.section_element_size_m``, the other with ``fe.far_rail_section_element_size_m``;
   extruded along x with the element length graded from ``fe.length_element_min_m`` at
   the centre to ``fe.length_element_max_m``, stations forced at pad edges, sleeper
   centres and mid-spans;
-- per rail seat a railpad (footprint: the flat part of the rail-foot bottom times the
-  pad length, conforming with the rail's nodes), a steel baseplate and a baseplate pad;
+- per rail seat a railpad (footprint: the flat part of the rail-foot bottom, 146 mm for
+  60E1 at any section element size, times the pad length, conforming with the rail's
+  nodes), a steel baseplate and a baseplate pad;
 - per sleeper a concrete block of the plain-line sleeper's length, width and depth whose
   density gives the route's share of the bearer mass (as the MBS track,
   :func:`pipeline.track.model.route_supports`);
 - ballast as grounded springs and dashpots: the per-sleeper MBS vertical stiffness
-  divided equally among the sleeper's bottom nodes (z), the lateral stiffness among the
+  divided among the sleeper's bottom nodes (z) by tributary area (a uniform bed,
+  independent of the mesh), the lateral stiffness among the
   nodes of its two side faces (the crib faces, normal to x; y). The MBS track has no
   longitudinal DOF; the FE needs one, so the bottom nodes also get the lateral value in
   x. Dashpots c = η_b·k/ω_b with ω_b the MBS track's time-domain ballast reference
@@ -82,7 +88,8 @@ from scipy.spatial import cKDTree
 from pipeline.fe import hex8
 from pipeline.fe import switch_rail as swr
 from pipeline.fe.assembly import Material, assemble, face_load, rayleigh_beta, spring_matrix
-from pipeline.fe.mesh import HexMesh, QuadMesh, dofs, graded_spacing, merge_coincident_nodes, mesh_quality
+from pipeline.fe.mesh import (HexMesh, QuadMesh, dofs, graded_spacing, merge_coincident_nodes, mesh_quality,
+                               quadratic_mesh)
 from pipeline.fe.reference import reference_receptance_table, track_resonances_hz
 from pipeline.fe.section_mesh import polygon_second_moments, rail_section_quads
 from pipeline.fe.solve import ModalBasis, StaticSolver, arpack_start, modal
@@ -90,7 +97,7 @@ from pipeline.track.model import route_supports
 from pipeline.track.switch_panel import seat_flexibility_m_per_N, switch_share
 from pipeline.track.section import rail_section
 
-__all__ = ["TrackFEModel", "Calibration", "TrackParts", "DampingChange", "TrackMesh", "TrackMaterials",
+__all__ = ["ELEMENT_ORDERS", "TrackFEModel", "Calibration", "TrackParts", "DampingChange", "TrackMesh", "TrackMaterials",
            "RailpadCalibration", "BaseplatePadCalibration", "SeatCalibration", "SeatIteration",
            "SleeperCalibration", "RailEnds", "MeshRecord", "SwitchRailCalibration", "ChairSeatCalibration", "ChairSeatIteration",
            "build_track_fe", "mesh_track_fe", "calibrate_track_fe", "assemble_track_fe", "pad_modulus_Pa",
@@ -98,6 +105,10 @@ __all__ = ["TrackFEModel", "Calibration", "TrackParts", "DampingChange", "TrackM
            "DEFAULT_ETA", "MATERIAL_NAMES", "sliced_modal", "CHAIR_CLEARANCE_M", "CHAIR_PAD_THICKNESS_M", "SHELF_BOTTOM_Z_M",
            "RIGID_SLEEPER_YOUNG_SCALE"]
 
+#: ``element_order`` of :func:`build_track_fe`: 1, 8-node incompatible-mode hexahedra
+#: (:mod:`pipeline.fe.hex8`); 2, 20-node serendipity hexahedra everywhere
+#: (:mod:`pipeline.fe.hex20`, conforming; the mesh is the order-1 mesh with mid-edge nodes).
+ELEMENT_ORDERS = {1: "hex8 incompatible modes (C3D8I)", 2: "hex20 serendipity (C3D20)"}
 #: Mesh quality limits checked on build.
 QUALITY_LIMITS = {"min_detJ_gauss": 0.0, "min_scaled_jacobian": 0.5, "max_aspect_ratio": 50.0}
 #: Pad loss factor used when neither ``eta`` nor ``fe.eta`` is given and no study is run
@@ -207,6 +218,7 @@ class MeshRecord:
     x_range_m: tuple
     quality: dict
     quality_limits: dict
+    element: str = ELEMENT_ORDERS[1]
 
 
 @dataclass(frozen=True)
@@ -760,6 +772,10 @@ class TrackMesh:
         chair seat), None outside the switch panel.
     switch_offset : int or None
         Pre-merge number of the switch rail block's first node.
+    element_order : int
+        1 (8-node hexahedra) or 2 (20-node: :func:`pipeline.fe.mesh.quadratic_mesh` of
+        the merged mesh; pre-merge numbers, station nodes and the assembler's sets refer
+        to the corner nodes, which keep their numbers).
     """
 
     mesh: HexMesh
@@ -789,6 +805,7 @@ class TrackMesh:
     sleeper_nodes: list
     switch: dict | None
     switch_offset: int | None
+    element_order: int = 1
 
 
 @dataclass(frozen=True)
@@ -819,7 +836,7 @@ class TrackMaterials:
 
 
 def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = None,
-                   hotspot_rail: int = 0) -> TrackFEModel:
+                   hotspot_rail: int = 0, element_order: int = 1) -> TrackFEModel:
     """Build and assemble the calibrated FE track model around ``centre_x_m``:
     :func:`mesh_track_fe`, :func:`calibrate_track_fe`, :func:`assemble_track_fe`.
 
@@ -837,6 +854,8 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
         :func:`pipeline.fe.calibration.calibrated_track_fe` for the η study).
     hotspot_rail : {0, 1}
         Rail meshed with ``fe.section_element_size_m``.
+    element_order : {1, 2}
+        :data:`ELEMENT_ORDERS`: 8-node incompatible-mode or 20-node serendipity hexahedra.
 
     Returns
     -------
@@ -853,7 +872,7 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
     if not eta > 0:
         raise ValueError(f"eta must be > 0, got {eta}")
     _check_seat_dimensions(config.track)
-    tm = mesh_track_fe(config, layout, centre_x_m, hotspot_rail=hotspot_rail)
+    tm = mesh_track_fe(config, layout, centre_x_m, hotspot_rail=hotspot_rail, element_order=element_order)
     return assemble_track_fe(config, tm, calibrate_track_fe(config, tm, eta))
 
 
@@ -869,11 +888,15 @@ def _check_seat_dimensions(track) -> None:
                          f"track.baseplate.width_m ({bp.width_m})")
 
 
-def mesh_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0) -> TrackMesh:
+def mesh_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0,
+                  element_order: int = 1) -> TrackMesh:
     """The FE region's mesh (geometry only, SI units): both rails extruded through the
     graded stations, per rail seat railpad, baseplate and baseplate pad, per sleeper a
     block, in the switch panel the switch rail and its slide chairs; coincident nodes
-    merged. Parameters as :func:`build_track_fe`."""
+    merged; with ``element_order`` 2 a mid-edge node on every edge (20-node elements).
+    Parameters as :func:`build_track_fe`."""
+    if element_order not in ELEMENT_ORDERS:
+        raise ValueError(f"element_order must be one of {sorted(ELEMENT_ORDERS)}, got {element_order!r}")
     fe, track = config.fe, config.track
     _check_seat_dimensions(track)
     rp, bp, bpp, sl = track.railpad, track.baseplate, track.baseplate_pad, track.sleeper
@@ -968,6 +991,8 @@ def mesh_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0) -
     mesh = merge_coincident_nodes(raw, tol_m=1e-7)
     inv = _merge_map(raw, mesh)
     station_nodes = tuple(inv[s] for s in station_nodes)
+    if element_order == 2:
+        mesh = quadratic_mesh(mesh)
     mesh = _sort_running_top(mesh, station_nodes)
     return TrackMesh(mesh=mesh, assembler=A, node_map=inv, centre_x_m=float(centre_x_m),
                      hotspot_rail=hotspot_rail, sleeper_index=sel, sleepers=sleepers, sleeper_x_m=xs,
@@ -975,7 +1000,8 @@ def mesh_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0) -
                      section_quads=quads, z_railpad_m=z_rp, z_baseplate_m=z_bp, z_baseplate_pad_m=z_bpp,
                      z_sleeper_m=z_sl, station_x_m=x_st, x_range_m=(x_lo, x_hi), station_nodes=station_nodes,
                      section_weights=tuple(weights), seat_y_m=seat_y, railpad_width_m=pad_width,
-                     seat_grids=seat_grids, sleeper_nodes=sleeper_nodes, switch=sw, switch_offset=sw_off)
+                     seat_grids=seat_grids, sleeper_nodes=sleeper_nodes, switch=sw, switch_offset=sw_off,
+                     element_order=element_order)
 
 
 def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
@@ -1032,7 +1058,7 @@ def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
     def k_of(scale, E0=E_rp[r_c]):
         m4 = [mats[0], dataclasses.replace(mats[1], E_Pa=scale * E0), mats[2],
               dataclasses.replace(mats[3], E_Pa=scale * E_bpp)]
-        return seat_stiffness_N_per_m(*seat_args, m4)
+        return seat_stiffness_N_per_m(*seat_args, m4, element_order=tm.element_order)
     if sw is not None:
         # per rail seat of the switch side with a slide chair: the stock railpad and the
         # chair pad each carry their share of k_railpad (the MBS two-beam seat,
@@ -1167,12 +1193,19 @@ def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEMode
 
     # ballast springs and dashpots
     rows = []
-    for j, (bottom, side) in enumerate(tm.sleeper_nodes):
-        b, s = np.unique(inv[bottom]), np.unique(inv[side])
-        for nodes_j, comp, k_tot, name in ((b, 2, kbv[j], "vertical"), (s, 1, kbl[j], "lateral"),
-                                           (b, 0, kbl[j], "longitudinal")):
+    for j in range(len(tm.sleeper_nodes)):
+        # the merged mesh's sets: on a 20-node mesh they hold the mid-edge nodes too
+        b, s = (np.unique(mesh.node_sets[f"sleeper{j}_{k}"]) for k in ("bottom", "side"))
+        # shares by tributary area (a uniform Winkler bed): an equal share per node made
+        # the bed stiffest where the sleeper's grid is densest, under the rail seats,
+        # whose node count grows with the rail section mesh (6 bays, x = -15 m: the
+        # ballast layer's static compliance 9 % lower on the issue's refined mesh)
+        a_b = _tributary_areas(mesh, b, 2)
+        a_s = _tributary_areas(mesh, s, 0)
+        for nodes_j, comp, k_tot, name, a in ((b, 2, kbv[j], "vertical", a_b), (s, 1, kbl[j], "lateral", a_s),
+                                              (b, 0, kbl[j], "longitudinal", a_b)):
             rows.append(pd.DataFrame({"sleeper": j, "node": nodes_j, "dof": 3 * nodes_j + comp,
-                                      "direction": name, "k_N_per_m": k_tot / len(nodes_j)}))
+                                      "direction": name, "k_N_per_m": k_tot * a / a.sum()}))
     ballast = pd.concat(rows, ignore_index=True)
     ballast["c_N_s_per_m"] = cal.sleepers.ballast_c_over_k_s * ballast.k_N_per_m
     K_b = spring_matrix(n_dof, ballast.dof.to_numpy(), ballast.k_N_per_m.to_numpy())
@@ -1189,7 +1222,7 @@ def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEMode
                         section_element_size_m=tuple(tm.section_element_size_m),
                         rail_section_nodes=tuple(len(q.nodes_m) for q in tm.section_quads),
                         n_rail_stations=len(tm.station_x_m), x_range_m=(float(x_lo), float(x_hi)),
-                        quality=qsum, quality_limits=QUALITY_LIMITS)
+                        quality=qsum, quality_limits=QUALITY_LIMITS, element=ELEMENT_ORDERS[tm.element_order])
     fe = config.fe
     calibration = Calibration(
         eta=cal.eta, pad_beta_s=cal.pad_beta_s, pad_zeta_at_omega_pad=cal.pad_beta_s * cal.omega_pad_rad_per_s / 2,
@@ -1221,6 +1254,16 @@ def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEMode
                         reference_tables={"hysteretic": cal.reference_receptance,
                                           "viscous": reference_receptance_table(config, "viscous")},
                         switch_rail=switch_info)
+
+
+def _tributary_areas(mesh: HexMesh, nodes, normal_axis: int) -> np.ndarray:
+    """Tributary area (m^2) of each of ``nodes`` on the planar faces they span normal to
+    ``normal_axis`` (HRZ-lumped on 20-node faces, so every share is positive)."""
+    a = face_load(mesh, nodes, np.eye(3)[normal_axis], normal_axis, lumped=True).reshape(-1, 3)
+    a = a[nodes, normal_axis]
+    if not np.all(a > 0):
+        raise ValueError("ballast: a sleeper face node has no tributary area (face not meshed)")
+    return a
 
 
 def _rail_block(q: QuadMesh, y_m: float, x_m: np.ndarray) -> HexMesh:
@@ -1257,7 +1300,8 @@ def pad_modulus_Pa(stiffness_N_per_m: float, thickness_m: float, area_m2: float)
     return float(stiffness_N_per_m * thickness_m / area_m2)
 
 
-def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, materials) -> float:
+def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, materials,
+                           element_order: int = 1) -> float:
     """Static vertical stiffness of one FE rail seat on a rigid sleeper (N/m).
 
     Sub-model: the rail over the railpad's length (section mesh q), railpad, baseplate
@@ -1265,7 +1309,8 @@ def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, m
     a uniform vertical load on the rail segment (section-area weighted at every
     station); stiffness = load / section-weighted mean rail displacement. It includes
     the bending of the baseplate over the baseplate pad and of the rail-foot flanges
-    over the railpad, which the MBS rail-seat spring lumps into one k.
+    over the railpad, which the MBS rail-seat spring lumps into one k. ``element_order``
+    as :func:`build_track_fe` (load and mean displacement on the corner nodes).
     """
     A = _Assembler()
     A.add(_rail_block(q, 0.0, xp))
@@ -1273,18 +1318,20 @@ def seat_stiffness_N_per_m(q: QuadMesh, xp, seat_y, yb, xb, z_rp, z_bp, z_bpp, m
     A.add(grid_block(xb, yb, z_bp, _BASEPLATE))
     A.add(grid_block(xb, yb, z_bpp, _BPAD))
     mesh = merge_coincident_nodes(A.mesh(), tol_m=1e-7)
+    if element_order == 2:
+        mesh = quadratic_mesh(mesh)
     K, _, _ = assemble(mesh, materials[:4])
     z = mesh.nodes_m[:, 2]
     fixed = dofs(np.flatnonzero(np.abs(z - z_bpp[0]) < 1e-9))
     rail = np.flatnonzero(mesh.material_ids == _RAIL)
-    rail_nodes = np.unique(mesh.elements[rail])
+    rail_nodes = np.unique(mesh.corners[rail])
     w = np.zeros(mesh.n_nodes)
-    # weight of each rail node: its share of the rail segment's volume (lumped)
-    X = mesh.nodes_m[mesh.elements[rail]]
+    # weight of each rail corner node: its share of the rail segment's volume (lumped)
+    X = mesh.nodes_m[mesh.corners[rail]]
     xi, wg = hex8.gauss_points(2)
     detJ = np.linalg.det(hex8.jacobian(X, hex8.shape_derivatives(xi)))
     vol = detJ @ wg
-    np.add.at(w, mesh.elements[rail].ravel(), np.repeat(vol / 8, 8))
+    np.add.at(w, mesh.corners[rail].ravel(), np.repeat(vol / 8, 8))
     w /= w.sum()
     F = np.zeros(mesh.n_dof)
     F[3 * rail_nodes + 2] = w[rail_nodes]
@@ -1515,8 +1562,8 @@ def _submesh_seat_flexibility(sub: HexMesh, switch_el, materials, z_fix_m: float
     W = np.zeros((sub.n_nodes, 2))
     for col, sel in enumerate((~switch_el & (sub.material_ids == 0), switch_el)):
         el = np.flatnonzero(sel)
-        vol = np.linalg.det(hex8.jacobian(sub.nodes_m[sub.elements[el]], hex8.shape_derivatives(xi))) @ wg
-        np.add.at(W[:, col], sub.elements[el].ravel(), np.repeat(vol / 8, 8))
+        vol = np.linalg.det(hex8.jacobian(sub.nodes_m[sub.corners[el]], hex8.shape_derivatives(xi))) @ wg
+        np.add.at(W[:, col], sub.corners[el].ravel(), np.repeat(vol / 8, 8))
         W[:, col] /= W[:, col].sum()
     F = np.zeros((sub.n_dof, 2))
     F[2::3] = W
@@ -1610,7 +1657,7 @@ def _end_dashpots(mesh: HexMesh, steel, free_ends=()):
         if not (name.startswith(("rail", "switch_rail")) and ("_end_min" in name or "_end_max" in name)) \
                 or name in free_ends:
             continue
-        a = face_load(mesh, ids, (1.0, 0.0, 0.0), 0).reshape(-1, 3)[ids, 0]
+        a = face_load(mesh, ids, (1.0, 0.0, 0.0), 0, lumped=True).reshape(-1, 3)[ids, 0]
         area_total += a.sum()
         C = C + spring_matrix(mesh.n_dof, dofs(ids, (0,)), rho * cp * a)
         C = C + spring_matrix(mesh.n_dof, dofs(ids, (1,)), rho * cs * a)

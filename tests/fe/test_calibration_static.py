@@ -3,9 +3,11 @@
 Reference: the declared MBS rail-seat stiffness (railpad and baseplate pad in series,
 track.rail_seat_stiffness_N_per_m, 300 MN/m by default) and the declared railpad
 stiffness (600 MN/m); an EN 13146-9 style static test (secant between 20 and 95 kN on
-the rail head, deflection at the rail foot). Tolerance 3 % for the seat (the test loads
+the rail head, deflection at the rail foot). Tolerance 6 % for the seat: the test loads
 the head and measures the foot, the calibration's sub-model loads the section and
-measures its mean: measured +1.8 % on this coarse mesh). The railpad alone is not
+measures its mean, and the two definitions differ by +1.8 % with the railpad meshed
+101 mm wide and +4.5 % with the full 146 mm foot-bottom footprint (this coarse mesh,
+measured after the rail section got nodes at the flat foot-bottom ends). The railpad alone is not
 calibrated to its own 600 MN/m: the seat calibration scales both pads, and the
 softening it corrects is the baseplate's bending (scripts/pad_calibration_study.py),
 so the railpad alone comes out stiffer by the scale factor; the test pins that finding.
@@ -36,8 +38,8 @@ def test_calibrated_seat_reproduces_the_declared_rail_seat_stiffness():
     m = plain_model()
     st = seat_static_test(m)
     assert st["declared_N_per_m"] == pytest.approx(300e6)
-    assert st["stiffness_N_per_m"] == pytest.approx(300e6, rel=0.03)
-    assert st["deflection_per_kN_m"] == pytest.approx(1e3 / 300e6, rel=0.03)
+    assert st["stiffness_N_per_m"] == pytest.approx(300e6, rel=0.06)
+    assert st["deflection_per_kN_m"] == pytest.approx(1e3 / 300e6, rel=0.06)
     # linear: the deflection per kN is the same at both load levels
     assert st["deflection_m"][1] / st["deflection_m"][0] == pytest.approx(95 / 20, rel=1e-9)
 

@@ -97,7 +97,7 @@ def main():
     for k, d in enumerate(("vertical", "lateral")):
         for i, f in enumerate(FREQ_HZ):
             h = H[:, i, k]
-            p, ext = richardson(h, r) if a.levels == 3 else (np.nan, np.nan)
+            p, ext = richardson(h, r) if a.levels == 3 else (np.nan, np.nan)  # "osc" also marks 2 levels
             ref = ext if np.isfinite(ext) else h[-1]
             err = 100 * (h / ref - 1)
             worst = max(worst, abs(err[0]))

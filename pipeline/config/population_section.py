@@ -57,8 +57,10 @@ class PopulationConfig:
     friction_min: float = field(0.2, ge=0.01, le=1.0, doc="lowest wheel-rail friction coefficient")
     friction_max: float = field(0.4, ge=0.01, le=1.0, doc="highest wheel-rail friction coefficient")
     worn_share: float = field(0.5, ge=0.0, le=1.0, doc="share of hollow-worn wheels (the rest S1002 new)")
-    hollow_depth_min_m: float = field(0.5e-3, unit="m", ge=0.0, le=0.005, doc="smallest hollow depth of a worn wheel")
-    hollow_depth_max_m: float = field(3e-3, unit="m", ge=0.0, le=0.005, doc="largest hollow depth of a worn wheel")
+    hollow_depth_min_m: float = field(0.5e-3, unit="m", ge=0.0, le=0.002, doc="smallest hollow depth of a worn wheel")
+    hollow_depth_max_m: float = field(2e-3, unit="m", ge=0.0, le=0.002,
+                                      doc="largest hollow depth of a worn wheel (at most 2 mm: from 2.5 mm the "
+                                          "multi-Hertz contact tables meet a zero rail radius and fail)")
     irregularity: str = field("none", choices=("none", "german_low", "german_high"),
                               doc="track irregularity spectrum of the site")
     irregularity_realisations: int = field(1, ge=1, le=1000,

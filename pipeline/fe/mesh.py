@@ -13,6 +13,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from pipeline.fe import hex8
+from pipeline.fe.hex20 import EDGES
 
 
 @dataclass(frozen=True)
@@ -489,7 +490,6 @@ def quadratic_mesh(mesh: HexMesh, element_mask=None) -> HexMesh:
         (:data:`pipeline.fe.hex20.EDGES`). A node set gains the mid-edge nodes of the
         edges whose two end nodes are both in it (faces and lines stay whole).
     """
-    from pipeline.fe.hex20 import EDGES  # hex20 imports hex8 only: no cycle at module load
     if element_mask is not None:
         raise ValueError("element_mask: mixed linear/quadratic meshes are not supported")
     if mesh.nodes_per_element != 8:

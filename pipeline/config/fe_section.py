@@ -17,9 +17,11 @@ def _eta_grid() -> tuple[float, ...]:
 class FEConfig:
     """FE region, mesh, calibration and analysis settings.
 
-    Default mesh (28 236 DOFs, 795 modes below 3 kHz): chosen for speed; measured against
-    the time-domain MBS track receptance (scripts/bench_fe.py, tests/fe/test_receptance_fe.py
-    validation tier): 10 Hz over a sleeper FE/MBS 0.95, full-track peak 47.5 vs 47.9 Hz.
+    Default mesh (8-node hexahedra; 31 980 DOFs on plain line, 46 338 at the default
+    hotspot): chosen for speed. Against a mesh with every size divided by 1.6 (plain line,
+    6 bays) its vertical receptance differs by <= 0.6 % at 10-500 Hz and 8.8 % at 1 kHz;
+    the lateral one is not converged above ~100 Hz (scripts/fe_mesh_convergence.py,
+    tests/fe/test_receptance_fe.py::test_receptance_mesh_convergence).
     """
 
     centre: float | str = field("hotspot", unit="m", ge=-1000.0, le=1000.0, choices=("hotspot",),

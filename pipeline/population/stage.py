@@ -42,6 +42,7 @@ from pipeline.fe.passage_stage import fe_stage_result
 from pipeline.fe.structure import rail_part
 from pipeline.population.design import assign, draw_passages, fault_conditions, split_passages
 from pipeline.population.passage import passage_features, population_mbs
+from pipeline.runner.plausibility import declare_not_applicable
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 
 __all__ = ["population_stage", "run_passage", "run_population", "POPULATION_STAGE", "crack_range"]
@@ -49,6 +50,8 @@ __all__ = ["population_stage", "run_passage", "run_population", "POPULATION_STAG
 PASSAGES_PATH = "population/passages.parquet"
 FEATURES_PATH = "population/features.parquet"
 CONDITIONS_PATH = "population/conditions.parquet"
+declare_not_applicable(FEATURES_PATH, {"location_m": "the healthy passage, or a fault without a place (wheel flat)"})
+declare_not_applicable(CONDITIONS_PATH, {"location_m": "a fault without a place on the track (wheel flat)"})
 
 
 def crack_range(model, centre_x_m: float, half_length_m: float) -> tuple[tuple[float, float], int]:

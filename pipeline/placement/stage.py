@@ -775,6 +775,7 @@ def placement_stage(inputs: StageInputs) -> StageResult:
 HELD_OUT_PATH = "placement/held_out_pod.parquet"
 CV_PATH = "placement/healthy_cv.parquet"
 A90_MAP_PATH = "placement/a90_map.parquet"
+declare_not_applicable(A90_MAP_PATH, {"a90": "not estimable at the place (note says why)"})
 A90_MAP_FIGURE = "figures/placement_a90_map.png"
 
 

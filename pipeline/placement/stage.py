@@ -776,6 +776,8 @@ HELD_OUT_PATH = "placement/held_out_pod.parquet"
 CV_PATH = "placement/healthy_cv.parquet"
 A90_MAP_PATH = "placement/a90_map.parquet"
 declare_not_applicable(A90_MAP_PATH, {"a90": "not estimable at the place (note says why)"})
+declare_not_applicable(HELD_OUT_PATH, {"claimed_a90": "the kind has no POD curve",
+                                       "measured_pod_at_a90": "not estimable (note says why)"})
 A90_MAP_FIGURE = "figures/placement_a90_map.png"
 
 

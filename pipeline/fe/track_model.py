@@ -94,7 +94,7 @@ from pipeline.fe.reference import reference_receptance_table, track_resonances_h
 from pipeline.fe.section_mesh import polygon_second_moments, rail_section_quads
 from pipeline.fe.solve import ModalBasis, StaticSolver, arpack_start, modal
 from pipeline.track.model import route_supports
-from pipeline.track.switch_panel import seat_flexibility_m_per_N, switch_share
+from pipeline.track.switch_panel import closed_switch_rail_index, seat_flexibility_m_per_N, switch_share
 from pipeline.track.section import rail_section
 
 __all__ = ["ELEMENT_ORDERS", "TrackFEModel", "Calibration", "TrackParts", "DampingChange", "TrackMesh", "TrackMaterials",
@@ -1357,9 +1357,7 @@ def switch_side_rail(layout, route: str) -> int | None:
     other; a right-hand turnout turns right. None for another route name."""
     if route not in ("through", "diverging"):
         return None
-    turn = -1 if layout.hand == "right" else 1
-    side = -turn if route == "diverging" else turn  # +1: left of increasing s
-    return 0 if side > 0 else 1
+    return closed_switch_rail_index(layout, route)
 
 
 def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):

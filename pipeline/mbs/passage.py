@@ -392,6 +392,14 @@ class _Recorder:
         return out
 
 
+def _of_part(per_part, part, K):
+    """Per contact (n, 2, K) the value (n, 2 wheels, 2 parts) of its rail part (part 0 for
+    an empty slot)."""
+    p = np.clip(part, 0, 1)
+    return np.take_along_axis(np.repeat(per_part[:, :, None, :], K, axis=2), p[..., None],
+                              axis=3)[..., 0]
+
+
 def _tables(rec: _Recorder, tc, law):
     """Per-contact and per-wheelset DataFrames from the recorded states."""
     nt = len(rec.t)
@@ -430,8 +438,7 @@ def _tables(rec: _Recorder, tc, law):
             "rolling_radius_m": info["rolling_radius_m"], "rail_part": part,
             # elastic displacement of the rail under the wheel (the track model's), m:
             # vertical up, lateral to the vehicle's left
-            "rail_dz_m": np.broadcast_to(rz[:, :, None], shape),
-            "rail_dy_m": np.broadcast_to(ry[:, :, None], shape)}
+            "rail_dz_m": _of_part(rz, part, K), "rail_dy_m": _of_part(ry, part, K)}
     wheel_rail = pd.DataFrame({k: np.asarray(val)[keep] for k, val in cols.items()})
     vz = v[:, 2]
     pz = _primary_forces(rec, tc)

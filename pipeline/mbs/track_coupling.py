@@ -9,16 +9,21 @@ handles the whole linear track. Python only adds the wheel-rail forces:
 
 * force user function: ONE call of the contact law for all wheelsets; the rail
   displacement under each wheel is gathered with the beam's shape functions
-  (``load_vector_indices_weights``, 4 DOFs per direction and wheel) and the opposite
-  contact forces are scattered with the same weights (work-equivalent nodal loads).
+  (``load_vector_indices_weights``, 4 DOFs per direction, wheel and rail part) and the
+  opposite contact forces are scattered with the same weights (work-equivalent nodal
+  loads). A wheel has two rail parts: part 0 its rail (the stock rail in a switch
+  panel), part 1 the switch rail where the track has it as its own beam
+  (`pipeline.track.dynamics.SwitchRailBeam`) and the wheel is on it, else its rail
+  again; each contact loads the beam of its part (the law's rail forces per part).
 * Jacobian user function: sparse triplets. Each wheelset's forces depend on its own
-  6 coordinates and velocities and on 4 rail inputs (vertical and lateral rail
-  displacement under its 2 wheels); all these derivatives come from ONE batched call
-  of the law on central-difference perturbed states (33 per wheelset). The coupling to
-  the track is the chain rule through the shape-function weights h: blocks
-  ws x ws (6 x 6), ws x rail (6 x 16), rail x ws (16 x 6) and rail x rail (16 x 16) per
-  wheelset -- at most ~2000 non-zeros, independent of the track's size (a dense
-  Jacobian of the object would have (24 + n_track)^2 entries).
+  6 coordinates and velocities and on 8 rail inputs (vertical and lateral rail
+  displacement under its 2 wheels, per part); all these derivatives come from ONE
+  batched call of the law on central-difference perturbed states (41 per wheelset; a
+  wheel without its own switch-rail beam has its parts perturbed together, as one
+  rail). The coupling to the track is the chain rule through the shape-function
+  weights h: blocks ws x ws (6 x 6), ws x rail (6 x 32), rail x ws (32 x 6) and rail x
+  rail (32 x 32) per wheelset -- independent of the track's size (a dense Jacobian of
+  the object would have (24 + n_track)^2 entries).
 
 The damping is the track's declared viscous dashpots (`pipeline.track.model`: no loss
 factor, so `TrackModel.time_domain_damping` returns C whatever omega_ref): the track the
@@ -45,8 +50,8 @@ from pipeline.track.dynamics import BENDING_DOFS, TrackModel, reference_omegas
 
 __all__ = ["TrackCoupling", "attach_flexible_track", "solve_static_sparse", "NoWheelRailForces"]
 
-#: batch layout per wheelset: base, +-h_q e_k (12), +-h_v e_k (12), +-h_r (8 rail inputs)
-_NB = 1 + 12 + 12 + 8
+#: batch layout per wheelset: base, +-h_q e_k (12), +-h_v e_k (12), +-h_r (16: 8 rail inputs)
+_NB = 1 + 12 + 12 + 16
 
 
 class NoWheelRailForces:
@@ -65,8 +70,9 @@ class NoWheelRailForces:
 class _Gather:
     """Shape-function gather/scatter of the current contact positions."""
 
-    idx: np.ndarray     # (n_ws, 2 wheels, 2 dirs, 4) track-local DOF indices
-    wts: np.ndarray     # (n_ws, 2, 2, 4) weights, lateral ones times the direction sign
+    idx: np.ndarray     # (n_ws, 2 wheels, 2 parts, 2 dirs, 4) track-local DOF indices
+    wts: np.ndarray     # (n_ws, 2, 2, 2, 4) weights, lateral ones times the direction sign
+    own: np.ndarray     # (n_ws, 2 wheels) bool: part 1 is the switch rail's own beam
 
 
 class TrackCoupling:
@@ -100,6 +106,13 @@ class TrackCoupling:
         self.object_number = None
         self.track_node = None
         self._gt = None
+        sw = track.switch_rail
+        if sw is not None:
+            switch_rail = law.tables.switch_side * self.direction
+            wheel = 0 if switch_rail == 1 else 1      # the wheel on the law's switch side
+            if self.rail_of_wheel[wheel] != sw.rail:
+                raise ValueError(f"track: its switch rail beam stands beside rail {sw.rail}, the "
+                                 f"law's switch side is rail {self.rail_of_wheel[wheel]}")
 
     # ---------------------------------------------------------------- kinematics
     def _gather_tables(self):
@@ -116,18 +129,24 @@ class TrackCoupling:
                         for k in ("vertical", "lateral")])
         return dofs, phi
 
-    def gather(self, s_m: np.ndarray) -> _Gather:
-        """Track DOF indices and weights (n, 2 wheels, 2 directions [z, y], 4) at s.
+    def switch_tables(self):
+        """The switch rail's own beam as the gather reads it: (rail, node x (n_sw,),
+        element DOFs (2 dirs, n_sw - 1, 4), shear parameter (2 dirs, n_sw - 1)), or None
+        without one."""
+        sw = self.track.switch_rail
+        if sw is None:
+            return None
+        dofs = np.stack([np.stack([sw.dofs[:-1, i0], sw.dofs[:-1, i1], sw.dofs[1:, i0],
+                                   sw.dofs[1:, i1]], axis=1)
+                         for i0, i1 in (BENDING_DOFS["vertical"], BENDING_DOFS["lateral"])])
+        phi = np.stack([np.broadcast_to(sw.shear_parameter[k], (sw.node.size - 1,))
+                        for k in ("vertical", "lateral")])
+        return int(sw.rail), self.track.node_x_m[sw.node], dofs, phi
 
-        The work-equivalent Timoshenko shape functions of the element under each wheel
-        (the same as `pipeline.track.dynamics.load_vector_indices_weights`, checked in
-        tests), vectorised over all wheels and both directions in one pass.
-        """
-        if self._gt is None:
-            self._gt = self._gather_tables()
-        dofs, phi = self._gt
-        xn = self.track.node_x_m
-        x = np.clip(s_m, *self.x_range)                                   # (n,)
+    @staticmethod
+    def _element_weights(x, xn, phi, direction):
+        """Element under x (clipped to the nodes xn) and its weights (n, 2 dirs, 4)."""
+        x = np.clip(x, xn[0], xn[-1])
         e = np.clip(np.searchsorted(xn, x, side="right") - 1, 0, xn.size - 2)
         L = xn[e + 1] - xn[e]
         xi = np.clip((x - xn[e]) / L, 0.0, 1.0)[:, None]                  # (n, 1)
@@ -138,12 +157,42 @@ class TrackCoupling:
                       g * Lc * ((1 + ph / 2) * xi - (2 + ph / 2) * x2 + x3),
                       g * (ph * xi + 3 * x2 - 2 * x3),
                       g * Lc * (-ph / 2 * xi - (1 - ph / 2) * x2 + x3)], axis=-1)  # (n, 2, 4)
-        w[:, 1] *= self.direction                                         # lateral: vehicle left
+        w[:, 1] *= direction                                              # lateral: vehicle left
+        return e, w
+
+    def gather(self, s_m: np.ndarray) -> _Gather:
+        """Track DOF indices and weights (n, 2 wheels, 2 parts, 2 directions [z, y], 4) at s.
+
+        The work-equivalent Timoshenko shape functions of the element under each wheel
+        (the same as `pipeline.track.dynamics.load_vector_indices_weights`, checked in
+        tests), vectorised over all wheels and both directions in one pass: part 0 on the
+        wheel's rail, part 1 on the switch rail's own beam where the wheel's rail has one
+        and s lies on it, else part 0's.
+        """
+        if self._gt is None:
+            self._gt = (self._gather_tables(), self.switch_tables())
+        (dofs, phi), sw = self._gt
+        s_m = np.asarray(s_m, float)
+        e, w = self._element_weights(s_m, self.track.node_x_m, phi, self.direction)
         idx = dofs[self.rail_of_wheel[None, :], :, e[:, None]]            # (n, 2 wheels, 2, 4)
-        return _Gather(idx, np.repeat(w[:, None], 2, axis=1))
+        wts = np.repeat(w[:, None], 2, axis=1)
+        idx = np.repeat(idx[:, :, None], 2, axis=2)                       # (n, 2, 2 parts, 2, 4)
+        wts = np.repeat(wts[:, :, None], 2, axis=2)
+        own = np.zeros((s_m.size, 2), bool)
+        if sw is not None:
+            rail, xs, sdofs, sphi = sw
+            on = (s_m >= xs[0]) & (s_m <= xs[-1])
+            own = on[:, None] & (self.rail_of_wheel[None, :] == rail)
+            if own.any():
+                es, ws = self._element_weights(s_m, xs, sphi, self.direction)
+                i, wh = np.nonzero(own)
+                idx[i, wh, 1] = sdofs[:, es[i]].transpose(1, 0, 2)
+                wts[i, wh, 1] = ws[i]
+        return _Gather(idx, wts, own)
 
     def rail_inputs(self, g: _Gather, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Rail vertical (up) and lateral (vehicle-left) displacement under each wheel (n, 2)."""
+        """Rail vertical (up) and lateral (vehicle-left) displacement under each wheel and
+        rail part (n, 2 wheels, 2 parts), m."""
         r = np.sum(g.wts * u[g.idx], axis=-1)
         return r[..., 0], r[..., 1]
 
@@ -179,7 +228,7 @@ class TrackCoupling:
         out = np.zeros(self.n)
         out[: self.n_ws] = self._generalized(qw, f, m).ravel()
         t1 = time.perf_counter()
-        rf = np.stack([rfz, rfy], axis=-1)[..., None] * g.wts          # (n, 2, 2, 4)
+        rf = np.stack([rfz, rfy], axis=-1)[..., None] * g.wts          # (n, 2, 2, 2, 4)
         out[self.n_ws:] = np.bincount(g.idx.ravel(), rf.ravel(), minlength=self.n_track)
         self.time_track_s += time.perf_counter() - t1
         self.force_calls += 1
@@ -198,8 +247,17 @@ class TrackCoupling:
         st0 = self._states(t, qw, vw)
         g = self.gather(self.law.route.locate(st0.position_m)[0])
         rz0, ry0 = self.rail_inputs(g, u)
-        r0 = np.stack([rz0[:, 0], ry0[:, 0], rz0[:, 1], ry0[:, 1]], axis=1)    # (nw, 4)
-        eye6, eye4 = np.eye(6), np.eye(4)
+        r0 = np.stack([rz0, ry0], axis=-1).reshape(nw, 8)     # [4 wheel + 2 part + k]
+        # rail-input perturbations per wheelset (8 x 8): a wheel whose part 1 is its rail
+        # moves both parts with part 0's input, and has no part-1 input of its own
+        E = np.repeat(np.eye(8)[None], nw, axis=0)
+        for wh in range(2):
+            one = ~g.own[:, wh]
+            for k in range(2):
+                i0, i1 = 4 * wh + k, 4 * wh + 2 + k
+                E[one, i0, i1] = 1.0
+                E[one, i1, i1] = 0.0
+        eye6 = np.eye(6)
         qb = np.repeat(qw[None], _NB, axis=0)       # (NB, nw, 6): wheelset index minor
         vb = np.repeat(vw[None], _NB, axis=0)
         rb = np.repeat(r0[None], _NB, axis=0)
@@ -207,24 +265,25 @@ class TrackCoupling:
         qb[7:13] -= self.h_q * eye6[:, None, :]
         vb[13:19] += self.h_v * eye6[:, None, :]
         vb[19:25] -= self.h_v * eye6[:, None, :]
-        rb[25:29] += self.h_r * eye4[:, None, :]
-        rb[29:33] -= self.h_r * eye4[:, None, :]
-        qf, vf, rf_in = qb.reshape(-1, 6), vb.reshape(-1, 6), rb.reshape(-1, 4)
+        rb[25:33] += self.h_r * E.transpose(1, 0, 2)
+        rb[33:41] -= self.h_r * E.transpose(1, 0, 2)
+        qf, vf = qb.reshape(-1, 6), vb.reshape(-1, 6)
+        rf_in = rb.reshape(-1, 2, 2, 2)
         st = self._states(t, qf, vf)
-        f, m, rfz, rfy, _ = self._law(st, rf_in[:, [0, 2]], rf_in[:, [1, 3]])
+        f, m, rfz, rfy, _ = self._law(st, rf_in[..., 0], rf_in[..., 1])
         gen = self._generalized(qf, f, m).reshape(_NB, nw, 6)
-        rail = np.stack([rfz[:, 0], rfy[:, 0], rfz[:, 1], rfy[:, 1]], axis=1).reshape(_NB, nw, 4)
-        out = np.concatenate([gen, rail], axis=2)                           # (NB, nw, 10)
-        dq = (out[1:7] - out[7:13]) / (2 * self.h_q)                        # (6 k, nw, 10 i)
+        rail = np.stack([rfz, rfy], axis=-1).reshape(_NB, nw, 8)
+        out = np.concatenate([gen, rail], axis=2)                           # (NB, nw, 14)
+        dq = (out[1:7] - out[7:13]) / (2 * self.h_q)                        # (6 k, nw, 14 i)
         dv = (out[13:19] - out[19:25]) / (2 * self.h_v)
-        dr = (out[25:29] - out[29:33]) / (2 * self.h_r)                     # (4 k, nw, 10 i)
+        dr = (out[25:33] - out[33:41]) / (2 * self.h_r)                     # (8 k, nw, 14 i)
         # d output_i / d input_k, scaled: D[w, i, k]
-        Dx = -(fODE2 * dq + fODE2_t * dv).transpose(1, 2, 0)               # (nw, 10, 6)
-        Dr = -fODE2 * dr.transpose(1, 2, 0)                                # (nw, 10, 4)
-        # global index and weights of each of the 10 outputs / 6+4 inputs
+        Dx = -(fODE2 * dq + fODE2_t * dv).transpose(1, 2, 0)               # (nw, 14, 6)
+        Dr = -fODE2 * dr.transpose(1, 2, 0)                                # (nw, 14, 8)
+        # global index and weights of each of the 14 outputs / 6+8 inputs
         ws_idx = (6 * np.arange(nw))[:, None] + np.arange(6)[None, :]       # (nw, 6)
-        hidx = self.n_ws + g.idx.reshape(nw, 4, 4)                          # (nw, 4 rail io, 4)
-        hw = g.wts.reshape(nw, 4, 4)
+        hidx = self.n_ws + g.idx.reshape(nw, 8, 4)                          # (nw, 8 rail io, 4)
+        hw = g.wts.reshape(nw, 8, 4)
         rows, cols, vals = [], [], []
 
         def add(r, c, v):
@@ -250,7 +309,8 @@ class TrackCoupling:
 
     # ---------------------------------------------------------------- diagnostics
     def contact_state(self, t, q, q_t):
-        """Wheelset state and rail inputs (for output): from the object's coordinates."""
+        """Wheelset coordinates and velocities (nw, 6) and the rail inputs rz, ry (nw, 2
+        wheels, 2 parts; m) from the object's coordinates (for output)."""
         q = np.asarray(q)
         q_t = np.asarray(q_t)
         qw = q[: self.n_ws].reshape(-1, 6)

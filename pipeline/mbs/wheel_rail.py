@@ -53,6 +53,7 @@ from pipeline.contact.tables import ContactTable, contact_table, switch_stations
 from pipeline.mbs.vehicle_model import WheelsetState
 
 __all__ = ["RouteFrame", "ContactTables", "WheelRailContact", "build_contact_tables",
+           "rail_inputs_per_part", "part_gap_shift",
            "KPTrack", "KPContactLaw", "build_kp_track",
            "straight_route", "with_hertz", "HERTZ_FIELDS", "KALKER_FIELDS"]
 
@@ -61,6 +62,40 @@ _SIDE = np.array([1.0, -1.0])          # vehicle wheel 0 = left, 1 = right
 #: N = C_h delta^1.5, a = a_1N N^(1/3), b = b_1N N^(1/3)
 HERTZ_FIELDS = {"C_h": "hertz_C_N_per_m1p5", "a1": "hertz_a_1N_m", "b1": "hertz_b_1N_m"}
 _STOCK, _SWITCH = 0, 1
+
+
+def rail_inputs_per_part(n: int, rail_z_m=None, rail_y_m=None):
+    """Rail displacement inputs of a law as (n, 2 wheels, 2 rail parts) arrays (m).
+
+    ``rail_z_m`` / ``rail_y_m``: None (rigid rails), per wheel (n, 2: both parts move
+    with the wheel's rail) or per wheel and part (n, 2, 2: part 0 the rail or stock
+    rail, 1 the switch rail as its own beam). Returns (rz, ry, by_part), by_part True if
+    the inputs were given per part (the law then returns its rail forces per part)."""
+    shapes = {np.shape(a) for a in (rail_z_m, rail_y_m) if a is not None}
+    by_part = (n, 2, 2) in shapes
+    out = []
+    for name, a in (("rail_z_m", rail_z_m), ("rail_y_m", rail_y_m)):
+        if a is None:
+            out.append(np.zeros((n, 2, 2)))
+            continue
+        a = np.asarray(a, float)
+        if a.shape == (n, 2):
+            a = np.repeat(a[..., None], 2, axis=2)
+        elif a.shape != (n, 2, 2):
+            raise ValueError(f"{name}: expected shape ({n}, 2) or ({n}, 2, 2), got {a.shape}")
+        out.append(np.ascontiguousarray(a))
+    return out[0], out[1], by_part
+
+
+def part_gap_shift(dz_m, dy_m, normal_left, normal_up):
+    """Closing of a contact's vertical gap (m) when its rail part moves by ``dz_m`` (up)
+    and ``dy_m`` (to the vehicle's left) relative to the part on which the contact
+    geometry was found: the relative translation projected on the contact normal (the
+    first-order change of the distance between two smooth surfaces under a rigid
+    translation), as a vertical gap (divided by the normal's vertical component).
+    ``normal_left``, ``normal_up``: the normal of the force on the wheel in the vehicle's
+    lateral-vertical plane. Scalars or arrays."""
+    return dz_m + dy_m * normal_left / normal_up
 
 
 def _cross(a, b):
@@ -404,9 +439,14 @@ class WheelRailContact:
         ----------
         state : WheelsetState
             n wheelsets, vehicle frame.
-        rail_z_m, rail_y_m : (n, 2) array_like, optional
+        rail_z_m, rail_y_m : (n, 2) or (n, 2, 2) array_like, optional
             Elastic vertical (up) and lateral (to the vehicle's left) displacement of the
-            rail under each wheel (wheel 0 left, 1 right), m. Default 0 (rigid rails).
+            rail under each wheel (wheel 0 left, 1 right), m, or under each wheel and
+            rail part (part 0 the rail or stock rail, 1 the switch rail as its own beam).
+            Default 0 (rigid rails). The table is looked up at part 0's lateral
+            position; a part-1 contact's gap moves with the parts' relative displacement
+            projected on its normal (:func:`part_gap_shift`, first order; exact when
+            both parts move together).
         details : bool
             Also return the per-contact diagnostics.
 
@@ -414,7 +454,7 @@ class WheelRailContact:
         -------
         force_N, moment_N_m : (n, 3)
             Total contact force on each wheelset and its moment about the centre, global.
-        rail_fz_N, rail_fy_N : (n, 2)
+        rail_fz_N, rail_fy_N : (n, 2), or (n, 2, 2) per rail part with per-part inputs
             Force on the rail under each wheel: vertical (up) and lateral (to the
             vehicle's left), N.
         s_m : (n,)
@@ -428,15 +468,15 @@ class WheelRailContact:
         n = state.n
         c, R = state.position_m, state.rotation
         v, w = state.velocity_mps, state.angular_velocity_rad_per_s
-        rz = np.zeros((n, 2)) if rail_z_m is None else np.asarray(rail_z_m, float)
-        ry = np.zeros((n, 2)) if rail_y_m is None else np.asarray(rail_y_m, float)
+        rz_p, ry_p, by_part = rail_inputs_per_part(n, rail_z_m, rail_y_m)
         s, lat, t, l = self.route.locate(c)
         d = self.route.direction
         if self.irregularity is not None:
             zi, yi = self.irregularity(s)
             k = self.rail_of_wheel()
-            rz = rz + zi[:, k]
-            ry = ry + d * yi[:, k]
+            rz_p = rz_p + zi[:, k, None]
+            ry_p = ry_p + d * yi[:, k, None]
+        rz, ry = rz_p[..., 0], ry_p[..., 0]
         tb = self.tables
         ez = np.array([0.0, 0.0, 1.0])
         axle = R[:, :, 1]
@@ -467,9 +507,14 @@ class WheelRailContact:
         z_c = c[:, 2] + self._z_datum
         dz = (z_c[:, None] - L["axle_z_m"])[..., None] + dk * (m * roll[:, None, None]
                                                               - L["roll_rad"][..., None])
-        gap = np.where(active, L["gap_m"] + dz - rz[..., None], np.inf)
         gamma = np.where(active, L["contact_angle_rad"], 0.0)
         cg, sg = np.cos(gamma), np.sin(gamma)
+        gap = np.where(active, L["gap_m"] + dz - rz[..., None], np.inf)
+        on_part1 = active & (L["part"] > 0)
+        if on_part1.any():
+            shift = part_gap_shift((rz_p[..., 1] - rz_p[..., 0])[..., None],
+                                   (ry_p[..., 1] - ry_p[..., 0])[..., None], m * (-sgn * sg), cg)
+            gap = np.where(on_part1, gap - shift, gap)
         delta = np.maximum(-gap, 0.0) * cg
         on = active & (delta > 0)
         # "weight" fades contacts in and out across a table cell at a contact jump
@@ -512,6 +557,12 @@ class WheelRailContact:
         moment = _cross(arm, F).sum(axis=(1, 2))
         rail_fz = -Fw[..., 2]
         rail_fy = -np.sum(Fw * l[:, None, :], axis=-1)
+        if by_part:
+            p1 = (L["part"] > 0)[..., None]
+            Fp = np.stack([np.where(p1, 0.0, F).sum(axis=2), np.where(p1, F, 0.0).sum(axis=2)],
+                          axis=2)                                          # (n, 2, 2 parts, 3)
+            rail_fz = -Fp[..., 2]
+            rail_fy = -np.sum(Fp * l[:, None, None, :], axis=-1)
         if not details:
             return force, moment, rail_fz, rail_fy, s
         Fl = np.sum(F * l[:, None, None, :], axis=-1)
@@ -757,21 +808,22 @@ class KPContactLaw:
         """Forces on the wheelsets and on the rails (the outputs of
         `WheelRailContact.evaluate`), numpy reference.
 
+        Rail inputs per wheel (n, 2) or per wheel and rail part (n, 2, 2; each part's
+        strips move with its own rail, and the rail forces are then returned per part).
         With ``details`` also ``info`` as there, per contact (n, 2, slots) with slot =
         part * max_patches + patch, and per wheel and part the rail forces
         ``rail_part_fz_N``, ``rail_part_fy_N`` (n, 2, 2)."""
         n = state.n
         c, Rm = state.position_m, state.rotation
         v, w_ = state.velocity_mps, state.angular_velocity_rad_per_s
-        rz = np.zeros((n, 2)) if rail_z_m is None else np.asarray(rail_z_m, float)
-        ry = np.zeros((n, 2)) if rail_y_m is None else np.asarray(rail_y_m, float)
+        rz, ry, by_part = rail_inputs_per_part(n, rail_z_m, rail_y_m)
         s, lat, t, l = self.route.locate(c)
         d = self.route.direction
         if self.irregularity is not None:
             zi, yi = self.irregularity(s)
             k = self.rail_of_wheel()
-            rz = rz + zi[:, k]
-            ry = ry + d * yi[:, k]
+            rz = rz + zi[:, k, None]
+            ry = ry + d * yi[:, k, None]
         tk = self.track
         rail = tk.rail
         P = self.max_patches
@@ -810,8 +862,6 @@ class KPContactLaw:
             for wi in range(2):
                 side = (0 if wi == 0 else 1) if m == 1 else (1 if wi == 0 else 0)
                 sgn = 1.0 if side == 0 else -1.0
-                y_tab = m * (lat[i] - ry[i, wi])
-                zc_rz = z_c[i] - rz[i, wi]
                 sw_side = bool(in_sw[i]) and side == 0
                 head_w = head_h = 0.0
                 if sw_side:
@@ -819,6 +869,9 @@ class KPContactLaw:
                     head_h = float(np.interp(s[i], rail.slice_s, rail.slice_h))
                 Fw = np.zeros(3)
                 for part in range(2 if sw_side else 1):
+                    # each part's strips move with that part's rail
+                    y_tab = m * (lat[i] - ry[i, wi, part])
+                    zc_rz = z_c[i] - rz[i, wi, part]
                     ys, ws, sl, zs = _station_strips_numpy(rail, part, head_w, head_h)
                     gap, rad, ywh = _gap_yawed_numpy(rail, ys, zs, sgn, y_tab, m * roll[i],
                                                      np.tan(yaw[i]))
@@ -874,6 +927,8 @@ class KPContactLaw:
                             info["active"][i, wi, slot] = True
                 rail_fz[i, wi] = -Fw[2]
                 rail_fy[i, wi] = -(Fw @ l[i])
+        if by_part:
+            rail_fz, rail_fy = part_fz.copy(), part_fy.copy()
         if not details:
             return force, moment, rail_fz, rail_fy, s
         info.update({"in_switch": np.repeat(in_sw[:, None], 2, axis=1), "s_m": s,

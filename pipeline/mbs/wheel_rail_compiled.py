@@ -51,18 +51,26 @@ from pipeline.contact.kp_wheel import (KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0
 from pipeline.contact.tables import MAX_JUMP_M
 from pipeline.mbs.irregularities import TrackIrregularity
 from pipeline.mbs.vehicle_model import WheelsetState
-from pipeline.mbs.wheel_rail import HERTZ_FIELDS, KALKER_FIELDS, KPContactLaw, WheelRailContact
+from pipeline.mbs.wheel_rail import (HERTZ_FIELDS, KALKER_FIELDS, KPContactLaw, WheelRailContact,
+                                     part_gap_shift, rail_inputs_per_part)
 
 __all__ = ["CompiledWheelRail", "CompiledKPWheelRail", "CompiledTrackCoupling", "LawArrays",
-           "TableArrays", "KPArrays", "compiled_law", "kp_wheelset_law", "contact_law",
+           "TableArrays", "KPArrays", "TrackArrays", "track_arrays", "compiled_law", "kp_wheelset_law", "contact_law",
            "DETAIL_FIELDS",
            "coupling_forces", "coupling_jacobian", "wheelset_law", "JACOBIAN_TRIPLETS"]
 
-#: triplets per wheelset in the coupling Jacobian: ws-ws 6x6, ws-rail 6x16, rail-ws 16x6,
-#: rail-rail 16x16 (`TrackCoupling.jacobian`)
-JACOBIAN_TRIPLETS = 36 + 96 + 96 + 256
+#: rail inputs per wheelset: 2 wheels x 2 rail parts x [z, y] (`_rail_inputs`)
+N_RAIL_INPUTS = 8
+#: outputs per wheelset of the Jacobian's differences: 6 generalised forces, then the rail
+#: forces per wheel and part (the rail inputs' layout)
+N_IO = 6 + N_RAIL_INPUTS
+#: triplets per wheelset in the coupling Jacobian: ws-ws 6x6, ws-rail 6x32, rail-ws 32x6,
+#: rail-rail 32x32 (`TrackCoupling.jacobian`)
+JACOBIAN_TRIPLETS = 36 + 2 * 6 * 4 * N_RAIL_INPUTS + (4 * N_RAIL_INPUTS) ** 2
+#: track entries a wheelset loads: 2 wheels x 2 parts x 2 directions x 4 shape functions
+TOUCHED_PER_WHEELSET = 4 * N_RAIL_INPUTS
 #: perturbed states per wheelset of the Jacobian: base, +-h_q e_k, +-h_v e_k, +-h_r e_k
-_NB = 1 + 12 + 12 + 8
+_NB = 1 + 12 + 12 + 2 * N_RAIL_INPUTS
 
 # integer constants (LawArrays.ints)
 (I_DIRECTION, I_SWITCH_SIDE, I_HAS_SWITCH, I_HAS_IRREGULARITY, I_ROLL_RATE, I_NORMAL,
@@ -72,7 +80,8 @@ _NB = 1 + 12 + 12 + 8
 # table field indices (LawArrays.geo)
 (G_Y_TRACK, G_Y_RAIL, G_GAP, G_ANGLE, G_RADIUS, G_N) = range(6)
 #: law output row: force (3), moment (3), rail forces per wheel [fz, fy] (4), s, then
-#: the rail forces per wheel and rail part (0 stock/plain, 1 switch) [fz, fy] (8)
+#: the rail forces per wheel and rail part (0 stock/plain, 1 switch) [fz, fy] (8), at
+#: O_PART + 4 wheel + 2 part + (0 fz, 1 fy)
 O_PART = 11
 N_OUT = 19
 
@@ -108,6 +117,20 @@ class LawArrays(NamedTuple):
     geo: np.ndarray          # G_* field indices
     fidx: np.ndarray         # pipeline.contact.compiled FIELD_* indices
     kp: tuple                # KPArrays (the Kik-Piotrowski law; a stub for the tables' law)
+
+
+class TrackArrays(NamedTuple):
+    """The track's beam elements as the compiled coupling reads them
+    (`TrackCoupling._gather_tables`)."""
+
+    node_x: np.ndarray       # (n_nodes,) rail node positions, m
+    dofs: np.ndarray         # (n_rails, 2 dirs, n_el, 4) track-local DOFs of each element
+    phi: np.ndarray          # (2 dirs, n_el) Timoshenko shear parameter
+    rail_of_wheel: np.ndarray  # (2,) track rail of the vehicle's wheels (left, right)
+    sw_rail: np.ndarray      # (1,) rail the switch rail's own beam stands beside, -1 none
+    sw_x: np.ndarray         # (n_sw,) its node positions (empty: none), m
+    sw_dofs: np.ndarray      # (2 dirs, n_sw - 1, 4) its elements' DOFs
+    sw_phi: np.ndarray       # (2 dirs, n_sw - 1)
 
 
 def _table_arrays(table) -> TableArrays:
@@ -192,26 +215,35 @@ class CompiledWheelRail:
 
     def evaluate(self, state: WheelsetState, rail_z_m=None, rail_y_m=None):
         """Forces on n wheelsets and on the rails, as `WheelRailContact.evaluate` (without
-        the per-contact details).
+        the per-contact details; rail inputs per wheel (n, 2) or per wheel and rail part
+        (n, 2, 2)).
 
         Returns
         -------
         force_N, moment_N_m : (n, 3)
-        rail_fz_N, rail_fy_N : (n, 2)
+        rail_fz_N, rail_fy_N : (n, 2), or (n, 2, 2) per part with per-part inputs
         s_m : (n,)
         """
         n = state.n
-        rz = np.zeros((n, 2)) if rail_z_m is None else np.asarray(rail_z_m, float).reshape(n, 2)
-        ry = np.zeros((n, 2)) if rail_y_m is None else np.asarray(rail_y_m, float).reshape(n, 2)
+        rz, ry, by_part = rail_inputs_per_part(n, rail_z_m, rail_y_m)
         out = np.empty((n, N_OUT))
         law_batch(np.ascontiguousarray(state.position_m, float),
                   np.ascontiguousarray(state.rotation[:, :, 1], float),
                   np.ascontiguousarray(state.velocity_mps, float),
                   np.ascontiguousarray(state.angular_velocity_rad_per_s, float),
-                  np.ascontiguousarray(rz), np.ascontiguousarray(ry), self.arrays,
-                  self.n_slots, self.n_fields, out, np.empty((n, 2, 2, N_DETAIL)))
-        return (out[:, 0:3], out[:, 3:6], out[:, 6:10:2].copy(), out[:, 7:10:2].copy(),
-                out[:, 10].copy())
+                  rz, ry, self.arrays, self.n_slots, self.n_fields, out,
+                  np.empty((n, 2, 2, N_DETAIL)))
+        return (out[:, 0:3], out[:, 3:6]) + _rail_forces(out, by_part) + (out[:, 10].copy(),)
+
+
+def _rail_forces(out, by_part: bool) -> tuple:
+    """Rail forces (fz, fy) of law output rows: per wheel (n, 2), or per wheel and rail
+    part (n, 2, 2)."""
+    n = out.shape[0]
+    if by_part:
+        return (out[:, O_PART::2].reshape(n, 2, 2).copy(),
+                out[:, O_PART + 1::2].reshape(n, 2, 2).copy())
+    return out[:, 6:10:2].copy(), out[:, 7:10:2].copy()
 
 
 # ----------------------------------------------------------------------------- kernels
@@ -234,6 +266,10 @@ def route_locate(px, py, la):
     return s, -sn * dx + c * dy, c, sn
 
 
+#: `pipeline.mbs.wheel_rail.part_gap_shift` compiled (scalars)
+_part_gap_shift = njit(cache=True, nogil=True)(part_gap_shift)
+
+
 @njit(cache=True, nogil=True)
 def wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, work, out):
     """Contact forces of one wheelset: `WheelRailContact.evaluate` for one row.
@@ -243,22 +279,25 @@ def wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, work, ou
     pos, axle, vel, omg : (3,)
         Centre, axle direction (the rotation's second column), velocity and angular
         velocity, vehicle frame.
-    rz_in, ry_in : (2,)
-        Elastic rail displacement under wheels (left, right): up and to the vehicle's
-        left, m.
+    rz_in, ry_in : (2 wheels, 2 parts)
+        Elastic rail displacement under wheels (left, right), per rail part (0 the rail
+        or stock rail, 1 the switch rail as its own beam; both the same without one): up
+        and to the vehicle's left, m. The table is looked up at part 0's lateral
+        position; a part-1 contact's gap then moves with the parts' relative
+        displacement projected on its normal (`pipeline.mbs.wheel_rail.part_gap_shift`).
     s, lat, tx, ty : float
         `route_locate` of the centre.
     la : LawArrays
     work : tuple
         `law_work` arrays.
-    out : (11,)
+    out : (N_OUT,)
         Out: force (3), moment about the centre (3), rail forces [fz_left, fy_left,
-        fz_right, fy_right] (4), s.
+        fz_right, fy_right] (4), s, rail forces per wheel and part (8).
     """
     ints, reals, geo, fidx = la.ints, la.reals, la.geo, la.fidx
     d = ints[I_DIRECTION]
     lx, ly = -ty, tx
-    rz0, rz1, ry0, ry1 = rz_in[0], rz_in[1], ry_in[0], ry_in[1]
+    rz0, rz1, ry0, ry1 = rz_in[0, 0], rz_in[1, 0], ry_in[0, 0], ry_in[1, 0]
     if ints[I_HAS_IRREGULARITY]:
         zv = interp1(s, la.irr_s, la.irr_vertical)
         cl = reals[R_HALF_GAUGE] * interp1(s, la.irr_s, la.irr_cross)
@@ -304,6 +343,9 @@ def wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, work, ou
             gap = (v[j, geo[G_GAP]] + dz) - rzw
             gamma = v[j, geo[G_ANGLE]]
             cg, sgam = math.cos(gamma), math.sin(gamma)
+            if p[j] > 0:
+                gap -= _part_gap_shift(rz_in[w, 1] - rz_in[w, 0], ry_in[w, 1] - ry_in[w, 0],
+                                      m * (-sgn * sgam), cg)
             delta = max(-gap, 0.0) * cg
             if not delta > 0:
                 continue
@@ -352,7 +394,8 @@ def law_work(K, F):
 
 @njit(cache=True, nogil=True)
 def law_batch(pos, axle, vel, omg, rz, ry, la, K, F, out, det):
-    """`contact_law` for n wheelsets (rows of the (n, 3) and (n, 2) inputs); out (n, N_OUT),
+    """`contact_law` for n wheelsets (rows of the (n, 3) and (n, 2 wheels, 2 parts) inputs);
+    out (n, N_OUT),
     det (n, 2, slots, N_DETAIL) the Kik-Piotrowski law's details (unused by the tables' law)."""
     work = law_work(K, F)
     kw = kp_work(la)
@@ -382,11 +425,11 @@ def _kinematics(q, qt, ref, pos, axle, omg, G):
 
 
 @njit(cache=True, nogil=True)
-def _gather(s, node_x, dofs, phi, direction, rail_of_wheel, idx, wts):
-    """`TrackCoupling.gather` for one wheelset: track-local DOF indices and weights
-    (2 wheels, 2 directions [z, y], 4) of the Timoshenko element under the wheel."""
+def _element_weights(x, node_x, phi, e_out, w_out):
+    """Element under x (clipped to the nodes) and its Timoshenko shape-function weights
+    (2 directions [z, y], 4) of `pipeline.track.dynamics.beam_shape_functions`."""
     n_nodes = node_x.shape[0]
-    x = min(max(s, node_x[0]), node_x[n_nodes - 1])
+    x = min(max(x, node_x[0]), node_x[n_nodes - 1])
     e = np.searchsorted(node_x, x, side="right") - 1
     e = min(max(e, 0), n_nodes - 2)
     L = node_x[e + 1] - node_x[e]
@@ -396,17 +439,42 @@ def _gather(s, node_x, dofs, phi, direction, rail_of_wheel, idx, wts):
     for k in range(2):
         ph = phi[k, e]
         g = 1.0 / (1.0 + ph)
-        sign = 1.0 if k == 0 else float(direction)
-        w0 = g * (1 + ph - ph * xi - 3 * x2 + 2 * x3)
-        w1 = g * L * ((1 + ph / 2) * xi - (2 + ph / 2) * x2 + x3)
-        w2 = g * (ph * xi + 3 * x2 - 2 * x3)
-        w3 = g * L * (-ph / 2 * xi - (1 - ph / 2) * x2 + x3)
-        for wh in range(2):
-            r = rail_of_wheel[wh]
-            wts[wh, k, 0], wts[wh, k, 1] = w0 * sign, w1 * sign
-            wts[wh, k, 2], wts[wh, k, 3] = w2 * sign, w3 * sign
+        w_out[k, 0] = g * (1 + ph - ph * xi - 3 * x2 + 2 * x3)
+        w_out[k, 1] = g * L * ((1 + ph / 2) * xi - (2 + ph / 2) * x2 + x3)
+        w_out[k, 2] = g * (ph * xi + 3 * x2 - 2 * x3)
+        w_out[k, 3] = g * L * (-ph / 2 * xi - (1 - ph / 2) * x2 + x3)
+    e_out[0] = e
+
+
+@njit(cache=True, nogil=True)
+def _gather(s, ta, direction, idx, wts, own):
+    """`TrackCoupling.gather` for one wheelset: track-local DOF indices and weights
+    (2 wheels, 2 parts, 2 directions [z, y], 4) of the Timoshenko element under the
+    wheel, part 0 on the wheel's rail, part 1 on the switch rail's own beam where the
+    wheel's rail has one and s lies on it (``own[wheel]`` = 1), else part 0's."""
+    e = np.empty(1, np.int64)
+    w = np.empty((2, 4))
+    _element_weights(s, ta.node_x, ta.phi, e, w)
+    sw_n = ta.sw_x.shape[0]
+    on_sw = sw_n > 1 and s >= ta.sw_x[0] and s <= ta.sw_x[sw_n - 1]
+    e_sw = np.empty(1, np.int64)
+    w_sw = np.empty((2, 4))
+    if on_sw:
+        _element_weights(s, ta.sw_x, ta.sw_phi, e_sw, w_sw)
+    for wh in range(2):
+        r = ta.rail_of_wheel[wh]
+        own[wh] = 1 if (on_sw and r == ta.sw_rail[0]) else 0
+        for k in range(2):
+            sign = 1.0 if k == 0 else float(direction)
             for c in range(4):
-                idx[wh, k, c] = dofs[r, k, e, c]
+                idx[wh, 0, k, c] = ta.dofs[r, k, e[0], c]
+                wts[wh, 0, k, c] = w[k, c] * sign
+                if own[wh]:
+                    idx[wh, 1, k, c] = ta.sw_dofs[k, e_sw[0], c]
+                    wts[wh, 1, k, c] = w_sw[k, c] * sign
+                else:
+                    idx[wh, 1, k, c] = idx[wh, 0, k, c]
+                    wts[wh, 1, k, c] = wts[wh, 0, k, c]
 
 
 @njit(cache=True, nogil=True)
@@ -420,19 +488,29 @@ def _generalized(G, out, gen):
 
 @njit(cache=True, nogil=True)
 def _rail_inputs(q, ltg, base, idx, wts, r):
-    """Rail displacement under the wheels of one wheelset, r = [z_left, y_left, z_right,
-    y_right] (m): the shape-function sums of the track coordinates q[ltg[base + idx]]."""
+    """Rail displacement under the wheels of one wheelset per part, r[4 wheel + 2 part +
+    k] (k 0 up, 1 to the vehicle's left; m): the shape-function sums of the track
+    coordinates q[ltg[base + idx]]."""
     for wh in range(2):
-        for k in range(2):
-            acc = 0.0
-            for c in range(4):
-                acc += wts[wh, k, c] * q[ltg[base + idx[wh, k, c]]]
-            r[2 * wh + k] = acc
+        for pp in range(2):
+            for k in range(2):
+                acc = 0.0
+                for c in range(4):
+                    acc += wts[wh, pp, k, c] * q[ltg[base + idx[wh, pp, k, c]]]
+                r[4 * wh + 2 * pp + k] = acc
 
 
 @njit(cache=True, nogil=True)
-def coupling_forces(q, qt, ltg, n_ws, ref_pos, la, node_x, dofs, phi, rail_of_wheel, force,
-                    touched):
+def _law_inputs(r, rz, ry):
+    """The law's (2 wheels, 2 parts) inputs from the flat rail inputs of `_rail_inputs`."""
+    for wh in range(2):
+        for pp in range(2):
+            rz[wh, pp] = r[4 * wh + 2 * pp]
+            ry[wh, pp] = r[4 * wh + 2 * pp + 1]
+
+
+@njit(cache=True, nogil=True)
+def coupling_forces(q, qt, ltg, n_ws, ref_pos, la, ta, force, touched):
     """The coupling object's force vector (`TrackCoupling.force`) in one call.
 
     Parameters
@@ -446,12 +524,13 @@ def coupling_forces(q, qt, ltg, n_ws, ref_pos, la, node_x, dofs, phi, rail_of_wh
     ref_pos : (nw, 3)
         Wheelset reference centres, m.
     la : LawArrays
-    node_x, dofs, phi, rail_of_wheel
-        Track elements (`TrackCoupling._gather_tables`) and the rail of each wheel.
+    ta : TrackArrays
+        Track elements (`TrackCoupling._gather_tables`), the rail of each wheel and the
+        switch rail's own beam.
     force : (n,)
         In/out: the object's generalised contact forces; entries listed in ``touched``
         (the rail DOFs loaded by the previous call) are reset first, all others are 0.
-    touched : (nw * 16,) int64
+    touched : (nw * TOUCHED_PER_WHEELSET,) int64
         In/out: the track entries this call loads.
     """
     nw = n_ws // 6
@@ -463,10 +542,11 @@ def coupling_forces(q, qt, ltg, n_ws, ref_pos, la, node_x, dofs, phi, rail_of_wh
     qi, vi = np.empty(6), np.empty(6)
     pos, axle, omg = np.empty(3), np.empty(3), np.empty(3)
     G = np.empty((3, 3))
-    idx = np.empty((2, 2, 4), np.int64)
-    wts = np.empty((2, 2, 4))
-    r = np.empty(4)
-    rz, ry = np.empty(2), np.empty(2)
+    idx = np.empty((2, 2, 2, 4), np.int64)
+    wts = np.empty((2, 2, 2, 4))
+    own = np.empty(2, np.int64)
+    r = np.empty(8)
+    rz, ry = np.empty((2, 2)), np.empty((2, 2))
     out = np.empty(N_OUT)
     gen = np.empty(6)
     work = law_work(K, F)
@@ -479,51 +559,56 @@ def coupling_forces(q, qt, ltg, n_ws, ref_pos, la, node_x, dofs, phi, rail_of_wh
             vi[k] = qt[ltg[6 * i + k]]
         _kinematics(qi, vi, ref_pos[i], pos, axle, omg, G)
         s, lat, tx, ty = route_locate(pos[0], pos[1], la)
-        _gather(s, node_x, dofs, phi, direction, rail_of_wheel, idx, wts)
+        _gather(s, ta, direction, idx, wts, own)
         _rail_inputs(q, ltg, n_ws, idx, wts, r)
-        rz[0], rz[1], ry[0], ry[1] = r[0], r[2], r[1], r[3]
+        _law_inputs(r, rz, ry)
         contact_law(pos, axle, vi[0:3], omg, rz, ry, s, lat, tx, ty, la, work, kw, out, det, 0)
         _generalized(G, out, gen)
         for k in range(6):
             force[6 * i + k] = gen[k]
         for wh in range(2):
-            for k in range(2):
-                f = out[6 + 2 * wh + k]
-                for c in range(4):
-                    j = n_ws + idx[wh, k, c]
-                    force[j] += f * wts[wh, k, c]
-                    touched[m] = j
-                    m += 1
+            for pp in range(2):
+                for k in range(2):
+                    f = out[O_PART + 4 * wh + 2 * pp + k]
+                    for c in range(4):
+                        j = n_ws + idx[wh, pp, k, c]
+                        force[j] += f * wts[wh, pp, k, c]
+                        touched[m] = j
+                        m += 1
 
 
 @njit(cache=True, nogil=True)
-def coupling_rail_inputs(q, ltg, n_ws, ref_pos, la, node_x, dofs, phi, rail_of_wheel, rz, ry):
-    """Rail displacement under each wheel (`TrackCoupling.contact_state`): rz, ry (nw, 2)
-    out, vertical (up) and lateral (to the vehicle's left), m. Inputs as `coupling_forces`."""
+def coupling_rail_inputs(q, ltg, n_ws, ref_pos, la, ta, rz, ry):
+    """Rail displacement under each wheel and rail part (`TrackCoupling.contact_state`):
+    rz, ry (nw, 2 wheels, 2 parts) out, vertical (up) and lateral (to the vehicle's
+    left), m. Inputs as `coupling_forces`."""
     direction = la.ints[I_DIRECTION]
     qi, zero = np.empty(6), np.zeros(6)
     pos, axle, omg = np.empty(3), np.empty(3), np.empty(3)
     G = np.empty((3, 3))
-    idx = np.empty((2, 2, 4), np.int64)
-    wts = np.empty((2, 2, 4))
-    r = np.empty(4)
+    idx = np.empty((2, 2, 2, 4), np.int64)
+    wts = np.empty((2, 2, 2, 4))
+    own = np.empty(2, np.int64)
+    r = np.empty(8)
     for i in range(n_ws // 6):
         for k in range(6):
             qi[k] = q[ltg[6 * i + k]]
         _kinematics(qi, zero, ref_pos[i], pos, axle, omg, G)
         s, lat, tx, ty = route_locate(pos[0], pos[1], la)
-        _gather(s, node_x, dofs, phi, direction, rail_of_wheel, idx, wts)
+        _gather(s, ta, direction, idx, wts, own)
         _rail_inputs(q, ltg, n_ws, idx, wts, r)
-        rz[i, 0], ry[i, 0], rz[i, 1], ry[i, 1] = r[0], r[1], r[2], r[3]
+        _law_inputs(r, rz[i], ry[i])
 
 
 @njit(cache=True, nogil=True)
-def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi,
-                      rail_of_wheel, h_q, h_v, h_r, rows, cols, vals):
+def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, ta, h_q, h_v, h_r, rows, cols,
+                      vals):
     """Sparse -(f_q df/dq + f_v df/dq_t) of the coupling forces (`TrackCoupling.jacobian`):
     central differences with steps h_q (m, rad), h_v (m/s, rad/s) and h_r (m, rail
     inputs), coloured by wheelset; JACOBIAN_TRIPLETS entries per wheelset into rows,
     cols, vals (object-local indices: wheelset coordinates, then n_ws + track DOF).
+    A wheel whose part 1 is its rail (no own switch-rail beam there) has its two parts'
+    inputs perturbed together (one rail), and the part-1 columns are zero.
     Inputs as `coupling_forces`."""
     nw = n_ws // 6
     K = la.plain.part.shape[3]
@@ -532,21 +617,22 @@ def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi
     qi, vi = np.empty(6), np.empty(6)
     pos, axle, omg = np.empty(3), np.empty(3), np.empty(3)
     G = np.empty((3, 3))
-    idx = np.empty((2, 2, 4), np.int64)
-    wts = np.empty((2, 2, 4))
-    rz, ry = np.empty(2), np.empty(2)
+    idx = np.empty((2, 2, 2, 4), np.int64)
+    wts = np.empty((2, 2, 2, 4))
+    own = np.empty(2, np.int64)
+    rz, ry = np.empty((2, 2)), np.empty((2, 2))
     out = np.empty(N_OUT)
     gen = np.empty(6)
     work = law_work(K, F)
     kw = kp_work(la)
     det = np.empty((2, 4 * la.kp.ints[KI_P], N_DETAIL))
     kp_law = la.ints[I_NORMAL] == NORMAL_KP
-    res = np.empty((_NB, 10))
-    qb, vb, r0, rb = np.empty(6), np.empty(6), np.empty(4), np.empty(4)
-    Dx = np.empty((10, 6))
-    Dr = np.empty((10, 4))
-    hidx = np.empty((4, 4), np.int64)
-    hw = np.empty((4, 4))
+    res = np.empty((_NB, N_IO))
+    qb, vb, r0, rb = np.empty(6), np.empty(6), np.empty(8), np.empty(8)
+    Dx = np.empty((N_IO, 6))
+    Dr = np.empty((N_IO, 8))
+    hidx = np.empty((8, 4), np.int64)
+    hw = np.empty((8, 4))
     n = 0
     for i in range(nw):
         for k in range(6):
@@ -554,7 +640,7 @@ def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi
             vi[k] = qt[ltg[6 * i + k]]
         _kinematics(qi, vi, ref_pos[i], pos, axle, omg, G)
         s, lat, tx, ty = route_locate(pos[0], pos[1], la)
-        _gather(s, node_x, dofs, phi, direction, rail_of_wheel, idx, wts)
+        _gather(s, ta, direction, idx, wts, own)
         _rail_inputs(q, ltg, n_ws, idx, wts, r0)
         mode = 0
         if kp_law:
@@ -562,7 +648,7 @@ def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi
             # the law linearised about it (analytic contact stiffness, `kp_wheelset_law`);
             # a wheel without contact has no stiffness there, and a perturbation may close
             # it (at rest on the rails the patches have N = 0): then the full law
-            rz[0], rz[1], ry[0], ry[1] = r0[0], r0[2], r0[1], r0[3]
+            _law_inputs(r0, rz, ry)
             contact_law(pos, axle, vi[0:3], omg, rz, ry, s, lat, tx, ty, la, work, kw, out, det, 1)
             mode = 2
             store = kw[3]
@@ -577,7 +663,7 @@ def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi
             for k in range(6):
                 qb[k] = qi[k]
                 vb[k] = vi[k]
-            for k in range(4):
+            for k in range(8):
                 rb[k] = r0[k]
             if b < 7:
                 qb[b - 1] += h_q
@@ -587,52 +673,77 @@ def coupling_jacobian(q, qt, ltg, n_ws, f_q, f_v, ref_pos, la, node_x, dofs, phi
                 vb[b - 13] += h_v
             elif b < 25:
                 vb[b - 19] -= h_v
-            elif b < 29:
-                rb[b - 25] += h_r
             else:
-                rb[b - 29] -= h_r
+                io = (b - 25) % 8
+                h = h_r if b < 33 else -h_r
+                wh, pp, k = io // 4, (io // 2) % 2, io % 2
+                if own[wh]:
+                    rb[io] += h
+                elif pp == 0:                      # one rail: both parts move
+                    rb[io] += h
+                    rb[io + 2] += h
+                else:
+                    for o in range(N_IO):
+                        res[b, o] = 0.0
+                    continue
             _kinematics(qb, vb, ref_pos[i], pos, axle, omg, G)
             sb, latb, txb, tyb = route_locate(pos[0], pos[1], la)
-            rz[0], rz[1], ry[0], ry[1] = rb[0], rb[2], rb[1], rb[3]
+            _law_inputs(rb, rz, ry)
             contact_law(pos, axle, vb[0:3], omg, rz, ry, sb, latb, txb, tyb, la, work, kw, out,
                         det, mode)
             _generalized(G, out, gen)
             for k in range(6):
                 res[b, k] = gen[k]
-            for k in range(4):
-                res[b, 6 + k] = out[6 + k]
-        for o in range(10):
+            for k in range(8):
+                res[b, 6 + k] = out[O_PART + k]
+        for o in range(N_IO):
             for k in range(6):
                 dq = (res[1 + k, o] - res[7 + k, o]) / (2 * h_q)
                 dv = (res[13 + k, o] - res[19 + k, o]) / (2 * h_v)
                 Dx[o, k] = -(f_q * dq + f_v * dv)
-            for k in range(4):
-                Dr[o, k] = -f_q * ((res[25 + k, o] - res[29 + k, o]) / (2 * h_r))
-        for io in range(4):
+            for k in range(8):
+                Dr[o, k] = -f_q * ((res[25 + k, o] - res[33 + k, o]) / (2 * h_r))
+        for io in range(8):
             for c in range(4):
-                hidx[io, c] = n_ws + idx[io // 2, io % 2, c]
-                hw[io, c] = wts[io // 2, io % 2, c]
+                hidx[io, c] = n_ws + idx[io // 4, (io // 2) % 2, io % 2, c]
+                hw[io, c] = wts[io // 4, (io // 2) % 2, io % 2, c]
         for o in range(6):                                   # ws-ws
             for k in range(6):
                 rows[n], cols[n], vals[n] = 6 * i + o, 6 * i + k, Dx[o, k]
                 n += 1
         for o in range(6):                                   # ws-rail
-            for io in range(4):
+            for io in range(8):
                 for c in range(4):
                     rows[n], cols[n], vals[n] = 6 * i + o, hidx[io, c], Dr[o, io] * hw[io, c]
                     n += 1
-        for io in range(4):                                  # rail-ws
+        for io in range(8):                                  # rail-ws
             for c in range(4):
                 for k in range(6):
                     rows[n], cols[n], vals[n] = hidx[io, c], 6 * i + k, hw[io, c] * Dx[6 + io, k]
                     n += 1
-        for io in range(4):                                  # rail-rail
+        for io in range(8):                                  # rail-rail
             for c in range(4):
-                for jo in range(4):
+                for jo in range(8):
                     for c2 in range(4):
                         rows[n], cols[n] = hidx[io, c], hidx[jo, c2]
                         vals[n] = hw[io, c] * Dr[6 + io, jo] * hw[jo, c2]
                         n += 1
+
+
+def track_arrays(tc) -> TrackArrays:
+    """The `TrackArrays` of a `TrackCoupling` (its gather tables, the switch rail's beam)."""
+    dofs, phi = tc._gather_tables()
+    sw = tc.switch_tables()
+    if sw is None:
+        sw_rail, sw_x = -1, np.zeros(0)
+        sw_dofs, sw_phi = np.zeros((2, 0, 4), np.int64), np.zeros((2, 0))
+    else:
+        sw_rail, sw_x, sw_dofs, sw_phi = sw
+    return TrackArrays(np.ascontiguousarray(tc.track.node_x_m, float),
+                       np.ascontiguousarray(dofs, np.int64), np.ascontiguousarray(phi, float),
+                       np.ascontiguousarray(tc.rail_of_wheel, np.int64),
+                       np.array([sw_rail], np.int64), np.ascontiguousarray(sw_x, float),
+                       np.ascontiguousarray(sw_dofs, np.int64), np.ascontiguousarray(sw_phi, float))
 
 
 class CompiledTrackCoupling:
@@ -669,11 +780,7 @@ class CompiledTrackCoupling:
         self.law = compiled_law(tc.law)
         self.n_ws, self.n = tc.n_ws, tc.n
         self.nw = tc.nw
-        dofs, phi = tc._gather_tables()
-        self.node_x = np.ascontiguousarray(tc.track.node_x_m, float)
-        self.dofs = np.ascontiguousarray(dofs, np.int64)
-        self.phi = np.ascontiguousarray(phi, float)
-        self.rail_of_wheel = np.ascontiguousarray(tc.rail_of_wheel, np.int64)
+        self.track_arrays = track_arrays(tc)
         self.ref_pos = np.ascontiguousarray(tc.vc.ref[: self.nw, 0:3], float)
         self.h_q, self.h_v, self.h_r = tc.h_q, tc.h_v, tc.h_r
         mbs = tc.model.mbs
@@ -692,31 +799,31 @@ class CompiledTrackCoupling:
         self.time_force_s = self.time_jacobian_s = self.time_law_s = 0.0
         nw = self.nw
         self._force = np.zeros(self.n)
-        self._touched = np.zeros(16 * nw, np.int64)
+        self._touched = np.zeros(TOUCHED_PER_WHEELSET * nw, np.int64)
         m = JACOBIAN_TRIPLETS * nw
         self._rows, self._cols = np.empty(m, np.int64), np.empty(m, np.int64)
         self._vals = np.empty(m)
 
     # ---------------------------------------------------------------- kernels on arrays
     def _arrays(self):
-        return (self.ref_pos, self.law.arrays, self.node_x, self.dofs, self.phi, self.rail_of_wheel)
+        return (self.ref_pos, self.law.arrays, self.track_arrays)
 
     def force_vector(self, q, q_t) -> np.ndarray:
         """Generalised contact forces (n,) at object coordinates q, q_t (`TrackCoupling.force`)."""
         out = np.zeros(self.n)
         coupling_forces(np.ascontiguousarray(q, float), np.ascontiguousarray(q_t, float),
                         np.arange(self.n), self.n_ws, *self._arrays(), out,
-                        np.zeros(16 * self.nw, np.int64))
+                        np.zeros(TOUCHED_PER_WHEELSET * self.nw, np.int64))
         return out
 
     def contact_state(self, t, q, q_t):
         """`TrackCoupling.contact_state`: wheelset coordinates and velocities (nw, 6) and
-        the rail displacement under each wheel rz, ry (nw, 2) from the object's
-        coordinates q, q_t."""
+        the rail displacement under each wheel and rail part rz, ry (nw, 2, 2) from the
+        object's coordinates q, q_t."""
         q = np.ascontiguousarray(q, float)
         qw = q[: self.n_ws].reshape(-1, 6)
         vw = np.asarray(q_t, float)[: self.n_ws].reshape(-1, 6)
-        rz, ry = np.empty((self.nw, 2)), np.empty((self.nw, 2))
+        rz, ry = np.empty((self.nw, 2, 2)), np.empty((self.nw, 2, 2))
         coupling_rail_inputs(q, np.arange(self.n), self.n_ws, *self._arrays(), rz, ry)
         return qw, vw, rz, ry
 
@@ -807,7 +914,8 @@ N_DETAIL = len(DETAIL_FIELDS)
 (KI_METHOD, KI_NX, KI_P, KI_N) = range(4)
 # per-slot base of the linearised law (the Jacobian's perturbed states), `kp_work` store
 (S_N, S_K, S_ANGLE, S_YT, S_R, S_A, S_B, S_C11, S_C22, S_C23, S_ACTIVE, S_PART, S_NF) = range(13)
-# per-wheel base: y_tab, roll in the table frame, axle height minus rail displacement
+# per wheel and rail part base: y_tab, roll in the table frame, axle height minus the
+# part's rail displacement
 (SW_Y, SW_ROLL, SW_Z, SW_NF) = range(4)
 #: contact stiffness (N/m) of the Kik-Piotrowski linearisation for a wheel without a
 #: patch whose closest point is within CANDIDATE_GAP_KP_M (the stiffness of a tread patch
@@ -839,7 +947,7 @@ def kp_work(la):
     sp = np.empty(n, np.int64)
     patch = np.zeros((P, N_PATCH_FIELDS))
     store = np.zeros((2, 4 * P, S_NF))
-    wstore = np.zeros((2, SW_NF))
+    wstore = np.zeros((2, 2, SW_NF))
     return f, sp, patch, store, wstore
 
 
@@ -905,17 +1013,18 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
     P = kp.ints[KI_P]
     d = ints[I_DIRECTION]
     lx, ly = -ty, tx
-    rz0, rz1, ry0, ry1 = rz_in[0], rz_in[1], ry_in[0], ry_in[1]
+    # the rails' irregularity under the wheels (left, right): the same for both parts
+    iz0 = iz1 = iy = 0.0
     if ints[I_HAS_IRREGULARITY]:
         zv = interp1(s, la.irr_s, la.irr_vertical)
         cl = reals[R_HALF_GAUGE] * interp1(s, la.irr_s, la.irr_cross)
         ya = interp1(s, la.irr_s, la.irr_alignment)
         z_rail0, z_rail1 = zv + cl, zv - cl
         if d == 1:
-            rz0, rz1 = rz0 + z_rail0, rz1 + z_rail1
+            iz0, iz1 = z_rail0, z_rail1
         else:
-            rz0, rz1 = rz0 + z_rail1, rz1 + z_rail0
-        ry0, ry1 = ry0 + d * ya, ry1 + d * ya
+            iz0, iz1 = z_rail1, z_rail0
+        iy = d * ya
     roll = math.asin(min(max(axle[2], -1.0), 1.0))
     # yaw against the route: the axle's components along -t and l
     yaw = math.atan2(-(axle[0] * tx + axle[1] * ty), axle[0] * lx + axle[1] * ly)
@@ -945,8 +1054,7 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
     for w in range(2):
         side = (0 if w == 0 else 1) if m == 1 else (1 if w == 0 else 0)
         sgn = 1.0 if side == 0 else -1.0
-        y_tab = m * (lat - (ry0 if w == 0 else ry1))
-        zc_rz = z_c - (rz0 if w == 0 else rz1)
+        izw = iz0 if w == 0 else iz1
         roll_t = m * roll
         sw_side = in_sw and side == 0
         n_parts = 2 if sw_side else 1
@@ -954,7 +1062,6 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
         if sw_side:
             head_w, head_h = slice_at(s, rd.slice_s, rd.slice_w, rd.slice_h)
         if mode == 1:
-            wstore[w, SW_Y], wstore[w, SW_ROLL], wstore[w, SW_Z] = y_tab, roll_t, zc_rz
             for k in range(4 * P):
                 store[w, k, S_ACTIVE] = 0.0
         Fw0 = Fw1 = Fw2 = 0.0
@@ -962,16 +1069,22 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
         # floor of the linearisation of a wheel without contact
         c_part, c_gap, c_ang, c_yt, c_r = -1, CANDIDATE_GAP_KP_M, 0.0, 0.0, 0.0
         for part in range(n_parts):
+            # each part's strips move with that part's rail (its own beam, or the rail)
+            y_tab = m * (lat - (ry_in[w, part] + iy))
+            zc_rz = z_c - (rz_in[w, part] + izw)
+            if mode == 1:
+                wstore[w, part, SW_Y], wstore[w, part, SW_ROLL] = y_tab, roll_t
+                wstore[w, part, SW_Z] = zc_rz
             if mode == 2:
-                dy = y_tab - wstore[w, SW_Y]
-                dphi = roll_t - wstore[w, SW_ROLL]
-                dzz = zc_rz - wstore[w, SW_Z]
+                dy = y_tab - wstore[w, part, SW_Y]
+                dphi = roll_t - wstore[w, part, SW_ROLL]
+                dzz = zc_rz - wstore[w, part, SW_Z]
                 for i in range(2 * P):
                     st = store[w, 2 * part * P + i]
                     if st[S_ACTIVE] == 0.0:
                         continue
                     gamma = st[S_ANGLE]
-                    dk0 = st[S_YT] - wstore[w, SW_Y]
+                    dk0 = st[S_YT] - wstore[w, part, SW_Y]
                     dgap = dzz + dk0 * dphi - sgn * math.tan(gamma) * (dy + st[S_R] * dphi)
                     N = st[S_N] - st[S_K] * dgap
                     # a virtual patch (S_A = 0: no contact) is a two-sided linear spring: its
@@ -1202,18 +1315,16 @@ class CompiledKPWheelRail:
     def evaluate(self, state: WheelsetState, rail_z_m=None, rail_y_m=None, details: bool = False):
         """`KPContactLaw.evaluate`, compiled (same outputs and details)."""
         n = state.n
-        rz = np.zeros((n, 2)) if rail_z_m is None else np.asarray(rail_z_m, float).reshape(n, 2)
-        ry = np.zeros((n, 2)) if rail_y_m is None else np.asarray(rail_y_m, float).reshape(n, 2)
+        rz, ry, by_part = rail_inputs_per_part(n, rail_z_m, rail_y_m)
         out = np.empty((n, N_OUT))
         det = np.empty((n, 2, self.n_slots, N_DETAIL))
         pos = np.ascontiguousarray(state.position_m, float)
         axle = np.ascontiguousarray(state.rotation[:, :, 1], float)
         law_batch(pos, axle, np.ascontiguousarray(state.velocity_mps, float),
                   np.ascontiguousarray(state.angular_velocity_rad_per_s, float),
-                  np.ascontiguousarray(rz), np.ascontiguousarray(ry), self.arrays,
-                  1, G_N, out, det)
+                  rz, ry, self.arrays, 1, G_N, out, det)
         s = out[:, 10].copy()
-        res = (out[:, 0:3], out[:, 3:6], out[:, 6:10:2].copy(), out[:, 7:10:2].copy(), s)
+        res = (out[:, 0:3], out[:, 3:6]) + _rail_forces(out, by_part) + (s,)
         if not details:
             return res
         info = {k: det[..., i].copy() for i, k in enumerate(DETAIL_FIELDS)}

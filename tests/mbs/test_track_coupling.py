@@ -82,8 +82,8 @@ def test_jacobian_matches_finite_differences(static_vehicle):
     J = np.asarray(tc.jacobian(None, 0.0, 0, q, v, 1.0, 0.0).Convert2DenseMatrix())
     st = tc._states(0.0, q[:tc.n_ws].reshape(-1, 6), v[:tc.n_ws].reshape(-1, 6))
     g = tc.gather(law.route.locate(st.position_m)[0])
-    cols = [1, 2, 3, 4, tc.n_ws + g.idx[0, 0, 0, 0], tc.n_ws + g.idx[0, 0, 1, 0],
-            tc.n_ws + g.idx[0, 1, 0, 2]]
+    cols = [1, 2, 3, 4, tc.n_ws + g.idx[0, 0, 0, 0, 0], tc.n_ws + g.idx[0, 0, 0, 1, 0],
+            tc.n_ws + g.idx[0, 1, 0, 0, 2]]
     for j in cols:
         h = 1e-7 if j < tc.n_ws else 1e-8
         e = np.zeros_like(q)
@@ -162,6 +162,8 @@ def test_gather_matches_track_load_vector(static_vehicle, track):
     for k, direction in enumerate(("vertical", "lateral")):
         for wheel in (0, 1):
             i, w = load_vector_indices_weights(track, s, direction, int(tc.rail_of_wheel[wheel]))
-            assert np.array_equal(g.idx[:, wheel, k], i)
             sign = 1.0 if k == 0 else tc.direction
-            assert np.allclose(g.wts[:, wheel, k], sign * w, rtol=0, atol=1e-12)
+            for part in (0, 1):          # plain track: part 1 is the wheel's rail too
+                assert np.array_equal(g.idx[:, wheel, part, k], i)
+                assert np.allclose(g.wts[:, wheel, part, k], sign * w, rtol=0, atol=1e-12)
+    assert not g.own.any()

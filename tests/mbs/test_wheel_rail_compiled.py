@@ -69,7 +69,7 @@ def test_compiled_law_equals_reference_over_switch_panel_passage(setting):
                            poisson=cfg.track.rail_material.poisson)
     model = build_vehicle_model(veh, NoWheelRailForces(), speed_mps=cfg.scenario.speed_mps)
     states = model.coupling.wheelset_state(0.0, st["q"].reshape(-1, 6), st["v"].reshape(-1, 6))
-    rz, ry = st["rail_z_m"].reshape(-1, 2), st["rail_y_m"].reshape(-1, 2)
+    rz, ry = st["rail_z_m"].reshape(-1, 2, 2), st["rail_y_m"].reshape(-1, 2, 2)
     ref = law.evaluate(states, rz, ry, details=True)
     _assert_same_forces(ref[:5], CompiledWheelRail(law).evaluate(states, rz, ry))
     info = ref[5]
@@ -78,7 +78,83 @@ def test_compiled_law_equals_reference_over_switch_panel_passage(setting):
     assert (on & (info["part"] == 1) & info["in_switch"][..., None]).any()
     assert (on & (info["contact_angle_rad"] > 0.35)).any()
     assert (on.sum(axis=2) >= 2).any()
+    # the switch rail moving on its own (two-beam track): part-1 inputs displaced by
+    # +-0.2 mm; both laws the same, per-part rail forces summing to the per-wheel ones
+    rng = np.random.default_rng(3)
+    rz2, ry2 = rz.copy(), ry.copy()
+    rz2[..., 1] += rng.normal(0, 2e-4, rz2.shape[:2])
+    ry2[..., 1] += rng.normal(0, 2e-4, ry2.shape[:2])
+    ref2 = law.evaluate(states, rz2, ry2)
+    _assert_same_forces(ref2, CompiledWheelRail(law).evaluate(states, rz2, ry2))
+    assert ref2[2].shape == (nt * nw, 2, 2)
+    assert np.abs(ref2[0] - ref[0]).max() > 1e2            # part 1 does carry load
+    tot = law.evaluate(states, rz2.mean(axis=2), ry2.mean(axis=2))
+    assert tot[2].shape == (nt * nw, 2)
     assert nt >= 250 and nw == 4
+
+
+def test_switch_rail_part_shift_against_table_geometry(setting):
+    """Reference: the contact table's own rigid-profile geometry. For a wheel whose
+    contacts all lie on the switch rail (part 1), moving part 1 alone (the law's
+    first-order normal projection, `part_gap_shift`) must change the wheel's forces as
+    moving the whole rail does (the table looked up at the shifted lateral position):
+    vertical shift 1e-9 (both exact); lateral shift 5 um: the vertical rail force's change
+    within 10 %, the lateral one's within 20 % (the projection keeps the contact point
+    where it is; the lookup also moves it on the profiles, which changes the creep
+    forces). Wheelsets lowered onto rigid rails to 100 kN each at 1-9 mm lateral
+    offsets; measured 4-6 % and 15 %."""
+    cfg, layout, veh, tables, half = setting
+    frame = _frame(layout, 1, 1.0 - half)
+    law = WheelRailContact(tables, frame)
+    model = build_vehicle_model(veh, NoWheelRailForces(), speed_mps=cfg.scenario.speed_mps)
+    n = 80
+    q = np.zeros((n, 6))
+    s_ref = law.route.locate(model.coupling.wheelset_state(0.0, q, q).position_m)[0]
+    q[:, 0] = np.repeat(np.linspace(2.0, 7.0, n // 8), 8) - s_ref   # along the switch panel
+    target = np.tile(np.linspace(-9e-3, 9e-3, 8), n // 8)           # towards either rail
+    for _ in range(3):                     # on the curved route's frame, not the x axis
+        lat = law.route.locate(model.coupling.wheelset_state(0.0, q, q).position_m)[1]
+        q[:, 1] += target - lat
+    v = np.zeros((n, 6))
+    v[:, 0] = cfg.scenario.speed_mps
+    v[:, 5] = -cfg.scenario.speed_mps / 0.46
+    # each wheelset lowered onto the rigid rails until they carry 100 kN (bisection)
+    lo, hi = np.full(n, -3e-3), np.full(n, 3e-3)
+    for _ in range(50):
+        q[:, 2] = 0.5 * (lo + hi)
+        fz = law.evaluate(model.coupling.wheelset_state(0.0, q, v))[0][:, 2]
+        heavy = fz > 1e5
+        lo, hi = np.where(heavy, q[:, 2], lo), np.where(heavy, hi, q[:, 2])
+    st = model.coupling.wheelset_state(0.0, q, v)
+    info = law.evaluate(st, details=True)[5]
+    only1 = ((info["active"] & (info["part"] == 1)).any(axis=2)
+             & ~(info["active"] & (info["part"] == 0)).any(axis=2))        # (n, 2)
+    # wheels carrying a plausible load (the bisection cannot unload a wheelset whose
+    # flange overlaps the rail at every height: those states are left out)
+    Nw = (info["N_N"] * info["active"]).sum(axis=2)
+    only1 &= (Nw > 2e4) & (Nw < 2e5)
+    assert only1.sum() >= 4, "no wheel with switch-rail contact only"
+    i, wh = np.nonzero(only1)
+    zero = np.zeros((n, 2, 2))
+    base = law.evaluate(st, zero, zero)
+    for dz, dy in ((5e-6, 0.0), (0.0, 5e-6), (0.0, -5e-6)):
+        whole_z, whole_y = zero.copy(), zero.copy()
+        whole_z[i, wh, :] += dz
+        whole_y[i, wh, :] += dy
+        part_z, part_y = zero.copy(), zero.copy()
+        part_z[i, wh, 1] += dz
+        part_y[i, wh, 1] += dy
+        fw = law.evaluate(st, whole_z, whole_y)
+        fp = law.evaluate(st, part_z, part_y)
+        # the wheel's vertical and lateral rail force on part 1
+        for k in (2, 3):
+            d_whole = fw[k][i, wh, 1] - base[k][i, wh, 1]
+            d_part = fp[k][i, wh, 1] - base[k][i, wh, 1]
+            scale = np.abs(d_whole).max()
+            assert scale > 0
+            tol = 1e-9 if dy == 0 else (0.1 if k == 2 else 0.2)
+            assert np.abs(d_part - d_whole).max() <= tol * scale, (dz, dy, k,
+                                                                  np.abs(d_part - d_whole).max() / scale)
 
 
 @pytest.mark.parametrize("direction", [1, -1])
@@ -134,6 +210,18 @@ def coupled(setting):
     return tc, CompiledTrackCoupling(tc)
 
 
+@pytest.fixture(scope="module")
+def coupled_two_beam(setting):
+    """As `coupled`, on the track with the closed switch rail as its own beam."""
+    cfg, layout, veh, tables, half = setting
+    track = route_track_model(cfg, layout, "diverging", elements_per_bay=2, switch_rail_beam=True)
+    assert track.switch_rail is not None
+    law = WheelRailContact(tables, _frame(layout, 1, 1.0 - half))
+    model = build_vehicle_model(veh, NoWheelRailForces(), speed_mps=cfg.scenario.speed_mps)
+    tc = attach_flexible_track(model, track, law)
+    return tc, CompiledTrackCoupling(tc)
+
+
 def _perturbed(tc, rng, shift_m):
     q, v = np.zeros(tc.n), np.zeros(tc.n)
     qw, vw = q[:tc.n_ws].reshape(-1, 6), v[:tc.n_ws].reshape(-1, 6)
@@ -156,12 +244,13 @@ def _dense(mc, n):
     return out
 
 
-def test_coupling_force_and_jacobian_equal_reference(coupled):
+@pytest.mark.parametrize("which", ["coupled", "coupled_two_beam"])
+def test_coupling_force_and_jacobian_equal_reference(which, request):
     """Reference: TrackCoupling.force, .contact_state and .jacobian (its numpy law and
     shape-function gather and scatter) on five states from the approach into the switch
     panel with random track deflections: forces and rail displacements within 1e-9,
-    Jacobian within 1e-8 relative."""
-    tc, cc = coupled
+    Jacobian within 1e-8 relative; on the one-beam and on the two-beam track."""
+    tc, cc = request.getfixturevalue(which)
     rng = np.random.default_rng(1)
     for shift in (0.0, 3.0, 6.0, 9.0, 12.0):
         q, v = _perturbed(tc, rng, shift)
@@ -174,6 +263,68 @@ def test_coupling_force_and_jacobian_equal_reference(coupled):
         Jr = _dense(tc.jacobian(None, 0.0, 0, q, v, 2.5e6, 1.6e3), tc.n)
         Jc = _dense(cc.jacobian_triplets(q, v, 2.5e6, 1.6e3), tc.n)
         assert np.abs(Jr - Jc).max() <= 1e-8 * np.abs(Jr).max()
+
+
+def test_two_beam_coupling_gather_jacobian_and_equilibrium(coupled_two_beam):
+    """On the two-beam track, with the leading wheelset in the switch panel:
+    - gather: part 1 of the switch-side wheel = pipeline.track.dynamics
+      .load_vector_indices_weights(part=1) (the track model's own shape functions), 1e-12;
+    - Newton's third law through the shape functions: the vertical nodal loads on rail
+      and switch-rail DOFs sum to minus the wheelsets' vertical contact force (1e-9);
+    - Jacobian: central differences of the force function itself (h 1e-8 m) in the
+      columns of the switch rail's vertical and lateral DOFs and the stock rail's vertical
+      DOF under the wheel and of the wheelset's vertical coordinate, 1e-5 relative (its
+      lateral coordinate is not compared: on the curved route it moves the wheel along the
+      rail, whose shape-function change the Jacobian leaves out, scripts/bench_mbs.py)."""
+    from pipeline.track.dynamics import load_vector_indices_weights
+    tc, cc = coupled_two_beam
+    rng = np.random.default_rng(5)
+    sw = tc.track.switch_rail
+    for shift in (3.0, 6.0):
+        q, v = _perturbed(tc, rng, shift)
+        qw = q[:tc.n_ws].reshape(-1, 6)
+        st = tc._states(0.0, qw, v[:tc.n_ws].reshape(-1, 6))
+        s = tc.law.route.locate(st.position_m)[0]
+        g = tc.gather(s)
+        assert g.own.any()
+        i, wh = np.nonzero(g.own)
+        for k, direction in enumerate(("vertical", "lateral")):
+            idx, w = load_vector_indices_weights(tc.track, s[i], direction, sw.rail, part=1)
+            assert np.array_equal(g.idx[i, wh, 1, k], idx)
+            sign = 1.0 if k == 0 else tc.direction
+            assert np.allclose(g.wts[i, wh, 1, k], sign * w, rtol=0, atol=1e-12)
+        f = tc.force(None, 0.0, 0, q, v)
+        table = tc.track.dof_table()
+        z = (table["name"] == "w") & np.isin(table["kind"], ["rail", "switch_rail"])
+        fz_ws = f[:tc.n_ws].reshape(-1, 6)[:, 2].sum()
+        assert abs(f[tc.n_ws:][z].sum() + fz_ws) <= 1e-9 * abs(fz_ws)
+        assert table["kind"][g.idx[i[0], wh[0], 1, 0, 0]] == "switch_rail"
+    # the Jacobian where a wheel bears on the switch rail's own beam: the wheelsets
+    # shifted towards the switch rail until one does (its DOF column then non-zero)
+    loaded = 0
+    for shift, lateral in ((3.0, 0.0), (3.0, 4e-3), (3.0, -4e-3), (6.0, 4e-3), (6.0, -4e-3)):
+        q, v = _perturbed(tc, rng, shift)
+        q[:tc.n_ws].reshape(-1, 6)[:, 1] = lateral
+        st = tc._states(0.0, q[:tc.n_ws].reshape(-1, 6), v[:tc.n_ws].reshape(-1, 6))
+        g = tc.gather(tc.law.route.locate(st.position_m)[0])
+        J = None
+        for i, wh in zip(*np.nonzero(g.own)):
+            cols = (tc.n_ws + g.idx[i, wh, 1, 0, 0], tc.n_ws + g.idx[i, wh, 1, 1, 0],
+                    tc.n_ws + g.idx[i, wh, 0, 0, 0], 6 * i + 2)
+            for j in cols:
+                h = 1e-8 if j >= tc.n_ws else 1e-7
+                e = np.zeros_like(q)
+                e[j] = h
+                fd = -(tc.force(None, 0, 0, q + e, v) - tc.force(None, 0, 0, q - e, v)) / (2 * h)
+                if j == cols[0]:
+                    if not np.abs(fd).max() > 0:
+                        break                   # this wheel does not touch the switch rail
+                    loaded += 1
+                    J = _dense(tc.jacobian(None, 0.0, 0, q, v, 1.0, 0.0), tc.n) if J is None else J
+                # noise floor: 1e-9 of the largest entry (the contact stiffness, ~1e9 N/m)
+                assert np.abs(J[:, j] - fd).max() <= 1e-5 * np.abs(fd).max() + 1e-9 * np.abs(J).max(), \
+                    (shift, lateral, j)
+    assert loaded >= 1
 
 
 def test_coupling_reads_the_system_state(coupled):

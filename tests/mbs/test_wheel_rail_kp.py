@@ -63,7 +63,7 @@ def test_compiled_law_equals_reference_over_switch_panel_passage(setting):
                        poisson=cfg.track.rail_material.poisson)
     model = build_vehicle_model(veh, NoWheelRailForces(), speed_mps=cfg.scenario.speed_mps)
     states = model.coupling.wheelset_state(0.0, st["q"].reshape(-1, 6), st["v"].reshape(-1, 6))
-    rz, ry = st["rail_z_m"].reshape(-1, 2), st["rail_y_m"].reshape(-1, 2)
+    rz, ry = st["rail_z_m"].reshape(-1, 2, 2), st["rail_y_m"].reshape(-1, 2, 2)
     ref = law.evaluate(states, rz, ry, details=True)
     got = CompiledKPWheelRail(law).evaluate(states, rz, ry, details=True)
     for a, b, name in zip(ref[:4], got[:4], ("force", "moment", "rail_fz", "rail_fy")):

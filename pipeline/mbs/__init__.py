@@ -68,6 +68,8 @@ _EXPORTS = {
     "with_hertz": "wheel_rail",
     "HERTZ_FIELDS": "wheel_rail",
     "KALKER_FIELDS": "wheel_rail",
+    "rail_inputs_per_part": "wheel_rail",
+    "part_gap_shift": "wheel_rail",
     # wheel_rail_compiled
     "CompiledWheelRail": "wheel_rail_compiled",
     "CompiledTrackCoupling": "wheel_rail_compiled",
@@ -83,6 +85,8 @@ _EXPORTS = {
     "coupling_jacobian": "wheel_rail_compiled",
     "wheelset_law": "wheel_rail_compiled",
     "JACOBIAN_TRIPLETS": "wheel_rail_compiled",
+    "TrackArrays": "wheel_rail_compiled",
+    "track_arrays": "wheel_rail_compiled",
 }
 
 __all__ = list(_EXPORTS)

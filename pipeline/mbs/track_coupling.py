@@ -200,11 +200,16 @@ class TrackCoupling:
         return self.vc.wheelset_state(t, q, v)
 
     def _law(self, state, rz, ry):
+        """The law's forces with rail inputs per part (n, 2, 2); a law that gives its rail
+        forces per wheel only (n, 2: it has no rail parts) puts them on part 0."""
         t0 = time.perf_counter()
-        out = self.law.evaluate(state, rz, ry)
+        f, m, rfz, rfy, s = self.law.evaluate(state, rz, ry)[:5]
+        if np.ndim(rfz) == 2:
+            rfz = np.stack([rfz, np.zeros_like(rfz)], axis=-1)
+            rfy = np.stack([rfy, np.zeros_like(rfy)], axis=-1)
         self.time_law_s += time.perf_counter() - t0
         self.law_calls += 1
-        return out
+        return f, m, rfz, rfy, s
 
     def _generalized(self, q, force, moment):
         """[F, G^T M] per wheelset (m, 6)."""

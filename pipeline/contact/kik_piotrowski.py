@@ -121,6 +121,7 @@ __all__ = [
     "SADDLE_PROMINENCE",
     "SADDLE_LO",
     "SADDLE_HI",
+    "SADDLE_FADE",
     "PATCH_FIELDS",
 ]
 
@@ -493,6 +494,64 @@ def _deepest(gap, slope, y_strip, z_rail, jp, dz, gp, cp, sp, yp, zp):
     return fv, sv, sv - sc
 
 
+@njit(cache=True, nogil=True)
+def _extent(fade, ds, ds_full):
+    """Width (m) a strip adds to its patch's extent about its centre: ``ds`` in full, a
+    strip faded next to a saddle (``fade`` < 1) ds_full (2 fade - 1), i.e. from its inner
+    edge, nothing at zero weight (`SADDLE_FADE`)."""
+    return ds if fade >= 1.0 else ds_full * (2.0 * fade - 1.0)
+
+
+@njit(cache=True, nogil=True)
+def _deepest_fitted(gap, slope, y_strip, z_rail, weight, j0, j1, dz, gp, yp, zp):
+    """Deepest normal overlap of the patch [j0, j1) in the frame (gp, yp, zp) for the
+    smooth method: the maximum over the patch's extent of the parabola fitted by weighted
+    least squares to the strips' normal overlaps f(s), weights ``weight`` x (f - f_max/2)^2
+    (continuous in the state: no strip enters or leaves with a weight), and at least the
+    deepest strip's overlap f_max. Exact for a parabolic overlap. Returns (delta0, B) with
+    B the fitted lateral curvature -c2 of the overlap (1/m; -1 where the fit is not
+    concave or not determined)."""
+    cp, sp = math.cos(gp), math.sin(gp)
+    f_max = 0.0
+    for i in range(j0, j1):
+        gi = math.atan(slope[i])
+        f_max = max(f_max, (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp))
+    # moments of the weighted fit f = c0 + c1 s + c2 s^2 (s about the frame's origin)
+    S = np.zeros(5)
+    T = np.zeros(3)
+    s_lo, s_hi = 1e300, -1e300
+    for i in range(j0, j1):
+        gi = math.atan(slope[i])
+        f = (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp)
+        w = weight[i] * max(f - 0.5 * f_max, 0.0) ** 2
+        if not w > 0.0:
+            continue
+        si = (y_strip[i] - yp) * cp + (z_rail[i] - zp) * sp
+        s_lo, s_hi = min(s_lo, si), max(s_hi, si)
+        p = w
+        for k in range(5):
+            S[k] += p
+            if k < 3:
+                T[k] += p * f
+            p *= si
+    if not s_hi > s_lo:
+        return f_max, -1.0
+    M = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            M[a, b] = S[a + b]
+    det = np.linalg.det(M)
+    if not abs(det) > 0.0:
+        return f_max, -1.0
+    c = np.linalg.solve(M, T)
+    best = max(c[0] + c[1] * s_lo + c[2] * s_lo * s_lo, c[0] + c[1] * s_hi + c[2] * s_hi * s_hi)
+    if c[2] < 0.0:
+        sv = -c[1] / (2.0 * c[2])
+        if s_lo < sv < s_hi:
+            best = max(best, c[0] - c[1] * c[1] / (4.0 * c[2]))
+    return max(best, f_max), (-c[2] if c[2] < 0.0 else -1.0)
+
+
 #: `METHOD_KP_HERTZ_SMOOTH`: a local maximum of the gap splits a patch only if it stands
 #: above both neighbouring minima by this fraction of the deeper lobe's overlap: the
 #: sampled wheel's kinks make micro-saddles (~1e-10 m) on a flat tread overlap, whose
@@ -502,6 +561,11 @@ SADDLE_PROMINENCE = 0.05
 #: over prominences between the two (`saddle_blend`)
 SADDLE_LO = 0.03
 SADDLE_HI = 0.08
+#: `METHOD_KP_HERTZ_SMOOTH`: next to a saddle that splits two patches, a strip counts in
+#: its patch with the weight (o - o_s) / (SADDLE_FADE (o_max - o_s)) (clipped to 0 ... 1;
+#: o its overlap, o_s the saddle's, o_max the patch's deepest), so that a strip passing from
+#: one patch to the other as the saddle moves does so with zero weight in both
+SADDLE_FADE = 0.5
 
 
 @njit(cache=True, nogil=True)
@@ -607,21 +671,41 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
             patch[k, f] = 0.0
     n_p = 0
     j = 0
+    smooth = method == METHOD_KP_HERTZ_SMOOTH
+    fade = np.ones(n)   # strip weights next to splitting saddles (smooth method)
+    o_left = -1.0       # overlap of the saddle the next patch starts after (-1: none)
     while j < n and n_p < K:
         if dz - gap[j] <= 0.0:
             j += 1
+            o_left = -1.0
             continue
         j0 = j
+        o_sl = o_left
+        o_sr = -1.0
+        o_left = -1.0
         j += 1
         while j < n and dz - gap[j] > 0.0:
             if gap[j] > gap[j - 1] and j + 1 < n and gap[j + 1] < gap[j]:
                 # a saddle of the overlap (local maximum of the gap) closes the patch, so
                 # that two lobes stay two patches when their rigid overlaps merge
-                if method != METHOD_KP_HERTZ_SMOOTH or saddle_prominence(gap, dz, j0, j, n) > saddle:
+                if not smooth or saddle_prominence(gap, dz, j0, j, n) > saddle:
+                    o_sr = dz - gap[j]
+                    o_left = o_sr
                     j += 1
                     break
             j += 1
         j1 = j  # patch strips [j0, j1)
+        if smooth:
+            # weights of the strips next to a splitting saddle (SADDLE_FADE)
+            o_max = 0.0
+            for i in range(j0, j1):
+                o_max = max(o_max, dz - gap[i])
+            for i in range(j0, j1):
+                wt = 1.0
+                for o_s in (o_sl, o_sr):
+                    if o_s >= 0.0 and o_max > o_s:
+                        wt = min(wt, max(0.0, min(1.0, (dz - gap[i] - o_s) / (SADDLE_FADE * (o_max - o_s)))))
+                fade[i] = wt
         # deepest strip; the deepest point from a parabola through it and its
         # neighbours (their gaps exist whether or not they overlap)
         jp = j0
@@ -643,6 +727,8 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
                     gp = math.atan(slope[jp] + w_ * (slope[jn] - slope[jp]))
                     yp = y_strip[jp] + w_ * (y_strip[jn] - y_strip[jp])
                     zp = z_rail[jp] + w_ * (z_rail[jn] - z_rail[jp])
+        r_cal = radius[jp]
+        B_fit = -1.0
         if method == METHOD_KP_HERTZ_SMOOTH:
             # the patch frame from the overlap-weighted strips (weights o^2 x width: they
             # enter and leave the patch with zero weight, so that the frame and the force
@@ -652,20 +738,22 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
             sg_ = 0.0
             sy_ = 0.0
             sz_ = 0.0
+            sr_ = 0.0
             for i in range(j0, j1):
                 o = dz - gap[i]
                 if o > 0.0:
-                    wgt = o * o * w_strip[i]
+                    wgt = o * o * w_strip[i] * fade[i]
                     sw_ += wgt
                     sg_ += wgt * math.atan(slope[i])
                     sy_ += wgt * y_strip[i]
                     sz_ += wgt * z_rail[i]
+                    sr_ += wgt * radius[i]
             if sw_ > 0.0:
                 gp = sg_ / sw_
                 yp = sy_ / sw_
                 zp = sz_ / sw_
-                delta0, s0, u = _deepest(gap, slope, y_strip, z_rail, jp, dz, gp, math.cos(gp),
-                                         math.sin(gp), yp, zp)
+                r_cal = sr_ / sw_
+                delta0, B_fit = _deepest_fitted(gap, slope, y_strip, z_rail, fade, j0, j1, dz, gp, yp, zp)
                 # the elastic approach is matched at the weighted centre (the frame's
                 # origin), not at the parabola's vertex, which moves when jp does
                 s0 = 0.0
@@ -675,9 +763,10 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
             gi = math.atan(slope[i])
             cfac = math.cos(gi) / math.cos(gi - gp)
             strip_q[i] = (dz - gap[i]) * cfac     # normal overlap (temporarily)
+            # a strip next to a splitting saddle counts with its weight: as if narrower
+            strip_ds[i] = w_strip[i] * (cp + slope[i] * sp) * fade[i]
             strip_half[i] = cfac                 # d(overlap)/d(dz) (temporarily)
             strip_s[i] = (y_strip[i] - yp) * cp + (z_rail[i] - zp) * sp
-            strip_ds[i] = w_strip[i] * (cp + slope[i] * sp)
         ddelta0 = cp  # d(delta0)/d(dz)
         eps_p = eps
         lam = 1.0  # strip half-lengths are lam sqrt(2 r f / cos gamma_p)
@@ -696,7 +785,7 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
                 t = (strip_q[j0] - level) / (strip_q[j0] - om) if strip_q[j0] - om > 0.0 else 0.5
                 lo_s = strip_s[j0] - t * strip_ds[j0]
             else:
-                lo_s = strip_s[j0] - 0.5 * strip_ds[j0]
+                lo_s = strip_s[j0] - 0.5 * _extent(fade[j0], strip_ds[j0], w_strip[j0] * (cp + slope[j0] * sp))
             i = jp
             while i < j1 - 1 and strip_q[i + 1] > level:
                 i += 1
@@ -708,10 +797,15 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
                 t = (strip_q[j1 - 1] - level) / (strip_q[j1 - 1] - om) if strip_q[j1 - 1] - om > 0.0 else 0.5
                 hi_s = strip_s[j1 - 1] + t * strip_ds[j1 - 1]
             else:
-                hi_s = strip_s[j1 - 1] + 0.5 * strip_ds[j1 - 1]
+                hi_s = strip_s[j1 - 1] + 0.5 * _extent(fade[j1 - 1], strip_ds[j1 - 1],
+                                                       w_strip[j1 - 1] * (cp + slope[j1 - 1] * sp))
             half_w = 0.5 * (hi_s - lo_s)
             B = calib_depth * delta0 / (half_w * half_w)
-            A = cp / (2.0 * radius[jp])
+            if B_fit > 0.0:
+                # the smooth method: the fitted curvature (the crossings' strips jump)
+                B = B_fit
+            # the smooth method: the overlap-weighted radius (the deepest strip's jumps)
+            A = cp / (2.0 * (r_cal if smooth else radius[jp]))
             eps_p, kx = _calib(math.log(A / B), c0, cd, c_eps, c_k)
             lam = kx / math.sqrt(eps_p)
         f0 = eps_p * delta0
@@ -727,6 +821,7 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
         ws_ = 0.0
         wyw = 0.0
         wr = 0.0
+        ws2 = 0.0
         smin = 1e300
         smax = -1e300
         for i in range(j0, j1):
@@ -769,6 +864,7 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
                 smin = strip_s[i] - 0.5 * dsj
             if strip_s[i] + 0.5 * dsj > smax:
                 smax = strip_s[i] + 0.5 * dsj
+            ws2 += w_ * strip_s[i] * strip_s[i]
             strip_patch[i] = n_p
             strip_half[i] = Lj
             strip_q[i] = qj
@@ -781,7 +877,16 @@ def kp_normal(gap, slope, z_rail, radius, y_wheel, y_strip, w_strip, dz, e_star,
         p0 = math.pi * e_star * delta0 / I
         N = p0 * J
         dN = math.pi * e_star * (ddelta0 * J / I + delta0 * dJ / I - delta0 * J * dI / (I * I))
-        b_eq = 0.5 * (smax - smin)
+        if smooth:
+            # the width from the spread of the strips' weights m ds (sqrt 5 x their standard
+            # deviation: exact for a parabolic overlap, whose weights fall as 1 - s^2/b^2),
+            # not from the extreme strips, which jump by a strip as strips enter or leave
+            mean_s = ws_ / wsum
+            b_eq = math.sqrt(5.0 * max(ws2 / wsum - mean_s * mean_s, 0.0))
+            if not b_eq > 0.0:
+                b_eq = 0.5 * (smax - smin)
+        else:
+            b_eq = 0.5 * (smax - smin)
         patch[n_p, P_N] = N
         patch[n_p, P_PMAX] = p0
         patch[n_p, P_DELTA0] = delta0

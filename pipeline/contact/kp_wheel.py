@@ -184,6 +184,25 @@ def station_strips(part, head_width, height_below, y_gauge, y, width, slope, z, 
 
 
 @njit(cache=True, nogil=True)
+def _node_slope(w_z, k, inv_dy):
+    """Wheel profile slope dz/dy at sample k: central difference (one-sided at the ends)."""
+    nw = w_z.shape[0]
+    lo, hi = max(k - 1, 0), min(k + 1, nw - 1)
+    return (w_z[hi] - w_z[lo]) * inv_dy / (hi - lo)
+
+
+@njit(cache=True, nogil=True)
+def _slope_at(w_z, k, frac, inv_dy):
+    """Wheel profile slope between samples k and k + 1, interpolated linearly between
+    their central-difference slopes (continuous in y: the yawed lowest line's factor
+    1/sqrt(1 - (R' tan psi)^2) then has no jump at the samples, whose piecewise-constant
+    chord slope moved the flange gap by ~2 um at 14 mrad of yaw)."""
+    s0 = _node_slope(w_z, k, inv_dy)
+    s1 = _node_slope(w_z, k + 1, inv_dy)
+    return s0 + frac * (s1 - s0)
+
+
+@njit(cache=True, nogil=True)
 def wheel_gap_yawed(w_y0, w_dy, w_z, rail_y, rail_z, n, sign, off_w, off_r, r0, y_shift, roll,
                     tan_yaw, gap, radius, y_wheel):
     """Vertical wheel-rail gap on the first n strips of a rail part, axle centre at z = 0,
@@ -193,7 +212,8 @@ def wheel_gap_yawed(w_y0, w_dy, w_z, rail_y, rail_z, n, sign, off_w, off_r, r0, 
     wheel, -1 the left one mirrored; ``y_shift`` towards the right rail, ``roll`` positive
     lifting the right wheel), and the wheelset yawed by atan(tan_yaw): the wheel point
     above strip j solves ``Y cos(psi) cos(roll) - Z sin(roll) = y_track - y_shift`` with
-    the yawed wheel's lowest line ``Z = -R(Y) / sqrt(1 - (R'(Y) tan psi)^2)``. Out: gap
+    the yawed wheel's lowest line ``Z = -R(Y) / sqrt(1 - (R'(Y) tan psi)^2)`` (R' the
+    profile's slope interpolated between the samples' central differences). Out: gap
     (m, `UNCOVERED_M` where the wheel does not reach), rolling radius and wheel profile
     coordinate above the strip (m)."""
     c = math.cos(roll)
@@ -220,7 +240,7 @@ def wheel_gap_yawed(w_y0, w_dy, w_z, rail_y, rail_z, n, sign, off_w, off_r, r0, 
             inside = True
             u = (yw - w_y0) * inv_dy
             k = min(int(u), nw - 2)
-            dzdy = (w_z[k + 1] - w_z[k]) * inv_dy
+            dzdy = _slope_at(w_z, k, u - k, inv_dy)
             zw = w_z[k] + (u - k) * (w_z[k + 1] - w_z[k])
             q = 1.0 / math.sqrt(1.0 - dzdy * dzdy * t2)
             Z = (zw - r0) * q

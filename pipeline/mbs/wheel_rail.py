@@ -695,7 +695,12 @@ def _gap_yawed_numpy(rail, y_strip, z_strip, sign, y_shift, roll, tan_yaw):
         todo &= ~out
         u = (np.clip(yw, w_y0, y_end) - w_y0) / w_dy
         k = np.minimum(u.astype(np.int64), nw - 2)
-        dzdy = (wz[k + 1] - wz[k]) / w_dy
+        # slope interpolated between the samples' central differences (as compiled)
+        lo0, hi0 = np.maximum(k - 1, 0), k + 1
+        lo1, hi1 = k, np.minimum(k + 2, nw - 1)
+        s0 = (wz[hi0] - wz[lo0]) / (w_dy * (hi0 - lo0))
+        s1 = (wz[hi1] - wz[lo1]) / (w_dy * (hi1 - lo1))
+        dzdy = s0 + (u - k) * (s1 - s0)
         zk = wz[k] + (u - k) * (wz[k + 1] - wz[k])
         q = 1.0 / np.sqrt(1.0 - dzdy * dzdy * t2)
         zw = np.where(todo, zk, zw)

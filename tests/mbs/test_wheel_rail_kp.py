@@ -175,3 +175,48 @@ def test_forces_continuous_in_s_through_the_switch_panel(setting):
     f = law.evaluate(WheelsetState(0.0, pos, Rm, vel, omg))[0]
     assert f[:, 2].min() > 5e3
     assert np.abs(np.diff(f[:, 2])).max() < 0.005 * 54e3
+
+
+
+#: the leading wheelset's last converged state before exudyn's Newton failed with this law
+#: (default passage from the leading axle 0.5 m before the toe, t = 0.4306 s, 1 ms step,
+#: commit f213a6e): node coordinates and velocities, rail displacement under each wheel
+#: and rail part (m), recorded by scripts/kp_force_continuity.py's passage
+FAILED_Q = np.array([4.7803511931100990, -4.9848187753781234e-02, -1.1623188817800102e-03,
+                     -7.8537799187985697e-04, 1.2768571764925359e-02, 1.0362696631013177e+01])
+FAILED_V = np.array([11.101718645883402, -0.30258325317110546, 0.02611541984857058,
+                     0.03101386566408964, 0.07195193998160555, 23.9753278205491])
+FAILED_RZ = np.array([[-0.00058557356348151] * 2, [-0.0004143483406573] * 2])
+FAILED_RY = np.array([[4.9715027390147238e-04] * 2, [2.6782623284424387e-05] * 2])
+
+
+def test_forces_continuous_at_the_newton_tolerance_in_flange_contact(setting):
+    """Where exudyn's Newton failed with this law (the leading wheelset 4.28 m past the
+    toe, its outer wheel in two-point flange contact on the switch rail, 14 mrad of yaw):
+    the wheelset moved laterally in 10 nm, vertically in 10 nm and along the track in 1 um
+    steps, every step of the total lateral and vertical force departs from the median step
+    by < 5 N, half the Newton tolerance (10 N absolute, pipeline.mbs.passage). Before the
+    wheel slope was interpolated between samples (pipeline.contact.kp_wheel._slope_at) and
+    saddles faded their strips (pipeline.contact.kik_piotrowski.SADDLE_FADE) the departures
+    were 167-251 N (lateral) and 167-251 N along (scripts/kp_force_continuity.py); with the
+    slope alone, 200-376 N along."""
+    cfg, layout, veh, tk, half = setting
+    law = CompiledKPWheelRail(KPContactLaw(tk, _frame(layout, -0.5 - half),
+                                           friction=cfg.scenario.friction))
+    model = build_vehicle_model(veh, NoWheelRailForces(), speed_mps=cfg.scenario.speed_mps)
+    *_, info = law.evaluate(model.coupling.wheelset_state(0.0, FAILED_Q[None], FAILED_V[None]),
+                            FAILED_RZ[None], FAILED_RY[None], details=True)
+    flange = info["active"][0] & (info["part"][0] == 1) & (info["contact_angle_rad"][0] > 0.5)
+    assert flange.sum(axis=1).max() >= 2            # the two-point flange contact
+    n = 101
+    for coord, step in ((1, 1e-8), (2, 1e-8), (0, 1e-6)):
+        f = np.empty((n, 3))
+        for i in range(n):          # one row at a time: the state is the leading wheelset's
+            q = FAILED_Q.copy()
+            q[coord] += i * step
+            st = model.coupling.wheelset_state(0.0, q[None], FAILED_V[None])
+            f[i] = law.evaluate(st, FAILED_RZ[None], FAILED_RY[None])[0][0]
+        for c in (1, 2):
+            d = np.diff(f[:, c])
+            dev = np.abs(d - np.median(d)).max()
+            assert dev < 5.0, (coord, c, dev, np.median(d))

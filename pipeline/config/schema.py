@@ -43,7 +43,7 @@ from pipeline.track.turnout import build_turnout, crossing_geometry
 
 __all__ = [
     "RunConfig", "RailMaterial", "ResilientLayer", "Baseplate", "Sleeper", "Ballast",
-    "TrackConfig", "SwitchConfig", "SleeperLayout", "TurnoutConfig", "VehicleConfig",
+    "TrackConfig", "SwitchConfig", "CrossingConfig", "SleeperLayout", "TurnoutConfig", "VehicleConfig",
     "ScenarioConfig", "MBSConfig", "FEConfig", "FaultWeightConfig", "PlacementConfig", "Config",
 ]
 
@@ -235,6 +235,48 @@ class SwitchConfig:
 
 
 @dataclass(frozen=True)
+class CrossingConfig:
+    """The crossing: wing rails, the crossing nose and the check rails (pipeline.track.crossing).
+
+    Parametric crossing of the layout's own angle: each wing rail is the running rail bent
+    away to the field at the knuckle so that its gauge face runs ``flangeway_m`` from the
+    nose's other face; the nose is the rail head between the two routes' gauge lines (its
+    width at the gauge-point depth grows as tan(angle) from the theoretical nose point),
+    cut off where it is narrower than ``nose_point_width_m`` (the real point), lowered by
+    ``nose_drop_at_point_m`` there and ramped up to the rail top where it is
+    ``nose_full_height_width_m`` wide. Check rails stand ``check_flangeway_m`` from the
+    gauge face of the opposite running rail. Measured slices (CSV columns s_m, wing_offset_m,
+    nose_width_m, nose_drop_m; s from the theoretical nose point along the route) can
+    replace the parametric wing and nose.
+    """
+
+    flangeway_m: float = field(0.041, unit="m", gt=0.02, lt=0.08,
+                               doc="flangeway between the nose and the wing rail's gauge face")
+    check_flangeway_m: float = field(0.041, unit="m", gt=0.02, lt=0.08,
+                                     doc="flangeway between the running rail's and the check rail's gauge faces")
+    check_rail_length_m: float = field(4.0, unit="m", ge=0.0, lt=20.0,
+                                       doc="check rail length, centred on the theoretical nose point (0: none)")
+    check_rail_raise_m: float = field(0.0, unit="m", ge=0.0, lt=0.03,
+                                      doc="check rail top above the running rail top")
+    nose_point_width_m: float = field(0.012, unit="m", gt=0.002, lt=0.05,
+                                      doc="nose width at the gauge-point depth where the real nose point is")
+    nose_drop_at_point_m: float = field(0.004, unit="m", ge=0.0, lt=0.02,
+                                        doc="lowering of the nose top at the real point (ramped to 0)")
+    nose_full_height_width_m: float = field(0.050, unit="m", gt=0.005, le=0.072,
+                                            doc="nose width where its top reaches the rail top")
+    station_spacing_m: float = field(0.05, unit="m", gt=0.005, le=0.5,
+                                     doc="spacing of the crossing's profile stations along the route")
+    slices_csv: Path | None = field(None, unit="path", must_exist=True,
+                                    doc="measured crossing slices CSV (s_m, wing_offset_m, nose_width_m, nose_drop_m)")
+
+    def check(self, prefix: str) -> None:
+        if self.nose_full_height_width_m <= self.nose_point_width_m:
+            raise ConfigError(f"{prefix}.nose_full_height_width_m",
+                              f"must be > nose_point_width_m ({self.nose_point_width_m:g}), "
+                              f"got {self.nose_full_height_width_m:g}")
+
+
+@dataclass(frozen=True)
 class SleeperLayout:
     """Sleeper and bearer spacing by zone (a real switch panel is not uniform)."""
 
@@ -261,8 +303,9 @@ class TurnoutConfig:
     crossing_panel_length_m: float = field(6.0, unit="m", gt=0.5, lt=50.0,
                                            doc="crossing panel length centred on the nose")
     crossing_profile: str = field("parametric", choices=("parametric", "uk_crossing"),
-                                  doc="crossing rail slices: plain rail or the measured UK crossing")
+                                  doc="crossing rail slices: parametric of the layout's angle ([turnout.crossing]) or the UK crossing 56E1-R245-1:9.25 data")
     switch: SwitchConfig = field(default_factory=SwitchConfig, doc="switch panel")
+    crossing: CrossingConfig = field(default_factory=CrossingConfig, doc="crossing: wing rails, nose, check rails")
     sleepers: SleeperLayout = field(default_factory=SleeperLayout, doc="sleeper spacing")
 
 

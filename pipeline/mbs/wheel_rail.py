@@ -49,6 +49,8 @@ from pipeline.contact.kik_piotrowski import (EPS_KP, METHOD_KP, METHOD_KP_HERTZ,
                                              StripGap, kik_piotrowski, kp_tangential)
 from pipeline.contact.kp_wheel import (KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0, KR_YG,
                                        STRIP_M, kp_rail_data, wheel_gap_yawed)
+from pipeline.contact.crossing import (concat_tables, crossing_stations, crossing_table,
+                                       plain_station, wheel_with_back_face)
 from pipeline.contact.tables import ContactTable, contact_table, switch_stations
 from pipeline.mbs.vehicle_model import WheelsetState
 
@@ -201,13 +203,21 @@ class ContactTables:
     Attributes
     ----------
     plain : ContactTable
-        Plain rails on both sides (approach, closure, crossing, run-off).
+        Plain rails on both sides (approach, run-off; closure and crossing without a
+        crossing geometry).
     switch : ContactTable or None
-        Switch-panel stations (table s = route s from the toe); used for
-        ``switch_s_range_m[0] <= s <= switch_s_range_m[1]``.
-    switch_side : +1 if the closed switch rail is on the left of increasing s, -1 right
+        The variable-profile stations (table s = route s from the toe): the switch
+        panel's (stock rail part 0, switch rail part 1) and, with a crossing, plain
+        closure stations and the crossing's (wing rail part 0, nose part 1 on the
+        turnout side, check rail part 2 opposite: :mod:`pipeline.contact.crossing`);
+        used for ``switch_s_range_m[0] <= s <= switch_s_range_m[1]``.
+    switch_side : +1 if the closed switch rail (and the crossing nose, on the same rail:
+        each route's closed switch rail leads to its crossing rail) is on the left of
+        increasing s, -1 right
     zones : (s_edges, names): zone name for s in [s_edges[i], s_edges[i+1])
     z_datum_m : axle height of the centred wheelset in the plain table minus r0, m
+    crossing_s_range_m : route s of the first and last crossing station; (inf, -inf): none
+    crossing_tnp_s_m : route s of the theoretical nose point (NaN without a crossing)
     """
 
     plain: ContactTable
@@ -216,6 +226,8 @@ class ContactTables:
     switch_side: int = 1
     zone_edges_m: np.ndarray = field(default_factory=lambda: np.array([-np.inf, np.inf]))
     zone_names: tuple = ("plain",)
+    crossing_s_range_m: tuple = (np.inf, -np.inf)
+    crossing_tnp_s_m: float = float("nan")
 
     @property
     def z_datum_m(self) -> float:
@@ -258,6 +270,12 @@ def build_contact_tables(wheel, layout=None, route: str = "through", *, young_Pa
     Returns
     -------
     ContactTables
+
+    With a layout that has a crossing (``layout.crossing``) the variable table continues
+    past the heel with two plain closure stations (1 cm after the heel and 1 cm before the
+    first crossing station: the closure rail is plain) and the crossing stations
+    (:func:`pipeline.contact.crossing.crossing_stations`, the wheel continued up its inner
+    face for the check rail), so that the law's one variable-table range covers both panels.
     """
     if route not in ("through", "diverging"):
         raise ValueError(f"route: must be 'through' or 'diverging', got {route!r}")
@@ -291,8 +309,23 @@ def build_contact_tables(wheel, layout=None, route: str = "through", *, young_Pa
     half = layout.crossing_panel_length_m / 2
     edges = np.array([-np.inf, 0.0, s[-1], s_of_x(layout.crossing_nose_x_m - half),
                       s_of_x(layout.crossing_nose_x_m + half), np.inf])
-    return ContactTables(plain, sw, (float(s[0]), float(s[-1])), switch_side, edges,
-                         ("approach", "switch", "closure", "crossing", "run_off"))
+    names = ("approach", "switch", "closure", "crossing", "run_off")
+    crossing = getattr(layout, "crossing", None)
+    if crossing is None:
+        return ContactTables(plain, sw, (float(s[0]), float(s[-1])), switch_side, edges, names)
+    s_tnp = s_of_x(layout.crossing_nose_x_m)
+    cst, cid = crossing_stations(crossing, s_tnp, gauge_m=layout.gauge_m)
+    if not cst[0][0] - 0.02 > s[-1] + 0.01:
+        raise ValueError(f"layout: the crossing's first station (s = {cst[0][0]:.3f} m) must lie "
+                         f"after the switch heel (s = {s[-1]:.3f} m)")
+    c1, i1 = plain_station(s[-1] + 0.01, gauge_m=layout.gauge_m)
+    c2, i2 = plain_station(cst[0][0] - 0.01, gauge_m=layout.gauge_m)
+    with np.errstate(invalid="ignore"):
+        ct = with_hertz(crossing_table(wheel_with_back_face(wheel), [c1, c2] + cst, [i1, i2] + cid,
+                                       n_y=n_y, y_range_m=y_range_m, r0_m=r0_m,
+                                       gap_tol_m=CANDIDATE_GAP_M), young_Pa, poisson)
+    return ContactTables(plain, concat_tables(sw, ct), (float(s[0]), float(cst[-1][0])), switch_side,
+                         edges, names, (float(cst[0][0]), float(cst[-1][0])), float(s_tnp))
 
 
 # --------------------------------------------------------------------------- law

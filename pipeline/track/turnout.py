@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.errors import ConfigError
+from pipeline.track.crossing import CrossingGeometry, crossing_geometry_of
 
 if TYPE_CHECKING:  # annotations only: the config's validation imports this module
     from pipeline.config.schema import Config, SwitchConfig
@@ -59,6 +60,8 @@ class TurnoutLayout:
     sleepers: pd.DataFrame
     switch_slices: pd.DataFrame
     routes: pd.DataFrame
+    #: wing rails, nose and check rails (:mod:`pipeline.track.crossing`); None: plain rails
+    crossing: CrossingGeometry | None = None
 
     @property
     def crossing_ratio(self) -> float:
@@ -221,7 +224,8 @@ def _routes(cfg: Config, x_start: float, x_end: float, nose: float, alpha: float
 
 
 def build_turnout(config: Config) -> TurnoutLayout:
-    """The turnout layout of ``config``: routes, sleepers/bearers and switch slices.
+    """The turnout layout of ``config``: routes, sleepers/bearers, switch slices and the
+    crossing (:func:`pipeline.track.crossing.crossing_geometry_of`).
 
     Sleepers: a toe bay straddles the toe; spacing by zone from ``turnout.sleepers``.
     A bearer is the plain-line sleeper lengthened by the lateral separation of the two
@@ -267,4 +271,5 @@ def build_turnout(config: Config) -> TurnoutLayout:
         crossing_panel_length_m=tcfg.crossing_panel_length_m, sleepers=sleepers,
         switch_slices=switch_slices(tcfg.switch, head_width_m=2 * RAIL_HEAD_HALF_WIDTH_M),
         routes=_routes(config, x_start, float(x_end), nose, alpha, sign),
+        crossing=crossing_geometry_of(config),
     )

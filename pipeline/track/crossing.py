@@ -215,7 +215,8 @@ def parametric_slices(angle_rad: float, flangeway_m: float, nose_point_width_m: 
     s_f = nose_full_height_width_m / ta
     s_end = s_f + 0.2
     n = int(np.ceil((s_end - s_k) / station_spacing_m))
-    s = np.union1d(np.linspace(s_k, s_end, n + 1), [s_p - 1e-3, s_p])
+    # the kinks of the schedule are stations: linear interpolation between them is exact
+    s = np.union1d(np.linspace(s_k, s_end, n + 1), [s_p - 1e-3, s_p, s_f])
     w = np.where(s >= s_p, s * ta, 0.0)
     ramp = np.clip((s_f - s) / (s_f - s_p), 0.0, 1.0)
     return pd.DataFrame({"s_m": s, "wing_offset_m": np.maximum(0.0, s * ta + flangeway_m),

@@ -1,0 +1,144 @@
+"""Leading wheel across the crossing nose: contact transfer from wing rail to nose.
+
+A short passage of the default configuration (its route, move and speed unless given)
+with the crossing's contact stations (pipeline.contact.crossing): the vehicle starts with
+its leading axle ``--before`` m ahead of the theoretical nose point and runs
+``--duration`` s. Prints the transfer position (the first route position at which the
+crossing-side wheel of the leading axle carries more vertical load on the nose, part 1,
+than on the wing rail, part 0), the peak Q there and the dip of the wheelset, writes a
+figure (Q per rail part, contact position on the rail, wheelset height against route
+position) and a JSON of the numbers.
+
+    PYTHONPATH=. python scripts/figure_crossing_transfer.py --out /tmp/crossing
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from pipeline.config import load_config  # noqa: E402
+from pipeline.contact.profiles import s1002  # noqa: E402
+from pipeline.mbs.passage import simulate_passage  # noqa: E402
+from pipeline.mbs.wheel_rail import build_contact_tables  # noqa: E402
+from pipeline.track.crossing import NOSE, WING  # noqa: E402
+from pipeline.track.turnout import build_turnout  # noqa: E402
+from pipeline.vehicle import manchester_passenger  # noqa: E402
+
+
+def transfer_numbers(wr, ws, s_tnp: float, turnout_wheel_side: str, lead: int) -> dict:
+    """Transfer position and loads of wheelset ``lead``'s crossing-side wheel from the
+    passage tables (wheel_rail, wheelsets); positions relative to the TNP (m)."""
+    w = wr[(wr.wheelset == lead) & (wr.side == turnout_wheel_side)]
+    by = w.groupby("time_s")
+    x = by.x_m.first().to_numpy() - s_tnp
+    q_part = {p: w[w.rail_part == p].groupby("time_s").Q_N.sum().reindex(by.x_m.first().index,
+                                                                          fill_value=0.0).to_numpy()
+              for p in (WING, NOSE)}
+    on_nose = q_part[NOSE] > q_part[WING]
+    k = int(np.argmax(on_nose)) if on_nose.any() else None
+    z = ws[ws.wheelset == lead].set_index("time_s").z_m.reindex(by.x_m.first().index).to_numpy()
+    before = z[x < x.min() + 0.2].mean()
+    q_tot = q_part[WING] + q_part[NOSE]
+    return {"transfer_s_from_tnp_m": None if k is None else float(x[k]),
+            "peak_Q_N": float(q_tot.max()), "peak_Q_s_from_tnp_m": float(x[int(np.argmax(q_tot))]),
+            "dip_m": float(before - z.min()), "dip_s_from_tnp_m": float(x[int(np.argmin(z))]),
+            "x": x, "q_wing": q_part[WING], "q_nose": q_part[NOSE], "z": z - before}
+
+
+def main(argv=None) -> int:
+    """Run the short passage, print the numbers, write figure and JSON to --out."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--route", default=None)
+    ap.add_argument("--speed", type=float, default=None, help="m/s")
+    ap.add_argument("--before", type=float, default=1.0, help="leading axle ahead of the TNP, m")
+    ap.add_argument("--duration", type=float, default=0.25, help="s")
+    ap.add_argument("--step", type=float, default=1e-3, help="s")
+    a = ap.parse_args(argv)
+    cfg = load_config()
+    sc = cfg.scenario
+    over = {}
+    if a.route:
+        over["scenario.route"] = a.route
+    if a.speed:
+        over["scenario.speed_mps"] = a.speed
+    if over:
+        cfg = load_config(overrides=over)
+        sc = cfg.scenario
+    if sc.move != "facing":
+        print("figure_crossing_transfer: only the facing move is set up", file=sys.stderr)
+        return 2
+    layout = build_turnout(cfg)
+    veh = manchester_passenger()
+    t0 = time.perf_counter()
+    tables = build_contact_tables(s1002(), layout, sc.route, young_Pa=cfg.track.rail_material.young_Pa,
+                                  poisson=cfg.track.rail_material.poisson)
+    t_tab = time.perf_counter() - t0
+    half = veh.geometry.bogie_semi_spacing_m + veh.geometry.semi_wheelbase_m
+    s_tnp = tables.crossing_tnp_s_m
+    t0 = time.perf_counter()
+    res = simulate_passage(cfg, layout, veh, tables, t_step_s=a.step, t_end_s=a.duration,
+                           s_start_m=s_tnp - a.before - half, record_every=1)
+    t_sim = time.perf_counter() - t0
+    wr, ws = res.wheel_rail, res.wheelsets
+    lead = int(ws.groupby("wheelset").x_m.max().idxmax())
+    # the crossing is on the closed switch rail's side: the vehicle's left if m = +1
+    m = tables.switch_side * 1
+    side = sorted(wr.side.unique())
+    turnout_side = side[0] if m == 1 else side[-1]
+    n = transfer_numbers(wr, ws, s_tnp, turnout_side, lead)
+    geo = layout.crossing
+    out = {"route": sc.route, "move": sc.move, "speed_mps": sc.speed_mps, "time_step_s": a.step,
+           "crossing_source": geo.source, "crossing_ratio": float(1 / np.tan(geo.angle_rad)),
+           "real_point_s_from_tnp_m": geo.real_point_s_m, "lead_wheelset": lead,
+           "turnout_wheel_side": str(turnout_side),
+           **{k: v for k, v in n.items() if not isinstance(v, np.ndarray)},
+           "rail_parts_seen": sorted(int(p) for p in wr[(wr.wheelset == lead)].rail_part.unique()),
+           "check_rail_contacts": int(((wr.rail_part == 2) & (wr.Q_N.abs() + wr.Y_N.abs() > 0)).sum()),
+           "tables_s": t_tab, "simulate_s": t_sim}
+    os.makedirs(a.out, exist_ok=True)
+    fig, ax = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    ax[0].plot(n["x"], n["q_wing"] / 1e3, label="wing rail (part 0)")
+    ax[0].plot(n["x"], n["q_nose"] / 1e3, label="nose (part 1)")
+    ax[0].set_ylabel("Q (kN)")
+    ax[0].legend()
+    w = wr[(wr.wheelset == lead) & (wr.side == turnout_side) & (wr.Q_N > 0)]
+    for p, lab in ((WING, "wing rail"), (NOSE, "nose")):
+        q = w[w.rail_part == p]
+        ax[1].plot(q.x_m - s_tnp, q.y_contact_m * 1e3, ".", ms=2, label=lab)
+    ax[1].set_ylabel("contact on the rail, y (mm, to field)")
+    ax[1].legend()
+    ax[2].plot(n["x"], n["z"] * 1e3)
+    ax[2].set_ylabel("wheelset height change (mm)")
+    ax[2].set_xlabel("leading axle position from the theoretical nose point (m)")
+    if n["transfer_s_from_tnp_m"] is not None:
+        for x_ in ax:
+            x_.axvline(n["transfer_s_from_tnp_m"], color="k", lw=0.6, ls="--")
+            x_.axvline(geo.real_point_s_m, color="r", lw=0.6, ls=":")
+    fig.suptitle(f"{sc.route} {sc.move} {sc.speed_mps:g} m/s: transfer at "
+                 f"{out['transfer_s_from_tnp_m']} m from the TNP (dashed), real point dotted")
+    fig.tight_layout()
+    tmp = os.path.join(a.out, ".crossing_transfer.png.tmp")
+    fig.savefig(tmp, format="png", dpi=100)
+    os.replace(tmp, os.path.join(a.out, "crossing_transfer.png"))
+    tmp = os.path.join(a.out, ".crossing_transfer.json.tmp")
+    with open(tmp, "w") as f:
+        json.dump(out, f, indent=1)
+    os.replace(tmp, os.path.join(a.out, "crossing_transfer.json"))
+    for k, v in out.items():
+        print(f"{k}: {v}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

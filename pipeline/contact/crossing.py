@@ -124,7 +124,29 @@ def crossing_table(wheel: Profile, stations: list, part_ids: list, n_y: int = 20
     ``part_ids`` (see :func:`crossing_stations`); ``wheel`` as given (use
     :func:`wheel_with_back_face` for the check rail). kwargs go to the contact search."""
     tab = contact_table(wheel, stations=stations, n_y=n_y, y_range_m=y_range_m, r0_m=r0_m, **kwargs)
-    return replace(tab, part=_remap_parts(tab.part, part_ids))
+    return replace(tab, part=_remap_parts(tab.part, part_ids), values=_non_conformal(tab))
+
+
+#: Relative lateral curvature given to a conformal entry (1/m; B of a 1 m relative radius,
+#: that of a tread contact on the rail crown): see `_non_conformal`.
+CONFORMAL_B_PER_M = 0.5
+
+
+def _non_conformal(tab: ContactTable) -> dict:
+    """The table's fields with every conformal entry made Hertzian: where the wheel's
+    concave flange root is tighter than the rail corner under it (the nose's and wing's
+    R13 corners against S1002's 12.6 mm root: 1/ry_wheel + 1/ry_rail <= 0, no Hertz
+    solution) the rail's lateral radius is set so that the relative curvature B is
+    CONFORMAL_B_PER_M; a regularisation of near-conformal candidates (seen only mm away
+    from contact in the default tables)."""
+    v = dict(tab.values)
+    ryw, ryr = v["ry_wheel_m"], v["ry_rail_m"]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        b = 0.5 * (1 / ryw + 1 / ryr)
+        bad = (tab.part >= 0) & ~(b > 0)
+        fixed = 1.0 / (2 * CONFORMAL_B_PER_M - 1 / ryw)
+    v["ry_rail_m"] = np.where(bad, fixed, ryr)
+    return v
 
 
 def concat_tables(*tables: ContactTable) -> ContactTable:

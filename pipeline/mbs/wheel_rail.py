@@ -320,11 +320,11 @@ def build_contact_tables(wheel, layout=None, route: str = "through", *, young_Pa
                          f"after the switch heel (s = {s[-1]:.3f} m)")
     c1, i1 = plain_station(s[-1] + 0.01, gauge_m=layout.gauge_m)
     c2, i2 = plain_station(cst[0][0] - 0.01, gauge_m=layout.gauge_m)
+    grid = dict(n_y=n_y, y_range_m=y_range_m, r0_m=r0_m, gap_tol_m=CANDIDATE_GAP_M)
     with np.errstate(invalid="ignore"):
-        ct = with_hertz(crossing_table(wheel_with_back_face(wheel), [c1, c2] + cst, [i1, i2] + cid,
-                                       n_y=n_y, y_range_m=y_range_m, r0_m=r0_m,
-                                       gap_tol_m=CANDIDATE_GAP_M), young_Pa, poisson)
-    return ContactTables(plain, concat_tables(sw, ct), (float(s[0]), float(cst[-1][0])), switch_side,
+        closure = with_hertz(crossing_table(wheel, [c1, c2], [i1, i2], **grid), young_Pa, poisson)
+        ct = with_hertz(crossing_table(wheel_with_back_face(wheel), cst, cid, **grid), young_Pa, poisson)
+    return ContactTables(plain, concat_tables(sw, closure, ct), (float(s[0]), float(cst[-1][0])), switch_side,
                          edges, names, (float(cst[0][0]), float(cst[-1][0])), float(s_tnp))
 
 

@@ -35,10 +35,13 @@ from pipeline.track.turnout import build_turnout  # noqa: E402
 from pipeline.vehicle import manchester_passenger  # noqa: E402
 
 
-def transfer_numbers(wr, ws, s_tnp: float, turnout_wheel_side: str, lead: int) -> dict:
+def transfer_numbers(wr, ws, s_tnp: float, turnout_wheel_side: str, lead: int,
+                     x_range_m=(-1.0, 2.0)) -> dict:
     """Transfer position and loads of wheelset ``lead``'s crossing-side wheel from the
-    passage tables (wheel_rail, wheelsets); positions relative to the TNP (m)."""
+    passage tables (wheel_rail, wheelsets), with the axle within ``x_range_m`` of the TNP;
+    positions relative to the TNP (m)."""
     w = wr[(wr.wheelset == lead) & (wr.side == turnout_wheel_side)]
+    w = w[(w.x_m - s_tnp >= x_range_m[0]) & (w.x_m - s_tnp <= x_range_m[1])]
     by = w.groupby("time_s")
     x = by.x_m.first().to_numpy() - s_tnp
     q_part = {p: w[w.rail_part == p].groupby("time_s").Q_N.sum().reindex(by.x_m.first().index,
@@ -47,7 +50,7 @@ def transfer_numbers(wr, ws, s_tnp: float, turnout_wheel_side: str, lead: int) -
     on_nose = q_part[NOSE] > q_part[WING]
     k = int(np.argmax(on_nose)) if on_nose.any() else None
     z = ws[ws.wheelset == lead].set_index("time_s").z_m.reindex(by.x_m.first().index).to_numpy()
-    before = z[x < x.min() + 0.2].mean()
+    before = z[x < -0.5].mean()
     q_tot = q_part[WING] + q_part[NOSE]
     return {"transfer_s_from_tnp_m": None if k is None else float(x[k]),
             "peak_Q_N": float(q_tot.max()), "peak_Q_s_from_tnp_m": float(x[int(np.argmax(q_tot))]),
@@ -97,10 +100,12 @@ def main(argv=None) -> int:
     side = sorted(wr.side.unique())
     turnout_side = side[0] if m == 1 else side[-1]
     n = transfer_numbers(wr, ws, s_tnp, turnout_side, lead)
+    x_end = tables.crossing_s_range_m[1] - s_tnp      # past it: the plain table (part 0)
     geo = layout.crossing
     out = {"route": sc.route, "move": sc.move, "speed_mps": sc.speed_mps, "time_step_s": a.step,
            "crossing_source": geo.source, "crossing_ratio": float(1 / np.tan(geo.angle_rad)),
            "real_point_s_from_tnp_m": geo.real_point_s_m, "lead_wheelset": lead,
+           "last_crossing_station_s_from_tnp_m": x_end,
            "turnout_wheel_side": str(turnout_side),
            **{k: v for k, v in n.items() if not isinstance(v, np.ndarray)},
            "rail_parts_seen": sorted(int(p) for p in wr[(wr.wheelset == lead)].rail_part.unique()),
@@ -108,13 +113,15 @@ def main(argv=None) -> int:
            "tables_s": t_tab, "simulate_s": t_sim}
     os.makedirs(a.out, exist_ok=True)
     fig, ax = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
-    ax[0].plot(n["x"], n["q_wing"] / 1e3, label="wing rail (part 0)")
+    ax[0].plot(n["x"], n["q_wing"] / 1e3, label="wing rail (part 0; plain rail past the last station)")
     ax[0].plot(n["x"], n["q_nose"] / 1e3, label="nose (part 1)")
     ax[0].set_ylabel("Q (kN)")
     ax[0].legend()
-    w = wr[(wr.wheelset == lead) & (wr.side == turnout_side) & (wr.Q_N > 0)]
-    for p, lab in ((WING, "wing rail"), (NOSE, "nose")):
-        q = w[w.rail_part == p]
+    w = wr[(wr.wheelset == lead) & (wr.side == turnout_side) & (wr.Q_N > 0)
+           & (wr.x_m - s_tnp >= -1.0) & (wr.x_m - s_tnp <= 2.0)]
+    past = w.x_m - s_tnp > x_end
+    for p, lab, sel in ((WING, "wing rail", ~past), (NOSE, "nose", ~past), (WING, "plain (run-off)", past)):
+        q = w[(w.rail_part == p) & sel]
         ax[1].plot(q.x_m - s_tnp, q.y_contact_m * 1e3, ".", ms=2, label=lab)
     ax[1].set_ylabel("contact on the rail, y (mm, to field)")
     ax[1].legend()
@@ -125,8 +132,11 @@ def main(argv=None) -> int:
         for x_ in ax:
             x_.axvline(n["transfer_s_from_tnp_m"], color="k", lw=0.6, ls="--")
             x_.axvline(geo.real_point_s_m, color="r", lw=0.6, ls=":")
+            x_.axvline(x_end, color="0.5", lw=0.6, ls="-.")
+    tr = out["transfer_s_from_tnp_m"]
     fig.suptitle(f"{sc.route} {sc.move} {sc.speed_mps:g} m/s: transfer at "
-                 f"{out['transfer_s_from_tnp_m']} m from the TNP (dashed), real point dotted")
+                 f"{'none' if tr is None else f'{tr:.3f}'} m from the TNP (dashed); real point dotted,\n"
+                 "last crossing station dash-dot", fontsize=10)
     fig.tight_layout()
     tmp = os.path.join(a.out, ".crossing_transfer.png.tmp")
     fig.savefig(tmp, format="png", dpi=100)

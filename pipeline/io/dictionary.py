@@ -224,7 +224,8 @@ TABLES: tuple[Table, ...] = (
            Column("rolling_radius_m", "m", "wheel rolling radius at the contact point",
                   nan="no contact point on the wheel's first slot, so no rolling radius"),
            Column("rail_part", "1", "part of the contact table: 0 the stock (or plain) rail, 1 the switch "
-                                    "rail"),
+                                    "rail; in the crossing zone 0 the wing rail, 1 the nose on the "
+                                    "turnout side and 2 the check rail opposite"),
            Column("rail_dz_m", "m", "elastic vertical displacement of the rail under the wheel (flexible "
                                     "track), up"),
            Column("rail_dy_m", "m", "elastic lateral displacement of the rail under the wheel, to the "

@@ -452,7 +452,8 @@ def _rail_names(law, info, shape) -> np.ndarray:
     zone3 = np.broadcast_to(zone[:, None, None], shape)
     ts = np.broadcast_to(turnout_side[None, :, None], shape)
     part = info["part"]
-    in_sw = np.broadcast_to(info["in_switch"][..., None], shape)
+    # the law's variable-table range also covers the closure and crossing stations
+    in_sw = np.broadcast_to(info["in_switch"][..., None], shape) & (zone3 == "switch")
     out = np.full(shape, "plain", dtype=object)
     out[in_sw] = "stock"
     out[in_sw & ts & (part == 1)] = "switch"

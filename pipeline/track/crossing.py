@@ -54,7 +54,7 @@ from pipeline.contact.profiles import (Profile, VariableProfile, gauge_point, ra
 from pipeline.errors import ConfigError
 
 __all__ = ["CrossingGeometry", "CrossingStation", "crossing_geometry_of", "parametric_slices",
-           "read_crossing_slices_csv", "split_heads", "WING", "NOSE", "CHECK",
+           "read_crossing_slices_csv", "split_heads", "with_faces", "check_rail_profile", "WING", "NOSE", "CHECK",
            "FLANGEWAY_DEPTH_M"]
 
 #: Rail part numbers of a crossing station (as stock = 0 / switch = 1 in the switch panel);
@@ -131,8 +131,8 @@ class CrossingGeometry:
             check = None
             cr = self.uk.check_rail
             if cr.s_m[0] <= s <= cr.s_m[-1]:
-                check = cr.at(s)
-            return CrossingStation(s, wing, nose, check)
+                check = with_faces(cr.at(s))
+            return CrossingStation(s, with_faces(wing), with_faces(nose), check)
         sl = self.slices
         sv = sl.s_m.to_numpy()
         if s < sv[0]:
@@ -149,6 +149,30 @@ class CrossingGeometry:
         if self.check_range_m[0] <= s <= self.check_range_m[1]:
             check = check_rail_profile(self.plain, self.check_flangeway_m, self.check_raise_m)
         return CrossingStation(s, wing, nose, check)
+
+
+#: Depth below its top to which a data slice's rail part is continued (m), and the
+#: lateral run per unit depth of that continuation (-; the 1:20 head sides of 56E1/60E1).
+FACE_DEPTH_M = 0.035
+FACE_SLOPE = 1 / 20
+
+
+def with_faces(prof: Profile | None, depth_m: float = FACE_DEPTH_M, slope: float = FACE_SLOPE):
+    """The part continued down its sides to ``depth_m`` below its top where the data stop
+    higher (some UK check-rail slices end 10 mm down their face, where the back of the
+    flange meets them): straight lines running ``slope`` outwards per metre of depth; the
+    profile unchanged otherwise (None stays None)."""
+    if prof is None:
+        return None
+    y, z = prof.y_m, prof.z_m
+    bottom = float(z.max()) - depth_m
+    if z[0] > bottom:
+        y, z = np.r_[y[0] - slope * (z[0] - bottom), y], np.r_[bottom, z]
+    if z[-1] > bottom:
+        y, z = np.r_[y, y[-1] + slope * (z[-1] - bottom)], np.r_[z, bottom]
+    if y.size == prof.y_m.size:
+        return prof
+    return Profile(y, z, prof.name, prof.kind, prof.frame)
 
 
 def _wing(plain: Profile, offset_m: float) -> Profile | None:

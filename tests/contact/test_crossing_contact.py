@@ -64,11 +64,40 @@ def _centre(table):
 
 
 def test_part_numbers_wing_nose_check(table):
-    """The table's parts: crossing side 0 wing and 1 nose, opposite side 0 and 2 (check)."""
+    """The table's parts: crossing side 0 wing and 1 nose, opposite side 0 and 2 (check);
+    every contact has a finite geometry (a NaN angle would make the law's force NaN)."""
     crossing = set(np.unique(table.part[:, 0])) - {-1}
     opposite = set(np.unique(table.part[:, 1])) - {-1}
     assert crossing == {WING, NOSE}
     assert opposite == {0, CHECK}
+    on = table.part >= 0
+    for f in ("gap_m", "contact_angle_rad", "y_rail_m", "ry_rail_m"):
+        assert np.all(np.isfinite(table.values[f][on])), f
+
+
+@pytest.mark.validation
+def test_uk_preset_table_is_finite_and_transfers(wheel):
+    """The UK crossing at all its 130 data stations in [-0.8, 2] m (about 2.5 min): every
+    contact finite and Hertzian (with_hertz accepts it), the centred wheelset's lowest
+    contact on the wing rail before the real point (0.139 m) and on the nose from 0.33 m."""
+    from pipeline.mbs.wheel_rail import with_hertz
+    g = build_turnout(load_config(overrides={"turnout.crossing_profile": "uk_crossing"})).crossing
+    st, ids = crossing_stations(g, 0.0)
+    with np.errstate(invalid="ignore"):
+        tab = with_hertz(crossing_table(wheel, st, ids, n_y=N_Y, y_range_m=Y_RANGE, gap_tol_m=2e-3),
+                         210e9, 0.3)
+    on = tab.part >= 0
+    for f in ("gap_m", "contact_angle_rad", "y_rail_m"):
+        assert np.all(np.isfinite(tab.values[f][on])), f
+    assert np.all(np.isfinite(tab.extra["hertz_C_N_per_m1p5"][on]))
+    i = _centre(tab)
+    for j, s in enumerate(tab.s_m):
+        p, v = tab.part[j, 0, i], tab.values["gap_m"][j, 0, i]
+        lowest = p[np.nanargmin(np.where(p >= 0, v, np.nan))]
+        if s < 0.13:
+            assert lowest == WING, s
+        elif s > 0.33:
+            assert lowest == NOSE, s
 
 
 def test_centred_wheel_transfers_from_wing_to_nose_where_the_brute_force_says(geo, wheel, table):

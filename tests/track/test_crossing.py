@@ -173,3 +173,17 @@ def test_nose_full_height_must_exceed_the_point_width():
     """The ramp needs w_full > w_point: ConfigError naming the key."""
     with pytest.raises(ConfigError, match="nose_full_height_width_m"):
         load_config(overrides={"turnout.crossing.nose_full_height_width_m": 0.010})
+
+
+def test_with_faces_continues_a_short_slice_down_its_sides():
+    """Reference: the straight 1:20 continuation, exact; a slice already deep enough is
+    returned unchanged."""
+    from pipeline.contact.profiles import Profile
+    from pipeline.track.crossing import FACE_DEPTH_M, with_faces
+    p = Profile(np.array([-0.01, 0.0, 0.01]), np.array([-0.005, 0.0, -0.010]), "short", "rail", "test")
+    q = with_faces(p)
+    assert q.z_m[0] == pytest.approx(-FACE_DEPTH_M) and q.z_m[-1] == pytest.approx(-FACE_DEPTH_M)
+    assert q.y_m[0] == pytest.approx(-0.01 - (FACE_DEPTH_M - 0.005) / 20, abs=1e-15)
+    assert q.y_m[-1] == pytest.approx(0.01 + (FACE_DEPTH_M - 0.010) / 20, abs=1e-15)
+    deep = with_faces(q)
+    assert deep is q and with_faces(None) is None

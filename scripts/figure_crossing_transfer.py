@@ -2,10 +2,11 @@
 
 A short passage of the default configuration (its route, move and speed unless given)
 with the crossing's contact stations (pipeline.contact.crossing): the vehicle starts with
-its leading axle ``--before`` m ahead of the theoretical nose point and runs
-``--duration`` s. Prints the transfer position (the first route position at which the
-crossing-side wheel of the leading axle carries more vertical load on the nose, part 1,
-than on the wing rail, part 0), the peak Q there and the dip of the wheelset, writes a
+its leading axle ``--before`` m ahead of the theoretical nose point (TNP) and runs
+``--duration`` s. Prints the transfer position (where the part carrying the larger
+vertical load on the crossing-side wheel of the leading axle changes: wing rail, part 0,
+to nose, part 1, facing; the reverse trailing), the peak Q and the dip of the wheelset
+(its lowest point against its height away from the crossing), writes a
 figure (Q per rail part, contact position on the rail, wheelset height against route
 position) and a JSON of the numbers.
 
@@ -36,10 +37,13 @@ from pipeline.vehicle import manchester_passenger  # noqa: E402
 
 
 def transfer_numbers(wr, ws, s_tnp: float, turnout_wheel_side: str, lead: int,
-                     x_range_m=(-1.0, 2.0)) -> dict:
+                     x_range_m=(-1.0, 2.0), x_last_station_m: float = np.inf) -> dict:
     """Transfer position and loads of wheelset ``lead``'s crossing-side wheel from the
     passage tables (wheel_rail, wheelsets), with the axle within ``x_range_m`` of the TNP;
-    positions relative to the TNP (m)."""
+    positions relative to the TNP (m). The transfer is the first recorded position, in
+    the order of travel and before ``x_last_station_m`` (past it part 0 is the plain
+    rail), where the part carrying the larger load changes (wing to nose facing, nose to
+    wing trailing)."""
     w = wr[(wr.wheelset == lead) & (wr.side == turnout_wheel_side)]
     w = w[(w.x_m - s_tnp >= x_range_m[0]) & (w.x_m - s_tnp <= x_range_m[1])]
     by = w.groupby("time_s")
@@ -48,9 +52,14 @@ def transfer_numbers(wr, ws, s_tnp: float, turnout_wheel_side: str, lead: int,
                                                                           fill_value=0.0).to_numpy()
               for p in (WING, NOSE)}
     on_nose = q_part[NOSE] > q_part[WING]
-    k = int(np.argmax(on_nose)) if on_nose.any() else None
+    inside = np.flatnonzero(x < x_last_station_m)
+    loaded = inside[(q_part[NOSE] + q_part[WING])[inside] > 0]
+    k = None
+    if loaded.size:
+        change = loaded[on_nose[loaded] != on_nose[loaded[0]]]
+        k = int(change[0]) if change.size else None
     z = ws[ws.wheelset == lead].set_index("time_s").z_m.reindex(by.x_m.first().index).to_numpy()
-    before = z[x < -0.5].mean()
+    before = z[(x < -0.5) | (x > 1.5)].mean()
     q_tot = q_part[WING] + q_part[NOSE]
     return {"transfer_s_from_tnp_m": None if k is None else float(x[k]),
             "peak_Q_N": float(q_tot.max()), "peak_Q_s_from_tnp_m": float(x[int(np.argmax(q_tot))]),
@@ -63,8 +72,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--route", default=None)
+    ap.add_argument("--move", default=None, choices=("facing", "trailing"))
     ap.add_argument("--speed", type=float, default=None, help="m/s")
-    ap.add_argument("--before", type=float, default=1.0, help="leading axle ahead of the TNP, m")
+    ap.add_argument("--before", type=float, default=1.0,
+                    help="leading axle this far ahead of the TNP at the start (m, in the direction of travel)")
     ap.add_argument("--duration", type=float, default=0.25, help="s")
     ap.add_argument("--step", type=float, default=1e-3, help="s")
     a = ap.parse_args(argv)
@@ -75,12 +86,11 @@ def main(argv=None) -> int:
         over["scenario.route"] = a.route
     if a.speed:
         over["scenario.speed_mps"] = a.speed
+    if a.move:
+        over["scenario.move"] = a.move
     if over:
         cfg = load_config(overrides=over)
         sc = cfg.scenario
-    if sc.move != "facing":
-        print("figure_crossing_transfer: only the facing move is set up", file=sys.stderr)
-        return 2
     layout = build_turnout(cfg)
     veh = manchester_passenger()
     t0 = time.perf_counter()
@@ -90,17 +100,18 @@ def main(argv=None) -> int:
     half = veh.geometry.bogie_semi_spacing_m + veh.geometry.semi_wheelbase_m
     s_tnp = tables.crossing_tnp_s_m
     t0 = time.perf_counter()
+    d = 1 if sc.move == "facing" else -1
     res = simulate_passage(cfg, layout, veh, tables, t_step_s=a.step, t_end_s=a.duration,
-                           s_start_m=s_tnp - a.before - half, record_every=1)
+                           s_start_m=s_tnp - d * (a.before + half), record_every=1)
     t_sim = time.perf_counter() - t0
     wr, ws = res.wheel_rail, res.wheelsets
-    lead = int(ws.groupby("wheelset").x_m.max().idxmax())
+    x_ws = ws.groupby("wheelset").x_m.max()
+    lead = int(x_ws.idxmax() if d == 1 else x_ws.idxmin())
     # the crossing is on the closed switch rail's side: the vehicle's left if m = +1
-    m = tables.switch_side * 1
-    side = sorted(wr.side.unique())
-    turnout_side = side[0] if m == 1 else side[-1]
-    n = transfer_numbers(wr, ws, s_tnp, turnout_side, lead)
+    m = tables.switch_side * d
+    turnout_side = "left" if m == 1 else "right"
     x_end = tables.crossing_s_range_m[1] - s_tnp      # past it: the plain table (part 0)
+    n = transfer_numbers(wr, ws, s_tnp, turnout_side, lead, x_last_station_m=x_end)
     geo = layout.crossing
     out = {"route": sc.route, "move": sc.move, "speed_mps": sc.speed_mps, "time_step_s": a.step,
            "crossing_source": geo.source, "crossing_ratio": float(1 / np.tan(geo.angle_rad)),

@@ -44,14 +44,25 @@ nose after the wing rail has left the slice. Its check rail is the data's
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
+from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
-from pipeline.contact.profiles import (Profile, VariableProfile, gauge_point, rail_profile,
-                                       uk_crossing)
 from pipeline.errors import ConfigError
+
+if TYPE_CHECKING:  # annotations only: see _profiles
+    from pipeline.contact.profiles import Profile, VariableProfile
+
+
+def _profiles():
+    """pipeline.contact.profiles, imported on first use: importing it runs
+    pipeline.contact's package import (the contact mechanics and their compiled kernels,
+    about 4 s), and the config's validation builds the layout, which holds the crossing;
+    the profiles are needed only once a station's rails are asked for."""
+    from pipeline.contact import profiles
+    return profiles
 
 __all__ = ["CrossingGeometry", "CrossingStation", "crossing_geometry_of", "parametric_slices",
            "read_crossing_slices_csv", "split_heads", "with_faces", "check_rail_profile", "WING", "NOSE", "CHECK",
@@ -91,28 +102,51 @@ class CrossingGeometry:
     ----------
     angle_rad : float
         Crossing angle of the geometry (the layout's, or 1:9.25 for the UK data), rad.
-    stations_s_m : ndarray
-        Stations along the route from the TNP (m) at which the contact geometry is to be
-        tabulated, increasing; linear interpolation between them is the model.
     source : str
         'parametric', 'uk_crossing' or the slices CSV path.
-    plain : Profile
-        Plain running rail of the crossing's data (60E1 1:40, or the UK slices' 56E1).
     slices : DataFrame or None
-        Parametric or measured slices (s_m, wing_offset_m, nose_width_m, nose_drop_m).
-    check_rail : (s_min, s_max) of the check rail along the route from the TNP, m
+        Parametric or measured slices (s_m, wing_offset_m, nose_width_m, nose_drop_m);
+        None for the UK data.
+    check_range_m : (s_min, s_max) of the check rail along the route from the TNP, m
+        (the UK data's own range for that preset)
+    flangeway_m, check_flangeway_m, check_raise_m : the config's (m)
+
+    The profiles (``plain``, ``station``, the UK data) are built on first use.
     """
 
     angle_rad: float
-    stations_s_m: np.ndarray
     source: str
-    plain: Profile
     slices: pd.DataFrame | None
     check_range_m: tuple
     flangeway_m: float
     check_flangeway_m: float
     check_raise_m: float
-    uk: object = None
+
+    @property
+    def is_uk(self) -> bool:
+        """Whether the rails are the UK crossing data."""
+        return self.source == "uk_crossing"
+
+    @cached_property
+    def uk(self):
+        """The UK crossing data (:func:`pipeline.contact.profiles.uk_crossing`), or None."""
+        return _profiles().uk_crossing() if self.is_uk else None
+
+    @cached_property
+    def plain(self) -> Profile:
+        """Plain running rail of the crossing's data (60E1 1:40, or the UK slices' 56E1)."""
+        if self.is_uk:
+            return self.uk.crossing.slices[0]
+        return _profiles().rail_profile("60E1", 1 / 40)
+
+    @cached_property
+    def stations_s_m(self) -> np.ndarray:
+        """Stations along the route from the TNP (m) at which the contact geometry is
+        tabulated, increasing; linear interpolation between them is the model (the UK
+        data's own slices within [-0.8, 2.0] m)."""
+        if self.is_uk:
+            return uk_stations(self.uk.crossing)
+        return self.slices.s_m.to_numpy(float)
 
     @property
     def real_point_s_m(self) -> float:
@@ -126,7 +160,7 @@ class CrossingGeometry:
     def station(self, s_m: float) -> CrossingStation:
         """Rail parts at route position s (m from the TNP)."""
         s = float(s_m)
-        if self.uk is not None:
+        if self.is_uk:
             wing, nose = _uk_parts(self.uk.crossing, s)
             check = None
             cr = self.uk.check_rail
@@ -172,7 +206,7 @@ def with_faces(prof: Profile | None, depth_m: float = FACE_DEPTH_M, slope: float
         y, z = np.r_[y, y[-1] + slope * (z[-1] - bottom)], np.r_[z, bottom]
     if y.size == prof.y_m.size:
         return prof
-    return Profile(y, z, prof.name, prof.kind, prof.frame)
+    return _profiles().Profile(y, z, prof.name, prof.kind, prof.frame)
 
 
 def _wing(plain: Profile, offset_m: float) -> Profile | None:
@@ -188,7 +222,7 @@ def _nose(plain: Profile, width_m: float, drop_m: float) -> Profile | None:
     one the two crowns' plateau); lowered by ``drop_m``. None where ``width_m <= 0``."""
     if width_m <= 0:
         return None
-    y_g, _ = gauge_point(plain)
+    y_g, _ = _profiles().gauge_point(plain)
     j = int(np.argmax(plain.z_m))
     y_top, z_top = float(plain.y_m[j]), float(plain.z_m[j])
     y_end = 2 * y_g + width_m - plain.y_m[0]
@@ -207,7 +241,7 @@ def _nose(plain: Profile, width_m: float, drop_m: float) -> Profile | None:
     y = np.r_[y1[own(y1) <= other(y1)], y2[other(y2) < own(y2)]]
     y = np.unique(np.round(y, 9))
     y = y[np.r_[True, np.diff(y) > 2e-6]]
-    return Profile(y, np.minimum(own(y), other(y)) - drop_m,
+    return _profiles().Profile(y, np.minimum(own(y), other(y)) - drop_m,
                    f"nose w={width_m * 1e3:.1f} mm dz={drop_m * 1e3:.1f} mm", "rail",
                    plain.frame + "; crossing nose")
 
@@ -217,12 +251,13 @@ def check_rail_profile(plain: Profile, flangeway_m: float, raise_m: float = 0.0)
     mirrored (its gauge corner faces the running rail), with the face it turns to the
     running rail ``flangeway_m`` on the gauge side of the running rail's gauge point and
     its top ``raise_m`` above the running rail's top (m)."""
-    y_g, _ = gauge_point(plain)
-    m = Profile(-plain.y_m[::-1], plain.z_m[::-1], "check", "rail", plain.frame)
+    pr = _profiles()
+    y_g, _ = pr.gauge_point(plain)
     # the mirrored head's gauge point (its face towards +y) lies at -y_g
     dy = (y_g - flangeway_m) - (-y_g)
-    return Profile(m.y_m + dy, m.z_m + raise_m, f"check rail f={flangeway_m * 1e3:.0f} mm", "rail",
-                   plain.frame + "; check rail on the gauge side")
+    return pr.Profile(-plain.y_m[::-1] + dy, plain.z_m[::-1] + raise_m,
+                      f"check rail f={flangeway_m * 1e3:.0f} mm", "rail",
+                      plain.frame + "; check rail on the gauge side")
 
 
 def parametric_slices(angle_rad: float, flangeway_m: float, nose_point_width_m: float,
@@ -293,7 +328,7 @@ def split_heads(slice_: Profile, depth_m: float = FLANGEWAY_DEPTH_M) -> list[Pro
     for a, b in zip(starts, ends):
         a, b = max(a - 1, 0), min(b + 1, y.size - 1)
         if b - a + 1 >= 3:
-            heads.append(Profile(y[a:b + 1], z[a:b + 1], f"{slice_.name}[{len(heads)}]", "rail",
+            heads.append(_profiles().Profile(y[a:b + 1], z[a:b + 1], f"{slice_.name}[{len(heads)}]", "rail",
                                  slice_.frame))
     return heads
 
@@ -322,22 +357,21 @@ def uk_stations(vp: VariableProfile, s_min: float = -0.8, s_max: float = 2.0) ->
     return s[(s >= s_min) & (s <= s_max)].copy()
 
 
-def crossing_geometry_of(config) -> CrossingGeometry:
+def crossing_geometry_of(config, angle_rad: float) -> CrossingGeometry:
     """The crossing of ``config`` (``turnout.crossing_profile``, ``[turnout.crossing]``)
-    for the default turnout's angle (:func:`pipeline.track.turnout.crossing_geometry`).
+    for the layout's crossing angle ``angle_rad`` (rad,
+    :func:`pipeline.track.turnout.crossing_geometry`; the UK preset keeps its 1:9.25).
 
     Raises ConfigError for an unreadable or out-of-range slices CSV."""
-    from pipeline.track.turnout import crossing_geometry  # turnout imports this module
     t = config.turnout
     c = t.crossing
-    _, alpha = crossing_geometry(t.switch_radius_m, config.track.gauge_m)
+    alpha = float(angle_rad)
     half = c.check_rail_length_m / 2
+    common = (c.flangeway_m, c.check_flangeway_m, c.check_rail_raise_m)
     if t.crossing_profile == "uk_crossing":
-        uk = uk_crossing()
-        return CrossingGeometry(float(np.arctan(1 / 9.25)), uk_stations(uk.crossing), "uk_crossing",
-                                uk.crossing.slices[0], None,
-                                (float(uk.check_rail.s_m[0]), float(uk.check_rail.s_m[-1])),
-                                c.flangeway_m, c.check_flangeway_m, c.check_rail_raise_m, uk)
+        # the data's check rail: CheckRail_Thr slice positions (SectionPositionCheckRail_Thr.txt)
+        return CrossingGeometry(float(np.arctan(1 / 9.25)), "uk_crossing", None, UK_CHECK_RANGE_M,
+                                *common)
     if c.slices_csv is not None:
         sl = read_crossing_slices_csv(c.slices_csv)
         source = str(c.slices_csv)
@@ -345,6 +379,9 @@ def crossing_geometry_of(config) -> CrossingGeometry:
         sl = parametric_slices(alpha, c.flangeway_m, c.nose_point_width_m, c.nose_drop_at_point_m,
                                c.nose_full_height_width_m, c.station_spacing_m)
         source = "parametric"
-    return CrossingGeometry(float(alpha), sl.s_m.to_numpy(float), source, rail_profile("60E1", 1 / 40),
-                            sl, (-half, half), c.flangeway_m, c.check_flangeway_m,
-                            c.check_rail_raise_m)
+    return CrossingGeometry(float(alpha), source, sl, (-half, half), *common)
+
+
+#: Range of the UK data's check-rail slices along the route (m from the TNP); the
+#: station's check rail is taken from the data wherever it exists.
+UK_CHECK_RANGE_M = (-2.897, 2.793)

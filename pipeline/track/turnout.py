@@ -271,5 +271,5 @@ def build_turnout(config: Config) -> TurnoutLayout:
         crossing_panel_length_m=tcfg.crossing_panel_length_m, sleepers=sleepers,
         switch_slices=switch_slices(tcfg.switch, head_width_m=2 * RAIL_HEAD_HALF_WIDTH_M),
         routes=_routes(config, x_start, float(x_end), nose, alpha, sign),
-        crossing=crossing_geometry_of(config),
+        crossing=crossing_geometry_of(config, alpha),
     )

@@ -251,6 +251,12 @@ DEFERRED_IMPORTS = {
     "pipeline.track.switch_panel": {
         "pipeline.fe.switch_rail": "cycle: pipeline.fe imports pipeline.track.model",
     },
+    # the crossing's rail profiles: pipeline.contact's package import loads the contact
+    # mechanics and their compiled kernels (~4 s), and the config's validation builds the
+    # turnout layout, which holds the crossing geometry; its profiles wait for first use
+    "pipeline.track.crossing": {
+        "pipeline.contact.profiles": "config validation fast: pipeline.contact's kernels",
+    },
     # optional heavy dependencies, imported where used
     "pipeline.io.serve": {  # the foxglove-sdk server (0.1 s), only for snc replay --serve
         "foxglove": "foxglove-sdk server, --serve only",

@@ -245,7 +245,9 @@ class CrossingConfig:
     cut off where it is narrower than ``nose_point_width_m`` (the real point), lowered by
     ``nose_drop_at_point_m`` there and ramped up to the rail top where it is
     ``nose_full_height_width_m`` wide. Check rails stand ``check_flangeway_m`` from the
-    gauge face of the opposite running rail. Measured slices (CSV columns s_m, wing_offset_m,
+    gauge face of the opposite running rail, their ends flared (the flangeway opens linearly
+    by ``check_rail_flare_opening_m`` over ``check_rail_flare_length_m``) so that a wheelset
+    already shifted meets them gradually. Measured slices (CSV columns s_m, wing_offset_m,
     nose_width_m, nose_drop_m; s from the theoretical nose point along the route) can
     replace the parametric wing and nose.
     """
@@ -258,6 +260,10 @@ class CrossingConfig:
                                        doc="check rail length, centred on the theoretical nose point (0: none)")
     check_rail_raise_m: float = field(0.0, unit="m", ge=0.0, lt=0.03,
                                       doc="check rail top above the running rail top")
+    check_rail_flare_length_m: float = field(0.6, unit="m", ge=0.05, lt=3.0,
+                                             doc="length of the flare at each check rail end, beyond check_rail_length_m")
+    check_rail_flare_opening_m: float = field(0.015, unit="m", ge=0.0, lt=0.05,
+                                              doc="how much wider the check flangeway is at the flare's end")
     nose_point_width_m: float = field(0.012, unit="m", gt=0.002, lt=0.05,
                                       doc="nose width at the gauge-point depth where the real nose point is")
     nose_drop_at_point_m: float = field(0.004, unit="m", ge=0.0, lt=0.02,

@@ -25,7 +25,10 @@ Parametric crossing of the layout's crossing angle alpha (``[turnout.crossing]``
 * check rail on the opposite rail: a rail head whose field-side face stands
   ``check_flangeway_m`` on the gauge side of that running rail's gauge face, its top
   ``check_rail_raise_m`` above the running rail's, over ``check_rail_length_m``
-  centred on the TNP; it meets the back of the opposite wheel's flange.
+  centred on the TNP, and flared at both ends (the flangeway opening linearly by
+  ``check_rail_flare_opening_m`` over ``check_rail_flare_length_m`` beyond that length;
+  stations every 1.5 mm of opening, below the tables' 2 mm contact-jump limit); it meets
+  the back of the opposite wheel's flange.
 
 Measured slices (``turnout.crossing.slices_csv``) give ``wing_offset_m``, ``nose_width_m``
 and ``nose_drop_m`` at stations s_m (from the TNP) instead of the formulas.
@@ -121,6 +124,8 @@ class CrossingGeometry:
     flangeway_m: float
     check_flangeway_m: float
     check_raise_m: float
+    check_flare_length_m: float = 0.0
+    check_flare_opening_m: float = 0.0
 
     @property
     def is_uk(self) -> bool:
@@ -145,8 +150,25 @@ class CrossingGeometry:
         tabulated, increasing; linear interpolation between them is the model (the UK
         data's own slices within [-0.8, 2.0] m)."""
         if self.is_uk:
-            return uk_stations(self.uk.crossing)
-        return self.slices.s_m.to_numpy(float)
+            cr = self.uk.check_rail.s_m
+            return np.union1d(uk_stations(self.uk.crossing), cr)
+        s = self.slices.s_m.to_numpy(float)
+        lo, hi = self.check_range_m
+        if hi > lo:
+            f = self.check_flare_length_m
+            n = max(2, int(np.ceil(self.check_flare_opening_m / CHECK_FLARE_STEP_M)) + 1)
+            s = np.union1d(s, np.r_[np.linspace(lo, lo + f, n), np.linspace(hi - f, hi, n)])
+        return s
+
+    def check_flangeway_at(self, s_m: float) -> float:
+        """Check flangeway at s (m from the TNP): the config's, opened linearly over the
+        flares at the check rail's ends; NaN where there is no check rail."""
+        lo, hi = self.check_range_m
+        if not lo <= s_m <= hi:
+            return float("nan")
+        f = self.check_flare_length_m
+        into = max(lo + f - s_m, s_m - (hi - f), 0.0)
+        return self.check_flangeway_m + (self.check_flare_opening_m * into / f if f > 0 else 0.0)
 
     @property
     def real_point_s_m(self) -> float:
@@ -181,7 +203,7 @@ class CrossingGeometry:
             nose = _nose(self.plain, w_n, h_n)
         check = None
         if self.check_range_m[0] <= s <= self.check_range_m[1]:
-            check = check_rail_profile(self.plain, self.check_flangeway_m, self.check_raise_m)
+            check = check_rail_profile(self.plain, self.check_flangeway_at(s), self.check_raise_m)
         return CrossingStation(s, wing, nose, check)
 
 
@@ -367,7 +389,9 @@ def crossing_geometry_of(config, angle_rad: float) -> CrossingGeometry:
     c = t.crossing
     alpha = float(angle_rad)
     half = c.check_rail_length_m / 2
-    common = (c.flangeway_m, c.check_flangeway_m, c.check_rail_raise_m)
+    f = c.check_rail_flare_length_m
+    check_range = (-half - f, half + f) if c.check_rail_length_m > 0 else (np.inf, -np.inf)
+    common = (c.flangeway_m, c.check_flangeway_m, c.check_rail_raise_m, f, c.check_rail_flare_opening_m)
     if t.crossing_profile == "uk_crossing":
         # the data's check rail: CheckRail_Thr slice positions (SectionPositionCheckRail_Thr.txt)
         return CrossingGeometry(float(np.arctan(1 / 9.25)), "uk_crossing", None, UK_CHECK_RANGE_M,
@@ -379,8 +403,13 @@ def crossing_geometry_of(config, angle_rad: float) -> CrossingGeometry:
         sl = parametric_slices(alpha, c.flangeway_m, c.nose_point_width_m, c.nose_drop_at_point_m,
                                c.nose_full_height_width_m, c.station_spacing_m)
         source = "parametric"
-    return CrossingGeometry(float(alpha), source, sl, (-half, half), *common)
+    return CrossingGeometry(float(alpha), source, sl, check_range, *common)
 
+
+#: Opening of the check flangeway between two stations of a flare (m): below the contact
+#: tables' 2 mm contact-jump limit (pipeline.contact.tables.MAX_JUMP_M), so that the check
+#: rail's contact is interpolated along the flare, not faded.
+CHECK_FLARE_STEP_M = 1.5e-3
 
 #: Range of the UK data's check-rail slices along the route (m from the TNP); the
 #: station's check rail is taken from the data wherever it exists.

@@ -111,8 +111,20 @@ def test_check_rail_flangeway_from_the_config(default_crossing):
     cfg2 = load_config(overrides={"turnout.crossing.check_flangeway_m": 0.045})
     ch2 = build_turnout(cfg2).crossing.station(0.0).check
     assert face - _face_at_depth(ch2, 0.014, +1) == pytest.approx(0.004, abs=1e-6)
-    half = cfg.turnout.crossing.check_rail_length_m / 2
-    assert geo.station(half + 0.01).check is None and geo.station(-half + 0.01).check is not None
+    c = cfg.turnout.crossing
+    half, flare = c.check_rail_length_m / 2, c.check_rail_flare_length_m
+    assert geo.station(half + flare + 0.01).check is None
+    assert geo.station(-half - flare + 0.01).check is not None
+    # the flares: the flangeway opens linearly to f + opening at the ends (1e-6 m)
+    for s, want in ((-half - flare, c.check_flangeway_m + c.check_rail_flare_opening_m),
+                    (half + flare / 2, c.check_flangeway_m + c.check_rail_flare_opening_m / 2),
+                    (half, c.check_flangeway_m)):
+        assert y_g - _face_at_depth(geo.station(s).check, 0.014, +1) == pytest.approx(want, abs=1e-6)
+    # along a flare the stations open the flangeway by at most 1.5 mm (interpolated contact)
+    st = geo.stations_s_m
+    fl = st[(st >= half) & (st <= half + flare)]
+    steps = np.diff([geo.check_flangeway_at(x) for x in fl])
+    assert fl.size >= 2 and np.all(steps <= 1.5e-3 + 1e-12)
 
 
 def test_uk_preset_nose_face_runs_at_1_in_9_25():

@@ -516,40 +516,55 @@ def _deepest_fitted(gap, slope, y_strip, z_rail, weight, j0, j1, dz, gp, yp, zp)
     for i in range(j0, j1):
         gi = math.atan(slope[i])
         f_max = max(f_max, (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp))
-    # moments of the weighted fit f = c0 + c1 s + c2 s^2 (s about the frame's origin)
+    # the weighted fit f = c0 + c1 x + c2 x^2 in x = (s - mean) / spread (well scaled)
+    sw = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    for i in range(j0, j1):
+        gi = math.atan(slope[i])
+        f = (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp)
+        w = weight[i] * max(f - 0.5 * f_max, 0.0) ** 2
+        if w > 0.0:
+            si = (y_strip[i] - yp) * cp + (z_rail[i] - zp) * sp
+            sw += w
+            s1 += w * si
+            s2 += w * si * si
+    if not sw > 0.0:
+        return f_max, -1.0
+    mean = s1 / sw
+    spread = math.sqrt(max(s2 / sw - mean * mean, 0.0))
+    if not spread > 0.0:
+        return f_max, -1.0
     S = np.zeros(5)
     T = np.zeros(3)
-    s_lo, s_hi = 1e300, -1e300
+    x_lo, x_hi = 1e300, -1e300
     for i in range(j0, j1):
         gi = math.atan(slope[i])
         f = (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp)
         w = weight[i] * max(f - 0.5 * f_max, 0.0) ** 2
         if not w > 0.0:
             continue
-        si = (y_strip[i] - yp) * cp + (z_rail[i] - zp) * sp
-        s_lo, s_hi = min(s_lo, si), max(s_hi, si)
-        p = w
+        xi = ((y_strip[i] - yp) * cp + (z_rail[i] - zp) * sp - mean) / spread
+        x_lo, x_hi = min(x_lo, xi), max(x_hi, xi)
+        p = w / sw
         for k in range(5):
             S[k] += p
             if k < 3:
                 T[k] += p * f
-            p *= si
-    if not s_hi > s_lo:
-        return f_max, -1.0
+            p *= xi
     M = np.empty((3, 3))
     for a in range(3):
         for b in range(3):
             M[a, b] = S[a + b]
-    det = np.linalg.det(M)
-    if not abs(det) > 0.0:
+    if not abs(np.linalg.det(M)) > 1e-12:
         return f_max, -1.0
     c = np.linalg.solve(M, T)
-    best = max(c[0] + c[1] * s_lo + c[2] * s_lo * s_lo, c[0] + c[1] * s_hi + c[2] * s_hi * s_hi)
+    best = max(c[0] + c[1] * x_lo + c[2] * x_lo * x_lo, c[0] + c[1] * x_hi + c[2] * x_hi * x_hi)
     if c[2] < 0.0:
-        sv = -c[1] / (2.0 * c[2])
-        if s_lo < sv < s_hi:
+        xv = -c[1] / (2.0 * c[2])
+        if x_lo < xv < x_hi:
             best = max(best, c[0] - c[1] * c[1] / (4.0 * c[2]))
-    return max(best, f_max), (-c[2] if c[2] < 0.0 else -1.0)
+    return max(best, f_max), (-c[2] / (spread * spread) if c[2] < 0.0 else -1.0)
 
 
 #: `METHOD_KP_HERTZ_SMOOTH`: a local maximum of the gap splits a patch only if it stands

@@ -232,7 +232,7 @@ def wheel_gap_yawed(w_y0, w_dy, w_z, rail_y, rail_z, n, sign, off_w, off_r, r0, 
         zw = 0.0
         yw = 0.0
         inside = False
-        for _ in range(6):
+        for _ in range(12):
             yw = sign * Y - off_w
             if yw < w_y0 or yw > y_end:
                 inside = False
@@ -245,7 +245,7 @@ def wheel_gap_yawed(w_y0, w_dy, w_z, rail_y, rail_z, n, sign, off_w, off_r, r0, 
             q = 1.0 / math.sqrt(1.0 - dzdy * dzdy * t2)
             Z = (zw - r0) * q
             f = Y * cc - Z * s - target
-            if abs(f) < 1e-13:
+            if abs(f) < 1e-16:
                 break
             Y = Y - f / (cc - sign * dzdy * q * s)
         if not inside:

@@ -706,7 +706,7 @@ def _gap_yawed_numpy(rail, y_strip, z_strip, sign, y_shift, roll, tan_yaw):
         zw = np.where(todo, zk, zw)
         Z = np.where(todo, (zk - r0) * q, Z)
         f = Y * cc - Z * s - target
-        done = todo & (np.abs(f) < 1e-13)
+        done = todo & (np.abs(f) < 1e-16)
         todo &= ~done
         if not todo.any():
             break

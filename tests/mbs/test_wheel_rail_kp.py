@@ -126,8 +126,9 @@ def test_jacobian_stiffness_against_central_differences(setting):
 def test_yawed_gap(setting):
     """With yaw 0 the yawed gap is the validated wheel_gap_on_strips bit for bit; with
     yaw psi the wheel sinks by R (1/sqrt(1 - (R' tan psi)^2) - 1) (the lowest line of the
-    yawed wheel; module docstring of pipeline.contact.kp_wheel), ~R R'^2 psi^2 / 2:
-    0.1 um on the tread, tenths of a millimetre on the flange at 14 mrad."""
+    yawed wheel; module docstring of pipeline.contact.kp_wheel; R' the samples' central
+    differences interpolated linearly), ~R R'^2 psi^2 / 2: 0.1 um on the tread, tenths
+    of a millimetre on the flange at 14 mrad."""
     tk = setting[3]
     rd = tk.rail
     R = rd.reals
@@ -148,8 +149,11 @@ def test_yawed_gap(setting):
     wheel_gap_on_strips(R[KR_WY0], R[KR_WDY], rd.wheel_z, ys, rd.z, 1.0, R[KR_OFF_W], R[KR_OFF_R],
                         R[KR_R0], 0.006 / cy, 0.0, g0, r0, y0)
     on = g0 < 0.5
-    k = np.minimum(((y0[on] - R[KR_WY0]) / R[KR_WDY]).astype(int), rd.wheel_z.size - 2)
-    slope = (rd.wheel_z[k + 1] - rd.wheel_z[k]) / R[KR_WDY]   # R' of the sampled wheel
+    u = (y0[on] - R[KR_WY0]) / R[KR_WDY]
+    k = np.minimum(u.astype(int), rd.wheel_z.size - 2)
+    # R' of the sampled wheel: its samples' central differences, interpolated linearly
+    node = np.gradient(rd.wheel_z, R[KR_WDY])
+    slope = node[k] + (u - k) * (node[k + 1] - node[k])
     expect = r0[on] * (1.0 / np.sqrt(1.0 - (slope * t) ** 2) - 1.0)
     drop = g0[on] - g1[on]
     assert drop.max() > 1e-4                       # the flange: > 0.1 mm

@@ -455,8 +455,10 @@ class TrackFEModel:
         and modal bases are shared)."""
         cal = self.calibration.with_eta(eta)
         beta = cal.pad_beta_s
-        mats = [dataclasses.replace(m, beta_s=beta) if i in (_RAILPAD, _BPAD) else m
-                for i, m in enumerate(self.materials)]
+        # every pad material (the only damped ones: C = beta K_pad), the per-seat switch
+        # and rail-1 pads included: a fault's dC = beta_material dK must remove the
+        # damping the pad has, or a stiffness loss turns C indefinite
+        mats = [dataclasses.replace(m, beta_s=beta) if m.beta_s > 0 else m for m in self.materials]
         return dataclasses.replace(self, materials=mats, calibration=cal, _cache=self._cache)
 
     def with_damping_change(self, change: DampingChange) -> "TrackFEModel":

@@ -24,7 +24,10 @@ every ``crack_spacing_m`` along the switch rail (or the hotspot rail without one
 wheel flat on each wheel of the FE passage, each at its severities (the kind's unit,
 pipeline.faults.kinds: a fraction of the stiffness lost, or the flat length in m). Each
 condition is re-analysed on ``fault_passages`` passages of the population (round robin),
-on the same wheel loads.
+on the same wheel loads, and on ``held_out_fault_passages`` held-out passages (the held-out
+POD check's trials). The largest severity of each structural kind is 0.99, a failed
+component (the kinds' severities are fractions in [0, 1)), so that a POD curve can reach
+0.9 inside the tested severities instead of extrapolating to it.
 """
 
 from __future__ import annotations
@@ -71,20 +74,27 @@ class PopulationConfig:
                                    doc="rails of pad and fastening faults (0: the hotspot's)")
     crack_spacing_m: float = field(0.8, unit="m", gt=0.01, le=10.0,
                                    doc="spacing of switch-rail crack positions along the rail")
-    pad_severities: list[float] = field(default_factory=lambda: (0.2, 0.5, 0.8), ge=0.0, lt=1.0,
-                                        doc="pad deterioration severities (fraction of pad modulus lost)")
-    fastening_severities: list[float] = field(default_factory=lambda: (0.2, 0.5, 0.8), ge=0.0, lt=1.0,
-                                              doc="loose fastening severities (fraction of shear restraint lost)")
-    void_severities: list[float] = field(default_factory=lambda: (0.3, 0.6, 0.95), ge=0.0, lt=1.0,
-                                         doc="voided sleeper severities (fraction of ballast support lost)")
-    crack_severities: list[float] = field(default_factory=lambda: (0.2, 0.5, 0.8), ge=0.0, lt=1.0,
-                                          doc="switch-rail crack severities (fraction of head modulus lost)")
+    pad_severities: list[float] = field(default_factory=lambda: (0.2, 0.5, 0.8, 0.99), ge=0.0, lt=1.0,
+                                        doc="pad deterioration severities (fraction of pad modulus lost; 0.99: "
+                                            "the pad has failed)")
+    fastening_severities: list[float] = field(default_factory=lambda: (0.2, 0.5, 0.8, 0.99), ge=0.0, lt=1.0,
+                                              doc="loose fastening severities (fraction of shear restraint lost; "
+                                                  "0.99: the clip has failed)")
+    void_severities: list[float] = field(default_factory=lambda: (0.3, 0.6, 0.9, 0.99), ge=0.0, lt=1.0,
+                                         doc="voided sleeper severities (fraction of ballast support lost; 0.99: "
+                                             "the sleeper hangs)")
+    crack_severities: list[float] = field(default_factory=lambda: (0.2, 0.5, 0.8, 0.99), ge=0.0, lt=1.0,
+                                          doc="switch-rail crack severities (fraction of head modulus lost over "
+                                              "the crack box)")
     flat_severities_m: list[float] = field(default_factory=lambda: (0.01, 0.03, 0.06), unit="m", gt=0.0, le=0.2,
                                            doc="wheel flat lengths")
     fault_passages: int = field(1, ge=1, le=1000,
                                 doc="population passages each fault condition is re-analysed on")
     held_out_share: float = field(0.25, ge=0.0, lt=1.0,
                                   doc="share of passages held out of the detector's fit (validation)")
+    held_out_fault_passages: int = field(2, ge=1, le=1000,
+                                         doc="held-out passages each fault condition is re-analysed on (trials "
+                                             "of the held-out POD check)")
     workers: int = field(2, ge=1, le=256, doc="Dask worker processes")
 
     def check(self, prefix: str) -> None:

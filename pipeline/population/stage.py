@@ -4,7 +4,7 @@ For the ``[population]`` section (pipeline.config.population_section) the stage 
 passages (:func:`pipeline.population.design.draw_passages`, from the stage's seed), lists
 the fault conditions (:func:`~pipeline.population.design.fault_conditions`: every place in
 the region, every severity), assigns each condition to ``fault_passages`` fit passages and
-to one held-out passage (round robin), and runs each passage on Dask
+to ``held_out_fault_passages`` held-out passages (round robin), and runs each passage on Dask
 (dask.distributed, one single-threaded worker process per core, as pipeline.sweep does):
 the short MBS passage (:func:`pipeline.population.passage.population_mbs`) and the
 features of its healthy and faulted responses over the base scenario's FE model
@@ -171,7 +171,7 @@ def population_stage(inputs: StageInputs) -> StageResult:
     n_wheels = 2 * int(cfg.sensors.fe_wheelsets)
     conditions = fault_conditions(sec, model.sleeper_x_m, centre, (c_lo, c_hi), c_rail, n_wheels)
     work = assign(conditions, fit, sec.fault_passages)
-    for p, extra in assign(conditions, held, 1, offset=1).items():
+    for p, extra in assign(conditions, held, sec.held_out_fault_passages, offset=1).items():
         work.setdefault(p, []).extend(extra)
     fe_x_max = float(np.asarray(model.rail_station_x_m[0])[-1])
     results = run_population(cfg, fe, layout, candidates, draws, work, fe_x_max, sec.workers)

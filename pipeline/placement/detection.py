@@ -119,8 +119,9 @@ def healthy_statistics(healthy, noise_std=None, covariance: str = "sample",
     covariance : {"sample", "diagonal"}
     shrinkage : float in [0, 1]
     ridge_rel : float
-        Ridge added to the diagonal, relative to the mean total variance, keeps Σ
-        positive definite when there is no noise and n_healthy <= n_candidates.
+        Ridge added to the diagonal, relative to each candidate's total variance (the
+        mean total variance for a candidate with none), keeps Σ positive definite when
+        there is no noise and n_healthy <= n_candidates.
 
     Returns
     -------
@@ -146,10 +147,16 @@ def healthy_statistics(healthy, noise_std=None, covariance: str = "sample",
         diag, factor = var + noise_var, np.zeros((y.shape[1], 0))
     else:
         diag, factor = noise_var + shrinkage * var, np.sqrt(1.0 - shrinkage) * u.T
-    scale = float(np.mean(var + noise_var))
+    total = var + noise_var
+    scale = float(np.mean(total))
     if not scale > 0.0:
         raise ValueError("healthy features have zero variance and noise_std is zero or None")
-    return mean, diag + ridge_rel * scale, np.ascontiguousarray(factor)
+    # the ridge relative to each candidate's own variance: candidates of different kinds
+    # have features in different units (strain ~1e-5, acceleration ~10 m/s^2), and a
+    # ridge on the mean variance would swamp the strain gauges' variance by 1e3
+    # (measured on the default run's population: every strain gauge's Pd fell to pfa)
+    ridge = ridge_rel * np.where(total > 0.0, total, scale)
+    return mean, diag + ridge, np.ascontiguousarray(factor)
 
 
 def fault_signatures(responses, labels, healthy_label, healthy_mean):

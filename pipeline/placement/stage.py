@@ -41,6 +41,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from scipy.special import ndtr, ndtri
+from scipy.stats import t as student_t
 from threadpoolctl import threadpool_limits
 
 from pipeline import __version__
@@ -57,7 +58,7 @@ from pipeline.placement.features import (DEFAULT_BANDS_HZ, FeatureSet, combine_f
                                          run_features, signal_tables)
 from pipeline.placement.pod import fit_signal_response
 from pipeline.placement.tables import detection_table, ranking_table
-from pipeline.population.statistics import (SHRINKAGE, coefficient_of_variation, held_out_pod,
+from pipeline.population.statistics import (coefficient_of_variation, held_out_pod, loo_calibration,
                                             population_feature_set)
 from pipeline.report.html import write_report
 from pipeline.runner.manifest import record_rewritten_outputs
@@ -82,7 +83,8 @@ DETECTION_FIGURE = "figures/detection_vs_k.png"
 POD_FIGURE = "figures/placement_pod.png"
 #: Default false-alarm probability per passage (the config's placement.pfa).
 DEFAULT_PFA = 1e-3
-_NOT_ESTIMABLE = "the kind's POD curve is not estimable (pod_note says why)"
+_NOT_ESTIMABLE = ("the kind's POD curve is not estimable, or its a90 (a90/95) lies beyond the tested "
+                  "severities: not reached (pod_note says why)")
 declare_not_applicable(POD_PATH, {
     "fault_location_m": "a fault without a place on the track: wheel and sensor faults",
     **{c: _NOT_ESTIMABLE for c in ("pod_fit", "a90", "a90_95", "fit_intercept", "fit_slope", "fit_sd")},
@@ -239,7 +241,8 @@ def condition_weights(samples: pd.DataFrame, kind_weights: Mapping | None = None
 
 
 def pod_table(estimator: SensorPlacement, samples: pd.DataFrame, healthy_model: str = "sample",
-              healthy_label: str = "healthy") -> pd.DataFrame:
+              healthy_label: str = "healthy", margins=None, threshold: float | None = None,
+              df: int | None = None) -> pd.DataFrame:
     """POD against severity per fault kind for the selected set (the first n_selected picks).
 
     Detection model (pipeline.placement.detection): with the selected set S the matched
@@ -254,6 +257,12 @@ def pod_table(estimator: SensorPlacement, samples: pd.DataFrame, healthy_model: 
     severities, or whose d_j do not rise with severity, has no curve: NaN, and
     ``pod_note`` says why.
 
+    ``margins`` (one per ``estimator.fault_labels_``), ``threshold`` and ``df`` replace
+    the estimator's margins, Q^-1(pfa) and the normal tail by calibrated ones
+    (pipeline.population.statistics.loo_calibration: margins in units of the statistic's
+    out-of-sample spread, Student t tail with ``df`` degrees of freedom for Pd; the POD
+    curve keeps the normal passage scatter about the threshold).
+
     Returns
     -------
     DataFrame, one row per fault condition (by fault_kind, severity, location):
@@ -267,6 +276,11 @@ def pod_table(estimator: SensorPlacement, samples: pd.DataFrame, healthy_model: 
     k = len(estimator.selected_)
     d = np.asarray(estimator.detection_margins_, float)[-1] if k else np.zeros(len(labels))
     z = float(-ndtri(estimator.pfa))
+    if margins is not None:
+        d = np.asarray(margins, float)
+    if threshold is not None:
+        z = float(threshold)
+    prob = ndtr(d - z) if df is None else student_t.sf(z - d, df)
     faulted = samples[samples["label"] != healthy_label]
     first = faulted.drop_duplicates("label").set_index("label")
     counts = faulted.groupby("label").size()
@@ -282,7 +296,7 @@ def pod_table(estimator: SensorPlacement, samples: pd.DataFrame, healthy_model: 
                           zip(units.loc[labels].fillna("").astype(str), first.loc[labels, "fault_kind"])],
         "n_passages": counts.loc[labels].to_numpy(np.int64),
         "detection_margin": d,
-        "detection_probability": ndtr(d - z),
+        "detection_probability": prob,
     })
     frame = frame.sort_values(["fault_kind", "severity", "fault_location_m", "scenario"],
                               kind="stable").reset_index(drop=True)
@@ -675,17 +689,22 @@ def plot_pod(pod: pd.DataFrame) -> Figure:
         if np.isfinite(a90):
             b0, b1, s_tot, th = (float(rows[c].iloc[0]) for c in
                                  ("fit_intercept", "fit_slope", "fit_sd", "decision_threshold"))
-            lo, hi = (sev.min() / 3, max(sev.max(), a90_95) * 3) if log else (sev.min(), max(sev.max(), a90_95))
+            top = max(sev.max(), a90_95) if np.isfinite(a90_95) else sev.max()
+            lo, hi = (sev.min() / 3, top * 3) if log else (sev.min(), top)
             grid = np.geomspace(lo, hi, 200) if log else np.linspace(lo, hi, 200)
             x = np.log(grid) if log else grid
             ax.plot(grid, ndtr((b0 + b1 * x - th) / s_tot), color="tab:orange", label="a-hat vs a fit")
             ax.axvline(a90, color="k", linewidth=1, label=f"a90 = {a90:.3g}")
-            ax.axvline(a90_95, color="k", linestyle="--", linewidth=1, label=f"a90/95 = {a90_95:.3g}")
+            if np.isfinite(a90_95):
+                ax.axvline(a90_95, color="k", linestyle="--", linewidth=1, label=f"a90/95 = {a90_95:.3g}")
+            else:
+                ax.text(0.03, 0.92, "a90/95 beyond the tested severities", transform=ax.transAxes, fontsize=6)
             ax.legend(fontsize=6, loc="lower right")
         else:
             n_sev = np.unique(sev).size
             ax.text(0.03, 0.5, f"{len(rows)} condition(s), {n_sev} severit{'y' if n_sev == 1 else 'ies'}:\n"
-                    "no POD curve, a90 not estimable", transform=ax.transAxes, fontsize=7, va="center")
+                    "a90 not estimable or not reached\nwithin the tested severities", transform=ax.transAxes,
+                    fontsize=7, va="center")
         if log and np.all(sev > 0):
             ax.set_xscale("log")
         ax.axhline(0.9, color="0.6", linewidth=0.8, linestyle=":")
@@ -775,51 +794,106 @@ def placement_stage(inputs: StageInputs) -> StageResult:
 HELD_OUT_PATH = "placement/held_out_pod.parquet"
 CV_PATH = "placement/healthy_cv.parquet"
 A90_MAP_PATH = "placement/a90_map.parquet"
-declare_not_applicable(A90_MAP_PATH, {"a90": "not estimable at the place (note says why)"})
-declare_not_applicable(HELD_OUT_PATH, {"claimed_a90": "the kind has no POD curve",
-                                       "measured_pod_at_a90": "not estimable (note says why)"})
+declare_not_applicable(A90_MAP_PATH, {"a90": "not estimable or not reached at the place (note says why)"})
+declare_not_applicable(HELD_OUT_PATH, {"claimed_a90": "the kind has no POD curve or its a90 is not reached",
+                                       "measured_pod_at_a90": "not estimable (note says why)",
+                                       "measured_pod_se": "not estimable (note says why)"})
 A90_MAP_FIGURE = "figures/placement_a90_map.png"
 
 
 def rank_population(population, opts: dict, layout=None, figures: bool = True) -> tuple[RankResult, dict]:
     """Rank on the population (pipeline.population.statistics): healthy residuals of the fit
-    passages, one signature per fault condition, the residual covariance shrunk by
-    :data:`~pipeline.population.statistics.SHRINKAGE`; then the held-out check, the
-    healthy coefficient of variation of the selected set and the a90 map.
+    passages, one signature per fault condition, the residual covariance shrunk by the
+    leave-one-out choice (:func:`~pipeline.population.statistics.cv_shrinkage`).
+
+    The detection and POD tables are those of the leave-one-out calibrated detector
+    (:func:`~pipeline.population.statistics.loo_calibration`: each condition's threshold
+    from the statistic's out-of-sample spread and a Student t bound), the claim the
+    held-out check tests; then the held-out check, the healthy coefficient of variation
+    of the selected set and the a90 map. An a90 or a90/95 beyond the largest severity a
+    kind was simulated at is an extrapolation of the fitted line: it is not reported
+    (NaN, pod_note says "not reached").
 
     Returns (RankResult, {"tables", "figures", "metrics"}) of the extra outputs.
     """
     features, info = population_feature_set(population)
     candidates = population["candidates"]
+    lam = float(info["shrinkage"])
     result = rank_features(features, candidates, opts["criterion"], opts["k"], opts["budget"],
                            opts["min_spacing_m"], layout=layout, fault_weights=opts["fault_weights"],
-                           pfa=opts["pfa"], figures=figures, shrinkage=SHRINKAGE)
-    result.healthy_model = "population"
-    result.pod["healthy_model"] = "population (load-and-speed residuals, shrinkage %g)" % SHRINKAGE
-    # an a90 past the kind's admissible severities is an extrapolation of the fitted line:
-    # the kind is not detected at 90 % by this set at any severity it can have
-    for kind, rows in result.pod.groupby("fault_kind").groups.items():
-        hi = fault_kind(kind).severity.hi
-        a90 = float(result.pod.loc[rows[0], "a90"])
-        if hi is not None and np.isfinite(a90) and a90 > hi:
-            result.pod.loc[rows, "pod_note"] = (result.pod.loc[rows, "pod_note"] + f"; a90 {a90:.3g} lies beyond "
-                                                f"the kind's largest severity {hi:g}: not reached")
+                           pfa=opts["pfa"], figures=False, shrinkage=lam)
     est = result.estimator
+    result.healthy_model = "population"
+    labels = [str(lab) for lab in est.fault_labels_]
+    X = features.values[:, :, 0]
+    row = {str(lab): i for i, lab in enumerate(features.labels)}
+    signatures = np.array([X[row[lab]] for lab in labels]) if labels else np.zeros((0, X.shape[1]))
+    order = np.asarray(est.selected_, int)
+    healthy_rows = np.flatnonzero(features.labels == "healthy")
+    fault_rows = np.flatnonzero(features.labels != "healthy")
+
+    def select(E_fold):
+        # the ranking of one leave-one-out fold: its healthy residuals, the same signatures
+        samples = pd.concat([features.samples.iloc[healthy_rows[:len(E_fold)]],
+                             features.samples.iloc[fault_rows]], ignore_index=True)
+        values = np.concatenate([E_fold, X[fault_rows]])[:, :, None]
+        fold = dataclasses.replace(features, values=values, samples=samples)
+        r = rank_features(fold, candidates, opts["criterion"], opts["k"], opts["budget"], opts["min_spacing_m"],
+                          fault_weights=opts["fault_weights"], pfa=opts["pfa"], figures=False, shrinkage=lam)
+        return r.estimator.selected_
+
+    calib = loo_calibration(info, signatures, order, len(order), float(est.pfa), select=select)
+    model = (f"population: load-and-speed residuals of {len(info['fit_passages'])} fit passages, shrinkage "
+             f"{lam:g} (leave-one-out likelihood), thresholds from leave-one-out spreads, Student t "
+             f"({calib.df} dof)")
+    result.pod = pod_table(est, features.samples, model, margins=calib.calibrated_margins[-1],
+                           threshold=calib.threshold, df=calib.df)
+    pdk = calib.detection_probability()
+    result.detection = result.detection.set_index(["k", "scenario"]).sort_index()
+    for k in calib.ks:
+        result.detection.loc[[(int(k), lab) for lab in labels], "detection_probability"] = pdk[k - 1]
+    result.detection = result.detection.reset_index()[["k", "fault_kind", "fault_location_m",
+                                                       "detection_probability", "scenario"]]
+    result.detection = result.detection.sort_values(["k"], kind="stable").reset_index(drop=True)
+    _not_reached(result.pod)
     selected = result.ranking["sensor_id"].iloc[:len(est.selected_)].astype(str).tolist()
-    held = held_out_pod(population, info, est, selected, result.pod, float(est.pfa))
+    held = held_out_pod(population, info, selected, labels, signatures, calib, result.pod)
     cv = coefficient_of_variation(info, candidates, selected)
     amap = a90_map(result.pod)
     metrics = {"n_fit_passages": len(info["fit_passages"]),
+               "shrinkage_cv": lam,
                "excluded_unstable_conditions": list(info["excluded"]),
                "healthy_cv_raw_median_top": float(np.nanmedian(cv["cv_raw"])) if len(cv) else float("nan"),
                "healthy_cv_normalised_median_top": float(np.nanmedian(cv["cv_normalised"])) if len(cv) else float("nan")}
-    for row in held.itertuples():
-        metrics[f"held-out POD at a90 {row.fault_kind}"] = float(row.measured_pod_at_a90)
-    figs = {A90_MAP_FIGURE: plot_a90_map(amap)} if figures else {}
+    for r in held.itertuples():
+        metrics[f"held-out POD at a90 {r.fault_kind}"] = float(r.measured_pod_at_a90)
+    if len(held):
+        metrics["held-out false alarm rate per condition"] = float(held["false_alarm_rate"].iloc[0])
+        metrics["held-out passages with any alarm"] = int(held["false_alarms"].iloc[0])
     if figures:
-        result.figures[POD_FIGURE] = plot_pod(result.pod)
+        result.figures = {PLAN_FIGURE: plot_placement_plan(result.ranking, layout, n_selected=len(est.selected_)),
+                          DETECTION_FIGURE: plot_detection_vs_k(result.detection, est.criterion),
+                          POD_FIGURE: plot_pod(result.pod)}
+    figs = {A90_MAP_FIGURE: plot_a90_map(amap)} if figures else {}
     return result, {"tables": {HELD_OUT_PATH: held, CV_PATH: cv, A90_MAP_PATH: amap}, "figures": figs,
                     "metrics": metrics}
+
+
+def _not_reached(pod: pd.DataFrame) -> None:
+    """In place: a90 / a90_95 beyond the largest simulated severity of the kind -> NaN
+    with a note (the POD curve is not extrapolated past the tested severities)."""
+    for kind, rows in pod.groupby("fault_kind").groups.items():
+        top = float(pod.loc[rows, "severity"].max())
+        a90, a95 = float(pod.loc[rows[0], "a90"]), float(pod.loc[rows[0], "a90_95"])
+        notes = []
+        if np.isfinite(a90) and a90 > top:
+            notes.append(f"a90 {a90:.3g} lies beyond the largest tested severity {top:g}: not reached")
+            pod.loc[rows, ["a90", "a90_95"]] = np.nan
+        elif np.isfinite(a95) and a95 > top:
+            notes.append(f"a90/95 {a95:.3g} lies beyond the largest tested severity {top:g}: not reached")
+            pod.loc[rows, "a90_95"] = np.nan
+        if notes:
+            pod.loc[rows, "pod_note"] = pod.loc[rows, "pod_note"] + "; " + notes[0]
 
 
 def a90_map(pod: pd.DataFrame) -> pd.DataFrame:
@@ -838,6 +912,9 @@ def a90_map(pod: pd.DataFrame) -> pd.DataFrame:
                                             response_sd=1.0).a90)
         except ValueError as err:
             note = str(err)
+        if np.isfinite(a90) and a90 > sev.max():
+            note = f"a90 {a90:.3g} beyond the largest tested severity {sev.max():g}: not reached"
+            a90 = np.nan
         rows.append({"fault_kind": kind, "fault_location_m": float(x), "n_severities": int(np.unique(sev).size),
                      "a90": a90, "severity_unit": str(g["severity_unit"].iloc[0]), "note": note})
     return pd.DataFrame(rows, columns=["fault_kind", "fault_location_m", "n_severities", "a90", "severity_unit",

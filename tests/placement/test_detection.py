@@ -170,3 +170,25 @@ def test_detection_needs_healthy_and_fault_labels():
         SensorPlacement(n_sensors=2).fit(x, np.array(["healthy"] * 10))
     with pytest.raises(ValueError, match="healthy_label"):
         SensorPlacement(n_sensors=2).fit(x, np.array(["a"] * 10))
+
+
+def test_detection_margins_do_not_depend_on_the_units_of_other_candidates():
+    """Reference: the Mahalanobis size d = sqrt(delta' Sigma^-1 delta) of a sensor set is
+    invariant to rescaling each feature (Sigma and delta scale together), so giving one
+    kind of candidate features 1e6 times larger (m/s^2 beside strain) must leave every
+    d of the other candidates unchanged (rel 1e-6). A ridge on the mean variance of all
+    candidates broke this: on the default run's population it swamped the strain
+    gauges' variance (1e-12) with the accelerometers' (1e2) and no gauge was ranked."""
+    rng = np.random.default_rng(4)
+    n_h, n_c = 12, 6
+    healthy = 1e-5 * (1 + 0.02 * rng.standard_normal((n_h, n_c)))
+    faults = healthy.mean(axis=0) + 1e-7 * np.eye(n_c)[:3]
+    x = np.vstack([healthy, faults])
+    y = np.array(["healthy"] * n_h + ["f0", "f1", "f2"])
+    noise = np.full(n_c, 1e-9)
+    scale = np.array([1.0, 1.0, 1.0, 1e6, 1e6, 1e6])
+    d = []
+    for s in (np.ones(n_c), scale):
+        est = SensorPlacement(criterion="detection", n_sensors=1, fixed=[0]).fit(x * s, y, noise * s)
+        d.append(np.asarray(est.detection_margins_)[-1])
+    np.testing.assert_allclose(d[1], d[0], rtol=1e-6)

@@ -3,7 +3,7 @@
 The synthetic site: 40 strain candidates every 0.15 m over 6 m; each candidate's feature
 is linear in axle load and speed (a quasi-static peak strain) times 1 + 1 % passage
 scatter; a fault at place x0 of severity s multiplies the features of the candidates
-within 0.6 m of x0 by 1 + 0.08 s (1 - |x - x0| / 0.6). Places every 0.6 m (bearers), so
+within 0.6 m of x0 by 1 + 0.15 s (1 - |x - x0| / 0.6). Places every 0.6 m (bearers), so
 no single sensor sees every fault: a sensible ranking spreads its sensors over the bays.
 """
 
@@ -15,6 +15,10 @@ import pytest
 
 from pipeline.placement.stage import rank_population, stage_options
 from pipeline.population.design import split_passages
+
+
+#: Relative change per unit severity of the features next to a fault (the synthetic physics).
+GAIN = 0.15
 
 
 def synthetic_site(n=24, seed=3, held_out_share=0.25):
@@ -40,7 +44,7 @@ def synthetic_site(n=24, seed=3, held_out_share=0.25):
                 sid = f"{kind}-{j:03d}"
                 conds.append({"scenario_id": sid, "fault_kind": kind, "location_m": float(x0), "severity": s,
                               "severity_unit": "1"})
-                gain = 0.08 * s * np.clip(1 - np.abs(xs - x0) / 0.6, 0, None) * (1.0 if kind == "pad_deterioration" else 0.7)
+                gain = GAIN * s * np.clip(1 - np.abs(xs - x0) / 0.6, 0, None) * (1.0 if kind == "pad_deterioration" else 0.7)
                 for p in (int(fit[j % len(fit)]), int(held[j % len(held)])):
                     rows.append({"passage": p, "scenario_id": sid, "fault_kind": kind, "location_m": float(x0),
                                  "severity": s, "severity_unit": "1", "held_out": p in held_set,
@@ -78,14 +82,18 @@ def test_pod_has_a90_per_kind_and_the_held_out_check_agrees(ranked):
         assert np.isfinite(pod.loc[kind, "a90"]) and pod.loc[kind, "a90_95"] >= pod.loc[kind, "a90"]
     held = extra["tables"]["placement/held_out_pod.parquet"].set_index("fault_kind")
     assert set(held.index) == {"pad_deterioration", "voided_sleeper"}
-    assert np.all(held["n_trials"] > 0)
-    # healthy held-out passages: at most one of the 6 above the pfa = 1e-3 threshold of
-    # any of the 54 signatures (about 9 independent directions: expected 0.05)
-    assert int(held["false_alarms"].iloc[0]) <= 1
-    # measured POD at the claimed a90 on 27 held-out trials per kind: within 0.2 of 0.9
-    # here (measured 0.78 and 0.76; the issue's 0.1 is not met on this site - the
-    # claimed curve pools places whose margins scatter more than a-hat vs a assumes)
-    assert np.all(np.abs(held["measured_pod_at_a90"] - 0.9) < 0.2)
+    assert np.all(held["n_trials"] == 27)
+    # healthy held-out passages: 6 passages x 54 conditions tested at pfa = 1e-3 each
+    # against leave-one-out thresholds (expected 0.3 exceedances; at most 2 here), and
+    # the statistic's held-out spread within 0.7-1.5 of the leave-one-out one (6
+    # passages: its sampling error is about +-0.25)
+    assert int(held["false_alarm_exceedances"].iloc[0]) <= 2
+    assert int(held["false_alarm_tests"].iloc[0]) == 6 * 54
+    assert 0.7 < float(held["healthy_spread_ratio"].iloc[0]) < 1.5
+    # measured POD at the claimed a90 on 27 held-out trials per kind: within the issue's
+    # 0.1 of 0.9 (measured 0.871 and 0.935, standard errors 0.09 and 0.07)
+    assert np.all(np.abs(held["measured_pod_at_a90"] - 0.9) < 0.1)
+    assert np.all(held["measured_pod_se"] < 0.15)
     cv = extra["tables"]["placement/healthy_cv.parquet"]
     # the load spread (95-125 kN: CV about 8.5 %) is removed by the regression down to the
     # 1 % passage scatter (sampling tolerance +-40 % for 18 fit passages)

@@ -21,7 +21,8 @@ from pipeline.population.design import split_passages
 GAIN = 0.15
 
 
-def synthetic_site(n=24, seed=3, held_out_share=0.25):
+def synthetic_site(n=24, seed=3, held_out_share=0.25, gain=None):
+    gain_per_severity = GAIN if gain is None else gain
     rng = np.random.default_rng(seed)
     xs = np.round(np.arange(40) * 0.15 + 1.0, 6)
     ids = [f"SG{i:02d}" for i in range(40)]
@@ -44,7 +45,7 @@ def synthetic_site(n=24, seed=3, held_out_share=0.25):
                 sid = f"{kind}-{j:03d}"
                 conds.append({"scenario_id": sid, "fault_kind": kind, "location_m": float(x0), "severity": s,
                               "severity_unit": "1"})
-                gain = GAIN * s * np.clip(1 - np.abs(xs - x0) / 0.6, 0, None) * (1.0 if kind == "pad_deterioration" else 0.7)
+                gain = gain_per_severity * s * np.clip(1 - np.abs(xs - x0) / 0.6, 0, None) * (1.0 if kind == "pad_deterioration" else 0.7)
                 for p in (int(fit[j % len(fit)]), int(held[j % len(held)])):
                     rows.append({"passage": p, "scenario_id": sid, "fault_kind": kind, "location_m": float(x0),
                                  "severity": s, "severity_unit": "1", "held_out": p in held_set,
@@ -141,3 +142,20 @@ def test_a_blown_up_re_analysis_is_excluded_and_listed():
     assert unstable_conditions(value) == [sid]
     fs, info = population_feature_set(value)
     assert info["excluded"] == [sid] and sid not in set(fs.labels)
+
+
+def test_a90_beyond_the_tested_severities_is_not_reported():
+    """A site whose faults change the features by 3 % per unit severity: the a-hat vs a
+    line crosses the 90 % level only beyond the largest simulated severity (1), so no
+    a90 (nor a90/95) is reported for either kind and the note says "not reached"; the
+    held-out check then has no claim to test."""
+    value = synthetic_site(gain=0.03)
+    result, extra = rank_population(value, stage_options(None), layout=None, figures=False)
+    pod = result.pod.drop_duplicates("fault_kind").set_index("fault_kind")
+    for kind in ("pad_deterioration", "voided_sleeper"):
+        assert np.isnan(pod.loc[kind, "a90"]) and np.isnan(pod.loc[kind, "a90_95"])
+        assert "not reached" in pod.loc[kind, "pod_note"]
+    held = extra["tables"]["placement/held_out_pod.parquet"]
+    assert held["claimed_a90"].isna().all() and held["note"].str.contains("not reached").all()
+    amap = extra["tables"]["placement/a90_map.parquet"]
+    assert np.all(~np.isfinite(amap["a90"]) | (amap["a90"] <= 1.0))

@@ -38,6 +38,10 @@ __all__ = ["Column", "SensorColumns", "Table", "TABLES", "FIGURES", "DOCUMENTS",
            "SENSOR_FIELD_METADATA_KEYS", "SENSOR_ID_TAGS", "SENSOR_ID_PATTERN", "parse_sensor_id",
            "table_for", "check_run_tables"]
 
+#: NaN meaning of the POD columns of placement/pod.parquet (pipeline.placement.stage).
+_POD_NAN = ("the kind's POD curve is not estimable, or its a90 (a90/95) lies beyond the tested severities: "
+            "not reached (pod_note says why)")
+
 
 @dataclass(frozen=True)
 class Column:
@@ -476,30 +480,33 @@ TABLES: tuple[Table, ...] = (
                                          "pipeline.faults.kinds; a sensor fault's measurand)"),
            Column("n_passages", "1", "faulted passages of the condition"),
            Column("detection_margin", "1", "Mahalanobis size d of the condition's mean shift on the set, in "
-                                           "units of the healthy statistic's standard deviation"),
+                                           "units of the healthy statistic's standard deviation (with a "
+                                           "population: its leave-one-out spread)"),
            Column("detection_probability", "1", "Pd = Q(z - d) at the false-alarm rate placement.pfa, "
-                                                "z = decision_threshold"),
+                                                "z = decision_threshold (with a population: Student t tail, "
+                                                "pipeline.population.statistics)"),
            Column("pod_fit", "1", "the kind's fitted POD at the row's severity",
-                  nan="the kind's POD curve is not estimable (pod_note says why)"),
+                  nan=_POD_NAN),
            Column("a90", "per row: severity_unit", "severity detected with probability 0.9 (fitted curve)",
-                  nan="the kind's POD curve is not estimable (pod_note says why)"),
+                  nan=_POD_NAN),
            Column("a90_95", "per row: severity_unit", "95 % upper confidence bound of a90 (Wald, delta "
                                                       "method; Cheng & Iles 1983)",
-                  nan="the kind's POD curve is not estimable (pod_note says why)"),
+                  nan=_POD_NAN),
            Column("fit_intercept", "1", "a-hat vs a intercept b0: d = b0 + b1 x (x = ln severity, or severity "
                                         "where severity_scale is linear)",
-                  nan="the kind's POD curve is not estimable (pod_note says why)"),
+                  nan=_POD_NAN),
            Column("fit_slope", "1", "a-hat vs a slope b1, per unit of x",
-                  nan="the kind's POD curve is not estimable (pod_note says why)"),
+                  nan=_POD_NAN),
            Column("fit_sd", "1", "standard deviation of one passage's response about the line: the "
                                  "conditions' scatter and the statistic's own unit sd in quadrature",
-                  nan="the kind's POD curve is not estimable (pod_note says why)"),
+                  nan=_POD_NAN),
            Column("severity_scale", None, "'log' (POD against ln severity) or 'linear' (a kind with a "
                                           "severity <= 0)"),
            Column("pod_model", None, "'signal_response' (a-hat vs a fitted) or 'none'"),
            Column("pod_note", None, "the fit's parameters, or why the kind has no POD curve"),
            Column("decision_threshold", "1", "threshold z = Q^-1(pfa) of the detection statistic (healthy: "
-                                             "N(0, 1))"),
+                                             "N(0, 1)); with a population the Student bound t_(n-1)^-1(1 - pfa) "
+                                             "of n leave-one-out values"),
            Column("n_healthy_passages", "1", "healthy passages the healthy statistics rest on"),
            Column("healthy_model", None, "'sample' (healthy variability of >= 2 passages plus sensor noise), "
                                          "'noise-only' (one healthy passage: the sensor noise alone) or "
@@ -553,14 +560,24 @@ TABLES: tuple[Table, ...] = (
           "one fault kind: the POD measured on the held-out passages at the kind's claimed a90",
           (Column("fault_kind", None, "fault kind"),
            Column("claimed_a90", "1", "the kind's a90 of placement/pod.parquet (its severity unit)",
-                  nan="the kind has no POD curve"),
+                  nan="the kind has no POD curve or its a90 is not reached"),
            Column("n_trials", "1", "held-out faulted passages of the kind"),
-           Column("n_detected", "1", "of them, detected (matched statistic above Q^-1(pfa))"),
+           Column("n_detected", "1", "of them, detected (matched statistic above its leave-one-out threshold)"),
            Column("measured_pod_at_a90", "1", "hit/miss POD (probit on ln severity) of the trials at claimed_a90",
                   nan="not estimable (note says why)"),
+           Column("measured_pod_se", "1", "standard error of measured_pod_at_a90 (delta method on the hit/miss "
+                                          "fit's covariance)", nan="not estimable (note says why)"),
            Column("claimed_pod", "1", "the claim at a90: 0.9"),
-           Column("false_alarms", "1", "held-out healthy passages above the threshold of any condition's detector"),
            Column("n_healthy_held_out", "1", "held-out healthy passages"),
+           Column("false_alarms", "1", "held-out healthy passages above the threshold of any condition's detector"),
+           Column("false_alarm_tests", "1", "held-out healthy passages x conditions tested"),
+           Column("false_alarm_exceedances", "1", "of them, above the condition's threshold"),
+           Column("false_alarm_rate", "1", "exceedances / tests: to compare with pfa"),
+           Column("pfa", "1", "false-alarm probability claimed per passage and condition (placement.pfa)"),
+           Column("any_alarm_bound", "1", "min(1, conditions x pfa): union bound of a passage alarming for any "
+                                          "condition"),
+           Column("healthy_spread_ratio", "1", "RMS over held-out healthy passages and conditions of the "
+                                               "statistic / its leave-one-out spread (1: the calibration holds)"),
            Column("note", None, "why the measured POD is not estimable, if so"))),
     Table("placement/healthy_cv.parquet", "placement/healthy_cv.parquet", "placement (with a population)",
           "one selected sensor: the healthy population's coefficient of variation of its feature",
@@ -575,9 +592,9 @@ TABLES: tuple[Table, ...] = (
            Column("fault_location_m", "m", "fault position along the track (absolute)"),
            Column("n_severities", "1", "severities simulated at the place"),
            Column("a90", "1", "severity detected with probability 0.9 at the place (a-hat vs a)",
-                  nan="not estimable at the place (note says why)"),
+                  nan="not estimable or not reached at the place (note says why)"),
            Column("severity_unit", None, "unit of a90"),
-           Column("note", None, "why a90 is not estimable, if so"))),
+           Column("note", None, "why a90 is not estimable or not reached, if so"))),
 )
 
 

@@ -146,7 +146,10 @@ def _x(severity, log_severity: bool) -> np.ndarray:
 
 
 def _back(x: float, log_severity: bool) -> float:
-    return float(math.exp(x)) if log_severity else float(x)
+    if not log_severity:
+        return float(x)
+    # a POD curve that barely rises puts a_p beyond any float (x > ln(max float)): inf
+    return float(math.exp(x)) if x < math.log(np.finfo(float).max) else math.inf
 
 
 def _hit_miss_loglik(b0, b1, x, y, link):

@@ -886,10 +886,10 @@ def _not_reached(pod: pd.DataFrame) -> None:
         top = float(pod.loc[rows, "severity"].max())
         a90, a95 = float(pod.loc[rows[0], "a90"]), float(pod.loc[rows[0], "a90_95"])
         notes = []
-        if np.isfinite(a90) and a90 > top:
+        if not np.isnan(a90) and not a90 <= top:
             notes.append(f"a90 {a90:.3g} lies beyond the largest tested severity {top:g}: not reached")
             pod.loc[rows, ["a90", "a90_95"]] = np.nan
-        elif np.isfinite(a95) and a95 > top:
+        elif not np.isnan(a95) and not a95 <= top:
             notes.append(f"a90/95 {a95:.3g} lies beyond the largest tested severity {top:g}: not reached")
             pod.loc[rows, "a90_95"] = np.nan
         if notes:
@@ -912,7 +912,7 @@ def a90_map(pod: pd.DataFrame) -> pd.DataFrame:
                                             response_sd=1.0).a90)
         except ValueError as err:
             note = str(err)
-        if np.isfinite(a90) and a90 > sev.max():
+        if not np.isnan(a90) and not a90 <= sev.max():
             note = f"a90 {a90:.3g} beyond the largest tested severity {sev.max():g}: not reached"
             a90 = np.nan
         rows.append({"fault_kind": kind, "fault_location_m": float(x), "n_severities": int(np.unique(sev).size),

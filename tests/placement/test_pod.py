@@ -195,3 +195,13 @@ def test_pd_at_far_table_per_condition_and_hit_miss_pod():
     assert np.all(np.abs(table["detection_probability"].to_numpy() - expected) <= tol)
     fit = fit_hit_miss(cond["severity"], stat > table["threshold"].iloc[0], "probit")
     assert fit.a90 == pytest.approx(0.2 * math.exp((z - 2.0 + float(ndtri(0.9))) / 2.0), rel=0.05)
+
+
+def test_a_flat_curve_puts_a90_at_infinity_not_an_overflow():
+    """A response that barely rises with ln severity (slope 1e-6 over 3 severities, the
+    threshold 4 above it) puts a90 at exp(~4e6): beyond any float. Reference: IEEE 754,
+    exp(x) overflows for x > ln(1.8e308) = 709.8; the severity is then +inf, which the
+    placement reports as "not reached"."""
+    fit = fit_signal_response([0.2, 0.5, 0.8, 0.2, 0.5, 0.8], [0.0, 1e-6, 2e-6, 1e-7, 1.1e-6, 1.9e-6], 4.0)
+    assert fit.a90 == np.inf
+    assert fit.a90_95() == np.inf

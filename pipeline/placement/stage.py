@@ -946,16 +946,17 @@ def plot_a90_map(amap: pd.DataFrame) -> Figure:
 
 def _metrics(result: RankResult) -> dict:
     """The placement stage's key figures (manifest, report): criterion, counts, objective,
-    healthy model, and a90 / a90/95 of each kind with a POD curve."""
+    healthy model, and a90 / a90/95 of each kind (NaN: not estimable or not reached)."""
     est = result.estimator
     out = {"criterion": est.criterion, "n_candidates": int(est.n_features_in_),
            "n_selected": int(len(est.selected_)),
            "objective": float(est.objective_values_[-1]) if len(est.objective_values_) else 0.0,
            "n_samples": int(result.X.shape[0]), "healthy_model": result.healthy_model,
            "pfa": float(est.pfa)}
-    fitted = result.pod.dropna(subset=["a90"]).drop_duplicates("fault_kind")
-    out["pod_curves"] = int(len(fitted))
-    for row in fitted.itertuples():
+    out["pod_curves"] = int(result.pod.dropna(subset=["a90"])["fault_kind"].nunique())
+    # every kind, NaN where a90 is not estimable or not reached: a re-ranking (snc rank)
+    # must overwrite the manifest's earlier values, not leave them standing
+    for row in result.pod.drop_duplicates("fault_kind").itertuples():
         out[f"a90 {row.fault_kind} ({row.severity_unit})"] = float(row.a90)
         out[f"a90/95 {row.fault_kind} ({row.severity_unit})"] = float(row.a90_95)
     return out

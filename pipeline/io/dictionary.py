@@ -492,8 +492,9 @@ TABLES: tuple[Table, ...] = (
            Column("a90_95", "per row: severity_unit", "95 % upper confidence bound of a90 (Wald, delta "
                                                       "method; Cheng & Iles 1983)",
                   nan=_POD_NAN),
-           Column("fit_intercept", "1", "a-hat vs a intercept b0: d = b0 + b1 x (x = ln severity, or severity "
-                                        "where severity_scale is linear)",
+           Column("fit_intercept", "1", "a-hat vs a intercept b0: a-hat = b0 + b1 x (a-hat = d, or ln d where "
+                                        "pod_model is log_signal_response; x = ln severity, or severity where "
+                                        "severity_scale is linear)",
                   nan=_POD_NAN),
            Column("fit_slope", "1", "a-hat vs a slope b1, per unit of x",
                   nan=_POD_NAN),
@@ -502,7 +503,9 @@ TABLES: tuple[Table, ...] = (
                   nan=_POD_NAN),
            Column("severity_scale", None, "'log' (POD against ln severity) or 'linear' (a kind with a "
                                           "severity <= 0)"),
-           Column("pod_model", None, "'signal_response' (a-hat vs a fitted) or 'none'"),
+           Column("pod_model", None, "'signal_response' (a-hat = d vs a fitted), 'log_signal_response' "
+                                     "(a-hat = ln d, threshold ln z, passage sd 1/z: the population's) or "
+                                     "'none'"),
            Column("pod_note", None, "the fit's parameters, or why the kind has no POD curve"),
            Column("decision_threshold", "1", "threshold z = Q^-1(pfa) of the detection statistic (healthy: "
                                              "N(0, 1)); with a population the Student bound t_(n-1)^-1(1 - pfa) "

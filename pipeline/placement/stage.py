@@ -240,9 +240,25 @@ def condition_weights(samples: pd.DataFrame, kind_weights: Mapping | None = None
     return out
 
 
+#: Smallest detection margin a log a-hat fit takes (a condition no sensor sees has d ~ 0).
+LOG_MARGIN_FLOOR = 1e-3
+
+
+def _signal_response(sev, margin, z, log_response: bool):
+    """a-hat vs a fit of detection margins (:func:`pod_table`): a-hat = d with the passage
+    sd 1 and threshold z, or (``log_response``) a-hat = ln d with threshold ln z and the
+    passage sd 1/z, the delta-method sd of ln T for T ~ N(d, 1) at the threshold d = z
+    (MIL-HDBK-1823A sec. 3.3 admits a log response when the scatter grows with a-hat)."""
+    log = bool(np.all(np.asarray(sev) > 0))
+    if log_response:
+        return fit_signal_response(sev, np.log(np.maximum(margin, LOG_MARGIN_FLOOR)), float(np.log(z)),
+                                   log_severity=log, response_sd=1.0 / z)
+    return fit_signal_response(sev, margin, z, log_severity=log, response_sd=1.0)
+
+
 def pod_table(estimator: SensorPlacement, samples: pd.DataFrame, healthy_model: str = "sample",
               healthy_label: str = "healthy", margins=None, threshold: float | None = None,
-              df: int | None = None) -> pd.DataFrame:
+              df: int | None = None, log_response: bool = False) -> pd.DataFrame:
     """POD against severity per fault kind for the selected set (the first n_selected picks).
 
     Detection model (pipeline.placement.detection): with the selected set S the matched
@@ -261,7 +277,9 @@ def pod_table(estimator: SensorPlacement, samples: pd.DataFrame, healthy_model: 
     the estimator's margins, Q^-1(pfa) and the normal tail by calibrated ones
     (pipeline.population.statistics.loo_calibration: margins in units of the statistic's
     out-of-sample spread, Student t tail with ``df`` degrees of freedom for Pd; the POD
-    curve keeps the normal passage scatter about the threshold).
+    curve keeps the normal passage scatter about the threshold). ``log_response``: a-hat =
+    ln d (:func:`_signal_response`; pod_model "log_signal_response", fit_intercept and
+    fit_slope of ln d, the threshold ln z).
 
     Returns
     -------
@@ -311,7 +329,7 @@ def pod_table(estimator: SensorPlacement, samples: pd.DataFrame, healthy_model: 
         log = bool(np.all(sev > 0))
         cols["severity_scale"][rows] = "log" if log else "linear"
         try:
-            fit = fit_signal_response(sev, margin, z, log_severity=log, response_sd=1.0)
+            fit = _signal_response(sev, margin, z, log_response)
         except ValueError as err:
             cols["pod_note"][rows] = str(err)
             continue
@@ -321,10 +339,12 @@ def pod_table(estimator: SensorPlacement, samples: pd.DataFrame, healthy_model: 
         cols["fit_intercept"][rows] = fit.params["b0"]
         cols["fit_slope"][rows] = fit.params["b1"]
         cols["fit_sd"][rows] = fit.params["s_total"]
-        cols["pod_model"][rows] = "signal_response"
-        cols["pod_note"][rows] = (f"a-hat = detection margin vs {'ln ' if log else ''}severity over "
+        cols["pod_model"][rows] = "log_signal_response" if log_response else "signal_response"
+        cols["pod_note"][rows] = (f"a-hat = {'ln ' if log_response else ''}detection margin vs "
+                                  f"{'ln ' if log else ''}severity over "
                                   f"{rows.size} conditions: b0 {fit.params['b0']:.4g}, b1 {fit.params['b1']:.4g}, "
-                                  f"s {fit.params['s']:.4g} (+ passage sd 1), threshold {z:.4g}")
+                                  f"s {fit.params['s']:.4g} (+ passage sd {fit.params['response_sd']:.3g}), "
+                                  f"threshold {fit.params['threshold']:.4g}")
     for name, values in cols.items():
         frame[name] = values
     n_healthy = int(np.sum(samples["label"].to_numpy() == healthy_label))
@@ -689,6 +709,8 @@ def plot_pod(pod: pd.DataFrame) -> Figure:
         if np.isfinite(a90):
             b0, b1, s_tot, th = (float(rows[c].iloc[0]) for c in
                                  ("fit_intercept", "fit_slope", "fit_sd", "decision_threshold"))
+            if rows["pod_model"].iloc[0] == "log_signal_response":
+                th = float(np.log(th))
             top = max(sev.max(), a90_95) if np.isfinite(a90_95) else sev.max()
             lo, hi = (sev.min() / 3, top * 3) if log else (sev.min(), top)
             grid = np.geomspace(lo, hi, 200) if log else np.linspace(lo, hi, 200)
@@ -846,8 +868,11 @@ def rank_population(population, opts: dict, layout=None, figures: bool = True) -
     model = (f"population: load-and-speed residuals of {len(info['fit_passages'])} fit passages, shrinkage "
              f"{lam:g} (leave-one-out likelihood), thresholds from leave-one-out spreads, Student t "
              f"({calib.df} dof)")
+    # ln d: the same fault at a bearer farther from the set scales its margin by a factor,
+    # so the place-to-place scatter grows with d (default run: s 7.6 about the a-hat =
+    # d line of pad deterioration, margins 0.3-39)
     result.pod = pod_table(est, features.samples, model, margins=calib.calibrated_margins[-1],
-                           threshold=calib.threshold, df=calib.df)
+                           threshold=calib.threshold, df=calib.df, log_response=True)
     pdk = calib.detection_probability()
     result.detection = result.detection.set_index(["k", "scenario"]).sort_index()
     for k in calib.ks:
@@ -859,7 +884,7 @@ def rank_population(population, opts: dict, layout=None, figures: bool = True) -
     selected = result.ranking["sensor_id"].iloc[:len(est.selected_)].astype(str).tolist()
     held = held_out_pod(population, info, selected, labels, signatures, calib, result.pod)
     cv = coefficient_of_variation(info, candidates, selected)
-    amap = a90_map(result.pod)
+    amap = a90_map(result.pod, log_response=True)
     metrics = {"n_fit_passages": len(info["fit_passages"]),
                "shrinkage_cv": lam,
                "excluded_unstable_conditions": list(info["excluded"]),
@@ -896,11 +921,12 @@ def _not_reached(pod: pd.DataFrame) -> None:
             pod.loc[rows, "pod_note"] = pod.loc[rows, "pod_note"] + "; " + notes[0]
 
 
-def a90_map(pod: pd.DataFrame) -> pd.DataFrame:
+def a90_map(pod: pd.DataFrame, log_response: bool = False) -> pd.DataFrame:
     """a90 of each kind at each place (MIL-HDBK-1823A a-hat vs a over the place's
     severities, :func:`pipeline.placement.pod.fit_signal_response`, the same detection
     margins and threshold as :func:`pod_table`): fault_kind, fault_location_m, n_severities,
-    a90, severity_unit, note (why a place has none)."""
+    a90, severity_unit, note (why a place has none). ``log_response``: a-hat = ln d, as
+    :func:`pod_table`'s."""
     rows = []
     placed = pod[np.isfinite(pod["fault_location_m"].to_numpy(float))]
     for (kind, x), g in placed.groupby(["fault_kind", "fault_location_m"], sort=True):
@@ -908,8 +934,7 @@ def a90_map(pod: pd.DataFrame) -> pd.DataFrame:
         z = float(g["decision_threshold"].iloc[0])
         a90, note = np.nan, ""
         try:
-            a90 = float(fit_signal_response(sev, margin, z, log_severity=bool(np.all(sev > 0)),
-                                            response_sd=1.0).a90)
+            a90 = float(_signal_response(sev, margin, z, log_response).a90)
         except ValueError as err:
             note = str(err)
         if not np.isnan(a90) and not a90 <= sev.max():

@@ -3,7 +3,7 @@
 The synthetic site: 40 strain candidates every 0.15 m over 6 m; each candidate's feature
 is linear in axle load and speed (a quasi-static peak strain) times 1 + 1 % passage
 scatter; a fault at place x0 of severity s multiplies the features of the candidates
-within 0.6 m of x0 by 1 + 0.08 s (1 - |x - x0| / 0.6). Places every 0.6 m (bearers), so
+within 0.6 m of x0 by 1 + 0.15 s (1 - |x - x0| / 0.6). Places every 0.6 m (bearers), so
 no single sensor sees every fault: a sensible ranking spreads its sensors over the bays.
 """
 
@@ -17,7 +17,12 @@ from pipeline.placement.stage import rank_population, stage_options
 from pipeline.population.design import split_passages
 
 
-def synthetic_site(n=24, seed=3, held_out_share=0.25):
+#: Relative change per unit severity of the features next to a fault (the synthetic physics).
+GAIN = 0.15
+
+
+def synthetic_site(n=24, seed=3, held_out_share=0.25, gain=None):
+    gain_per_severity = GAIN if gain is None else gain
     rng = np.random.default_rng(seed)
     xs = np.round(np.arange(40) * 0.15 + 1.0, 6)
     ids = [f"SG{i:02d}" for i in range(40)]
@@ -40,7 +45,7 @@ def synthetic_site(n=24, seed=3, held_out_share=0.25):
                 sid = f"{kind}-{j:03d}"
                 conds.append({"scenario_id": sid, "fault_kind": kind, "location_m": float(x0), "severity": s,
                               "severity_unit": "1"})
-                gain = 0.08 * s * np.clip(1 - np.abs(xs - x0) / 0.6, 0, None) * (1.0 if kind == "pad_deterioration" else 0.7)
+                gain = gain_per_severity * s * np.clip(1 - np.abs(xs - x0) / 0.6, 0, None) * (1.0 if kind == "pad_deterioration" else 0.7)
                 for p in (int(fit[j % len(fit)]), int(held[j % len(held)])):
                     rows.append({"passage": p, "scenario_id": sid, "fault_kind": kind, "location_m": float(x0),
                                  "severity": s, "severity_unit": "1", "held_out": p in held_set,
@@ -74,18 +79,27 @@ def test_gains_stay_positive_and_the_top_8_span_several_bays(ranked):
 def test_pod_has_a90_per_kind_and_the_held_out_check_agrees(ranked):
     value, (result, extra) = ranked
     pod = result.pod.drop_duplicates("fault_kind").set_index("fault_kind")
+    # a90 0.60 and 0.86 within the severities (<= 1); a90/95 0.69 and (voided) beyond 1:
+    # not reported, NaN
     for kind in ("pad_deterioration", "voided_sleeper"):
-        assert np.isfinite(pod.loc[kind, "a90"]) and pod.loc[kind, "a90_95"] >= pod.loc[kind, "a90"]
+        assert np.isfinite(pod.loc[kind, "a90"]) and pod.loc[kind, "a90"] <= 1.0
+        assert np.isnan(pod.loc[kind, "a90_95"]) or pod.loc[kind, "a90_95"] >= pod.loc[kind, "a90"]
+    assert np.isfinite(pod.loc["pad_deterioration", "a90_95"])
+    assert set(result.pod["pod_model"]) == {"log_signal_response"}
     held = extra["tables"]["placement/held_out_pod.parquet"].set_index("fault_kind")
     assert set(held.index) == {"pad_deterioration", "voided_sleeper"}
-    assert np.all(held["n_trials"] > 0)
-    # healthy held-out passages: at most one of the 6 above the pfa = 1e-3 threshold of
-    # any of the 54 signatures (about 9 independent directions: expected 0.05)
-    assert int(held["false_alarms"].iloc[0]) <= 1
-    # measured POD at the claimed a90 on 27 held-out trials per kind: within 0.2 of 0.9
-    # here (measured 0.78 and 0.76; the issue's 0.1 is not met on this site - the
-    # claimed curve pools places whose margins scatter more than a-hat vs a assumes)
-    assert np.all(np.abs(held["measured_pod_at_a90"] - 0.9) < 0.2)
+    assert np.all(held["n_trials"] == 27)
+    # healthy held-out passages: 6 passages x 54 conditions tested at pfa = 1e-3 each
+    # against leave-one-out thresholds (expected 0.3 exceedances; at most 2 here), and
+    # the statistic's held-out spread within 0.7-1.5 of the leave-one-out one (6
+    # passages: its sampling error is about +-0.25)
+    assert int(held["false_alarm_exceedances"].iloc[0]) <= 2
+    assert int(held["false_alarm_tests"].iloc[0]) == 6 * 54
+    assert 0.7 < float(held["healthy_spread_ratio"].iloc[0]) < 1.5
+    # measured POD at the claimed a90 on 27 held-out trials per kind: within the issue's
+    # 0.1 of 0.9 (measured 0.891 and 0.957, standard errors 0.08 and 0.05)
+    assert np.all(np.abs(held["measured_pod_at_a90"] - 0.9) < 0.1)
+    assert np.all(held["measured_pod_se"] < 0.15)
     cv = extra["tables"]["placement/healthy_cv.parquet"]
     # the load spread (95-125 kN: CV about 8.5 %) is removed by the regression down to the
     # 1 % passage scatter (sampling tolerance +-40 % for 18 fit passages)
@@ -133,3 +147,20 @@ def test_a_blown_up_re_analysis_is_excluded_and_listed():
     assert unstable_conditions(value) == [sid]
     fs, info = population_feature_set(value)
     assert info["excluded"] == [sid] and sid not in set(fs.labels)
+
+
+def test_a90_beyond_the_tested_severities_is_not_reported():
+    """A site whose faults change the features by 3 % per unit severity: the a-hat vs a
+    line crosses the 90 % level only beyond the largest simulated severity (1), so no
+    a90 (nor a90/95) is reported for either kind and the note says "not reached"; the
+    held-out check then has no claim to test."""
+    value = synthetic_site(gain=0.03)
+    result, extra = rank_population(value, stage_options(None), layout=None, figures=False)
+    pod = result.pod.drop_duplicates("fault_kind").set_index("fault_kind")
+    for kind in ("pad_deterioration", "voided_sleeper"):
+        assert np.isnan(pod.loc[kind, "a90"]) and np.isnan(pod.loc[kind, "a90_95"])
+        assert "not reached" in pod.loc[kind, "pod_note"]
+    held = extra["tables"]["placement/held_out_pod.parquet"]
+    assert held["claimed_a90"].isna().all() and held["note"].str.contains("not reached").all()
+    amap = extra["tables"]["placement/a90_map.parquet"]
+    assert np.all(~np.isfinite(amap["a90"]) | (amap["a90"] <= 1.0))

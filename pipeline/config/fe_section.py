@@ -36,7 +36,13 @@ class FEConfig:
     length_element_max_m: float = field(0.20, unit="m", gt=0.005, le=1.0,
                                         doc="element length along the rail far from the hotspot")
     eta: float | None = field(None, gt=0.0, le=2.0,
-                              doc="pad loss factor for β = η/ω; default: chosen by the sensitivity study")
+                              doc="pad loss factor for β = η/ω (overrides fe.pad_damping); default: "
+                                  "fe.pad_damping decides")
+    pad_damping: str = field("declared", choices=("declared", "eta_study"),
+                             doc="pad damping of the FE model when fe.eta is not set: 'declared' "
+                                 "(β = c/k of the declared rail-seat dashpot, the MBS track's own "
+                                 "time constant: one damping model for both) or 'eta_study' (η "
+                                 "chosen by the receptance sensitivity study against the MBS track)")
     eta_candidates: list[float] = field(default_factory=_eta_grid, gt=0.0, le=2.0,
                                         doc="η values of the receptance sensitivity study")
     modes_max_frequency_hz: float = field(3000.0, unit="Hz", gt=100.0, le=20000.0,

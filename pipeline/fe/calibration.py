@@ -48,10 +48,20 @@ Why E = kL/A misses the seat (scripts/pad_calibration_study.py, default config)
     the correction belongs to the baseplate layer, not the railpad. Scaling only the
     baseplate pad modulus (x2.0 on the plain line, x1.94 at the hotspot) would pass both
     tests; the calibration does not do that yet (pipeline.fe.track_model).
-Damping
-    Stiffness-proportional Rayleigh damping of the pad materials, α = 0, β = η/ω_i, so
-    the modal damping ratio ζ(ω) = β·ω/2 equals η/2 at ω_i, the rail-on-pad resonance of
-    the reference (MBS) receptance. The ballast dashpots are c = η_b·k_b/ω_b with ω_b
+Damping (one declared model, issue 17 point 3)
+    Stiffness-proportional damping of the pad materials, C_pad = β K_pad (α = 0), so the
+    modal damping ratio of a pad mode is ζ(ω) = β ω / 2. By default (``fe.pad_damping =
+    "declared"``) β is the time constant of the declared rail-seat dashpot, β = c/k of
+    railpad and baseplate pad in series (:func:`pipeline.fe.track_model.declared_pad_beta_s`;
+    default 25 kN s/m / 300 MN/m = 8.333e-5 s, η = β ω_i = 0.254 at the reference's
+    rail-on-pad resonance): the FE seat's dashpot is then the declared c for the declared
+    k, vertically and laterally, as the MBS track's rail seats have it
+    (:mod:`pipeline.track.model`), so the track the vehicle runs on and the FE are the same
+    damping model. The receptance misfit against the MBS track costs +0.022 dB at the
+    default hotspot against the best η of the study (2.7587 vs 2.7370 dB,
+    scripts/bench_calibration.py), and no η study runs. With ``fe.pad_damping =
+    "eta_study"`` β = η/ω_i with η chosen by the study below (a fit, not a declared model);
+    ``fe.eta`` sets η directly. The ballast dashpots are c = η_b·k_b/ω_b with ω_b
     the MBS track's time-domain ballast reference frequency
     (:func:`pipeline.fe.reference.plain_line_omegas_rad_per_s`), the same dashpots as the
     exudyn track's.
@@ -62,7 +72,7 @@ Build
     :func:`pipeline.fe.track_model.build_track_fe`: mesh, calibrate (the pads, the seat
     calibration, β, the ballast dashpots) and assemble, recorded in
     :class:`pipeline.fe.track_model.Calibration`.
-η study (this module)
+η study (this module, ``fe.pad_damping = "eta_study"``)
     Receptance misfit: RMS over the log-spaced frequencies in [fe.misfit_f_min_hz,
     fe.misfit_f_max_hz] (10–3000 Hz) and over the two vertical point receptances (over a
     sleeper and at mid-span) of 20·log10(|H_fe|/|H_mbs|), in dB. The chosen η minimises it.
@@ -198,13 +208,16 @@ def _jsonable(v):
 
 def calibrated_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0,
                         mbs_omega_ref_rad_per_s: dict | None = None, receptance_cache=None):
-    """Build the FE track model and calibrate η: (model with the chosen η, record, study).
+    """Build the FE track model with its pad damping: (model, record, study).
 
-    If ``config.fe.eta`` is set it is used and no study is run (study is None).
-    Otherwise the study's reference is the MBS route track as simulated (viscous) where
-    the FE region is (:func:`pipeline.fe.reference.local_reference_receptance`), whose
-    dashpots need ``mbs_omega_ref_rad_per_s``: the MBS route track's reference ω per
-    damping group, rad/s (``MBSResult.track_omega_ref_rad_per_s``; without an MBS stage
+    The pad damping (see the module docstring, "Damping"): ``config.fe.eta`` if it is set;
+    else with ``fe.pad_damping = "declared"`` (the default) β = c/k of the declared
+    rail-seat dashpot (:func:`pipeline.fe.track_model.declared_pad_beta_s`), no study;
+    else (``"eta_study"``) the η of the smallest receptance misfit against the MBS route
+    track as simulated (viscous) where the FE region is
+    (:func:`pipeline.fe.reference.local_reference_receptance`), whose dashpots need
+    ``mbs_omega_ref_rad_per_s``: the MBS route track's reference ω per damping group,
+    rad/s (``MBSResult.track_omega_ref_rad_per_s``; without an MBS stage
     :func:`pipeline.track.model.route_reference_omegas`). ``receptance_cache``
     (:class:`pipeline.fe.receptance.ModalReceptanceCache`, optional) is handed to
     :func:`eta_study`, so later receptances at the studied η values reuse its
@@ -216,10 +229,11 @@ def calibrated_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int 
     record : dict
         :func:`calibration_record`.
     study : DataFrame or None
+        None unless the η study ran.
     """
     with progress.task("mesh and matrices"):
         model = build_track_fe(config, layout, centre_x_m, hotspot_rail=hotspot_rail)
-    if config.fe.eta is not None:
+    if config.fe.eta is not None or config.fe.pad_damping == "declared":
         return model, calibration_record(model), None
     if mbs_omega_ref_rad_per_s is None:
         raise ValueError("the eta study needs mbs_omega_ref_rad_per_s (the MBS route track's reference "

@@ -9,12 +9,16 @@ Runs after the `track` stage and, for its region's position only, the `mbs` stag
    arc length s mapped to the layout's x through the route's centre line); the centre's
    rail is meshed finely.
 2. Calibration (:func:`pipeline.fe.calibration.calibrated_track_fe`): pads E = k·L/A,
-   Rayleigh β = η/ω_i, η chosen by the receptance sensitivity study against the MBS
-   route track as simulated, whose reference ω per damping group
+   pad damping C_pad = β K_pad with β = c/k of the declared rail-seat dashpot (the MBS
+   track's own, ``fe.pad_damping = "declared"``, the default; or β = η/ω_i with η from
+   ``fe.eta`` or the receptance sensitivity study against the MBS route track as
+   simulated, ``"eta_study"``), whose reference ω per damping group
    (:func:`pipeline.track.model.route_reference_omegas`) is a property of the track and
    the route, computed here from the config (fe/calibration.json's model part, written
-   by the passage stage with the passage's); mode table (fe/modes.parquet); FE against
-   MBS receptance, vertical and lateral, over a sleeper and at mid-span, for several η
+   by the passage stage with the passage's); the modal basis (block shift-invert
+   Lanczos in slices, :func:`pipeline.fe.track_model.sliced_modal`); mode table
+   (fe/modes.parquet); FE against MBS receptance, vertical and lateral, over a sleeper
+   and at mid-span, at the model's η (and, after an η study, at several η)
    (fe/receptance.parquet, figures like Pillai et al. 2022 Fig. 2).
 3. The calibrated model as an Abaqus/CalculiX deck, fe/model.inp (written into
    ``inputs.output_dir``).
@@ -181,8 +185,11 @@ def fe_model_stage(inputs: StageInputs) -> StageResult:
         model, record, study = calibrated_track_fe(config, layout, centre_x, hotspot_rail=rail,
                                                    mbs_omega_ref_rad_per_s=omegas,
                                                    receptance_cache=receptance_cache)
+        timings["build_s"] = time.perf_counter() - t0
+        t = time.perf_counter()
         with progress.task("modes (eigen-solve)"):
             basis = model.modal_basis()
+        timings["modal_basis_s"] = time.perf_counter() - t
     timings["calibration_s"] = time.perf_counter() - t0
 
     t = time.perf_counter()
@@ -209,6 +216,7 @@ def fe_model_stage(inputs: StageInputs) -> StageResult:
 
     metrics = {"n_dof": int(model.n_dof), "n_modes": int(len(basis.freqs_hz)),
                "modes_max_hz": float(basis.freqs_hz[-1]), "eta_chosen": float(model.eta),
+               "pad_beta_s": float(model.calibration.pad_beta_s),
                "centre_x_m": centre_x, "fe_rail": rail,
                **{f"time_{k}": v for k, v in timings.items()}}
     if study is not None:

@@ -28,21 +28,21 @@ def mode_table(model, basis=None) -> pd.DataFrame:
     railpad, baseplate, baseplate_pad, sleeper), dominant_part.
     """
     basis = model.modal_basis() if basis is None else basis
-    phi = basis.modes
+    phi = np.ascontiguousarray(basis.modes)
     w = basis.omega_rad_per_s
     cd = np.einsum("ij,ij->j", phi, model.C @ phi)
     df = pd.DataFrame({"mode": np.arange(1, len(w) + 1), "frequency_hz": basis.freqs_hz,
                        "damping_ratio": np.where(w > 0, cd / (2 * np.where(w > 0, w, 1)), 0.0)})
     mesh = model.mesh
+    # φ_i (M φ)_i per DOF, summed over each part's DOFs: the lumped nodal share of the
+    # part's kinetic energy (M φ formed once for all parts)
+    e = phi * (model.M @ phi)
     share = []
     for g in _GROUPS:
         el = model.element_sets[g] if g != "rail" else np.concatenate(
             [model.element_sets["rail0"], model.element_sets["rail1"]])
         nodes = np.unique(mesh.elements[el])
-        # lumped nodal share of the part's kinetic energy: diag-weighted, exact sum below
-        d = np.zeros(model.n_dof)
-        d[(3 * nodes[:, None] + np.arange(3)).ravel()] = 1.0
-        share.append(np.einsum("ij,ij->j", phi * d[:, None], model.M @ phi))
+        share.append(e[(3 * nodes[:, None] + np.arange(3)).ravel()].sum(axis=0))
     S = np.array(share)
     S = S / np.maximum(S.sum(axis=0), 1e-300)
     for g, s in zip(_GROUPS, S):

@@ -277,7 +277,8 @@ def receptance_comparison(model, reference: pd.DataFrame, etas=None, basis=None,
             out.append(receptance_frame(f, _complex_columns(td, direction), direction,
                                         ("sleeper", "midspan"), x, "mbs_time_domain"))
         for eta in etas:
-            h = point_receptance(model.with_eta(eta), f, x, direction, basis=basis, cache=cache)
+            m = model if eta == model.eta else model.with_eta(eta)
+            h = point_receptance(m, f, x, direction, basis=basis, cache=cache)
             out.append(receptance_frame(f, h, direction, ("sleeper", "midspan"), x, "fe", eta))
     return pd.concat(out, ignore_index=True)
 

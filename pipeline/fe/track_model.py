@@ -81,6 +81,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.spatial import cKDTree
@@ -92,7 +93,7 @@ from pipeline.fe.mesh import (HexMesh, QuadMesh, dofs, graded_spacing, merge_coi
                                quadratic_mesh)
 from pipeline.fe.reference import reference_receptance_table, track_resonances_hz
 from pipeline.fe.section_mesh import polygon_second_moments, rail_section_quads
-from pipeline.fe.solve import ModalBasis, StaticSolver, arpack_start, modal
+from pipeline.fe.solve import ModalBasis, StaticSolver, SupernodalSubstitution, arpack_start, modal
 from pipeline.track.model import route_supports
 from pipeline.track.switch_panel import closed_switch_rail_index, seat_flexibility_m_per_N, switch_share
 from pipeline.track.section import rail_section
@@ -102,7 +103,7 @@ __all__ = ["ELEMENT_ORDERS", "TrackFEModel", "Calibration", "TrackParts", "Dampi
            "SleeperCalibration", "RailEnds", "MeshRecord", "SwitchRailCalibration", "ChairSeatCalibration", "ChairSeatIteration",
            "build_track_fe", "mesh_track_fe", "calibrate_track_fe", "assemble_track_fe", "pad_modulus_Pa",
            "seat_stiffness_N_per_m", "select_sleepers", "grid_block", "QUALITY_LIMITS", "switch_side_rail",
-           "DEFAULT_ETA", "MATERIAL_NAMES", "sliced_modal", "CHAIR_CLEARANCE_M", "CHAIR_PAD_THICKNESS_M", "SHELF_BOTTOM_Z_M",
+           "DEFAULT_ETA", "PAD_DAMPING_ETA", "PAD_DAMPING_DECLARED", "declared_pad_beta_s", "MATERIAL_NAMES", "sliced_modal", "SLICED_MODAL_METHODS", "CHAIR_CLEARANCE_M", "CHAIR_PAD_THICKNESS_M", "SHELF_BOTTOM_Z_M",
            "RIGID_SLEEPER_YOUNG_SCALE"]
 
 #: ``element_order`` of :func:`build_track_fe`: 1, 8-node incompatible-mode hexahedra
@@ -114,6 +115,12 @@ QUALITY_LIMITS = {"min_detJ_gauss": 0.0, "min_scaled_jacobian": 0.5, "max_aspect
 #: Pad loss factor used when neither ``eta`` nor ``fe.eta`` is given and no study is run
 #: (the value the paper's sensitivity study found best).
 DEFAULT_ETA = 0.5
+#: ``Calibration.pad_damping`` of a model whose pad β comes from a loss factor η (fe.eta,
+#: the η study or :meth:`TrackFEModel.with_eta`), and of one built with the declared dashpot.
+PAD_DAMPING_ETA = "eta: beta = eta / omega_pad"
+PAD_DAMPING_DECLARED = ("declared: beta = c/k of the rail seat's declared dashpot "
+                        "(track.railpad and track.baseplate_pad damping_N_s_per_m and stiffness_N_per_m "
+                        "in series, TrackConfig.rail_seat_damping_N_s_per_m), the MBS track's time constant")
 #: Young's modulus multiplier of the FE sleeper blocks with ``fe.sleeper_model = "rigid"``.
 RIGID_SLEEPER_YOUNG_SCALE = 10.0
 
@@ -273,8 +280,9 @@ class Calibration:
     ``eta`` / ``pad_beta_s`` / ``pad_zeta_at_omega_pad`` are the pad damping the model's
     C is built with (β = η / ω_pad, ζ(ω_pad) = β ω_pad / 2; :meth:`with_eta`); the
     resonances and ω are those of the MBS plain-line reference receptance
-    (:mod:`pipeline.fe.reference`). Reference for the whole calibration:
-    :mod:`pipeline.fe.calibration`.
+    (:mod:`pipeline.fe.reference`). ``pad_damping`` says where β came from
+    (:data:`PAD_DAMPING_DECLARED` or :data:`PAD_DAMPING_ETA`). Reference for the whole
+    calibration: :mod:`pipeline.fe.calibration`.
     """
 
     eta: float
@@ -299,13 +307,15 @@ class Calibration:
     hotspot_rail: int
     route: str
     switch_rail: SwitchRailCalibration | None = None
+    pad_damping: str = PAD_DAMPING_ETA
 
     def with_eta(self, eta: float) -> "Calibration":
         """The same calibration with pad loss factor ``eta``: β = η / ω_pad (s) and the
         damping ratio at ω_pad, β ω_pad / 2 (Rayleigh, :func:`rayleigh_beta`)."""
         beta = rayleigh_beta(eta, self.omega_pad_rad_per_s)
         return dataclasses.replace(self, eta=float(eta), pad_beta_s=beta,
-                                   pad_zeta_at_omega_pad=beta * self.omega_pad_rad_per_s / 2)
+                                   pad_zeta_at_omega_pad=beta * self.omega_pad_rad_per_s / 2,
+                                   pad_damping=PAD_DAMPING_ETA)
 
     def to_dict(self) -> dict:
         """The record as fe/calibration.json holds it: nested dicts in field order, no
@@ -522,18 +532,37 @@ def _shifted_factor(K, M, sigma):
     return lu, int(np.count_nonzero(lu.U.diagonal() < 0))
 
 
-def sliced_modal(K, M, f_max_hz: float, modes_per_slice: int = 120, tol: float = 1e-10) -> ModalBasis:
+#: Methods of :func:`sliced_modal`.
+SLICED_MODAL_METHODS = ("block", "arpack")
+
+
+def sliced_modal(K, M, f_max_hz: float, modes_per_slice: int | None = None, tol: float = 1e-10,
+                 method: str = "block", block_size: int = 24) -> ModalBasis:
     """All undamped modes of (K, M) up to ``f_max_hz`` by shift-invert Lanczos in slices.
 
     One large Lanczos run for hundreds of modes costs O(n·ncv²) in re-orthogonalisation
     and memory; instead the spectrum [0, ω_max²] is cut into slices. Each slice factorises
-    K − σM once (SuperLU, MMD ordering, diagonal pivots) and finds the ``modes_per_slice``
-    eigenvalues nearest σ (ARPACK mode 3, Ericsson & Ruhe 1980, "The spectral
-    transformation Lanczos method"). All eigenvalues within the radius r of the farthest
-    one found are converged, so the slice accepts [lo, σ + r) and the next shift is
-    placed so that its disc overlaps. Completeness is checked by Sylvester's law of
-    inertia: the number of negative pivots of K − σM equals the number of eigenvalues
-    below σ, which must equal the number of accepted modes below σ (else ValueError).
+    K − σM once (SuperLU, MMD ordering, diagonal pivots) and finds the eigenvalues nearest
+    σ (the spectral transformation of Ericsson & Ruhe 1980, "The spectral transformation
+    Lanczos method"). All eigenvalues within the radius r of σ are converged, so the slice
+    accepts [lo, σ + r) and the next shift is placed above it. Completeness is checked by
+    Sylvester's law of inertia: the number of negative pivots of K − σM equals the number
+    of eigenvalues below σ, which must equal the number of accepted modes below σ (else
+    ValueError).
+
+    ``method``:
+
+    - ``"block"`` (default): block Lanczos with full M-reorthogonalisation
+      (:func:`_block_lanczos_slice`; Grimes, Lewis & Simon 1994, "A shifted block Lanczos
+      algorithm for solving sparse symmetric generalized eigenproblems", SIAM J. Matrix
+      Anal. Appl. 15): ``block_size`` right-hand sides per substitution, so the solves run
+      supernode by supernode with BLAS-3 products (:class:`pipeline.fe.solve.SupernodalSubstitution`,
+      several times faster per vector than SuperLU's one column at a time); the Krylov space
+      grows until the slice's converged disc reaches the previous slice; the next shift is
+      placed from the eigenvalue density found so far. Convergence: the Ritz residual
+      ‖Op y − θ y‖_M ≤ tol·|θ| (ARPACK's criterion, Op = (K − σM)⁻¹M).
+    - ``"arpack"``: ARPACK ``eigsh`` in mode 3 per slice, ``modes_per_slice`` eigenvalues,
+      ncv = 2k + 1 (the former method; scripts/bench_calibration.py compares the two).
 
     Parameters
     ----------
@@ -542,31 +571,43 @@ def sliced_modal(K, M, f_max_hz: float, modes_per_slice: int = 120, tol: float =
         (K positive definite: no rigid-body modes).
     f_max_hz : float
         Cut-off frequency, Hz.
-    modes_per_slice : int
-        Eigenvalues per slice (ARPACK k); ncv = 2k + 1.
+    modes_per_slice : int, optional
+        New eigenvalues aimed at per slice (default 160 block, 120 arpack).
     tol : float
-        ARPACK relative tolerance.
+        Relative tolerance on the shift-inverted eigenvalues θ = 1/(λ − σ).
+    method : {"block", "arpack"}
+    block_size : int
+        Vectors per block (``"block"``).
 
     Returns
     -------
     ModalBasis
-        Mass-normalised, sorted by frequency, no fixed DOFs.
+        Mass-normalised, sorted by frequency, no fixed DOFs; modes C-contiguous.
     """
     if not (np.isfinite(f_max_hz) and f_max_hz > 0):
         raise ValueError(f"f_max_hz must be a finite number > 0, got {f_max_hz}")
+    if method not in SLICED_MODAL_METHODS:
+        raise ValueError(f"method must be one of {SLICED_MODAL_METHODS}, got {method!r}")
     K, M = sp.csr_matrix(K), sp.csr_matrix(M)
     n = K.shape[0]
     lam_max = (2 * np.pi * f_max_hz) ** 2
+    if modes_per_slice is None:
+        modes_per_slice = 160 if method == "block" else 120
     k = int(min(modes_per_slice, n - 2))
     lams, vecs = [], []
     lo = -np.inf
     sigma = -(2 * np.pi * 1.0) ** 2
     checks = []
     while True:
-        lu, below = _shifted_factor(K, M, sigma)
-        op = spla.LinearOperator((n, n), matvec=lu.solve, matmat=lu.solve, dtype=float)
-        lam, vec = spla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op, tol=tol, v0=arpack_start(n))
-        r = float(np.max(np.abs(lam - sigma)))
+        if method == "block":
+            b = int(max(1, min(block_size, (n - 2) // 4)))
+            m_max = int(min(n - b, max(6 * k, 30 * b)))
+            lam, vec, r, below = _block_lanczos_slice(K, M, sigma, lo, k, lam_max, b, m_max, tol)
+        else:
+            lu, below = _shifted_factor(K, M, sigma)
+            op = spla.LinearOperator((n, n), matvec=lu.solve, matmat=lu.solve, dtype=float)
+            lam, vec = spla.eigsh(K, k=k, M=M, sigma=sigma, which="LM", OPinv=op, tol=tol, v0=arpack_start(n))
+            r = float(np.max(np.abs(lam - sigma)))
         hi = sigma + r * (1 - 1e-9)
         if sigma - r > lo and np.isfinite(lo):
             raise ValueError(f"sliced_modal: slice at sigma = {sigma:.6g} does not reach the previous "
@@ -575,11 +616,18 @@ def sliced_modal(K, M, f_max_hz: float, modes_per_slice: int = 120, tol: float =
         lams.append(lam[keep])
         vecs.append(vec[:, keep])
         checks.append((sigma, below))
-        if hi >= lam_max or k >= n - 2:
+        if hi >= lam_max or sum(len(v) for v in lams) >= n - 2:
             break
-        # next shift: the disc of the next slice, assumed as wide as this one, overlaps by 20 %
+        if method == "block":
+            # the next disc's lower edge should sit at hi: about half the aimed-at count
+            # between hi and the next shift, at the density of the accepted interval
+            base = max(lo, 0.0) if np.isfinite(lo) else 0.0
+            density = max(int(np.count_nonzero(keep)), 1) / max(hi - base, 1e-300)
+            sigma = hi + 0.5 * k / density
+        else:
+            # next shift: the disc of the next slice, assumed as wide as this one, overlaps by 20 %
+            sigma = hi + 0.8 * r
         lo = hi
-        sigma = hi + 0.8 * r
     lam = np.concatenate(lams)
     vec = np.hstack(vecs)
     found = lambda s: int(np.count_nonzero(lam < s))
@@ -587,13 +635,95 @@ def sliced_modal(K, M, f_max_hz: float, modes_per_slice: int = 120, tol: float =
         if s > 0 and found(s) != below:
             raise ValueError(f"sliced_modal: {found(s)} modes found below {np.sqrt(s) / 2 / np.pi:.1f} Hz, "
                              f"inertia says {below}")
-    order = np.argsort(lam)
-    lam, vec = lam[order], vec[:, order]
+    order = np.argsort(lam, kind="stable")
+    lam = lam[order]
     keep = lam <= lam_max
-    lam, vec = lam[keep], vec[:, keep]
-    vec = vec / np.sqrt(np.einsum("ij,ij->j", vec, M @ vec))
+    lam, vec = lam[keep], np.ascontiguousarray(vec[:, order[keep]])
+    vec /= np.sqrt(np.einsum("ij,ij->j", vec, M @ vec))
     freqs = np.sign(lam) * np.sqrt(np.abs(lam)) / (2 * np.pi)
     return ModalBasis(freqs, lam, vec, np.zeros(0, dtype=np.int64))
+
+
+def _m_orthonormalise(W, M):
+    """W R⁻¹ and M W R⁻¹ with W^T M W = R^T R (Cholesky QR, twice for orthogonality to
+    round-off; M W is formed once and carried along); R (b, b) upper triangular.
+    ValueError if W is rank deficient."""
+    R = np.eye(W.shape[1])
+    MW = M @ W
+    for _ in range(2):
+        G = W.T @ MW
+        try:
+            c = sla.cholesky(0.5 * (G + G.T), lower=False)
+        except np.linalg.LinAlgError as e:
+            raise ValueError("block Lanczos: the new block is rank deficient (an invariant subspace); "
+                             "use method='arpack'") from e
+        ci = sla.solve_triangular(c, np.eye(len(c)), lower=False)
+        W = W @ ci
+        MW = MW @ ci
+        R = c @ R
+    return W, MW, R
+
+
+def _block_lanczos_slice(K, M, sigma, lo, want, lam_max, b, m_max, tol):
+    """One slice of :func:`sliced_modal` by block Lanczos on Op = (K − σM)⁻¹ M with full
+    reorthogonalisation in the M inner product.
+
+    Q (n, m) is M-orthonormal, T = Qᵀ M Op Q the block-tridiagonal projection (kept
+    whole: the reorthogonalisation coefficients are in it). Every few blocks the Ritz
+    pairs (θ, y = Q s) are computed; the residual of a pair is ‖R_next s_last‖ (R_next the
+    new block's triangular factor). A Ritz value is accepted when it and every Ritz value
+    nearer σ are converged; the slice stops when the accepted disc |λ − σ| < r reaches
+    ``lo`` (the previous slice's top) and holds ``want`` new eigenvalues (or reaches
+    ``lam_max``), or when Q has ``m_max`` columns.
+
+    Returns
+    -------
+    lam : (k,) accepted eigenvalues ≥ lo, rad²/s²
+    vec : (n, k) their eigenvectors (M-orthonormal to round-off)
+    r : float, radius of the converged disc
+    below : int, eigenvalues below σ by inertia (negative pivots)
+    """
+    n = K.shape[0]
+    lu, below = _shifted_factor(K, M, sigma)
+    solver = SupernodalSubstitution(lu)
+    Q = np.empty((n, m_max))
+    MQ = np.empty((n, m_max))
+    T = np.zeros((m_max, m_max))
+    W, MW, _ = _m_orthonormalise(np.random.default_rng(20261220).standard_normal((n, b)), M)
+    k, step = 0, 0
+    while True:
+        Q[:, k:k + b], MQ[:, k:k + b] = W, MW
+        k += b
+        Y = solver.solve(MQ[:, k - b:k])
+        # three-term part first (the Lanczos recurrence), then one full pass against all
+        # of Q: the loss of orthogonality of plain Lanczos is removed every step
+        j0 = max(0, k - 2 * b)
+        H = MQ[:, j0:k].T @ Y
+        Y -= Q[:, j0:k] @ H
+        H2 = MQ[:, :k].T @ Y
+        Y -= Q[:, :k] @ H2
+        H2[j0:k] += H
+        W, MW, R = _m_orthonormalise(Y, M)
+        T[:k, k - b:k] = H2
+        step += 1
+        last = k + b > m_max
+        if not (last or (k >= min(want, m_max // 2) and step % 2 == 0)):
+            T[k:k + b, k - b:k] = R
+            continue
+        th, S = sla.eigh(0.5 * (T[:k, :k] + T[:k, :k].T))
+        res = np.linalg.norm(R @ S[k - b:k, :], axis=0)
+        conv = (res <= tol * np.abs(th)) & (th != 0)
+        lam = sigma + 1.0 / np.where(th != 0, th, np.inf)
+        d = np.abs(lam - sigma)
+        order = np.argsort(d, kind="stable")
+        bad = order[~conv[order]]
+        r = float(d[bad[0]]) if bad.size else float(np.max(d))
+        acc = conv & (d < r) & (lam >= lo)
+        covers = (not np.isfinite(lo)) or sigma - r <= lo
+        if last or (covers and (np.count_nonzero(acc) >= want or sigma + r >= lam_max)):
+            sel = np.flatnonzero(acc)
+            return lam[sel], Q[:, :k] @ S[:, sel], r, below
+        T[k:k + b, k - b:k] = R
 
 
 def grid_block(x_m, y_m, z_m, material_id: int) -> HexMesh:
@@ -833,6 +963,7 @@ class TrackMaterials:
     sleeper_young_Pa: float
     switch_rail: SwitchRailCalibration | None
     reference_receptance: pd.DataFrame = field(repr=False)
+    pad_damping: str = PAD_DAMPING_ETA
 
 
 def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = None,
@@ -850,8 +981,10 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
     centre_x_m : float
         Centre of the FE region along the track, m (within the layout's sleepers).
     eta : float, optional
-        Pad loss factor; default ``config.fe.eta``, else :data:`DEFAULT_ETA` (run
-        :func:`pipeline.fe.calibration.calibrated_track_fe` for the η study).
+        Pad loss factor (β = η / ω_pad); default ``config.fe.eta``; if that is not set,
+        ``fe.pad_damping = "declared"`` gives β = c/k of the declared rail-seat dashpot
+        (:func:`declared_pad_beta_s`), ``"eta_study"`` :data:`DEFAULT_ETA` (the study's
+        model then gets its η from :func:`pipeline.fe.calibration.calibrated_track_fe`).
     hotspot_rail : {0, 1}
         Rail meshed with ``fe.section_element_size_m``.
     element_order : {1, 2}
@@ -868,9 +1001,12 @@ def build_track_fe(config, layout, centre_x_m: float, *, eta: float | None = Non
     if not np.isfinite(centre_x_m):
         raise ValueError(f"centre_x_m must be finite, got {centre_x_m}")
     eta = fe.eta if eta is None else eta
-    eta = DEFAULT_ETA if eta is None else float(eta)
-    if not eta > 0:
-        raise ValueError(f"eta must be > 0, got {eta}")
+    if eta is None and fe.pad_damping != "declared":
+        eta = DEFAULT_ETA
+    if eta is not None:
+        eta = float(eta)
+        if not eta > 0:
+            raise ValueError(f"eta must be > 0, got {eta}")
     _check_seat_dimensions(config.track)
     tm = mesh_track_fe(config, layout, centre_x_m, hotspot_rail=hotspot_rail, element_order=element_order)
     return assemble_track_fe(config, tm, calibrate_track_fe(config, tm, eta))
@@ -1004,11 +1140,26 @@ def mesh_track_fe(config, layout, centre_x_m: float, *, hotspot_rail: int = 0,
                      element_order=element_order)
 
 
-def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
+def declared_pad_beta_s(track) -> float:
+    """Stiffness-proportional pad damping β (s) of the declared rail-seat dashpot: c/k of
+    railpad and baseplate pad in series (``TrackConfig.rail_seat_damping_N_s_per_m`` over
+    ``rail_seat_stiffness_N_per_m``), the time constant the MBS track's rail seats use
+    vertically and laterally (:mod:`pipeline.track.model`). With C_pad = β K_pad the FE
+    seat's dashpot is β times its stiffness, the declared c for the declared k: the FE
+    and the MBS track are one damping model (issue 17 point 3). Default track:
+    25 kN s/m / 300 MN/m = 8.333e-5 s."""
+    c, k = track.rail_seat_damping_N_s_per_m(), track.rail_seat_stiffness_N_per_m()
+    if not (k > 0 and c >= 0):
+        raise ValueError(f"rail seat stiffness must be > 0 and damping >= 0, got {k:g} N/m, {c:g} N s/m")
+    return float(c / k)
+
+
+def calibrate_track_fe(config, tm: TrackMesh, eta: float | None) -> TrackMaterials:
     """Materials of the meshed region calibrated to the MBS track (reference:
     :mod:`pipeline.fe.calibration`): the MBS plain-line reference's resonances ω_1, ω_i
     and the ballast dashpots' ω_b (:mod:`pipeline.fe.reference`), pad moduli E = k L / A
-    on the as-meshed footprints, Rayleigh β = η / ω_i on the pads, the seat calibration
+    on the as-meshed footprints, Rayleigh β = η / ω_i on the pads (``eta`` None: β of the
+    declared dashpot, :func:`declared_pad_beta_s`, and η = β ω_i), the seat calibration
     (both pad moduli scaled so that one FE rail seat on a rigid sleeper has the MBS
     rail-seat stiffness) and, in the switch panel, the slide-chair seats' second stage;
     sleeper densities from the route's share of the bearer mass."""
@@ -1032,7 +1183,11 @@ def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
     E_rp = [pad_modulus_Pa(rp.stiffness_N_per_m, rp.thickness_m, pad_width[r] * rp.length_m) for r in (0, 1)]
     E_bpp = pad_modulus_Pa(bpp.stiffness_N_per_m, bpp.thickness_m, area_bpp)
     E_rp_kLA, E_bpp_kLA = list(E_rp), E_bpp
-    beta = rayleigh_beta(eta, omega_i)
+    if eta is None:
+        beta, pad_damping = declared_pad_beta_s(track), PAD_DAMPING_DECLARED
+        eta = beta * omega_i
+    else:
+        beta, pad_damping = rayleigh_beta(eta, omega_i), PAD_DAMPING_ETA
     steel = track.rail_material
     vol_sl = sl.length_m * sl.width_m * sl.height_m
     rho_sl = mass_kg / vol_sl
@@ -1169,7 +1324,7 @@ def calibrate_track_fe(config, tm: TrackMesh, eta: float) -> TrackMaterials:
                           rail_seat_stiffness_N_per_m=track.rail_seat_stiffness_N_per_m(),
                           railpad=railpad, baseplate_pad=baseplate_pad, seat_calibration=seat,
                           sleepers=sleeper_record, sleeper_young_Pa=float(E_sl), switch_rail=switch_record,
-                          reference_receptance=ref)
+                          reference_receptance=ref, pad_damping=pad_damping)
 
 
 def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEModel:
@@ -1236,7 +1391,7 @@ def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEMode
         sleepers=cal.sleepers, rail_ends=RailEnds(**end_info), mesh=record,
         modes_max_frequency_hz=fe.modes_max_frequency_hz, sleeper_model=fe.sleeper_model,
         sleeper_young_Pa=cal.sleeper_young_Pa, centre_x_m=tm.centre_x_m, hotspot_rail=tm.hotspot_rail,
-        route=config.scenario.route, switch_rail=cal.switch_rail)
+        route=config.scenario.route, switch_rail=cal.switch_rail, pad_damping=cal.pad_damping)
     switch_info = None
     if sw is not None:
         sw_nodes = inv[tm.switch_offset + sw["local_ids"]]

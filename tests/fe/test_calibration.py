@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from pipeline.config import load_config
-from pipeline.fe.calibration import choose_eta, eta_study, receptance_misfit_db
+from pipeline.fe.calibration import calibrated_track_fe, choose_eta, eta_study, receptance_misfit_db
+from pipeline.fe.receptance import point_receptance
 from pipeline.fe.reference import local_reference_receptance, reference_receptance_table, track_resonances_hz
-from pipeline.fe.track_model import pad_modulus_Pa
+from pipeline.fe.track_model import PAD_DAMPING_DECLARED, declared_pad_beta_s, pad_modulus_Pa
 from pipeline.track import build_turnout
 
 
@@ -65,6 +66,42 @@ def test_eta_study_choose_eta_is_the_minimum_of_the_misfit():
     assert study.misfit_db.min() == study.misfit_db[study.eta == eta].iloc[0]
     fine = eta_study(m, ref, [max(eta - 0.05, 0.01), eta + 0.05], basis=basis, f_max_hz=1000.0)
     assert fine.misfit_db.min() >= study.misfit_db.min() - 0.05
+    # the declared dashpot's beta = c/k (the default, no study) against the study's best:
+    # within 0.5 dB of its misfit (measured at the default hotspot: +0.02 to +0.4 dB,
+    # scripts/bench_calibration.py)
+    md = m.with_eta(declared_pad_beta_s(cfg.track) * m.calibration.omega_pad_rad_per_s)
+    f = np.sort(ref.frequency_hz.unique())
+    h_ref = np.column_stack([ref[(ref.direction == "vertical") & (ref.location == loc)].sort_values("frequency_hz")
+                             .receptance_abs_m_per_N.to_numpy() for loc in ("sleeper", "midspan")])
+    h = point_receptance(md, f, m.receptance_points_m(), "vertical", basis=basis)
+    assert receptance_misfit_db(f, h, h_ref, 10.0, 1000.0) <= study.misfit_db.min() + 0.5
+
+
+def test_declared_pad_damping_is_the_mbs_seat_time_constant():
+    """Default fe.pad_damping = "declared": beta = c/k of the rail seat's dashpot, railpad
+    and baseplate pad in series (closed form: 50 kN s/m and 600 MN/m each -> 25 kN s/m /
+    300 MN/m = 8.3333e-5 s, 1e-12), the time constant the MBS track's seats use
+    (pipeline.track.model: tau_pad = c_seat / k_seat); no eta study runs (study None, no
+    "eta_study" in the record), the record says where beta came from, eta = beta omega_pad.
+    A changed dashpot changes beta in proportion; fe.eta overrides."""
+    from tests.fe.test_track_model import COARSE, CENTRE_X_M
+    cfg = load_config(overrides=COARSE)
+    assert cfg.fe.pad_damping == "declared" and cfg.fe.eta is None
+    layout = build_turnout(cfg)
+    m, rec, study = calibrated_track_fe(cfg, layout, CENTRE_X_M)
+    assert study is None and "eta_study" not in rec
+    beta = (50e3 * 600e6 ** 2 + 50e3 * 600e6 ** 2) / (1200e6 ** 2) / 300e6
+    assert beta == pytest.approx(8.333333333e-5, rel=1e-9)
+    assert m.calibration.pad_beta_s == pytest.approx(beta, rel=1e-12)
+    assert rec["pad_damping"] == PAD_DAMPING_DECLARED
+    assert m.eta == pytest.approx(beta * m.calibration.omega_pad_rad_per_s, rel=1e-12)
+    assert all(mat.beta_s == pytest.approx(beta, rel=1e-12) for i, mat in enumerate(m.materials) if i in (1, 3))
+    c2 = load_config(overrides={**COARSE, "track.railpad.damping_N_s_per_m": 100e3,
+                                "track.baseplate_pad.damping_N_s_per_m": 100e3})
+    assert declared_pad_beta_s(c2.track) == pytest.approx(2 * beta, rel=1e-12)
+    c3 = load_config(overrides={**COARSE, "fe.eta": 0.5})
+    m3, rec3, study3 = calibrated_track_fe(c3, build_turnout(c3), CENTRE_X_M)
+    assert study3 is None and m3.eta == 0.5 and rec3["pad_damping"] != PAD_DAMPING_DECLARED
 
 
 def test_local_reference_on_plain_line_equals_plain_reference():

@@ -33,7 +33,8 @@ COARSE = {"fe.section_element_size_m": 0.03, "fe.length_element_min_m": 0.1,
           "fe.length_element_max_m": 0.15, "fe.far_rail_section_element_size_m": 0.04,
           "fe.n_bays": 4, "fe.substructure_element_size_m": 0.15, "fe.sleeper_layers": 1,
           "fe.modes_max_frequency_hz": 800.0, "fe.eta_candidates": [0.25, 0.5, 1.0],
-          "fe.passage_time_step_s": 2e-4}
+          "fe.pad_damping": "eta_study",  # this module runs the study path; the declared one:
+          "fe.passage_time_step_s": 2e-4}  # tests/fe/test_calibration.py
 HOTSPOT_S_M = -15.0   # approach plain line of the default turnout (s = x there)
 STATIC_LOAD_N = 75e3
 

@@ -175,14 +175,24 @@ def test_static_compliance_like_with_like_beam():
     assert w_fe == pytest.approx(w_beam, rel=0.04)
 
 
-def test_sliced_modal_matches_single_lanczos():
+@pytest.mark.parametrize("method, kw", [("arpack", {"modes_per_slice": 25}),
+                                        ("block", {"modes_per_slice": 25, "block_size": 8})])
+def test_sliced_modal_matches_single_lanczos(method, kw):
     """Sliced shift-invert Lanczos (small slices, so several shifts and the inertia check
-    run) against one eigsh run for the same modes: the same count below 400 Hz and the
-    same frequencies to 1e-8 (independent reference: ARPACK in one shift)."""
+    run), ARPACK per slice and block Lanczos per slice, against one eigsh run for the same
+    modes: the same count below 400 Hz, the same frequencies to 1e-8, mass-normalised
+    modes spanning the same subspace (MAC with the reference's mode >= 1 - 1e-8; independent
+    reference: ARPACK in one shift)."""
     from pipeline.fe.track_model import sliced_modal
     m, _ = coarse_model()
-    b = sliced_modal(m.K, m.M, 400.0, modes_per_slice=25)
+    b = sliced_modal(m.K, m.M, 400.0, method=method, **kw)
     ref = modal(m.K, m.M, n_modes=len(b.freqs_hz) + 5)
     assert np.count_nonzero(ref.freqs_hz <= 400.0) == len(b.freqs_hz)
     np.testing.assert_allclose(b.freqs_hz, ref.freqs_hz[:len(b.freqs_hz)], rtol=1e-8)
     np.testing.assert_allclose(np.einsum("ij,ij->j", b.modes, m.M @ b.modes), 1.0, rtol=1e-9)
+    mac = (ref.modes[:, :len(b.freqs_hz)].T @ (m.M @ b.modes)) ** 2
+    # near-double modes (two rails) may mix within their pair: the MAC summed over the pair
+    assert np.all(np.sort(mac, axis=0)[-2:].sum(axis=0) >= 1 - 1e-8)
+    assert b.modes.flags.c_contiguous
+
+

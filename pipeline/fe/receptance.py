@@ -27,8 +27,6 @@ import numpy as np
 import pandas as pd
 import scipy.linalg as sla
 import scipy.sparse as sp
-from matplotlib import colormaps
-from matplotlib.figure import Figure
 
 from pipeline.fe.solve import Factor
 
@@ -286,6 +284,11 @@ def receptance_comparison(model, reference: pd.DataFrame, etas=None, basis=None,
 def plot_receptance(table: pd.DataFrame, path=None, chosen_eta: float | None = None):
     """Figure like Pillai et al. (2022) Fig. 2: |receptance| of FE (several η) and MBS,
     vertical and lateral, over a sleeper and at mid-span. Returns the matplotlib Figure."""
+    # matplotlib (about 0.5 s to import) only where a figure is drawn: `snc modes` and
+    # `snc export-inp` import this module and draw nothing
+    from matplotlib import colormaps
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(11, 7))
     axes = fig.subplots(2, 2, sharex=True)
     fe_rows = table[table.model == "fe"]

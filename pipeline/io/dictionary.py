@@ -298,8 +298,9 @@ TABLES: tuple[Table, ...] = (
            Column("model", None, "'fe' (the calibrated FE model at the row's eta), 'mbs' (the MBS track "
                                  "in the frequency domain) or 'mbs_time_domain' (with the damping of its "
                                  "time integration); the track's declared dashpots make the two MBS rows equal"),
-           Column("eta", "1", "pad loss factor of the FE row (the eta study's candidates; fe/calibration.json "
-                              "names the chosen one)",
+           Column("eta", "1", "pad loss factor of the FE row, eta = beta omega_pad (the model's: by default "
+                              "from the declared rail-seat dashpot's beta = c/k; with fe.pad_damping = "
+                              "'eta_study' also the study's candidates); fe/calibration.json names the model's",
                   nan="the MBS reference rows (model 'mbs', 'mbs_time_domain') have no FE pad loss factor"),
            *_RECEPTANCE_VALUES)),
     Table("fe/passage.parquet", "fe/passage.parquet", "fe_passage",
@@ -607,9 +608,9 @@ FIGURES: Mapping[str, str] = {
     "figures/mbs_receptance.png": "Point receptance of the MBS track model (plain line), vertical and lateral, "
                                   "over a sleeper and at mid-span: magnitude and phase.",
     "figures/fe_receptance.png": "FE against MBS point receptance, vertical and lateral, over a sleeper and at "
-                                 "mid-span, for several pad loss factors eta (Pillai et al. 2022, Fig. 2).",
+                                 "mid-span, at the model's pad damping (and after an eta study at several eta; Pillai et al. 2022, Fig. 2).",
     "figures/fe_eta_study.png": "Receptance misfit of the FE model against the MBS track (dB RMS) for each "
-                                "pad loss factor eta; the chosen eta marked.",
+                                "pad loss factor eta; the chosen eta marked (only with fe.pad_damping = 'eta_study').",
     "figures/fe_passage.png": "Wheel passage over the FE region: vertical contact force and wheel "
                               "displacement of the MBS, the calibrated FE driven by the MBS wheel, and the "
                               "rigid FE under the static load (Pillai et al. 2022, Fig. 3).",
@@ -647,7 +648,8 @@ DOCUMENTS: Mapping[str, str] = {
     "mbs/verification.json": "checks of the MBS passage: static wheel loads against the vehicle weight, "
                              "solver counters, timings",
     "fe/calibration.json": "the FE calibration: the FE region and its hotspot, pad moduli E = kL/A and rail "
-                           "seat stiffness, Rayleigh beta, the eta study and the chosen eta, the mesh",
+                           "seat stiffness, Rayleigh beta and where it came from (pad_damping), the eta study and the chosen "
+                           "eta when one ran, the mesh",
     "fe/model.inp": "the calibrated FE model as an Abaqus/CalculiX input deck (*FREQUENCY step)",
     "logs/<scenario_id>.mcap": "the scenario's MCAP log (docs/mcap.md): the same samples as the signal "
                                "tables, wheel-rail forces, events, the labels and the config",

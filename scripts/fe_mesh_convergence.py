@@ -40,6 +40,7 @@ def main():
     ap.add_argument("--start", type=int, default=0, help="level of the first mesh (-1: one coarsening)")
     ap.add_argument("--freqs", type=float, nargs="+", default=list(FREQ_HZ))
     ap.add_argument("--json", default=None, help="also write the numbers to this JSON file")
+    ap.add_argument("--from-json", default=None, help="print the table of a --json file (no solving)")
     ap.add_argument("--order", type=int, default=2, choices=(1, 2))
     ap.add_argument("--base", default="q-coarse", choices=tuple(MESH_BASES))
     ap.add_argument("--ratio", type=float, default=1.5)
@@ -48,10 +49,18 @@ def main():
     r = a.ratio
     freqs = np.asarray(a.freqs, dtype=float)
     H, dof = [], []
-    print(f"element order {a.order}, base mesh {a.base} {dict(zip(MESH_SIZE_KEYS, MESH_BASES[a.base]))}, ratio {r}, "
-          f"centre x = {a.centre_x} m, eta {a.eta}", flush=True)
     levels = list(range(a.start, a.start + a.levels))
-    for lev in levels:
+    if a.from_json:
+        d = json.loads(Path(a.from_json).read_text())
+        levels, r, dof, freqs = d["levels"], d["ratio"], d["dof"], np.asarray(d["frequency_hz"])
+        H = d["abs_receptance_m_per_N"]
+        a.levels = len(levels)
+        print(f"from {a.from_json}: element order {d['order']}, base {d['base']}, ratio {r}, centre x = "
+              f"{d['centre_x_m']} m")
+    else:
+        print(f"element order {a.order}, base mesh {a.base} {dict(zip(MESH_SIZE_KEYS, MESH_BASES[a.base]))}, "
+              f"ratio {r}, centre x = {a.centre_x} m, eta {a.eta}", flush=True)
+    for lev in ([] if a.from_json else levels):
         cfg = load_config(overrides=mesh_overrides(a.base, r, lev))
         t0 = time.perf_counter()
         m, h = hotspot_receptance(cfg, build_turnout(cfg), a.centre_x, freqs, eta=a.eta, element_order=a.order)
@@ -70,16 +79,19 @@ def main():
         d = ("vertical", "lateral")[k]
         worst[d] = max(worst.get(d, 0.0), abs(err[base_i]))
         print(f"| {d} | {freqs[i]:g} | " + " | ".join(f"{v:.4e}" for v in H[:, i, k])
-              + f" | {'osc' if not np.isfinite(p) else f'{p:.2f}'} | {ref:.4e} | "
+              + f" | {'none' if not np.isfinite(p) else f'{p:.2f}'} | {ref:.4e} | "
               + " | ".join(f"{e:+.1f} %" for e in err) + " |")
     ps = {d: [p for k, _, p, _, _ in rows if ("vertical", "lateral")[k] == d and np.isfinite(p)]
           for d in ("vertical", "lateral")}
+    fin = 100 * (H[base_i] / H[-1] - 1)  # (n_f, 2)
+    for k, d in enumerate(("vertical", "lateral")):
+        print(f"{d}: base mesh against the finest: " + ", ".join(f"{f:g} Hz {e:+.1f} %" for f, e in zip(freqs, fin[:, k])))
     for d in ("vertical", "lateral"):
         print(f"{d}: worst |error| of the base mesh (level 0) over {freqs[0]:g}-{freqs[-1]:g} Hz "
               f"{worst[d]:.1f} % (against H_ext, or the finest mesh where the sequence is not monotone); "
               f"observed order p median {np.median(ps[d]) if ps[d] else np.nan:.2f} over {len(ps[d])} of "
               f"{len(freqs)} frequencies (monotone ones)")
-    if a.json:
+    if a.json and not a.from_json:
         Path(a.json).write_text(json.dumps({"levels": levels, "ratio": r, "dof": dof, "frequency_hz": freqs.tolist(),
                                             "abs_receptance_m_per_N": H.tolist(), "order": a.order,
                                             "base": a.base, "centre_x_m": a.centre_x}, indent=1))

@@ -12,8 +12,8 @@ computational fluid dynamics", Annu. Rev. Fluid Mech. 29, 1997, eqs. 3-4):
     p = ln((H1 - H2) / (H2 - H3)) / ln r,   H_ext = H3 + (H3 - H2) / (r^p - 1),
 
 H1 the coarsest. Where the differences change sign (oscillatory, typically a resonance
-moving across the frequency between meshes) there is no order and the finest mesh is the
-reference. scripts/fe_mesh_convergence.py prints the table;
+moving across the frequency between meshes) or grow with refinement (p <= 0: the meshes
+are not in the asymptotic range) there is no order and the finest mesh is the reference. scripts/fe_mesh_convergence.py prints the table;
 tests/fe/test_mesh_convergence_hotspot.py (validation tier) asserts what holds.
 """
 
@@ -53,12 +53,14 @@ def mesh_overrides(base: str, ratio: float, level: int) -> dict:
 def richardson(h, r: float) -> tuple[float, float]:
     """(observed order p, extrapolated value) of three values of a sequence refined by
     the ratio r (``h[0]`` the coarsest); (nan, nan) unless the two differences have one
-    sign (monotone convergence)."""
+    sign and shrink (monotone convergence, p > 0)."""
     h = np.asarray(h, dtype=float)
     if h.shape != (3,):
         raise ValueError(f"h must hold three values, got shape {h.shape}")
     d1, d2 = h[0] - h[1], h[1] - h[2]
-    if d1 == 0 or d2 == 0 or np.sign(d1) != np.sign(d2):
+    if d1 == 0 or d2 == 0 or np.sign(d1) != np.sign(d2) or abs(d2) >= abs(d1):
+        # oscillating, or differences that grow with refinement (p <= 0): not in the
+        # asymptotic range, no extrapolation
         return np.nan, np.nan
     p = float(np.log(d1 / d2) / np.log(r))
     return p, float(h[2] - d2 / (r ** p - 1))

@@ -28,6 +28,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from numba import njit
 from scipy.linalg.lapack import dtrtri
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
@@ -121,6 +122,9 @@ class SupernodalSubstitution:
     SuperLU's scalar loop over U's entries for each column. Supernodes that hold only
     zeros in the forward pass (right-hand sides local to a few DOFs, as unit loads and
     Woodbury vectors are) are skipped; that changes nothing (their products are zeros).
+    The loop over supernodes is compiled (numba, :func:`_supernodal_solve`; the blocks are
+    held in flat arrays): in Python its per-supernode overhead (about 6 600 supernodes on
+    the default model) cost as much as the products at 24 right-hand sides.
 
     Parameters
     ----------
@@ -214,32 +218,84 @@ class SupernodalSubstitution:
                 Li, Ui = None, float(Ub[0, 0])
             blocks.append((f, f + m, Li, Lb[m:], below, Ui, Ub[:, m:]))
         self.n = n
-        self.blocks = blocks
         self.perm_r, self.perm_c = np.asarray(lu.perm_r), np.asarray(lu.perm_c)
+
+        def flat(arrays):
+            off = np.r_[0, np.cumsum([a.size for a in arrays])].astype(np.int64)
+            return off, np.concatenate([np.ravel(a) for a in arrays])
+        self._starts = np.array([b[0] for b in blocks], dtype=np.int64)
+        self._ends = np.array([b[1] for b in blocks], dtype=np.int64)
+        # m = 1 supernodes: no L inverse (unit diagonal), the pivot itself (divided by)
+        self._li = flat([np.zeros(0) if b[2] is None else np.ascontiguousarray(b[2], dtype=float) for b in blocks])
+        self._lb = flat([np.ascontiguousarray(b[3], dtype=float) for b in blocks])
+        self._below = flat([np.asarray(b[4], dtype=np.int64) for b in blocks])
+        self._ui = flat([np.array([b[5]]) if isinstance(b[5], float) else np.ascontiguousarray(b[5], dtype=float)
+                         for b in blocks])
+        self._ub = flat([np.ascontiguousarray(b[6], dtype=float) for b in blocks])
+
+    @property
+    def n_supernodes(self) -> int:
+        """Number of supernodes."""
+        return int(self._starts.size)
 
     def solve(self, b: np.ndarray) -> np.ndarray:
         """X (n, k) with A X = b for b (n, k)."""
         b = np.asarray(b, dtype=float)
+        if b.ndim != 2 or b.shape[0] != self.n:
+            raise ValueError(f"b must have shape ({self.n}, k), got {b.shape}")
         Y = np.empty(b.shape)
         Y[self.perm_r] = b
-        live = np.zeros(self.n + 1, bool)                 # rows that may be nonzero
+        live = np.zeros(self.n + 1, dtype=np.bool_)              # rows that may be nonzero
         live[:-1] = np.any(Y != 0, axis=1)
-        for f, l, Li, Lb, below, _, _ in self.blocks:     # L Y = Pr b
-            if not live[f:l].any():
-                continue
-            if Li is not None:
-                Y[f:l] = Li @ Y[f:l]
-            if below.size:
-                Y[below] -= Lb @ Y[f:l]
-                live[below] = True
-        for f, l, _, _, below, Ui, Ub in reversed(self.blocks):   # U X' = Y
-            if below.size:
-                Y[f:l] -= Ub @ Y[below]
-            if isinstance(Ui, float):
-                Y[f] /= Ui
-            else:
-                Y[f:l] = Ui @ Y[f:l]
+        _supernodal_solve(Y, self._starts, self._ends, *self._li, *self._lb, *self._below, *self._ui,
+                          *self._ub, live)
         return Y[self.perm_c]
+
+
+@njit(cache=True, nogil=True)
+def _supernodal_solve(Y, starts, ends, li_off, Li, lb_off, Lb, bl_off, below, ui_off, Ui, ub_off, Ub,
+                      live):
+    """In place: Y <- U⁻¹ L⁻¹ Y supernode by supernode (:class:`SupernodalSubstitution`):
+    forward, per supernode s with live rows, Y[f:l] = L_ss⁻¹ Y[f:l] and Y[below] -= L_bs
+    Y[f:l]; backward Y[f:l] -= U_sb Y[below], Y[f:l] = U_ss⁻¹ Y[f:l] (a pivot is divided by)."""
+    k = Y.shape[1]
+    for s in range(starts.size):
+        f, l = starts[s], ends[s]
+        m = l - f
+        alive = False
+        for i in range(f, l):
+            if live[i]:
+                alive = True
+                break
+        if not alive:
+            continue
+        if m > 1:
+            Y[f:l] = np.dot(Li[li_off[s]:li_off[s + 1]].reshape(m, m), np.ascontiguousarray(Y[f:l]))
+        b0, nb = bl_off[s], bl_off[s + 1] - bl_off[s]
+        if nb:
+            T = np.dot(Lb[lb_off[s]:lb_off[s + 1]].reshape(nb, m), np.ascontiguousarray(Y[f:l]))
+            for a in range(nb):
+                r = below[b0 + a]
+                live[r] = True
+                for c in range(k):
+                    Y[r, c] -= T[a, c]
+    for s in range(starts.size - 1, -1, -1):
+        f, l = starts[s], ends[s]
+        m = l - f
+        b0, nb = bl_off[s], bl_off[s + 1] - bl_off[s]
+        if nb:
+            G = np.empty((nb, k))
+            for a in range(nb):
+                r = below[b0 + a]
+                for c in range(k):
+                    G[a, c] = Y[r, c]
+            Y[f:l] -= np.dot(Ub[ub_off[s]:ub_off[s + 1]].reshape(m, nb), G)
+        if m == 1:
+            u = Ui[ui_off[s]]
+            for c in range(k):
+                Y[f, c] /= u
+        else:
+            Y[f:l] = np.dot(Ui[ui_off[s]:ui_off[s + 1]].reshape(m, m), np.ascontiguousarray(Y[f:l]))
 
 
 def factorize(A, ordering: str = "mmd") -> Factor:

@@ -57,9 +57,9 @@ Damping (one declared model, issue 17 point 3)
     rail-on-pad resonance): the FE seat's dashpot is then the declared c for the declared
     k, vertically and laterally, as the MBS track's rail seats have it
     (:mod:`pipeline.track.model`), so the track the vehicle runs on and the FE are the same
-    damping model. The receptance misfit against the MBS track costs +0.022 dB at the
-    default hotspot against the best η of the study (2.7587 vs 2.7370 dB,
-    scripts/bench_calibration.py), and no η study runs. With ``fe.pad_damping =
+    damping model. Its receptance misfit against the MBS track is 2.0732 dB at the
+    default hotspot (47 883 DOFs), +0.034 dB against the study's best η of 0.4 (2.0395 dB;
+    scripts/bench_calibration.py --eta-study, 2026-12-21), and no η study runs. With ``fe.pad_damping =
     "eta_study"`` β = η/ω_i with η chosen by the study below (a fit, not a declared model);
     ``fe.eta`` sets η directly. The ballast dashpots are c = η_b·k_b/ω_b with ω_b
     the MBS track's time-domain ballast reference frequency

@@ -67,8 +67,8 @@ def test_eta_study_choose_eta_is_the_minimum_of_the_misfit():
     fine = eta_study(m, ref, [max(eta - 0.05, 0.01), eta + 0.05], basis=basis, f_max_hz=1000.0)
     assert fine.misfit_db.min() >= study.misfit_db.min() - 0.05
     # the declared dashpot's beta = c/k (the default, no study) against the study's best:
-    # within 0.5 dB of its misfit (measured at the default hotspot: +0.02 to +0.4 dB,
-    # scripts/bench_calibration.py)
+    # within 0.5 dB of its misfit (measured at the default hotspot: +0.034 dB,
+    # scripts/bench_calibration.py --eta-study)
     md = m.with_eta(declared_pad_beta_s(cfg.track) * m.calibration.omega_pad_rad_per_s)
     f = np.sort(ref.frequency_hz.unique())
     h_ref = np.column_stack([ref[(ref.direction == "vertical") & (ref.location == loc)].sort_values("frequency_hz")

@@ -49,7 +49,11 @@ def test_hotspot_receptance_three_meshes():
     What does not (issue 21's done-when, 5 % over 10-1000 Hz both directions, NOT met):
     vertical -11.9 % at 700 Hz and +30.4 % at 1 kHz; lateral -15 % at 200 Hz, +17 % at
     300 Hz, +91 % at 500 Hz, -73 % at 700 Hz, +274 % at 1 kHz (resonances moving between
-    meshes). The coarse and default meshes agree within 0.7 % vertically to 300 Hz."""
+    meshes). The coarse and default meshes agree within 0.7 % vertically to 300 Hz.
+    Against one 20-node mesh (q-coarse sizes, 148 008 DOF, `--order 2 --base q-coarse
+    --levels 1`) the default mesh is within 2.2 % vertically to 500 Hz and 0.5 % laterally
+    to 100 Hz, then -15 % / +55 % vertically at 700 Hz / 1 kHz and -18 % to +120 % laterally
+    at 200-700 Hz; the fine 8-node mesh is nearer it vertically (-4 % / +19 %)."""
     H, dof = [], []
     for level in (-1, 0, 1):
         cfg = load_config(overrides=mesh_overrides("default", 1.25, level))

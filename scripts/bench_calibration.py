@@ -1,89 +1,151 @@
-"""Where the FE calibration's time goes, and the pad damping taken from the declared c/k.
+"""The fe_model stage cold, where its time goes, and `snc modes --n 20` against CalculiX.
 
-Usage: PYTHONPATH=. python scripts/bench_calibration.py [--centre-x X]
+Usage: PYTHONPATH=. python scripts/bench_calibration.py [--centre-x X] [--eta-study] [--arpack]
+       [--no-ccx] [--work DIR]
 
-Times, on the fe_model stage's own calls at fe.centre = X (default 4.824 m, the default
-MBS hotspot): the build (mesh, seat calibration, assembly), the MBS reference receptance,
-the modal basis to fe.modes_max_frequency_hz (sliced shift-invert Lanczos,
-pipeline.fe.track_model.sliced_modal), and the eta study's per-eta first-order modal
-decomposition and receptance (pipeline.fe.receptance). Then the misfit at the pad
-damping of the declared dashpots, beta = c/k of the railpad (track.railpad.damping_N_s_per_m
-/ stiffness_N_per_m; both pads have the same c/k by default), i.e. eta = beta omega_i,
-next to the eta study's choice. Prints the machine load (os.getloadavg) before and after.
+1. The fe_model stage function (pipeline.fe.model_stage.fe_model_stage) once, cold (fresh
+   process, no memo), at fe.centre = X (default 4.824 m, the default MBS hotspot), with its
+   own timings (build, modal basis, receptance table, deck export) and the process CPU
+   time next to the wall time (the machine is shared: CPU time is the load-independent
+   figure with OMP_NUM_THREADS=1).
+2. With --eta-study: the η study (fe.pad_damping = "eta_study") on the same model and
+   basis, and the receptance misfit at the declared dashpot's β = c/k (the default) next
+   to the study's best η. With --arpack: the former modal method (ARPACK per slice) on the
+   same K, M, for the speed and the frequencies.
+3. Unless --no-ccx: `snc export-inp` (default centre: the approach plain line), `ccx`
+   on the deck (OMP_NUM_THREADS=1) and `snc modes --n 20` (python -m pipeline, this tree),
+   each timed as a whole process, in the same run; their 20 frequencies compared.
+Prints the machine load (os.getloadavg) before and after.
 
-Measured 2026-12-21 00:21 UTC (default config, 42 969 DOFs, 719 modes to 3 kHz,
-OMP_NUM_THREADS=1, load average 2.1 before, 2.7 after, 2 cores): build 3.5 s, reference
-2.7 s, modal basis 117.4 s, eta study 42.6 s (10 decompositions, 4.3 s per eta);
-calibration 166.2 s; misfits as below (identical).
-Measured 2026-12-20 (same, machine heavily shared: load average 16.2 before, 10.5 after, on 2 cores): build 26.4 s,
-reference 22.7 s, modal basis 736.6 s, eta study 292.9 s (10 decompositions, 29.3 s per
-eta); calibration 1078.6 s. Chosen eta 0.2 (beta 6.5611e-05 s), misfit 2.7370 dB; the
-declared c/k (beta 8.3333e-05 s = eta 0.2540) gives 2.7587 dB (+0.0217 dB). A cProfile of
-the same calls at load ~5 (272 s in all): modal basis 202 s (9 slices; 3 939 SuperLU
-single-vector solves 104 s, ARPACK's own work 65 s, 9 factorisations 20 s), eta study
-61 s (dense eig of the 1 438-state reduced system 35 s, its inverse 15 s).
+Measured 2026-12-21 03:13-03:21 UTC (OMP_NUM_THREADS=1; machine shared, load average 2.0
+before, 5.9 after, 2 cores: wall times are inflated, CPU times are the comparable ones):
+fe_model stage cold 109.4 s wall, 86.8 s CPU (47 883 DOFs, 755 modes to 2998 Hz, declared
+pad damping beta 8.3333e-05 s = eta 0.2540): build 4.5 s, modal basis 84.6 s, receptance
+table and mode table 19.0 s, deck 0.4 s (wall). The former modal method (ARPACK per
+slice) on the same K, M: 193.0 s wall, 140.6 s CPU, same 755 modes, frequencies within
+4.9e-11. `snc modes --n 20` 10.11 s, ccx on the exported deck 17.74 s: ratio 0.57; the
+20 frequencies within 0.628 % (mode 18, 81.70 Hz; C3D8I against pipeline.fe's
+Taylor-corrected incompatible-mode element).
+--eta-study (02:45-02:52 UTC, load 6-7): the study's 10 values 59.9 s wall; best eta 0.4
+(beta 1.3122e-04 s) misfit 2.0395 dB, the declared c/k 2.0732 dB (+0.0337 dB).
+Before this session (scripts/bench_calibration.py of 2026-12-21 00:21 UTC, load 2-3,
+42 969 DOFs): calibration 166.2 s = build 3.5 + reference 2.7 + modal basis 117.4 (ARPACK)
++ eta study 42.6; the stage about 200 s (170-210 s in default runs). cProfile of the former
+stage at load 3-4 (254 s wall): modal basis 166 s, eta study 57 s (dense eig 29 s, inverse
+14 s), MBS reference receptances 20 s, mode table 8 s, copies of F-ordered mode matrices
+in sparse products 11 s, figures 3 s, build 6 s.
 """
 
 import argparse
+import json
 import os
+import shutil
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from pipeline.config import load_config
-from pipeline.fe.calibration import eta_study, choose_eta, receptance_misfit_db
-from pipeline.fe.receptance import ModalReceptanceCache, point_receptance
-from pipeline.fe.reference import local_reference_receptance
-from pipeline.fe.track_model import build_track_fe
-from pipeline.track import build_turnout
-from pipeline.track.model import route_reference_omegas
+
+def _timed(cmd, cwd=None):
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    t = time.perf_counter()
+    r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=env)
+    dt = time.perf_counter() - t
+    if r.returncode != 0:
+        sys.exit(f"{' '.join(cmd)} failed ({r.returncode}): {(r.stderr or r.stdout)[-500:]}")
+    return dt, r.stdout
+
+
+def stage_bench(x, eta_study, arpack):
+    from pipeline.config import load_config
+    from pipeline.fe.model_stage import fe_model_stage
+    from pipeline.runner.stage import StageInputs
+    from pipeline.track import build_turnout
+
+    cfg = load_config(overrides={"fe.centre": x})
+    layout = build_turnout(cfg)
+    out = Path(tempfile.mkdtemp(prefix="bench_fe_model_"))
+    inputs = StageInputs(config=cfg, upstream={"track": layout}, seed=0, output_dir=out,
+                         derived={"centre_x_m": x, "fe_rail": 0})
+    t, c = time.perf_counter(), time.process_time()
+    res = fe_model_stage(inputs)
+    wall, cpu = time.perf_counter() - t, time.process_time() - c
+    shutil.rmtree(out, ignore_errors=True)
+    m = res.metrics
+    print(f"fe_model stage (cold, in-process): {wall:.1f} s wall, {cpu:.1f} s CPU; "
+          f"{m['n_dof']} DOFs, {m['n_modes']} modes to {m['modes_max_hz']:.0f} Hz, eta {m['eta_chosen']:.4f} "
+          f"(beta {m['pad_beta_s']:.4e} s)", flush=True)
+    print("  " + ", ".join(f"{k[5:]} {v:.1f} s" for k, v in m.items() if k.startswith("time_")), flush=True)
+    model = res.value.model
+    basis = model.modal_basis()
+    if eta_study:
+        from pipeline.fe.calibration import choose_eta, eta_study as study_of, receptance_misfit_db
+        from pipeline.fe.receptance import ModalReceptanceCache, point_receptance
+        from pipeline.fe.reference import local_reference_receptance
+        from pipeline.track.model import route_reference_omegas
+        omegas = route_reference_omegas(cfg, layout, cfg.scenario.route, cfg.mbs.elements_per_bay)
+        ref = local_reference_receptance(cfg, layout, model.receptance_points_m(), 0, "viscous", omegas)
+        cache = ModalReceptanceCache()
+        t = time.perf_counter()
+        study = study_of(model, ref, cfg.fe.eta_candidates, rail=0, basis=basis, f_min_hz=cfg.fe.misfit_f_min_hz,
+                         f_max_hz=cfg.fe.misfit_f_max_hz, cache=cache)
+        t_eta = time.perf_counter() - t
+        eta = choose_eta(study)
+        row = study[study.eta == eta].iloc[0]
+        sel = ref[ref.direction == "vertical"]
+        f = np.sort(sel.frequency_hz.unique())
+        h_ref = np.column_stack([sel[sel.location == loc].sort_values("frequency_hz").receptance_abs_m_per_N
+                                 .to_numpy() for loc in ("sleeper", "midspan")])
+        h = point_receptance(model, f, model.receptance_points_m(), "vertical", rail=0, basis=basis, cache=cache)
+        mis = receptance_misfit_db(f, h, h_ref, cfg.fe.misfit_f_min_hz, cfg.fe.misfit_f_max_hz)
+        print(f"eta study (not run by default): {len(study)} values, {t_eta:.1f} s; best eta {eta:g} "
+              f"(beta {row.beta_s:.4e} s) misfit {row.misfit_db:.4f} dB; declared c/k (beta "
+              f"{model.calibration.pad_beta_s:.4e} s = eta {model.eta:.4f}) misfit {mis:.4f} dB "
+              f"({mis - row.misfit_db:+.4f} dB)", flush=True)
+    if arpack:
+        from pipeline.fe.track_model import sliced_modal
+        t, c = time.perf_counter(), time.process_time()
+        a = sliced_modal(model.K, model.M, model.modes_max_frequency_hz, method="arpack")
+        print(f"modal basis, former method (ARPACK per slice): {time.perf_counter() - t:.1f} s wall, "
+              f"{time.process_time() - c:.1f} s CPU; {len(a.freqs_hz)} modes; max |f_block / f_arpack - 1| "
+              f"{np.max(np.abs(basis.freqs_hz / a.freqs_hz - 1)) if len(a.freqs_hz) == len(basis.freqs_hz) else np.nan:.1e}",
+              flush=True)
+
+
+def ccx_bench(work):
+    from pipeline.fe.export_inp import read_ccx_frequencies_hz
+    if shutil.which("ccx") is None:
+        print("ccx not on PATH: CalculiX comparison skipped")
+        return
+    work.mkdir(parents=True, exist_ok=True)
+    py = [sys.executable, "-m", "pipeline"]
+    t_exp, _ = _timed(py + ["export-inp", "--out", str(work / "model.inp"), "--n", "20"])
+    t_ccx, _ = _timed(["ccx", "-i", "model"], cwd=work)
+    t_snc, out = _timed(py + ["modes", "--n", "20", "--json"])
+    f_snc = np.array(json.loads(out))
+    f_ccx = read_ccx_frequencies_hz(work / "model.dat")
+    dev = 100 * (f_snc / f_ccx - 1)
+    print(f"snc modes --n 20: {t_snc:.2f} s; ccx on the exported deck: {t_ccx:.2f} s (export {t_exp:.2f} s); "
+          f"ratio {t_snc / t_ccx:.2f}; max |f_snc / f_ccx - 1| {np.max(np.abs(dev)):.3f} % "
+          f"(mode {int(np.argmax(np.abs(dev))) + 1}, {f_ccx[int(np.argmax(np.abs(dev)))]:.2f} Hz)", flush=True)
+    print("  deviation per mode (%): " + " ".join(f"{d:+.3f}" for d in dev))
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--centre-x", type=float, default=4.824268547276321)
+    ap.add_argument("--eta-study", action="store_true")
+    ap.add_argument("--arpack", action="store_true")
+    ap.add_argument("--no-ccx", action="store_true")
+    ap.add_argument("--work", default=None, help="folder for the CalculiX deck (default: a temporary one)")
     args = ap.parse_args()
-    print(f"load average before: {os.getloadavg()}")
-    x = args.centre_x
-    cfg = load_config(overrides={"fe.centre": x})
-    layout = build_turnout(cfg)
-    t0 = time.perf_counter()
-    model = build_track_fe(cfg, layout, x, hotspot_rail=0)
-    t_build = time.perf_counter() - t0
-    t = time.perf_counter()
-    omegas = route_reference_omegas(cfg, layout, cfg.scenario.route, cfg.mbs.elements_per_bay)
-    ref = local_reference_receptance(cfg, layout, model.receptance_points_m(), 0, "viscous", omegas)
-    t_ref = time.perf_counter() - t
-    t = time.perf_counter()
-    basis = model.modal_basis()
-    t_modal = time.perf_counter() - t
-    cache = ModalReceptanceCache()
-    t = time.perf_counter()
-    study = eta_study(model, ref, cfg.fe.eta_candidates, rail=0, basis=basis, f_min_hz=cfg.fe.misfit_f_min_hz,
-                      f_max_hz=cfg.fe.misfit_f_max_hz, cache=cache)
-    t_eta = time.perf_counter() - t
-    total = time.perf_counter() - t0
-    print(f"DOFs {model.n_dof}, {len(basis.freqs_hz)} modes to {basis.freqs_hz[-1]:.0f} Hz")
-    print(f"build {t_build:.1f} s, reference {t_ref:.1f} s, modal basis {t_modal:.1f} s, "
-          f"eta study ({len(study)} values, {cache.misses} decompositions) {t_eta:.1f} s "
-          f"({t_eta / len(study):.1f} s per eta); calibration total {total:.1f} s")
-    eta = choose_eta(study)
-    row = study[study.eta == eta].iloc[0]
-    print(f"eta study: chosen eta {eta:g}, beta {row.beta_s:.4e} s, misfit {row.misfit_db:.4f} dB "
-          f"(sleeper {row.misfit_sleeper_db:.4f}, mid-span {row.misfit_midspan_db:.4f})")
-    rp = cfg.track.railpad
-    beta_decl = rp.damping_N_s_per_m / rp.stiffness_N_per_m
-    eta_decl = beta_decl * model.calibration.omega_pad_rad_per_s
-    sel = ref[ref.direction == "vertical"]
-    f = np.sort(sel.frequency_hz.unique())
-    h_ref = np.column_stack([sel[sel.location == loc].sort_values("frequency_hz").receptance_abs_m_per_N.to_numpy()
-                             for loc in ("sleeper", "midspan")])
-    m = model.with_eta(eta_decl)
-    h = point_receptance(m, f, model.receptance_points_m(), "vertical", rail=0, basis=basis, cache=cache)
-    mis = receptance_misfit_db(f, h, h_ref, cfg.fe.misfit_f_min_hz, cfg.fe.misfit_f_max_hz)
-    print(f"declared c/k: beta {beta_decl:.4e} s = eta {eta_decl:.4f} at omega_i "
-          f"{model.calibration.omega_pad_rad_per_s:.1f} rad/s; misfit {mis:.4f} dB "
-          f"({mis - row.misfit_db:+.4f} dB against the eta study's choice)")
+    print(f"load average before: {os.getloadavg()}", flush=True)
+    stage_bench(args.centre_x, args.eta_study, args.arpack)
+    if not args.no_ccx:
+        ccx_bench(Path(args.work) if args.work else Path(tempfile.mkdtemp(prefix="bench_ccx_")))
     print(f"load average after: {os.getloadavg()}")
 
 

@@ -500,7 +500,7 @@ class TrackFEModel:
         if key not in self._cache or self._cache[key][0] is not basis:
             phi = basis.modes
             rest = (self.parts.C_ballast + self.parts.C_ends).tocsr()
-            self._cache[key] = (basis, phi.T @ (self.parts.K_pad @ phi), phi.T @ (rest @ phi))
+            self._cache[key] = (basis, _projected(self.parts.K_pad, phi), _projected(rest, phi))
         _, kp, rest = self._cache[key]
         out = self.calibration.pad_beta_s * kp + rest
         if self.damping_change is not None:
@@ -516,6 +516,19 @@ class TrackFEModel:
     def station_index(self, rail: int, x_m: float) -> int:
         """Index of the extrusion station of ``rail`` nearest to x_m."""
         return int(np.argmin(np.abs(self.rail_station_x_m[rail] - x_m)))
+
+
+def _projected(A, phi: np.ndarray) -> np.ndarray:
+    """Φᵀ A Φ for a sparse symmetric A that couples only a few DOFs (the pads, the
+    ballast and the rail ends): the product over A's nonzero rows and columns only, the
+    rest of Φ contributes exact zeros (the pads are about a tenth of the DOFs)."""
+    A = sp.csr_matrix(A)
+    used = np.flatnonzero(np.diff(A.indptr) > 0)
+    if used.size == 0:
+        return np.zeros((phi.shape[1], phi.shape[1]))
+    Au = A[used][:, used]
+    pu = np.ascontiguousarray(phi[used])
+    return pu.T @ (Au @ pu)
 
 
 def _modal(model: TrackFEModel, f_max_hz, n_modes) -> ModalBasis:

@@ -20,7 +20,7 @@ import pytest
 from pipeline.config import load_config
 from pipeline.fe import reference
 from pipeline.fe.memo import ConfigMemo, config_digest
-from pipeline.fe.track_model import DampingChange
+from pipeline.fe.track_model import PAD_DAMPING_DECLARED, PAD_DAMPING_ETA, DampingChange
 from pipeline.track import build_turnout
 from pipeline.track.model import route_reference_omegas
 from tests.fe.test_track_model import coarse_model
@@ -33,7 +33,7 @@ RECORD_KEYS = ["eta", "pad_beta_s", "pad_zeta_at_omega_pad", "reference_full_tra
                "reference_rail_on_pad_resonance_hz", "omega_pad_rad_per_s", "omega_track_rad_per_s",
                "rail_seat_stiffness_N_per_m", "railpad", "baseplate_pad", "seat_calibration", "series_pads",
                "sleepers", "rail_ends", "mesh", "modes_max_frequency_hz", "sleeper_model", "sleeper_young_Pa",
-               "centre_x_m", "hotspot_rail", "route"]
+               "centre_x_m", "hotspot_rail", "route", "pad_damping"]
 
 
 def _imported_modules(path: Path) -> set[str]:
@@ -124,7 +124,7 @@ def test_local_time_domain_reference_uses_the_given_omegas():
 def test_calibration_record_keys_and_eta():
     """The typed record serialises to the record's keys in the record's order (no
     switch_rail key on plain line); with_eta changes η, β = η/ω_i and ζ = β ω_i / 2
-    together and leaves the build's values alone."""
+    together (and says β came from η) and leaves the build's values alone."""
     m, _ = coarse_model()
     d = m.calibration.to_dict()
     assert list(d) == RECORD_KEYS
@@ -133,8 +133,10 @@ def test_calibration_record_keys_and_eta():
     c = m.with_eta(0.3).calibration
     assert c.eta == 0.3 and c.pad_beta_s == pytest.approx(0.3 / c.omega_pad_rad_per_s, rel=1e-15)
     assert c.pad_zeta_at_omega_pad == pytest.approx(0.15, rel=1e-12)
+    assert c.pad_damping == PAD_DAMPING_ETA and m.calibration.pad_damping == PAD_DAMPING_DECLARED
     assert dataclasses.replace(c, eta=m.calibration.eta, pad_beta_s=m.calibration.pad_beta_s,
-                               pad_zeta_at_omega_pad=m.calibration.pad_zeta_at_omega_pad) == m.calibration
+                               pad_zeta_at_omega_pad=m.calibration.pad_zeta_at_omega_pad,
+                               pad_damping=m.calibration.pad_damping) == m.calibration
 
 
 def test_damping_is_composed_not_diffed():

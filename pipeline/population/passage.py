@@ -115,9 +115,30 @@ def window_end_s(config, layout, vehicle, fe_x_max_m: float, n_wheelsets: int) -
     return float(n * h)
 
 
-def contact_tables_for(config, layout, hollow_depth_m: float):
-    """Contact tables of the route for the wheel of a hollow depth (m), built once per process."""
-    key = (round(float(hollow_depth_m), 9), config.scenario.route, id(layout))
+def reaches_crossing(config, layout, vehicle, t_end_s: float) -> bool:
+    """Whether a passage of ``t_end_s`` s reaches the crossing panel (1 m margin): the
+    leading axle's last route position in a facing move; a trailing move starts beyond it."""
+    sc = config.scenario
+    if sc.move != "facing" or getattr(layout, "crossing", None) is None:
+        return True
+    g = vehicle.geometry
+    half = g.bogie_semi_spacing_m + g.semi_wheelbase_m
+    s0, _, _ = passage_extent(layout, sc.route, sc.move, half)
+    r = layout.routes[layout.routes.route == sc.route]
+    x_start = layout.crossing_nose_x_m - layout.crossing_panel_length_m / 2
+    s_start = float(np.interp(x_start, r.x_m, r.s_m))
+    return s0 + half + sc.speed_mps * t_end_s >= s_start - 1.0
+
+
+def contact_tables_for(config, layout, hollow_depth_m: float, with_crossing: bool = True):
+    """Contact tables of the route for the wheel of a hollow depth (m), built once per
+    process; without the crossing's stations if ``with_crossing`` is False (a passage
+    that stops before the crossing: the closure stations equal the plain table, so the
+    forces before it are the same)."""
+    if not with_crossing and getattr(layout, "crossing", None) is not None:
+        layout = dataclasses.replace(layout, crossing=None)
+    key = (round(float(hollow_depth_m), 9), config.scenario.route, id(layout) if with_crossing else
+           ("no crossing", id(getattr(layout, "routes", None))))
     if key not in _TABLES:
         _TABLES[key] = (layout, build_contact_tables(wheel_profile(hollow_depth_m), layout, config.scenario.route,
                                                      young_Pa=config.track.rail_material.young_Pa,
@@ -137,7 +158,8 @@ def population_mbs(config, layout, draw: PassageDraw, irregularity: str, fe_x_ma
     vehicle = vehicle_data(cfg)
     t_end = window_end_s(cfg, layout, vehicle, fe_x_max_m, n_wheelsets) if t_end_s is None else t_end_s
     t0 = time.perf_counter()
-    tables = contact_tables_for(cfg, layout, draw.hollow_depth_m)
+    tables = contact_tables_for(cfg, layout, draw.hollow_depth_m,
+                                with_crossing=reaches_crossing(cfg, layout, vehicle, t_end))
     t1 = time.perf_counter()
     seeded = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, seed=int(draw.irregularity_seed)))
     mc = cfg.mbs

@@ -217,6 +217,12 @@ def test_no_private_name_crosses_a_subpackage():
 #: Imports inside functions that are deliberate: module -> {imported module: why}. Every
 #: other import sits at its module's top; an entry no import uses any more fails too.
 DEFERRED_IMPORTS = {
+    # `snc modes` and `snc export-inp` import the receptance module and draw nothing:
+    # matplotlib (~0.5 s) only where a figure is drawn
+    "pipeline.fe.receptance": {
+        "matplotlib": "snc modes fast: matplotlib only for a figure",
+        "matplotlib.figure": "snc modes fast: matplotlib only for a figure",
+    },
     # `snc --version` and `snc --help` start in < 0.3 s (tests/docs/test_cli_usability.py,
     # scripts/bench_cli_start.py): the config schema pulls in numpy and pandas (its checks
     # build the turnout), the runner pandas and pyarrow, progress tqdm; each command

@@ -506,16 +506,19 @@ def _extent(fade, ds, ds_full):
 def _deepest_fitted(gap, slope, y_strip, z_rail, weight, j0, j1, dz, gp, yp, zp):
     """Deepest normal overlap of the patch [j0, j1) in the frame (gp, yp, zp) for the
     smooth method: the maximum over the patch's extent of the parabola fitted by weighted
-    least squares to the strips' normal overlaps f(s), weights ``weight`` x (f - f_max/2)^2
-    (continuous in the state: no strip enters or leaves with a weight), and at least the
-    deepest strip's overlap f_max. Exact for a parabolic overlap. Returns (delta0, B) with
-    B the fitted lateral curvature -c2 of the overlap (1/m; -1 where the fit is not
-    concave or not determined)."""
+    least squares to the strips' normal overlaps f(s), weights ``weight`` x f^2 over the
+    overlapping strips (continuous in the state: no strip enters or leaves with a weight;
+    all of a narrow flange patch's strips, so that the fit does not switch to its fallback
+    as a third strip passes a depth threshold), and at least the deepest strip's overlap
+    f_max (each strip's times ``weight``). Exact for a parabolic overlap. Returns (delta0, B) with
+    B the fitted lateral curvature -c2 of the overlap (1/m; at least 1e-3 f_max over the
+    squared weighted spread; -1 where the fit is not determined)."""
     cp, sp = math.cos(gp), math.sin(gp)
     f_max = 0.0
     for i in range(j0, j1):
         gi = math.atan(slope[i])
-        f_max = max(f_max, (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp))
+        # faded next to a saddle: a strip changing patch there has no weight in either
+        f_max = max(f_max, weight[i] * (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp))
     # the weighted fit f = c0 + c1 x + c2 x^2 in x = (s - mean) / spread (well scaled)
     sw = 0.0
     s1 = 0.0
@@ -523,7 +526,7 @@ def _deepest_fitted(gap, slope, y_strip, z_rail, weight, j0, j1, dz, gp, yp, zp)
     for i in range(j0, j1):
         gi = math.atan(slope[i])
         f = (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp)
-        w = weight[i] * max(f - 0.5 * f_max, 0.0) ** 2
+        w = weight[i] * max(f, 0.0) ** 2
         if w > 0.0:
             si = (y_strip[i] - yp) * cp + (z_rail[i] - zp) * sp
             sw += w
@@ -537,15 +540,13 @@ def _deepest_fitted(gap, slope, y_strip, z_rail, weight, j0, j1, dz, gp, yp, zp)
         return f_max, -1.0
     S = np.zeros(5)
     T = np.zeros(3)
-    x_lo, x_hi = 1e300, -1e300
     for i in range(j0, j1):
         gi = math.atan(slope[i])
         f = (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp)
-        w = weight[i] * max(f - 0.5 * f_max, 0.0) ** 2
+        w = weight[i] * max(f, 0.0) ** 2
         if not w > 0.0:
             continue
         xi = ((y_strip[i] - yp) * cp + (z_rail[i] - zp) * sp - mean) / spread
-        x_lo, x_hi = min(x_lo, xi), max(x_hi, xi)
         p = w / sw
         for k in range(5):
             S[k] += p
@@ -559,12 +560,13 @@ def _deepest_fitted(gap, slope, y_strip, z_rail, weight, j0, j1, dz, gp, yp, zp)
     if not abs(np.linalg.det(M)) > 1e-12:
         return f_max, -1.0
     c = np.linalg.solve(M, T)
-    best = max(c[0] + c[1] * x_lo + c[2] * x_lo * x_lo, c[0] + c[1] * x_hi + c[2] * x_hi * x_hi)
-    if c[2] < 0.0:
-        xv = -c[1] / (2.0 * c[2])
-        if x_lo < xv < x_hi:
-            best = max(best, c[0] - c[1] * c[1] / (4.0 * c[2]))
-    return max(best, f_max), (-c[2] / (spread * spread) if c[2] < 0.0 else -1.0)
+    # the fit's maximum over x in [-2, 2] (two weighted spreads about the weighted mean:
+    # bounds continuous in the state, unlike the extreme strips'), and its curvature with
+    # a floor (a flat or convex fit gives the calibration's flat end, no switch of method)
+    xv = -c[1] / (2.0 * c[2]) if c[2] < 0.0 else (2.0 if c[1] > 0.0 else -2.0)
+    xv = min(max(xv, -2.0), 2.0)
+    best = c[0] + c[1] * xv + c[2] * xv * xv
+    return max(best, f_max), max(-c[2], 1e-3 * f_max) / (spread * spread)
 
 
 #: `METHOD_KP_HERTZ_SMOOTH`: a local maximum of the gap splits a patch only if it stands

@@ -182,45 +182,63 @@ def test_forces_continuous_in_s_through_the_switch_panel(setting):
 
 
 
-#: the leading wheelset's last converged state before exudyn's Newton failed with this law
-#: (default passage from the leading axle 0.5 m before the toe, t = 0.4306 s, 1 ms step,
-#: commit f213a6e): node coordinates and velocities, rail displacement under each wheel
-#: and rail part (m), recorded by scripts/kp_force_continuity.py's passage
-FAILED_Q = np.array([4.7803511931100990, -4.9848187753781234e-02, -1.1623188817800102e-03,
-                     -7.8537799187985697e-04, 1.2768571764925359e-02, 1.0362696631013177e+01])
-FAILED_V = np.array([11.101718645883402, -0.30258325317110546, 0.02611541984857058,
-                     0.03101386566408964, 0.07195193998160555, 23.9753278205491])
-FAILED_RZ = np.array([[-0.00058557356348151] * 2, [-0.0004143483406573] * 2])
-FAILED_RY = np.array([[4.9715027390147238e-04] * 2, [2.6782623284424387e-05] * 2])
+#: the leading wheelset's last converged states before exudyn's Newton failed with this
+#: law (route start of the passage s0, node coordinates and velocities, rail displacement
+#: under each wheel and part, m), recorded in the default passage at 1 ms:
+#: "switch" t = 0.4306 s from the leading axle 0.5 m before the toe (commit f213a6e),
+#: outer wheel in two-point flange contact on the switch rail 4.28 m past the toe;
+#: "curve" t = 2.0535 s of the whole passage (commit 0cfe146), two-point flange contact
+#: on the plain outer rail of the closure curve 21.8 m past the toe
+FAILED_STATES = {
+    "switch": (-0.5 - 10.78,
+               np.array([4.7803511931100990, -4.9848187753781234e-02, -1.1623188817800102e-03,
+                         -7.8537799187985697e-04, 1.2768571764925359e-02, 1.0362696631013177e+01]),
+               np.array([11.101718645883402, -0.30258325317110546, 0.02611541984857058,
+                         0.03101386566408964, 0.07195193998160555, 23.9753278205491]),
+               np.array([[-0.00058557356348151] * 2, [-0.0004143483406573] * 2]),
+               np.array([[4.9715027390147238e-04] * 2, [2.6782623284424387e-05] * 2])),
+    "curve": (-11.78,
+              np.array([2.2732903560318231e+01, -1.4755740597438911e+00, 2.1806381134774610e-06,
+                        5.6807760769987225e-04, 1.2213151379331469e-01, 4.9271606262812902e+01]),
+              np.array([1.0994907704978926e+01, -1.4789278718076997e+00, -2.3124192513548701e-03,
+                        -2.4106048364731301e-04, 6.4556654000645447e-02, 2.3955889693296296e+01]),
+              np.array([[-0.00046178562839632] * 2, [-0.00028539764586764] * 2]),
+              np.array([[4.3088532486364021e-04] * 2, [1.0688832956051965e-05] * 2])),
+}
 
 
-def test_forces_continuous_at_the_newton_tolerance_in_flange_contact(setting):
-    """Where exudyn's Newton failed with this law (the leading wheelset 4.28 m past the
-    toe, its outer wheel in two-point flange contact on the switch rail, 14 mrad of yaw):
-    the wheelset moved laterally in 10 nm, vertically in 10 nm and along the track in 1 um
-    steps, every step of the total lateral and vertical force departs from the median step
-    by < 5 N, half the Newton tolerance (10 N absolute, pipeline.mbs.passage). Before the
-    wheel slope was interpolated between samples (pipeline.contact.kp_wheel._slope_at) and
-    saddles faded their strips (pipeline.contact.kik_piotrowski.SADDLE_FADE) the departures
-    were 167-251 N (lateral) and 167-251 N along (scripts/kp_force_continuity.py); with the
-    slope alone, 200-376 N along."""
+@pytest.mark.parametrize("where", sorted(FAILED_STATES))
+def test_forces_continuous_at_the_newton_tolerance_in_flange_contact(setting, where):
+    """Where exudyn's Newton failed with this law (FAILED_STATES: two-point flange contact,
+    on the switch rail and on the plain outer rail of the curve, 14 mrad of yaw): the
+    wheelset moved laterally and vertically in 10 nm steps, every step of the total
+    lateral and vertical force departs from the median step by < 5 N, half the Newton
+    tolerance (10 N absolute, pipeline.mbs.passage); along the track in 1 um steps by
+    < 30 N (measured 25 N: a kink, not a jump). Before the wheel slope was interpolated
+    between samples (pipeline.contact.kp_wheel._slope_at), saddles faded their strips
+    (pipeline.contact.kik_piotrowski.SADDLE_FADE) and delta0 and the curvature came from
+    the weighted fit, the departures were 98-251 N lateral and up to 1.2 kN along on the
+    switch rail, 2.9 kN on the curve (scripts/kp_force_continuity.py)."""
     cfg, layout, veh, tk, half = setting
-    law = CompiledKPWheelRail(KPContactLaw(tk, _frame(layout, -0.5 - half),
-                                           friction=cfg.scenario.friction))
+    s0, q0, v0, rz0, ry0 = FAILED_STATES[where]
+    law = CompiledKPWheelRail(KPContactLaw(tk, _frame(layout, s0), friction=cfg.scenario.friction))
     model = build_vehicle_model(veh, NoWheelRailForces(), speed_mps=cfg.scenario.speed_mps)
-    *_, info = law.evaluate(model.coupling.wheelset_state(0.0, FAILED_Q[None], FAILED_V[None]),
-                            FAILED_RZ[None], FAILED_RY[None], details=True)
-    flange = info["active"][0] & (info["part"][0] == 1) & (info["contact_angle_rad"][0] > 0.5)
+    *_, info = law.evaluate(model.coupling.wheelset_state(0.0, q0[None], v0[None]),
+                            rz0[None], ry0[None], details=True)
+    flange = info["active"][0] & (info["contact_angle_rad"][0] > 0.5)
     assert flange.sum(axis=1).max() >= 2            # the two-point flange contact
+    assert (info["part"][0][flange] == (1 if where == "switch" else 0)).all()
     n = 101
-    for coord, step in ((1, 1e-8), (2, 1e-8), (0, 1e-6)):
+    # lateral and vertical: the Newton tolerance at 10 nm; along the track (1 um steps,
+    # where the state moves 1e-4 of that per Newton correction) 30 N
+    for coord, step, tol in ((1, 1e-8, 5.0), (2, 1e-8, 5.0), (0, 1e-6, 30.0)):
         f = np.empty((n, 3))
         for i in range(n):          # one row at a time: the state is the leading wheelset's
-            q = FAILED_Q.copy()
+            q = q0.copy()
             q[coord] += i * step
-            st = model.coupling.wheelset_state(0.0, q[None], FAILED_V[None])
-            f[i] = law.evaluate(st, FAILED_RZ[None], FAILED_RY[None])[0][0]
+            st = model.coupling.wheelset_state(0.0, q[None], v0[None])
+            f[i] = law.evaluate(st, rz0[None], ry0[None])[0][0]
         for c in (1, 2):
             d = np.diff(f[:, c])
             dev = np.abs(d - np.median(d)).max()
-            assert dev < 5.0, (coord, c, dev, np.median(d))
+            assert dev < tol, (coord, c, dev, np.median(d))

@@ -40,97 +40,33 @@ passage in the FE frame: :mod:`pipeline.fe.mbs_input`)
     fe_stage_result, fe_passage_stage, FE_PASSAGE_STAGE. Imported with the package:
     they import :mod:`pipeline.runner.stage`, and the runner imports no stage module at
     import time (its registry loads them on demand), so there is no cycle.
-
-The names above are imported on first use (PEP 562 module ``__getattr__``): importing
-one submodule (``snc modes`` needs only the track model) does not import the contact
-mechanics, the passage and the plotting with it.
 """
 
-from pipeline.lazy import lazy_exports
-
-# name -> the submodule that defines it; ``from pipeline.fe import X`` imports that module
-_EXPORTS = {
-    'Material': 'assembly',
-    'assemble': 'assembly',
-    'element_dofs': 'assembly',
-    'element_matrices': 'assembly',
-    'face_load': 'assembly',
-    'rayleigh_beta': 'assembly',
-    'spring_matrix': 'assembly',
-    'HexMesh': 'mesh',
-    'MeshQuality': 'mesh',
-    'QuadMesh': 'mesh',
-    'box_mesh': 'mesh',
-    'dofs': 'mesh',
-    'extrude': 'mesh',
-    'graded_spacing': 'mesh',
-    'mapped_block': 'mesh',
-    'merge_coincident_nodes': 'mesh',
-    'merge_quad_meshes': 'mesh',
-    'mesh_quality': 'mesh',
-    'rectangle_quads': 'mesh',
-    'i_section_quads': 'section_mesh',
-    'rail_section_quads': 'section_mesh',
-    'Factor': 'solve',
-    'ModalBasis': 'solve',
-    'StaticSolver': 'solve',
-    'TimeHistory': 'solve',
-    'factorize': 'solve',
-    'frf_direct': 'solve',
-    'frf_modal': 'solve',
-    'free_dofs': 'solve',
-    'modal': 'solve',
-    'modal_damping_ratios': 'solve',
-    'modal_time_history': 'solve',
-    'newmark': 'solve',
-    'locate': 'strain',
-    'strain_at': 'strain',
-    'stress_at': 'strain',
-    'voigt_to_tensor': 'strain',
-    'SWITCH_RAIL': 'structure',
-    'LinearStructure': 'structure',
-    'RailPart': 'structure',
-    'contact_weights': 'structure',
-    'rail_part': 'structure',
-    'rail_parts': 'structure',
-    'structure_of': 'structure',
-    'WheelInput': 'wheel_input',
-    'WheelParams': 'wheel_input',
-    'wheel_input_from_mbs': 'wheel_input',
-    'FEPassage': 'passage',
-    'PassageJob': 'passage',
-    'simulate_fe_passage': 'passage',
-    'superposed_modal_passages': 'passage',
-    'point_responses': 'response',
-    'response_points': 'response',
-    'subsurface_under_wheel': 'response',
-    'StiffnessChange': 'reanalysis',
-    'full_reanalysis': 'reanalysis',
-    'local_reference_receptance': 'reference',
-    'reference_receptance_table': 'reference',
-    'track_resonances_hz': 'reference',
-    'Calibration': 'track_model',
-    'DampingChange': 'track_model',
-    'TrackFEModel': 'track_model',
-    'assemble_track_fe': 'track_model',
-    'build_track_fe': 'track_model',
-    'calibrate_track_fe': 'track_model',
-    'mesh_track_fe': 'track_model',
-    'pad_modulus_Pa': 'track_model',
-    'calibrated_track_fe': 'calibration',
-    'eta_study': 'calibration',
-    'FE_MODEL_STAGE': 'model_stage',
-    'FEModelResult': 'model_stage',
-    'fe_model_stage': 'model_stage',
-    'FE_PASSAGE_STAGE': 'passage_stage',
-    'FEPassageResult': 'passage_stage',
-    'FEStageResult': 'passage_stage',
-    'fe_passage_stage': 'passage_stage',
-    'fe_stage_result': 'passage_stage',
-}
-
-
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
+from pipeline.fe.assembly import (Material, assemble, element_dofs, element_matrices,
+                                  face_load, rayleigh_beta, spring_matrix)
+from pipeline.fe.mesh import (HexMesh, MeshQuality, QuadMesh, box_mesh, dofs, extrude,
+                              graded_spacing, mapped_block, merge_coincident_nodes,
+                              merge_quad_meshes, mesh_quality, rectangle_quads)
+from pipeline.fe.section_mesh import i_section_quads, rail_section_quads
+from pipeline.fe.solve import (Factor, ModalBasis, StaticSolver, TimeHistory, factorize,
+                               frf_direct, frf_modal, free_dofs, modal, modal_damping_ratios,
+                               modal_time_history, newmark)
+from pipeline.fe.strain import locate, strain_at, stress_at, voigt_to_tensor
+from pipeline.fe.structure import (SWITCH_RAIL, LinearStructure, RailPart, contact_weights, rail_part,
+                                   rail_parts, structure_of)
+from pipeline.fe.wheel_input import WheelInput, WheelParams, wheel_input_from_mbs
+from pipeline.fe.passage import FEPassage, PassageJob, simulate_fe_passage, superposed_modal_passages
+from pipeline.fe.response import point_responses, response_points, subsurface_under_wheel
+# not the function reanalysis: it would shadow the module pipeline.fe.reanalysis here
+from pipeline.fe.reanalysis import StiffnessChange, full_reanalysis
+from pipeline.fe.reference import (local_reference_receptance, reference_receptance_table,
+                                   track_resonances_hz)
+from pipeline.fe.track_model import (Calibration, DampingChange, TrackFEModel, assemble_track_fe,
+                                     build_track_fe, calibrate_track_fe, mesh_track_fe, pad_modulus_Pa)
+from pipeline.fe.calibration import calibrated_track_fe, eta_study
+from pipeline.fe.model_stage import FE_MODEL_STAGE, FEModelResult, fe_model_stage
+from pipeline.fe.passage_stage import (FE_PASSAGE_STAGE, FEPassageResult, FEStageResult,
+                                       fe_passage_stage, fe_stage_result)
 
 __all__ = [
     "Factor", "HexMesh", "Material", "MeshQuality", "ModalBasis", "QuadMesh", "StaticSolver",

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -740,10 +741,11 @@ def plot_pod(pod: pd.DataFrame) -> Figure:
     if len(pod):
         per_kind = pod.groupby("fault_kind")["scenario"].nunique()
         span = f"{per_kind.min()}" if per_kind.min() == per_kind.max() else f"{per_kind.min()}-{per_kind.max()}"
-        fig.suptitle(f"POD against severity, top-{int(pod['k'].iloc[0])} set; population: "
-                     f"{span} condition(s) (places x severities) per kind, "
-                     f"{int(pod['n_healthy_passages'].iloc[0])} healthy passage(s) "
-                     f"(healthy model {pod['healthy_model'].iloc[0]})", fontsize=9)
+        # wrapped: the healthy model's description is long enough to run off the figure
+        fig.suptitle(textwrap.fill(f"POD against severity, top-{int(pod['k'].iloc[0])} set; population: "
+                                   f"{span} condition(s) (places x severities) per kind, "
+                                   f"{int(pod['n_healthy_passages'].iloc[0])} healthy passage(s) "
+                                   f"(healthy model {pod['healthy_model'].iloc[0]})", 130), fontsize=9)
     return fig
 
 

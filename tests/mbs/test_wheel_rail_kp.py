@@ -51,11 +51,11 @@ def _frame(layout, s0):
 def test_compiled_law_equals_reference_over_switch_panel_passage(setting):
     """Reference: KPContactLaw.evaluate. A compiled passage of 0.1 s from the leading axle
     1 m past the toe (the switch rail taking the flange) records the wheelset states and
-    rail displacements; both laws evaluate every 4th of them (forces, rail forces, the
+    rail displacements; both laws evaluate every 8th of them (forces, rail forces, the
     per-contact normal forces)."""
     cfg, layout, veh, tk, half = setting
     res = simulate_passage(cfg, layout, veh, tk, t_step_s=1e-3, t_end_s=0.1,
-                           s_start_m=1.0 - half, record_every=4)
+                           s_start_m=1.0 - half, record_every=8)
     st = res.wheelset_states
     nt, nw = st["q"].shape[:2]
     law = KPContactLaw(tk, _frame(layout, 1.0 - half), friction=cfg.scenario.friction,

@@ -357,9 +357,10 @@ class MBSConfig:
     contact_law: str = field("multi_hertz", choices=("kik_piotrowski", "multi_hertz"),
                              doc="wheel-rail law: 'multi_hertz' (the table-blended multi-Hertz law) or "
                                  "'kik_piotrowski' (the Kik-Piotrowski method on rail strips, stock and switch "
-                                 "rail as their own parts, yaw in the gap; pipeline.mbs.wheel_rail.KPContactLaw; "
-                                 "NOT yet the default: on the default passage Newton fails 0.42 s in, the "
-                                 "strip-level normal problem is not smooth enough for the integrator)")
+                                 "rail as their own parts, yaw in the gap; pipeline.mbs.wheel_rail.KPContactLaw: "
+                                 "runs the whole default passage, 1.4 x static peak Q in the switch panel against "
+                                 "3.9 x, ~2.2 x the MBS time; NOT yet the default: its rails have no crossing "
+                                 "parts, and the population stage uses the multi-Hertz tables whatever this says)")
     record_every: int = field(1, ge=1, le=1000, doc="record every n-th step")
     elements_per_bay: int = field(2, ge=1, le=16, doc="rail beam elements between sleepers")
     damage_bin_m: float = field(0.05, unit="m", gt=0.001, le=1.0,
@@ -367,8 +368,10 @@ class MBSConfig:
     hotspot_separation_m: float = field(1.0, unit="m", gt=0.0, le=50.0,
                                         doc="minimum distance between two hotspots on one rail")
     switch_rail_beam: bool = field(False, doc="in the switch panel, the closed switch rail as its own beam beside "
-                                              "the stock rail, on shared seats (pipeline.track.switch_panel); "
-                                              "false: one 60E1 beam for both")
+                                              "the stock rail, on shared seats (pipeline.track.switch_panel), each "
+                                              "contact loading its rail part's beam; false: one 60E1 beam for both "
+                                              "(with the multi-Hertz law the two-beam track chatters more: use it "
+                                              "with mbs.contact_law = 'kik_piotrowski')")
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ from pipeline.mbs.damage import damage_along_track
 from pipeline.mbs.passage import passage_extent, simulate_passage
 from pipeline.mbs.plausibility import check_passage, derailment_shift_m
 from pipeline.mbs.stage import MBSResult, vehicle_data
-from pipeline.mbs.wheel_rail import build_contact_tables
+from pipeline.mbs.wheel_rail import build_contact_tables, build_kp_track
 from pipeline.population.wheels import wheel_profile
 from pipeline.sensors.candidates import spec_kind
 from pipeline.sensors.dataset import candidate_measurands, sensor_specs
@@ -131,18 +131,24 @@ def reaches_crossing(config, layout, vehicle, t_end_s: float) -> bool:
 
 
 def contact_tables_for(config, layout, hollow_depth_m: float, with_crossing: bool = True):
-    """Contact tables of the route for the wheel of a hollow depth (m), built once per
-    process; without the crossing's stations if ``with_crossing`` is False (a passage
+    """Contact tables of the route for the wheel of a hollow depth (m) and the law of
+    ``mbs.contact_law`` (KPTrack for the Kik-Piotrowski law), built once per process; without the crossing's stations if ``with_crossing`` is False (a passage
     that stops before the crossing: the closure stations equal the plain table, so the
     forces before it are the same)."""
+    law = config.mbs.contact_law
     if not with_crossing and getattr(layout, "crossing", None) is not None:
         layout = dataclasses.replace(layout, crossing=None)
-    key = (round(float(hollow_depth_m), 9), config.scenario.route, id(layout) if with_crossing else
+    key = (round(float(hollow_depth_m), 9), config.scenario.route, law, id(layout) if with_crossing else
            ("no crossing", id(getattr(layout, "routes", None))))
     if key not in _TABLES:
-        _TABLES[key] = (layout, build_contact_tables(wheel_profile(hollow_depth_m), layout, config.scenario.route,
-                                                     young_Pa=config.track.rail_material.young_Pa,
-                                                     poisson=config.track.rail_material.poisson))
+        wheel = wheel_profile(hollow_depth_m)
+        if law == "kik_piotrowski":     # the law of mbs.contact_law, as the mbs stage's passage
+            tables = build_kp_track(wheel, layout, config.scenario.route)
+        else:
+            tables = build_contact_tables(wheel, layout, config.scenario.route,
+                                          young_Pa=config.track.rail_material.young_Pa,
+                                          poisson=config.track.rail_material.poisson)
+        _TABLES[key] = (layout, tables)
     return _TABLES[key][1]
 
 

@@ -18,9 +18,10 @@ from pipeline.config.loader import config_from_dict
 from pipeline.contact.profiles import s1002
 from pipeline.faults.kinds import fault_kind
 from pipeline.population.design import assign, draw_passages, fault_conditions, split_passages
-from pipeline.population.passage import END_MARGIN_M, window_end_s
+from pipeline.population.passage import END_MARGIN_M, contact_tables_for, reaches_crossing, window_end_s
 from pipeline.population.statistics import covariates, population_feature_set
 from pipeline.population.wheels import HOLLOW_CENTRE_M, HOLLOW_HALF_WIDTH_M, hollow_worn
+from pipeline.mbs.wheel_rail import ContactTables, KPTrack
 from pipeline.track.turnout import build_turnout
 from pipeline.vehicle import manchester_passenger
 
@@ -189,3 +190,24 @@ def test_short_passage_wheel_loads_equal_the_full_passage():
     a = a[a.time_s <= b.time_s.max() + 1e-9]
     assert len(a) == len(b)
     assert np.abs(a["Q_N"].to_numpy() - b["Q_N"].to_numpy()).max() < 1.0
+
+
+def test_short_passage_tables_follow_the_law_and_leave_out_an_unreached_crossing():
+    """Reference: the layout's own geometry. A facing passage cut after the default region
+    (8.4 m past the toe) ends with the leading axle well before the crossing panel (nose at
+    the layout's crossing_nose_x_m), so its tables leave the crossing out (no crossing
+    stations: crossing_s_range_m empty); the whole passage reaches it; a trailing move
+    always does. The tables are the law of mbs.contact_law (KPTrack for Kik-Piotrowski)."""
+    cfg = load_config(None)
+    layout = build_turnout(cfg)
+    veh = manchester_passenger()
+    t_short = window_end_s(cfg, layout, veh, 8.425, 2)
+    assert not reaches_crossing(cfg, layout, veh, t_short)
+    assert reaches_crossing(cfg, layout, veh, 10 * t_short)
+    trailing = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, move="trailing"))
+    assert reaches_crossing(trailing, layout, veh, t_short)
+    tables = contact_tables_for(cfg, layout, 0.0, with_crossing=False)
+    assert isinstance(tables, ContactTables)
+    assert not np.isfinite(tables.crossing_s_range_m[0])
+    kp = dataclasses.replace(cfg, mbs=dataclasses.replace(cfg.mbs, contact_law="kik_piotrowski"))
+    assert isinstance(contact_tables_for(kp, layout, 0.0, with_crossing=False), KPTrack)

@@ -138,9 +138,9 @@ def _tables(results, conditions, held: set, candidates, units: dict):
             values.append(f)
     meta = pd.DataFrame(rows)
     feats = pd.concat([meta, pd.DataFrame(np.array(values).reshape(len(rows), len(ids)), columns=ids)], axis=1)
-    feats.attrs["units"] = {**{c: u for c, u in units.items() if c in ids}, "location_m": "m"}
+    feats.attrs["units"] = {**{c: u for c, u in units.items() if c in ids}, "location_m": "m", "held_out": "1"}
     table = pd.DataFrame(passages)
-    table.attrs["units"] = {"axle_load_N": "N", "speed_mps": "m/s", "hollow_depth_m": "m",
+    table.attrs["units"] = {"axle_load_N": "N", "speed_mps": "m/s", "hollow_depth_m": "m", "held_out": "1",
                             **{c: ("N" if c.endswith("_N") else "s") for c in table.columns
                                if c.endswith("_N") or c.endswith("_s")}}
     return table, feats

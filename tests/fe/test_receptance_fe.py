@@ -73,7 +73,7 @@ def test_fe_against_mbs_full_size():
     from pipeline.fe.calibration import calibrated_track_fe
     from pipeline.track import build_turnout
     from pipeline.track.model import route_reference_omegas
-    cfg = load_config()
+    cfg = load_config(overrides={"fe.pad_damping": "eta_study"})   # the default takes beta = c/k
     layout = build_turnout(cfg)
     m, rec, study = calibrated_track_fe(cfg, layout, -15.0, mbs_omega_ref_rad_per_s=route_reference_omegas(
         cfg, layout, cfg.scenario.route, cfg.mbs.elements_per_bay))

@@ -91,20 +91,22 @@ def test_top_hotspot_in_switch_panel_at_load_transfer(passages):
 
 #: Peak and RMS of each wheel's Q (N, summed over its contacts) over the default passage
 #: computed with the numpy wheel-rail law (simulate_passage(compiled=False)) on the track
-#: with the declared dashpots (branch damping, 2026-12-20, 4055 recorded steps; the
-#: compiled default run gave the same numbers to 0.1 N). The loss-factor track's values
-#: (the 243d909 run) were (0, left) 242899.5 / 63854.9 N and (2, left) 248026.3 / 61694.0 N.
-#: (wheelset, side) -> (peak, rms). A regression reference of that MBS model: a change of
-#: the model (contact method, track, damping) changes these on purpose and replaces them.
+#: with the declared dashpots and the crossing (wing rails, nose, check rails; 2026-12-21,
+#: commit f136aeb, 4055 recorded steps; the compiled validation run gave (0, left) RMS
+#: 64164.13 N). Before the crossing (2026-12-20) the peaks in the switch panel were the
+#: same and e.g. (0, left) RMS was 63945.8 N, (0, right) peak 58294.9 N (the check rail's
+#: entry now gives 222 kN). (wheelset, side) -> (peak, rms). A regression reference of
+#: that MBS model: a change of the model (contact method, track, damping, crossing)
+#: changes these on purpose and replaces them.
 NUMPY_LAW_Q_N = {
-    (0, "left"): (210799.7, 63945.8),
-    (0, "right"): (58294.9, 46939.4),
-    (1, "left"): (73723.6, 56142.6),
-    (1, "right"): (60823.8, 53137.9),
-    (2, "left"): (224882.7, 61743.6),
-    (2, "right"): (58772.7, 48901.0),
-    (3, "left"): (85559.4, 57719.9),
-    (3, "right"): (55927.2, 51465.2),
+    (0, "left"): (210799.7, 64164.1),
+    (0, "right"): (222101.1, 47341.1),
+    (1, "left"): (124875.6, 56085.8),
+    (1, "right"): (81594.5, 53374.3),
+    (2, "left"): (219269.7, 61942.2),
+    (2, "right"): (223683.7, 49330.0),
+    (3, "left"): (120779.0, 57657.5),
+    (3, "right"): (71796.6, 51683.2),
 }
 
 

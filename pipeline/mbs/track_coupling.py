@@ -46,7 +46,7 @@ import scipy.sparse as sp
 
 from pipeline.mbs.vehicle_model import (WHEELSET_REF_ANGLES, VehicleModel, WheelsetState,
                                         rotxyz_g)
-from pipeline.track.dynamics import BENDING_DOFS, TrackModel, reference_omegas
+from pipeline.track.dynamics import BENDING_DOFS, TrackModel, beam_shape_functions, reference_omegas
 
 __all__ = ["TrackCoupling", "attach_flexible_track", "solve_static_sparse", "NoWheelRailForces"]
 
@@ -150,13 +150,7 @@ class TrackCoupling:
         e = np.clip(np.searchsorted(xn, x, side="right") - 1, 0, xn.size - 2)
         L = xn[e + 1] - xn[e]
         xi = np.clip((x - xn[e]) / L, 0.0, 1.0)[:, None]                  # (n, 1)
-        ph = phi[:, e].T                                                  # (n, 2 dirs)
-        x2, x3, g = xi * xi, xi * xi * xi, 1.0 / (1.0 + ph)
-        Lc = L[:, None]
-        w = np.stack([g * (1 + ph - ph * xi - 3 * x2 + 2 * x3),
-                      g * Lc * ((1 + ph / 2) * xi - (2 + ph / 2) * x2 + x3),
-                      g * (ph * xi + 3 * x2 - 2 * x3),
-                      g * Lc * (-ph / 2 * xi - (1 - ph / 2) * x2 + x3)], axis=-1)  # (n, 2, 4)
+        w = beam_shape_functions(xi, L[:, None], phi[:, e].T)            # (n, 2 dirs, 4)
         w[:, 1] *= direction                                              # lateral: vehicle left
         return e, w
 

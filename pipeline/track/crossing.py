@@ -54,6 +54,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.errors import ConfigError
+from pipeline.track.slices_csv import read_slice_table
 
 if TYPE_CHECKING:  # annotations only: see _profiles
     from pipeline.contact.profiles import Profile, VariableProfile
@@ -311,22 +312,7 @@ def read_crossing_slices_csv(path) -> pd.DataFrame:
     increasing within +-10 m, wing offset in [0, 0.3], nose width in [0, 0.2], nose drop
     in [0, 0.03]. Raises ConfigError naming the key and file."""
     key = "turnout.crossing.slices_csv"
-    try:
-        table = pd.read_csv(path)
-    except Exception as err:  # pandas raises many kinds; all mean an unreadable file
-        raise ConfigError(key, f"cannot read {path}: {str(err).splitlines()[0]}") from None
-    need = ("s_m", "wing_offset_m", "nose_width_m", "nose_drop_m")
-    missing = [c for c in need if c not in table.columns]
-    if missing:
-        raise ConfigError(key, f"{path}: missing column(s) {', '.join(missing)}")
-    table = table[list(need)].apply(pd.to_numeric, errors="coerce").astype(float)
-    if len(table) < 2:
-        raise ConfigError(key, f"{path}: needs at least 2 slices (rows), got {len(table)}")
-    if not np.all(np.isfinite(table.to_numpy())):
-        raise ConfigError(key, f"{path}: non-numeric or missing values")
-    s = table.s_m.to_numpy()
-    if np.any(np.diff(s) <= 0):
-        raise ConfigError(key, f"{path}: s_m must increase strictly")
+    table = read_slice_table(path, key, ("s_m", "wing_offset_m", "nose_width_m", "nose_drop_m"))
     mm = " (millimetres? the columns are in metres)"
     for col, lo, hi in (("s_m", -10.0, 10.0), ("wing_offset_m", 0.0, 0.3), ("nose_width_m", 0.0, 0.2),
                         ("nose_drop_m", 0.0, 0.03)):

@@ -23,6 +23,7 @@ import pandas as pd
 
 from pipeline.errors import ConfigError
 from pipeline.track.crossing import CrossingGeometry, crossing_geometry_of
+from pipeline.track.slices_csv import read_slice_table
 
 if TYPE_CHECKING:  # annotations only: the config's validation imports this module
     from pipeline.config.schema import Config, SwitchConfig
@@ -133,23 +134,9 @@ def _read_slices_csv(path, head_width_m: float, switch_rail_length_m: float) -> 
     width]; height_below_stock_m in [0, MAX_HEIGHT_BELOW_STOCK_M]. Values in millimetres
     fail these bounds (and the message says so). Raises ConfigError naming the file."""
     key = "turnout.switch.slices_csv"
-    try:
-        table = pd.read_csv(path)
-    except Exception as err:  # pandas raises many kinds; all mean an unreadable file
-        raise ConfigError(key, f"cannot read {path}: {str(err).splitlines()[0]}") from None
-    need = ("s_m", "head_width_m", "height_below_stock_m")
-    missing = [c for c in need if c not in table.columns]
-    if missing:
-        raise ConfigError(key, f"{path}: missing column(s) {', '.join(missing)}")
-    table = table[list(need)].apply(pd.to_numeric, errors="coerce").astype(float)
-    if len(table) < 2:
-        raise ConfigError(key, f"{path}: needs at least 2 slices (rows), got {len(table)}")
-    if not np.all(np.isfinite(table.to_numpy())):
-        raise ConfigError(key, f"{path}: non-numeric or missing values")
+    table = read_slice_table(path, key, ("s_m", "head_width_m", "height_below_stock_m"))
     mm = " (millimetres? the columns are in metres)"
     s = table.s_m.to_numpy()
-    if np.any(np.diff(s) <= 0):
-        raise ConfigError(key, f"{path}: s_m must increase strictly")
     if s[0] < 0:
         raise ConfigError(key, f"{path}: s_m is measured from the switch toe and must be >= 0, "
                           f"got {s[0]:g}")

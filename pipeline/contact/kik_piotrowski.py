@@ -514,24 +514,28 @@ def _deepest_fitted(gap, slope, y_strip, z_rail, weight, j0, j1, dz, gp, yp, zp)
     B the fitted lateral curvature -c2 of the overlap (1/m; at least 1e-3 f_max over the
     squared weighted spread; -1 where the fit is not determined)."""
     cp, sp = math.cos(gp), math.sin(gp)
+    # each strip's normal overlap f, fit weight and in-plane coordinate, once
+    m = j1 - j0
+    fs, ws, ss = np.empty(m), np.empty(m), np.empty(m)
     f_max = 0.0
     for i in range(j0, j1):
         gi = math.atan(slope[i])
+        f = (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp)
         # faded next to a saddle: a strip changing patch there has no weight in either
-        f_max = max(f_max, weight[i] * (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp))
+        f_max = max(f_max, weight[i] * f)
+        fs[i - j0] = f
+        ws[i - j0] = weight[i] * max(f, 0.0) ** 2
+        ss[i - j0] = (y_strip[i] - yp) * cp + (z_rail[i] - zp) * sp
     # the weighted fit f = c0 + c1 x + c2 x^2 in x = (s - mean) / spread (well scaled)
     sw = 0.0
     s1 = 0.0
     s2 = 0.0
-    for i in range(j0, j1):
-        gi = math.atan(slope[i])
-        f = (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp)
-        w = weight[i] * max(f, 0.0) ** 2
+    for i in range(m):
+        w = ws[i]
         if w > 0.0:
-            si = (y_strip[i] - yp) * cp + (z_rail[i] - zp) * sp
             sw += w
-            s1 += w * si
-            s2 += w * si * si
+            s1 += w * ss[i]
+            s2 += w * ss[i] * ss[i]
     if not sw > 0.0:
         return f_max, -1.0
     mean = s1 / sw
@@ -540,18 +544,15 @@ def _deepest_fitted(gap, slope, y_strip, z_rail, weight, j0, j1, dz, gp, yp, zp)
         return f_max, -1.0
     S = np.zeros(5)
     T = np.zeros(3)
-    for i in range(j0, j1):
-        gi = math.atan(slope[i])
-        f = (dz - gap[i]) * math.cos(gi) / math.cos(gi - gp)
-        w = weight[i] * max(f, 0.0) ** 2
-        if not w > 0.0:
+    for i in range(m):
+        if not ws[i] > 0.0:
             continue
-        xi = ((y_strip[i] - yp) * cp + (z_rail[i] - zp) * sp - mean) / spread
-        p = w / sw
+        xi = (ss[i] - mean) / spread
+        p = ws[i] / sw
         for k in range(5):
             S[k] += p
             if k < 3:
-                T[k] += p * f
+                T[k] += p * fs[i]
             p *= xi
     M = np.empty((3, 3))
     for a in range(3):

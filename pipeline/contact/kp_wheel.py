@@ -40,8 +40,10 @@ from numba import njit
 from .kik_piotrowski import UNCOVERED_M, rail_strips, wheel_samples
 from .profiles import Profile, gauge_point, rail_offset_m, rail_profile, wheel_offset_m
 
-__all__ = ["KPRailData", "kp_rail_data", "station_strips", "wheel_gap_yawed", "slice_at",
-           "GAUGE_SIDE_DEPTH_M", "FIELD_SIDE_DEPTH_M", "STRIP_M"]
+__all__ = ["KPRailData", "kp_rail_data", "station_strips", "nose_strips", "check_rail_strips",
+           "crossing_at", "check_flangeway_at", "wheel_gap_yawed", "slice_at",
+           "GAUGE_SIDE_DEPTH_M", "FIELD_SIDE_DEPTH_M", "STRIP_M", "YAW_SLOPE_MAX",
+           "NOSE_LEVEL_M"]
 
 #: depth below the rail crown down to which the gauge side (gauge corner and face) is cut
 #: into strips, m: the switch rail is lowered by up to 14 mm and the S1002 flange tip is
@@ -53,6 +55,16 @@ FIELD_SIDE_DEPTH_M = 0.012
 #: default strip length along the rail profile, m (`kp_rail_data`; 0.1 mm in the
 #: Manchester validation, where a flange patch is ~2 mm wide across)
 STRIP_M = 0.2e-3
+#: wheel profile slope |dz/dy| above which the yawed wheel's lowest line takes this slope
+#: (`wheel_gap_yawed`): the lowest-line factor 1/sqrt(1 - (R' tan psi)^2) assumes R linear
+#: over the lateral shift x tan psi, which holds on the tread and flange (S1002: |R'| <=
+#: 4.85) but not on the near-vertical inner face (R' ~ 40), where it would have no root
+#: beyond 25 mrad of yaw
+YAW_SLOPE_MAX = 5.0
+#: length of the level continuation of the rail crown in the nose's strips (m): the nose
+#: is the plain head's gauge half continued level from its crown (`nose_strips`) and
+#: reaches half its width from the gauge point, up to ~40 mm on a 1:7.4 crossing
+NOSE_LEVEL_M = 0.08
 
 
 class KPRailData(NamedTuple):
@@ -65,8 +77,19 @@ class KPRailData(NamedTuple):
     slice_s, slice_w, slice_h : (k,)
         Switch slices: s from the toe, switch-rail head width and height below the stock
         rail (m); empty without a switch panel.
-    reals : (N_REALS,)
-        wheel_y0, wheel_dy, rail offset, wheel offset, r0, y of the gauge point (m).
+    reals : (N_KR,)
+        wheel_y0, wheel_dy, rail offset, wheel offset, r0, y of the gauge point, the check
+        rail's raise above the running rail (m).
+    nose_y, nose_width, nose_slope, nose_z, nose_lo, nose_hi : (n_n,)
+        Strips of the plain head's gauge half continued level from its crown over
+        `NOSE_LEVEL_M` (`nose_strips`).
+    cross_s, cross_wing, cross_width, cross_drop : (k_c,)
+        Crossing stations: route s (m) and the wing rail's offset towards the field, the
+        nose width at the gauge-point depth and its drop below the rail top (m), linear
+        between the stations (`pipeline.track.crossing`); empty without a crossing.
+    check_s, check_flangeway : (k_r,)
+        Check rail opposite the crossing: route s (m) and its flangeway (m), linear between
+        them; empty without a check rail.
     """
 
     y: np.ndarray
@@ -80,13 +103,26 @@ class KPRailData(NamedTuple):
     slice_w: np.ndarray
     slice_h: np.ndarray
     reals: np.ndarray
+    nose_y: np.ndarray
+    nose_width: np.ndarray
+    nose_slope: np.ndarray
+    nose_z: np.ndarray
+    nose_lo: np.ndarray
+    nose_hi: np.ndarray
+    cross_s: np.ndarray
+    cross_wing: np.ndarray
+    cross_width: np.ndarray
+    cross_drop: np.ndarray
+    check_s: np.ndarray
+    check_flangeway: np.ndarray
 
 
-(KR_WY0, KR_WDY, KR_OFF_R, KR_OFF_W, KR_R0, KR_YG, N_KR) = range(7)
+(KR_WY0, KR_WDY, KR_OFF_R, KR_OFF_W, KR_R0, KR_YG, KR_CHECK_RAISE, N_KR) = range(8)
 
 
 def kp_rail_data(wheel: Profile, stock: Profile | None = None, slices=None, ds_m: float = STRIP_M,
-                 r0_m: float = 0.46, gauge_m: float = 1.435) -> KPRailData:
+                 r0_m: float = 0.46, gauge_m: float = 1.435, crossing=None,
+                 check_rail=None) -> KPRailData:
     """Strips of the stock rail profile and the sampled wheel for `station_strips` and
     `wheel_gap_yawed`.
 
@@ -104,6 +140,11 @@ def kp_rail_data(wheel: Profile, stock: Profile | None = None, slices=None, ds_m
         Wheel radius at the tread datum, m.
     gauge_m : float
         Track gauge (rail offset, :func:`pipeline.contact.profiles.rail_offset_m`), m.
+    crossing : (s_m, wing_offset_m, nose_width_m, nose_drop_m) arrays, optional
+        Crossing stations along the route (s strictly increasing, m).
+    check_rail : (s_m, flangeway_m, raise_m), optional
+        Check rail opposite the crossing: route s and flangeway arrays (m), and its raise
+        above the running rail (m).
     """
     if not (1e-5 <= ds_m <= 1e-3):
         raise ValueError(f"ds_m: must be in [1e-5, 1e-3] m, got {ds_m}")
@@ -133,9 +174,29 @@ def kp_rail_data(wheel: Profile, stock: Profile | None = None, slices=None, ds_m
     reals[KR_OFF_W] = wheel_offset_m()
     reals[KR_R0] = r0_m
     reals[KR_YG] = gauge_point(stock)[0]
+    # the nose's own half: the head from the first strip's edge up to the crown, then level
+    j_top = int(np.argmax(part.z_m))
+    ext = np.arange(1, int(np.ceil(NOSE_LEVEL_M / 1e-3)) + 1) * 1e-3
+    own = Profile(np.r_[part.y_m[:j_top + 1], y_top + ext],
+                  np.r_[part.z_m[:j_top + 1], np.full(ext.size, top)], stock.name + " nose half",
+                  "rail", stock.frame)
+    ny, nw, nsl, nz = rail_strips(own, ds_m)
+    n_edges = float(own.y_m[0]) + np.concatenate([[0.0], np.cumsum(nw)])
+    c_s, c_w, c_n, c_h = (np.zeros(0),) * 4
+    if crossing is not None:
+        c_s, c_w, c_n, c_h = (np.ascontiguousarray(a, float) for a in crossing)
+        if c_s.ndim != 1 or c_s.size < 2 or np.any(np.diff(c_s) <= 0):
+            raise ValueError("crossing: s_m must be strictly increasing with >= 2 stations")
+    k_s = k_f = np.zeros(0)
+    if check_rail is not None:
+        k_s, k_f = (np.ascontiguousarray(a, float) for a in check_rail[:2])
+        if k_s.ndim != 1 or k_s.size < 2 or np.any(np.diff(k_s) < 0):
+            raise ValueError("check_rail: s_m must be non-decreasing with >= 2 points")
+        reals[KR_CHECK_RAISE] = float(check_rail[2])
     c = np.ascontiguousarray
     return KPRailData(c(y), c(width), c(slope), c(z), c(lo), c(hi), c(wz), c(s_sl), c(w_sl),
-                      c(h_sl), reals)
+                      c(h_sl), reals, c(ny), c(nw), c(nsl), c(nz), c(n_edges[:-1]),
+                      c(n_edges[1:]), c_s, c_w, c_n, c_h, c(k_s), c(k_f))
 
 
 @njit(cache=True, nogil=True)
@@ -184,6 +245,78 @@ def station_strips(part, head_width, height_below, y_gauge, y, width, slope, z, 
 
 
 @njit(cache=True, nogil=True)
+def crossing_at(s, cross_s, cross_wing, cross_width, cross_drop):
+    """Wing rail offset, nose width and nose drop (m) at route s, linear between the
+    crossing stations (s within their range)."""
+    n = cross_s.shape[0]
+    j = min(max(np.searchsorted(cross_s, s, side="right") - 1, 0), n - 2)
+    u = (s - cross_s[j]) / (cross_s[j + 1] - cross_s[j])
+    return (cross_wing[j] + u * (cross_wing[j + 1] - cross_wing[j]),
+            cross_width[j] + u * (cross_width[j + 1] - cross_width[j]),
+            cross_drop[j] + u * (cross_drop[j + 1] - cross_drop[j]))
+
+
+@njit(cache=True, nogil=True)
+def check_flangeway_at(s, check_s, check_f):
+    """Check rail flangeway (m) at route s, linear between its points (s within range;
+    equal s of two points: the later point's value past it)."""
+    n = check_s.shape[0]
+    j = min(max(np.searchsorted(check_s, s, side="right") - 1, 0), n - 2)
+    ds = check_s[j + 1] - check_s[j]
+    if ds <= 0.0:
+        return check_f[j + 1]
+    u = (s - check_s[j]) / ds
+    return check_f[j] + u * (check_f[j + 1] - check_f[j])
+
+
+@njit(cache=True, nogil=True)
+def nose_strips(width, drop, y_gauge, ny, nw, nsl, nz, nlo, sy, sw, ssl, sz):
+    """Strips of the crossing nose of width ``width`` at the gauge-point depth, lowered
+    by ``drop`` (m; :func:`pipeline.track.crossing._nose`'s surface): the head's gauge
+    half continued level from its crown (``ny``... the `KPRailData` nose strips) up to
+    the ridge ``y_c = y_gauge + width / 2``, then its mirror image about y_c (the other
+    route's gauge half, reversed). A strip cut by the ridge is trimmed to it and centred
+    on its trimmed extent (so that the strips stay ordered in y), with the slope of its
+    own centre and the height there extrapolated along it. Out: sy, sw, ssl, sz; returns the strip count."""
+    yc = y_gauge + 0.5 * width
+    n = ny.shape[0]
+    m = 0
+    while m < n and nlo[m] < yc:
+        m += 1
+    for j in range(m):
+        hi = min(nlo[j] + nw[j], yc)
+        sy[j] = ny[j] if hi >= nlo[j] + nw[j] else 0.5 * (nlo[j] + hi)
+        sw[j] = hi - nlo[j]
+        ssl[j] = nsl[j]
+        sz[j] = nz[j] + nsl[j] * (sy[j] - ny[j]) - drop
+    for i in range(m):
+        j = m - 1 - i
+        k = m + i
+        sy[k] = 2.0 * yc - sy[j]
+        sw[k] = sw[j]
+        ssl[k] = -ssl[j]
+        sz[k] = sz[j]
+    return 2 * m
+
+
+@njit(cache=True, nogil=True)
+def check_rail_strips(flangeway, raise_, y_gauge, y, width, slope, z, sy, sw, ssl, sz):
+    """Strips of the check rail in the opposite running rail's frame
+    (:func:`pipeline.track.crossing.check_rail_profile`): the plain head mirrored, its
+    gauge point ``flangeway`` (m) on the gauge side of the running rail's, raised by
+    ``raise_`` (m), in increasing y. Out: sy, sw, ssl, sz; returns the strip count."""
+    n = y.shape[0]
+    dy = 2.0 * y_gauge - flangeway
+    for i in range(n):
+        j = n - 1 - i
+        sy[i] = dy - y[j]
+        sw[i] = width[j]
+        ssl[i] = -slope[j]
+        sz[i] = z[j] + raise_
+    return n
+
+
+@njit(cache=True, nogil=True)
 def _node_slope(w_z, k, inv_dy):
     """Wheel profile slope dz/dy at sample k: central difference (one-sided at the ends)."""
     nw = w_z.shape[0]
@@ -213,7 +346,8 @@ def wheel_gap_yawed(w_y0, w_dy, w_z, rail_y, rail_z, n, sign, off_w, off_r, r0, 
     lifting the right wheel), and the wheelset yawed by atan(tan_yaw): the wheel point
     above strip j solves ``Y cos(psi) cos(roll) - Z sin(roll) = y_track - y_shift`` with
     the yawed wheel's lowest line ``Z = -R(Y) / sqrt(1 - (R'(Y) tan psi)^2)`` (R' the
-    profile's slope interpolated between the samples' central differences). Out: gap
+    profile's slope interpolated between the samples' central differences, its magnitude
+    capped at `YAW_SLOPE_MAX` in that factor). Out: gap
     (m, `UNCOVERED_M` where the wheel does not reach), rolling radius and wheel profile
     coordinate above the strip (m)."""
     c = math.cos(roll)
@@ -242,7 +376,7 @@ def wheel_gap_yawed(w_y0, w_dy, w_z, rail_y, rail_z, n, sign, off_w, off_r, r0, 
             k = min(int(u), nw - 2)
             dzdy = _slope_at(w_z, k, u - k, inv_dy)
             zw = w_z[k] + (u - k) * (w_z[k + 1] - w_z[k])
-            q = 1.0 / math.sqrt(1.0 - dzdy * dzdy * t2)
+            q = 1.0 / math.sqrt(1.0 - min(dzdy * dzdy, YAW_SLOPE_MAX * YAW_SLOPE_MAX) * t2)
             Z = (zw - r0) * q
             f = Y * cc - Z * s - target
             if abs(f) < 1e-16:

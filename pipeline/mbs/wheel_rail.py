@@ -47,8 +47,9 @@ from pipeline.contact.kik_piotrowski import (EPS_KP, METHOD_KP, METHOD_KP_HERTZ,
                                              METHOD_KP_HERTZ_SMOOTH, SADDLE_HI, SADDLE_LO,
                                              UNCOVERED_M, saddle_blend,
                                              StripGap, kik_piotrowski, kp_tangential)
-from pipeline.contact.kp_wheel import (KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0, KR_YG,
-                                       STRIP_M, kp_rail_data, wheel_gap_yawed)
+from pipeline.contact.kp_wheel import (KR_CHECK_RAISE, KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY,
+                                       KR_WY0, KR_YG, STRIP_M, YAW_SLOPE_MAX, kp_rail_data,
+                                       wheel_gap_yawed)
 from pipeline.contact.crossing import (concat_tables, crossing_stations, crossing_table,
                                        plain_station, wheel_with_back_face)
 from pipeline.contact.tables import ContactTable, contact_table, switch_stations
@@ -633,6 +634,9 @@ class KPTrack:
     z_datum_m : float
         Axle height of the centred, unrolled wheelset touching the plain rails minus r0
         (m, profile frame): the MBS wheelset's z = r0 + its z coordinate is that height.
+    crossing_s_range_m : route s of the first and last crossing station (wing and nose
+        on the switch side, the check rail opposite); (inf, -inf): none
+    crossing_tnp_s_m : route s of the theoretical nose point (NaN without a crossing)
     """
 
     rail: tuple
@@ -641,6 +645,8 @@ class KPTrack:
     zone_edges_m: np.ndarray = field(default_factory=lambda: np.array([-np.inf, np.inf]))
     zone_names: tuple = ("plain",)
     z_datum_m: float = 0.0
+    crossing_s_range_m: tuple = (np.inf, -np.inf)
+    crossing_tnp_s_m: float = float("nan")
 
     @property
     def has_switch(self) -> bool:
@@ -668,7 +674,12 @@ def build_kp_track(wheel, layout=None, route: str = "through", *, ds_m: float = 
                    r0_m: float = 0.46) -> KPTrack:
     """The Kik-Piotrowski law's rails of a route: 60E1 1:40 and, with a layout, its switch
     slices (every slice; w and h are linear between them) on the side of the closed
-    switch rail, zones as :func:`build_contact_tables`.
+    switch rail, zones as :func:`build_contact_tables`, and the layout's crossing
+    (``layout.crossing``): wing rail and nose on the same side (each route's closed switch
+    rail leads to its crossing rail), the check rail opposite, from the crossing's slices
+    (wing offset, nose width and drop, linear between them, `pipeline.track.crossing`),
+    the wheel continued up its inner face (`pipeline.contact.crossing.wheel_with_back_face`)
+    for the check rail.
 
     Parameters
     ----------
@@ -679,6 +690,9 @@ def build_kp_track(wheel, layout=None, route: str = "through", *, ds_m: float = 
         Strip length along the rail profile, m.
     r0_m : float
         Wheel radius at the tread datum, m.
+
+    The UK crossing preset's rails are data slices, not transforms of the plain head: it
+    needs the tables' law (ValueError).
     """
     if route not in ("through", "diverging"):
         raise ValueError(f"route: must be 'through' or 'diverging', got {route!r}")
@@ -687,9 +701,6 @@ def build_kp_track(wheel, layout=None, route: str = "through", *, ds_m: float = 
         return KPTrack(rail, z_datum_m=_touching_axle_height(rail) - r0_m)
     sl = layout.switch_slices
     s = sl.s_m.to_numpy()
-    rail = kp_rail_data(wheel, slices=(s, sl.head_width_m.to_numpy(),
-                                       sl.height_below_stock_m.to_numpy()),
-                        ds_m=ds_m, r0_m=r0_m, gauge_m=layout.gauge_m)
     turn = -1 if layout.hand == "right" else 1
     switch_side = -turn if route == "diverging" else turn
     r = layout.routes[layout.routes.route == route]
@@ -697,9 +708,42 @@ def build_kp_track(wheel, layout=None, route: str = "through", *, ds_m: float = 
     half = layout.crossing_panel_length_m / 2
     edges = np.array([-np.inf, 0.0, s[-1], s_of_x(layout.crossing_nose_x_m - half),
                       s_of_x(layout.crossing_nose_x_m + half), np.inf])
+    crossing = getattr(layout, "crossing", None)
+    cross = check = None
+    c_range, s_tnp = (np.inf, -np.inf), float("nan")
+    if crossing is not None:
+        if crossing.is_uk:
+            raise ValueError("layout: the UK crossing preset's rails are data slices; the "
+                             "Kik-Piotrowski law takes a parametric or slices-CSV crossing "
+                             "(use mbs.contact_law = 'multi_hertz' with it)")
+        s_tnp = s_of_x(layout.crossing_nose_x_m)
+        cs = crossing.slices
+        cross = (s_tnp + cs.s_m.to_numpy(float), cs.wing_offset_m.to_numpy(float),
+                 cs.nose_width_m.to_numpy(float), cs.nose_drop_m.to_numpy(float))
+        lo, hi = crossing.check_range_m
+        lo_all, hi_all = cross[0][0], cross[0][-1]
+        if hi > lo:
+            f, op, f0 = (crossing.check_flare_length_m, crossing.check_flare_opening_m,
+                         crossing.check_flangeway_m)
+            if f > 0:
+                ks = np.array([lo, lo + f, hi - f, hi])
+                kf = np.array([f0 + op, f0, f0, f0 + op])
+            else:
+                ks, kf = np.array([lo, hi]), np.array([f0, f0])
+            check = (s_tnp + ks, kf, crossing.check_raise_m)
+            lo_all, hi_all = min(lo_all, s_tnp + lo), max(hi_all, s_tnp + hi)
+        if not lo_all - 0.02 > s[-1] + 0.01:
+            raise ValueError(f"layout: the crossing's first station (s = {lo_all:.3f} m) must "
+                             f"lie after the switch heel (s = {s[-1]:.3f} m)")
+        c_range = (float(lo_all), float(hi_all))
+        wheel = wheel_with_back_face(wheel)
+    rail = kp_rail_data(wheel, slices=(s, sl.head_width_m.to_numpy(),
+                                       sl.height_below_stock_m.to_numpy()),
+                        ds_m=ds_m, r0_m=r0_m, gauge_m=layout.gauge_m, crossing=cross,
+                        check_rail=check)
     return KPTrack(rail, (float(s[0]), float(s[-1])), switch_side, edges,
                    ("approach", "switch", "closure", "crossing", "run_off"),
-                   _touching_axle_height(rail) - r0_m)
+                   _touching_axle_height(rail) - r0_m, c_range, s_tnp)
 
 
 def _gap_yawed_numpy(rail, y_strip, z_strip, sign, y_shift, roll, tan_yaw):
@@ -735,7 +779,7 @@ def _gap_yawed_numpy(rail, y_strip, z_strip, sign, y_shift, roll, tan_yaw):
         s1 = (wz[hi1] - wz[lo1]) / (w_dy * (hi1 - lo1))
         dzdy = s0 + (u - k) * (s1 - s0)
         zk = wz[k] + (u - k) * (wz[k + 1] - wz[k])
-        q = 1.0 / np.sqrt(1.0 - dzdy * dzdy * t2)
+        q = 1.0 / np.sqrt(1.0 - np.minimum(dzdy * dzdy, YAW_SLOPE_MAX ** 2) * t2)
         zw = np.where(todo, zk, zw)
         Z = np.where(todo, (zk - r0) * q, Z)
         f = Y * cc - Z * s - target
@@ -757,6 +801,54 @@ def _station_strips_numpy(rail, part, head_w, head_h):
     k = np.flatnonzero(rail.lo < clip)      # the edges increase: a leading run
     return (rail.y[k].copy(), np.minimum(rail.hi[k], clip) - rail.lo[k], rail.slope[k].copy(),
             rail.z[k] - head_h)
+
+
+def _nose_strips_numpy(rail, width, drop):
+    """`pipeline.contact.kp_wheel.nose_strips` in numpy: (y, width, slope, z)."""
+    yc = rail.reals[KR_YG] + 0.5 * width
+    k = np.flatnonzero(rail.nose_lo < yc)
+    lo, full_hi = rail.nose_lo[k], rail.nose_lo[k] + rail.nose_width[k]
+    hi = np.minimum(full_hi, yc)
+    y = np.where(hi >= full_hi, rail.nose_y[k], 0.5 * (lo + hi))
+    sl = rail.nose_slope[k]
+    w, z = hi - lo, rail.nose_z[k] + sl * (y - rail.nose_y[k]) - drop
+    return (np.r_[y, 2 * yc - y[::-1]], np.r_[w, w[::-1]], np.r_[sl, -sl[::-1]],
+            np.r_[z, z[::-1]])
+
+
+def _check_strips_numpy(rail, flangeway):
+    """`pipeline.contact.kp_wheel.check_rail_strips` in numpy: (y, width, slope, z)."""
+    dy = 2 * rail.reals[KR_YG] - flangeway
+    return (dy - rail.y[::-1], rail.width[::-1].copy(), -rail.slope[::-1],
+            rail.z[::-1] + rail.reals[KR_CHECK_RAISE])
+
+
+def _kp_parts_numpy(rail, tk, s, side):
+    """The rail parts of one wheel's side at route s: a list of (part id, strips) - the
+    plain rail; stock and switch rail in the switch panel; wing rail and nose (where it
+    has begun) in the crossing on the switch side; the running and the check rail
+    opposite (part id 2, `pipeline.track.crossing.CHECK`; its strips are part 1's)."""
+    if side == 0 and tk.has_switch and tk.switch_s_range_m[0] <= s <= tk.switch_s_range_m[1]:
+        w = float(np.interp(s, rail.slice_s, rail.slice_w))
+        h = float(np.interp(s, rail.slice_s, rail.slice_h))
+        return [(0, _station_strips_numpy(rail, 0, w, h)), (1, _station_strips_numpy(rail, 1, w, h))]
+    cs = rail.cross_s
+    if side == 0 and cs.size and cs[0] <= s <= cs[-1]:
+        d_w = float(np.interp(s, cs, rail.cross_wing))
+        w_n = float(np.interp(s, cs, rail.cross_width))
+        h_n = float(np.interp(s, cs, rail.cross_drop))
+        parts = [(0, _station_strips_numpy(rail, 0, d_w, 0.0))]
+        if w_n > 0:
+            parts.append((1, _nose_strips_numpy(rail, w_n, h_n)))
+        return parts
+    ks = rail.check_s
+    if side == 1 and ks.size and ks[0] <= s <= ks[-1]:
+        j = min(max(int(np.searchsorted(ks, s, side="right")) - 1, 0), ks.size - 2)
+        ds = ks[j + 1] - ks[j]
+        f = rail.check_flangeway[j + 1] if ds <= 0 else \
+            rail.check_flangeway[j] + (s - ks[j]) / ds * (rail.check_flangeway[j + 1] - rail.check_flangeway[j])
+        return [(0, _station_strips_numpy(rail, 0, 0.0, 0.0)), (2, _check_strips_numpy(rail, f))]
+    return [(0, _station_strips_numpy(rail, 0, 0.0, 0.0))]
 
 
 @dataclass
@@ -900,17 +992,13 @@ class KPContactLaw:
             for wi in range(2):
                 side = (0 if wi == 0 else 1) if m == 1 else (1 if wi == 0 else 0)
                 sgn = 1.0 if side == 0 else -1.0
-                sw_side = bool(in_sw[i]) and side == 0
-                head_w = head_h = 0.0
-                if sw_side:
-                    head_w = float(np.interp(s[i], rail.slice_s, rail.slice_w))
-                    head_h = float(np.interp(s[i], rail.slice_s, rail.slice_h))
                 Fw = np.zeros(3)
-                for part in range(2 if sw_side else 1):
+                for part, part_id, strips in ((k, pid, st) for k, (pid, st) in
+                                              enumerate(_kp_parts_numpy(rail, tk, s[i], side))):
                     # each part's strips move with that part's rail
                     y_tab = m * (lat[i] - ry[i, wi, part])
                     zc_rz = z_c[i] - rz[i, wi, part]
-                    ys, ws, sl, zs = _station_strips_numpy(rail, part, head_w, head_h)
+                    ys, ws, sl, zs = strips
                     gap, rad, ywh = _gap_yawed_numpy(rail, ys, zs, sgn, y_tab, m * roll[i],
                                                      np.tan(yaw[i]))
                     gap = gap + zc_rz
@@ -961,7 +1049,7 @@ class KPContactLaw:
                                     pt["approach_m"][p], pt["area_m2"][p])
                             for k_, val in zip(names, vals):
                                 info[k_][i, wi, slot] = val
-                            info["part"][i, wi, slot] = part
+                            info["part"][i, wi, slot] = part_id
                             info["active"][i, wi, slot] = True
                 rail_fz[i, wi] = -Fw[2]
                 rail_fy[i, wi] = -(Fw @ l[i])

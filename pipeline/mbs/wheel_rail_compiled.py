@@ -46,8 +46,10 @@ from pipeline.contact.kik_piotrowski import (CALIB_DEPTH, N_PATCH_FIELDS, P_AEQ,
                                              P_SC, P_Y, SADDLE_HI, SADDLE_LO, creep_coefficient,
                                              creep_tables, hertz_calibration, kernel_tables,
                                              kp_creep, kp_normal, saddle_blend)
-from pipeline.contact.kp_wheel import (KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0, KR_YG, N_KR,
-                                       KPRailData, slice_at, station_strips, wheel_gap_yawed)
+from pipeline.contact.kp_wheel import (KR_CHECK_RAISE, KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0,
+                                       KR_YG, N_KR, KPRailData, check_flangeway_at,
+                                       check_rail_strips, crossing_at, nose_strips, slice_at,
+                                       station_strips, wheel_gap_yawed)
 from pipeline.contact.tables import MAX_JUMP_M
 from pipeline.mbs.irregularities import TrackIrregularity
 from pipeline.mbs.vehicle_model import WheelsetState
@@ -941,7 +943,7 @@ class KPArrays(NamedTuple):
 def kp_work(la):
     """Work arrays of `kp_wheelset_law`: per strip (13 arrays), the patches of a part, and
     the linearisation base of one wheelset (wheel and slot stores)."""
-    n = la.kp.rail.y.shape[0]
+    n = max(la.kp.rail.y.shape[0], 2 * la.kp.rail.nose_y.shape[0])
     P = la.kp.ints[KI_P]
     f = np.empty((11, n))
     sp = np.empty(n, np.int64)
@@ -1031,6 +1033,9 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
     tan_yaw = math.tan(yaw)
     m = ints[I_SWITCH_SIDE] * d
     in_sw = (ints[I_HAS_SWITCH] != 0) and s >= reals[R_S_LO] and s <= reals[R_S_HI]
+    nc, nk = rd.cross_s.shape[0], rd.check_s.shape[0]
+    in_cr = nc > 0 and s >= rd.cross_s[0] and s <= rd.cross_s[nc - 1]
+    in_ck = nk > 0 and s >= rd.check_s[0] and s <= rd.check_s[nk - 1]
     z_c = pos[2] + reals[R_Z_DATUM]
     V = max(abs(vel[0] * tx + vel[1] * ty), reals[R_MIN_SPEED])
     wx, wy, wz = omg[0], omg[1], omg[2]
@@ -1056,11 +1061,21 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
         sgn = 1.0 if side == 0 else -1.0
         izw = iz0 if w == 0 else iz1
         roll_t = m * roll
-        sw_side = in_sw and side == 0
-        n_parts = 2 if sw_side else 1
-        head_w, head_h = 0.0, 0.0
-        if sw_side:
-            head_w, head_h = slice_at(s, rd.slice_s, rd.slice_w, rd.slice_h)
+        # the side's rail parts: part 0 the plain rail moved a0 to the field (the stock rail
+        # by the switch rail's head width, the wing rail by its offset); part 1 of kind k1:
+        # 1 the switch rail (head width a1, drop b1), 2 the nose (width a1, drop b1),
+        # 3 the check rail opposite the crossing (flangeway a1; recorded as part 2)
+        n_parts, a0, k1, a1, b1, pid1 = 1, 0.0, 0, 0.0, 0.0, 1
+        if side == 0 and in_sw:
+            a1, b1 = slice_at(s, rd.slice_s, rd.slice_w, rd.slice_h)
+            n_parts, a0, k1 = 2, a1, 1
+        elif side == 0 and in_cr:
+            a0, a1, b1 = crossing_at(s, rd.cross_s, rd.cross_wing, rd.cross_width, rd.cross_drop)
+            if a1 > 0.0:
+                n_parts, k1 = 2, 2
+        elif side == 1 and in_ck:
+            a1 = check_flangeway_at(s, rd.check_s, rd.check_flangeway)
+            n_parts, k1, pid1 = 2, 3, 2
         if mode == 1:
             for k in range(4 * P):
                 store[w, k, S_ACTIVE] = 0.0
@@ -1105,8 +1120,15 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
                     out[O_PART + 4 * w + 2 * part] -= F2
                     out[O_PART + 4 * w + 2 * part + 1] -= F0 * lx + F1 * ly
                 continue
-            n = station_strips(part, head_w, head_h, rd.reals[KR_YG], rd.y, rd.width, rd.slope,
-                               rd.z, rd.lo, rd.hi, sy, sw, ssl, sz)
+            if part == 0 or k1 == 1:
+                n = station_strips(part, a0 if part == 0 else a1, b1, rd.reals[KR_YG], rd.y,
+                                   rd.width, rd.slope, rd.z, rd.lo, rd.hi, sy, sw, ssl, sz)
+            elif k1 == 2:
+                n = nose_strips(a1, b1, rd.reals[KR_YG], rd.nose_y, rd.nose_width,
+                                rd.nose_slope, rd.nose_z, rd.nose_lo, sy, sw, ssl, sz)
+            else:
+                n = check_rail_strips(a1, rd.reals[KR_CHECK_RAISE], rd.reals[KR_YG], rd.y,
+                                      rd.width, rd.slope, rd.z, sy, sw, ssl, sz)
             wheel_gap_yawed(rd.reals[KR_WY0], rd.reals[KR_WDY], rd.wheel_z, sy, sz, n, sgn,
                             rd.reals[KR_OFF_W], rd.reals[KR_OFF_R], rd.reals[KR_R0], y_tab,
                             roll_t, tan_yaw, gap, rad, yw)
@@ -1174,7 +1196,7 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
                     dt[D_ANGLE] = gamma
                     dt[D_R] = radius
                     dt[D_YC] = patch[i, P_Y]
-                    dt[D_PART] = part
+                    dt[D_PART] = part if part == 0 else pid1
                     dt[D_ACTIVE] = 1.0
                     dt[D_K] = patch[i, P_DNDZ]
                     dt[D_DELTA] = patch[i, P_DELTA0]
@@ -1227,7 +1249,9 @@ def contact_law(pos, axle, vel, omg, rz, ry, s, lat, tx, ty, la, work, kw, out, 
 def _kp_stub() -> KPArrays:
     """KPArrays of the right types for a law that does not use them (the tables' law)."""
     z1 = np.zeros(1)
-    rail = KPRailData(*(np.zeros(3) for _ in range(6)), np.zeros(3), z1, z1, z1, np.zeros(N_KR))
+    z0 = np.zeros(0)
+    rail = KPRailData(*(np.zeros(3) for _ in range(6)), np.zeros(3), z1, z1, z1, np.zeros(N_KR),
+                      *(np.zeros(3) for _ in range(6)), z0, z0, z0, z0, z0, z0)
     ints = np.zeros(KI_N, np.int64)
     ints[KI_P] = 1
     return KPArrays(rail, z1, z1, z1, z1, np.zeros((3, 2)), np.zeros(KP_N), ints)

@@ -8,6 +8,8 @@ forces agree to rounding amplified by the normal problem: tolerance 1e-9 relativ
 largest value of each output (issue #16).
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -221,6 +223,9 @@ def test_forces_continuous_at_the_newton_tolerance_in_flange_contact(setting, wh
     switch rail, 2.9 kN on the curve (scripts/kp_force_continuity.py)."""
     cfg, layout, veh, tk, half = setting
     s0, q0, v0, rz0, ry0 = FAILED_STATES[where]
+    if where == "curve":
+        # recorded before the track had a crossing: 21.8 m past the toe is now the nose
+        tk = build_kp_track(s1002(), dataclasses.replace(layout, crossing=None), "diverging")
     law = CompiledKPWheelRail(KPContactLaw(tk, _frame(layout, s0), friction=cfg.scenario.friction))
     model = build_vehicle_model(veh, NoWheelRailForces(), speed_mps=cfg.scenario.speed_mps)
     *_, info = law.evaluate(model.coupling.wheelset_state(0.0, q0[None], v0[None]),

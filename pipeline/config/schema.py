@@ -351,27 +351,26 @@ class MBSConfig:
     """Numerical settings of the MBS passage (exudyn, generalized-alpha, sparse solver)."""
 
     time_step_s: float = field(1e-3, unit="s", gt=1e-6, le=0.01,
-                               doc="integration time step (1 ms: NOT converged in the switch panel while the "
-                                   "contact chatters - the leading outer wheel's peak Q over 0-6 m is 12 % below "
-                                   "the 0.25 ms run's, its RMS within 0.3 %: scripts/mbs_time_step_study.py)")
-    contact_law: str = field("multi_hertz", choices=("kik_piotrowski", "multi_hertz"),
-                             doc="wheel-rail law: 'multi_hertz' (the table-blended multi-Hertz law) or "
-                                 "'kik_piotrowski' (the Kik-Piotrowski method on rail strips, stock and switch "
-                                 "rail as their own parts, yaw in the gap; pipeline.mbs.wheel_rail.KPContactLaw: "
-                                 "runs the whole default passage, 1.4 x static peak Q in the switch panel against "
-                                 "3.9 x, ~2.2 x the MBS time; NOT yet the default: its rails have no crossing "
-                                 "parts, and the population stage uses the multi-Hertz tables whatever this says)")
+                               doc="integration time step (with the Kik-Piotrowski law: peak and RMS Q of the "
+                                   "leading bogie's wheels over 0-6 m past the toe within 1 % of the 0.25 ms run's; "
+                                   "the 0.5 ms run's leading outer peak 5 % lower: scripts/mbs_time_step_study.py; "
+                                   "with the multi-Hertz law NOT converged in the switch panel)")
+    contact_law: str = field("kik_piotrowski", choices=("kik_piotrowski", "multi_hertz"),
+                             doc="wheel-rail law: 'kik_piotrowski' (the Kik-Piotrowski method on rail strips: "
+                                 "stock and switch rail, wing rail, nose and check rail as their own parts, yaw "
+                                 "in the gap; pipeline.mbs.wheel_rail.KPContactLaw) or 'multi_hertz' (the "
+                                 "table-blended multi-Hertz law, which chatters in the switch panel: peak Q 3.9 x "
+                                 "static against 1.4 x; needed for turnout.crossing_profile = 'uk_crossing')")
     record_every: int = field(1, ge=1, le=1000, doc="record every n-th step")
     elements_per_bay: int = field(2, ge=1, le=16, doc="rail beam elements between sleepers")
     damage_bin_m: float = field(0.05, unit="m", gt=0.001, le=1.0,
                                 doc="bin length of the damage aggregation along the track")
     hotspot_separation_m: float = field(1.0, unit="m", gt=0.0, le=50.0,
                                         doc="minimum distance between two hotspots on one rail")
-    switch_rail_beam: bool = field(False, doc="in the switch panel, the closed switch rail as its own beam beside "
-                                              "the stock rail, on shared seats (pipeline.track.switch_panel), each "
-                                              "contact loading its rail part's beam; false: one 60E1 beam for both "
-                                              "(with the multi-Hertz law the two-beam track chatters more: use it "
-                                              "with mbs.contact_law = 'kik_piotrowski')")
+    switch_rail_beam: bool = field(True, doc="in the switch panel, the closed switch rail as its own beam beside "
+                                             "the stock rail, on shared seats (pipeline.track.switch_panel), each "
+                                             "contact loading its rail part's beam; false: one 60E1 beam for both "
+                                             "(with the multi-Hertz law the two-beam track chatters more)")
 
 
 @dataclass(frozen=True)
@@ -427,12 +426,18 @@ class Config:
                                          doc="traffic population and fault population (placement statistics)")
 
     def check(self, prefix: str) -> None:
-        """Cross-section checks: the switch fits before the crossing; the slices CSV is
+        """Cross-section checks: the UK crossing preset with the tables' law only; the
+        switch fits before the crossing; the slices CSV is
         valid; the limits of :mod:`pipeline.config.limits` (curving speed, MBS step
         count, FE region on the turnout) hold on the turnout's layout; the faults' places
         exist (pipeline.faults.kinds). The candidates CSV and the placement limits that
         depend on it are checked by :func:`pipeline.preflight.check_inputs`."""
         t = self.turnout
+        if self.mbs.contact_law == "kik_piotrowski" and t.crossing_profile == "uk_crossing":
+            raise ConfigError("turnout.crossing_profile",
+                              "'uk_crossing' (data slices) needs mbs.contact_law = 'multi_hertz': "
+                              "the Kik-Piotrowski law builds the crossing from parametric or "
+                              "slices-CSV wing offsets and nose widths")
         nose, _ = crossing_geometry(t.switch_radius_m, self.track.gauge_m)
         if t.switch.switch_rail_length_m >= nose - t.crossing_panel_length_m / 2:
             raise ConfigError("turnout.switch.switch_rail_length_m",

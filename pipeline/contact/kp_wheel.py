@@ -15,6 +15,16 @@ that gap inside the MBS force evaluation:
   interpolated linearly in s between the track's switch slices, so that the rail surface
   and with it the forces are continuous in s between stations (no table cells).
   Outside the switch panel and on the plain side the part is the profile itself.
+* The crossing (`pipeline.track.crossing`, parametric or measured slices: wing offset
+  d_w, nose width w_n and drop h_n, linear in s between the slices) is built the same
+  way: on the switch side the wing rail is the profile moved d_w towards the field
+  (part 0) and, past the real point, the nose (part 1) is the head's gauge half
+  continued level from its crown up to the ridge y_gauge + w_n / 2, then its mirror
+  image (the other route's gauge half), lowered by h_n (`nose_strips`); opposite, the
+  check rail (part 1, recorded as part 2) is the head mirrored with its gauge point
+  one flangeway on the gauge side of the running rail's (`check_rail_strips`). The
+  wheel is then continued up its inner face
+  (`pipeline.contact.crossing.wheel_with_back_face`), which the check rail meets.
 * The gap with yaw (`wheel_gap_yawed`). For a wheelset yawed by psi against the track,
   the lowest point of the wheel of revolution above a rail point lies ahead of or behind
   the axle: with the rolling radius R(Y) and its lateral slope R' the wheel surface at a
@@ -65,6 +75,11 @@ YAW_SLOPE_MAX = 5.0
 #: is the plain head's gauge half continued level from its crown (`nose_strips`) and
 #: reaches half its width from the gauge point, up to ~40 mm on a 1:7.4 crossing
 NOSE_LEVEL_M = 0.08
+#: strip length on the check rail's face as a fraction of the running rails' (`kp_rail_data`):
+#: the face stands at ~87 deg, so a 0.2 mm strip is 10 um wide across the track and the
+#: lateral force of the flange back on it changes slope each time a strip enters the patch
+#: (by ~40 % at 10 nm steps); quarter-length strips make those kinks four times smaller
+CHECK_STRIP_FRACTION = 0.25
 
 
 class KPRailData(NamedTuple):
@@ -90,6 +105,9 @@ class KPRailData(NamedTuple):
     check_s, check_flangeway : (k_r,)
         Check rail opposite the crossing: route s (m) and its flangeway (m), linear between
         them; empty without a check rail.
+    check_y, check_width, check_slope, check_z : (n_k,)
+        Strips of the plain head's gauge half (up to its crown), `CHECK_STRIP_FRACTION` of
+        the strip length, which `check_rail_strips` mirrors into the check rail.
     """
 
     y: np.ndarray
@@ -115,6 +133,10 @@ class KPRailData(NamedTuple):
     cross_drop: np.ndarray
     check_s: np.ndarray
     check_flangeway: np.ndarray
+    check_y: np.ndarray
+    check_width: np.ndarray
+    check_slope: np.ndarray
+    check_z: np.ndarray
 
 
 (KR_WY0, KR_WDY, KR_OFF_R, KR_OFF_W, KR_R0, KR_YG, KR_CHECK_RAISE, N_KR) = range(8)
@@ -181,6 +203,9 @@ def kp_rail_data(wheel: Profile, stock: Profile | None = None, slices=None, ds_m
                   np.r_[part.z_m[:j_top + 1], np.full(ext.size, top)], stock.name + " nose half",
                   "rail", stock.frame)
     ny, nw, nsl, nz = rail_strips(own, ds_m)
+    gauge_half = Profile(part.y_m[:j_top + 1], part.z_m[:j_top + 1], stock.name + " gauge half",
+                         "rail", stock.frame)
+    ky, kw, ksl, kz = rail_strips(gauge_half, CHECK_STRIP_FRACTION * ds_m)
     n_edges = float(own.y_m[0]) + np.concatenate([[0.0], np.cumsum(nw)])
     c_s, c_w, c_n, c_h = (np.zeros(0),) * 4
     if crossing is not None:
@@ -196,7 +221,8 @@ def kp_rail_data(wheel: Profile, stock: Profile | None = None, slices=None, ds_m
     c = np.ascontiguousarray
     return KPRailData(c(y), c(width), c(slope), c(z), c(lo), c(hi), c(wz), c(s_sl), c(w_sl),
                       c(h_sl), reals, c(ny), c(nw), c(nsl), c(nz), c(n_edges[:-1]),
-                      c(n_edges[1:]), c_s, c_w, c_n, c_h, c(k_s), c(k_f))
+                      c(n_edges[1:]), c_s, c_w, c_n, c_h, c(k_s), c(k_f), c(ky), c(kw), c(ksl),
+                      c(kz))
 
 
 @njit(cache=True, nogil=True)
@@ -302,9 +328,11 @@ def nose_strips(width, drop, y_gauge, ny, nw, nsl, nz, nlo, sy, sw, ssl, sz):
 @njit(cache=True, nogil=True)
 def check_rail_strips(flangeway, raise_, y_gauge, y, width, slope, z, sy, sw, ssl, sz):
     """Strips of the check rail in the opposite running rail's frame
-    (:func:`pipeline.track.crossing.check_rail_profile`): the plain head mirrored, its
-    gauge point ``flangeway`` (m) on the gauge side of the running rail's, raised by
-    ``raise_`` (m), in increasing y. Out: sy, sw, ssl, sz; returns the strip count."""
+    (:func:`pipeline.track.crossing.check_rail_profile`): the plain head's gauge half
+    (``y``... the `KPRailData` check strips) mirrored, its gauge point ``flangeway`` (m) on
+    the gauge side of the running rail's, raised by ``raise_`` (m), in increasing y (the
+    head's other half faces away from the wheel). Out: sy, sw, ssl, sz; returns the strip
+    count."""
     n = y.shape[0]
     dy = 2.0 * y_gauge - flangeway
     for i in range(n):

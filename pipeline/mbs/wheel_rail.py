@@ -819,8 +819,8 @@ def _nose_strips_numpy(rail, width, drop):
 def _check_strips_numpy(rail, flangeway):
     """`pipeline.contact.kp_wheel.check_rail_strips` in numpy: (y, width, slope, z)."""
     dy = 2 * rail.reals[KR_YG] - flangeway
-    return (dy - rail.y[::-1], rail.width[::-1].copy(), -rail.slope[::-1],
-            rail.z[::-1] + rail.reals[KR_CHECK_RAISE])
+    return (dy - rail.check_y[::-1], rail.check_width[::-1].copy(), -rail.check_slope[::-1],
+            rail.check_z[::-1] + rail.reals[KR_CHECK_RAISE])
 
 
 def _kp_parts_numpy(rail, tk, s, side):

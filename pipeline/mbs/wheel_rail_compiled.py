@@ -943,7 +943,7 @@ class KPArrays(NamedTuple):
 def kp_work(la):
     """Work arrays of `kp_wheelset_law`: per strip (13 arrays), the patches of a part, and
     the linearisation base of one wheelset (wheel and slot stores)."""
-    n = max(la.kp.rail.y.shape[0], 2 * la.kp.rail.nose_y.shape[0])
+    n = max(la.kp.rail.y.shape[0], 2 * la.kp.rail.nose_y.shape[0], la.kp.rail.check_y.shape[0])
     P = la.kp.ints[KI_P]
     f = np.empty((11, n))
     sp = np.empty(n, np.int64)
@@ -1127,8 +1127,8 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
                 n = nose_strips(a1, b1, rd.reals[KR_YG], rd.nose_y, rd.nose_width,
                                 rd.nose_slope, rd.nose_z, rd.nose_lo, sy, sw, ssl, sz)
             else:
-                n = check_rail_strips(a1, rd.reals[KR_CHECK_RAISE], rd.reals[KR_YG], rd.y,
-                                      rd.width, rd.slope, rd.z, sy, sw, ssl, sz)
+                n = check_rail_strips(a1, rd.reals[KR_CHECK_RAISE], rd.reals[KR_YG], rd.check_y,
+                                      rd.check_width, rd.check_slope, rd.check_z, sy, sw, ssl, sz)
             wheel_gap_yawed(rd.reals[KR_WY0], rd.reals[KR_WDY], rd.wheel_z, sy, sz, n, sgn,
                             rd.reals[KR_OFF_W], rd.reals[KR_OFF_R], rd.reals[KR_R0], y_tab,
                             roll_t, tan_yaw, gap, rad, yw)
@@ -1251,7 +1251,8 @@ def _kp_stub() -> KPArrays:
     z1 = np.zeros(1)
     z0 = np.zeros(0)
     rail = KPRailData(*(np.zeros(3) for _ in range(6)), np.zeros(3), z1, z1, z1, np.zeros(N_KR),
-                      *(np.zeros(3) for _ in range(6)), z0, z0, z0, z0, z0, z0)
+                      *(np.zeros(3) for _ in range(6)), z0, z0, z0, z0, z0, z0,
+                      *(np.zeros(3) for _ in range(4)))
     ints = np.zeros(KI_N, np.int64)
     ints[KI_P] = 1
     return KPArrays(rail, z1, z1, z1, z1, np.zeros((3, 2)), np.zeros(KP_N), ints)

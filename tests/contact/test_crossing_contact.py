@@ -81,7 +81,7 @@ def test_uk_preset_table_is_finite_and_transfers(wheel):
     contact finite and Hertzian (with_hertz accepts it), the centred wheelset's lowest
     contact on the wing rail before the real point (0.139 m) and on the nose from 0.33 m."""
     from pipeline.mbs.wheel_rail import with_hertz
-    g = build_turnout(load_config(overrides={"turnout.crossing_profile": "uk_crossing"})).crossing
+    g = build_turnout(load_config(overrides={"turnout.crossing_profile": "uk_crossing", "mbs.contact_law": "multi_hertz"})).crossing
     st, ids = crossing_stations(g, 0.0)
     with np.errstate(invalid="ignore"):
         tab = with_hertz(crossing_table(wheel, st, ids, n_y=N_Y, y_range_m=Y_RANGE, gap_tol_m=2e-3),

@@ -52,8 +52,8 @@ def test_strips_lie_on_the_crossing_geometry(crossing_track):
     """Reference: CrossingGeometry.station (the profiles the contact tables are built
     from). At stations before the real point, at the transfer and on the full nose, every
     strip centre of the wing rail and the check rail lies on its station profile within
-    1 um (the strips' cubic spline against the profile's linear interpolation: 0.8 um
-    measured); the nose's strips on the nose surface within 1 um, and on the sampled nose
+    1 um normal to the surface (the strips' cubic spline against the profile's linear
+    interpolation: 0.8 um measured); the nose's strips on the nose surface within 1 um, and on the sampled nose
     profile within 25 um (its chamfered ridge)."""
     _, layout, tk = crossing_track
     geo, rail = layout.crossing, tk.rail
@@ -79,7 +79,9 @@ def test_strips_lie_on_the_crossing_geometry(crossing_track):
                     assert np.abs(z[inside] - zp).max() < 25e-6, (loc, pid)
                     assert np.all(np.diff(y) > 0)          # ordered across the ridge
                 else:
-                    assert np.abs(z[inside] - zp).max() < 1e-6, (loc, side, pid)
+                    # normal to the surface: the check rail's face stands at ~87 deg
+                    normal = np.abs(z[inside] - zp) / np.hypot(1.0, sl[inside])
+                    assert normal.max() < 1e-6, (loc, side, pid)
     assert seen == {WING, NOSE, CHECK}
 
 

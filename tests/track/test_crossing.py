@@ -143,7 +143,7 @@ def test_uk_preset_nose_face_runs_at_1_in_9_25():
             y_list.append(_face_at_depth(nose, 0.010 + nose.z_m.max() - sl.z_m.max(), +1))
     slope = np.polyfit(s_list, y_list, 1)[0]
     assert slope == pytest.approx(1 / 9.25, rel=0.02)
-    cfg = load_config(overrides={"turnout.crossing_profile": "uk_crossing"})
+    cfg = load_config(overrides={"turnout.crossing_profile": "uk_crossing", "mbs.contact_law": "multi_hertz"})
     geo = build_turnout(cfg).crossing
     assert geo.source == "uk_crossing"
     st = geo.station(0.5)
@@ -199,3 +199,12 @@ def test_with_faces_continues_a_short_slice_down_its_sides():
     assert q.y_m[-1] == pytest.approx(0.01 + (FACE_DEPTH_M - 0.010) / 20, abs=1e-15)
     deep = with_faces(q)
     assert deep is q and with_faces(None) is None
+
+
+def test_uk_preset_with_the_kik_piotrowski_law_is_a_config_error():
+    """The KP law builds the crossing from wing offsets and nose widths; the UK preset's
+    rails are data slices: the config check names the key and the law to use."""
+    with pytest.raises(ConfigError) as err:
+        load_config(overrides={"turnout.crossing_profile": "uk_crossing",
+                               "mbs.contact_law": "kik_piotrowski"})
+    assert "turnout.crossing_profile" in str(err.value) and "multi_hertz" in str(err.value)

@@ -413,13 +413,15 @@ def _tables(rec: _Recorder, tc, law):
     *_, info = law.evaluate(st, rz, ry, details=True)
     K = info["n_slots"]
     ws = np.tile(np.arange(nw), nt)
-    # per contact rows (keep the active contacts and, for every wheel, slot 0)
+    # per contact rows: the active contacts, and slot 0 of a wheel without any (one row per
+    # wheel and instant at least; a wheel whose contacts sit in later slots - on the switch
+    # rail's or the nose's part only - must not get a second row numbered contact 0)
     shape = (nt * nw, 2, K)
     tt = np.broadcast_to(t[:, None, None], shape)
     wsi = np.broadcast_to(ws[:, None, None], shape)
     side = np.broadcast_to(np.array(["left", "right"], dtype=object)[None, :, None], shape)
     slot = np.broadcast_to(np.arange(K)[None, None, :], shape)
-    keep = info["active"] | (slot == 0)
+    keep = info["active"] | ((slot == 0) & ~info["active"].any(axis=2, keepdims=True))
     s = np.broadcast_to(info["s_m"][:, None, None], shape)
     rail = _rail_names(law, info, shape)
     part = info["part"]

@@ -78,15 +78,19 @@ def test_diverging_tgamma_and_damage_clearly_above_through(passages):
 
 
 def test_top_hotspot_in_switch_panel_at_load_transfer(passages):
-    """The top hotspot is in the switch panel, on the switch rail or on the stock rail
-    beside it, between the toe and the point where the switch rail carries the wheel."""
+    """The top hotspot is where a turnout's rails are damaged: in the switch panel or at
+    the crossing. The top hotspot on the switch rail lies where the switch rail carries the
+    wheel: from the first contact above 30 kN on it to 6 m past that (the load transfer
+    from the stock rail; with the Kik-Piotrowski law and the two-beam panel the nose's
+    impact, not the switch panel, has the passage's largest Q)."""
     d = passages["diverging"]
     top = d.hotspots.iloc[0]
-    assert top.zone == "switch", top
-    assert top.rail in ("switch", "stock"), top
+    assert top.zone in ("switch", "crossing"), top
     wr = d.wheel_rail
-    loaded = wr[(wr.rail == "switch") & (wr.Q_N > 0.5 * wr.Q_N.max())]
-    assert top.x_m <= loaded.x_m.min() + 2.0, (top.x_m, loaded.x_m.min())
+    first = wr[(wr.rail == "switch") & (wr.Q_N > 30e3)].x_m.min()
+    on_switch = d.hotspots[d.hotspots.rail == "switch"]
+    assert len(on_switch), d.hotspots
+    assert first <= on_switch.x_m.iloc[0] <= first + 6.0, (on_switch.x_m.iloc[0], first)
 
 
 #: Peak and RMS of each wheel's Q (N, summed over its contacts) over the default passage
@@ -110,18 +114,27 @@ NUMPY_LAW_Q_N = {
 }
 
 
-def test_compiled_law_keeps_the_numpy_laws_wheel_loads(passages):
-    """Reference: NUMPY_LAW_Q_N, the same default passage with the numpy law. The compiled
+@pytest.fixture(scope="module")
+def multi_hertz_passage(tmp_path_factory):
+    """The default passage with the multi-Hertz law on the one-beam switch panel, the
+    setting NUMPY_LAW_Q_N was recorded in."""
+    cfg = load_config(overrides={"mbs.contact_law": "multi_hertz", "mbs.switch_rail_beam": False})
+    report = run_stages(cfg, pipeline_stages(), tmp_path_factory.mktemp("multi_hertz"), ["mbs"])
+    return report.values["mbs"]
+
+
+def test_compiled_law_keeps_the_numpy_laws_wheel_loads(multi_hertz_passage):
+    """Reference: NUMPY_LAW_Q_N, the same default passage with the numpy law (multi-Hertz,
+    one beam). The compiled
     law repeats its arithmetic (1e-9 in tests/mbs/test_wheel_rail_compiled.py) with the
     same Newton settings, so each wheel's peak and RMS Q agree within 0.05 % (the Newton
     goal of 10 N is 4e-5 of the peak); measured 2026-12-20 (snc run --only mbs against the
     243d909 run, loss-factor track): within 8e-12 relative, Q on every recorded step within
     3.4e-5 N; on the declared-dashpot track peak and RMS equal to the 0.1 N printed."""
     import numpy as np
-    wr = passages["diverging"].wheel_rail
+    wr = multi_hertz_passage.wheel_rail
     q = wr.groupby(["time_s", "wheelset", "side"]).Q_N.sum().reset_index()
     for (ws, side), (peak, rms) in NUMPY_LAW_Q_N.items():
         one = q[(q.wheelset == ws) & (q.side == side)].Q_N.to_numpy()
         assert abs(one.max() / peak - 1) < 5e-4, (ws, side, one.max(), peak)
         assert abs(np.sqrt(np.mean(one ** 2)) / rms - 1) < 5e-4, (ws, side, rms)
-

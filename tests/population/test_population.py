@@ -206,8 +206,12 @@ def test_short_passage_tables_follow_the_law_and_leave_out_an_unreached_crossing
     assert reaches_crossing(cfg, layout, veh, 10 * t_short)
     trailing = dataclasses.replace(cfg, scenario=dataclasses.replace(cfg.scenario, move="trailing"))
     assert reaches_crossing(trailing, layout, veh, t_short)
-    tables = contact_tables_for(cfg, layout, 0.0, with_crossing=False)
+    mh = dataclasses.replace(cfg, mbs=dataclasses.replace(cfg.mbs, contact_law="multi_hertz"))
+    tables = contact_tables_for(mh, layout, 0.0, with_crossing=False)
     assert isinstance(tables, ContactTables)
     assert not np.isfinite(tables.crossing_s_range_m[0])
     kp = dataclasses.replace(cfg, mbs=dataclasses.replace(cfg.mbs, contact_law="kik_piotrowski"))
-    assert isinstance(contact_tables_for(kp, layout, 0.0, with_crossing=False), KPTrack)
+    track = contact_tables_for(kp, layout, 0.0, with_crossing=False)
+    assert isinstance(track, KPTrack)
+    assert not np.isfinite(track.crossing_s_range_m[0]) and track.rail.cross_s.size == 0
+    assert contact_tables_for(kp, layout, 0.0).rail.cross_s.size > 0

@@ -27,6 +27,7 @@ from pipeline.contact.hertz import hertz_contact
 from pipeline.contact.kik_piotrowski import (
     METHOD_KP,
     METHOD_KP_HERTZ,
+    METHOD_KP_HERTZ_SMOOTH,
     KPContact,
     StripGap,
     approach_for_vertical_load,
@@ -187,6 +188,30 @@ def test_a22_quick_coarse_grid():
     half-space reference on a coarse grid (cells <= 0.25 mm, >= 20 across each patch):
     positions and pmax within 10 % where one patch carries >= 80 % of the load."""
     check_rows(a22_rows(SHIFTS_M, cell_m=0.25e-3, min_cells=20, method=METHOD_KP_HERTZ))
+
+
+@pytest.mark.validation
+def test_a22_smooth_method_coarse_grid():
+    """A-2.2 as test_a22_quick_coarse_grid with the method the MBS runs
+    (METHOD_KP_HERTZ_SMOOTH: delta0 and the calibration's curvature from the weighted
+    parabola fit, continuous in the state). Measured: 41 of the 42 (shift, wheel) states
+    within 10 % in position and pmax (positions <= 7.2 % of the width, pmax <= 3.3 %);
+    at 0.5 mm on the right wheel pmax is 60 % high (position 4.5 %), where the overlap is
+    wide and flat and the fit's curvature is floored: all states but that one are
+    checked here, and test_a22_smooth_method_flat_overlap_pmax records the defect."""
+    rows = a22_rows(SHIFTS_M, cell_m=0.25e-3, min_cells=20, method=METHOD_KP_HERTZ_SMOOTH)
+    check_rows([r for r in rows if not (abs(r["y_m"] - 0.5e-3) < 1e-9 and r["side"] == "right")])
+
+
+@pytest.mark.validation
+@pytest.mark.xfail(strict=True, reason="smooth KP method: pmax 60 % high at y = 0.5 mm, right "
+                   "wheel (wide flat overlap, floored fit curvature); a defect to mend")
+def test_a22_smooth_method_flat_overlap_pmax():
+    """A-2.2 at 0.5 mm, right wheel, METHOD_KP_HERTZ_SMOOTH against the half-space
+    reference: pmax within 10 % (fails today: +60 %)."""
+    (r,) = a22_rows([0.5e-3], sides=("right",), cell_m=0.25e-3, min_cells=20,
+                    method=METHOD_KP_HERTZ_SMOOTH)
+    assert abs(r["pmax_err"]) <= 0.10, r["pmax_err"]
 
 
 def test_a22_two_patches_at_5mm():

@@ -172,10 +172,18 @@ def receptance_table(track: TrackModel, frequency_hz, x_sleeper_m: float, x_mids
     """
     f = _check_frequencies(frequency_hz)
     x = np.array([x_sleeper_m, x_midspan_m], dtype=float)
+    directions = ("vertical", "lateral")
+    # one factorisation of D(w) per frequency for both directions' load cases (the LU is
+    # the cost; :func:`receptance` per direction would factorise it twice)
+    F = np.hstack([_weights_matrix(track, x, d, rail) for d in directions])
+    op = DynamicStiffness(track, damping, omega_ref_rad_per_s)
+    Fc = F.astype(complex)
+    point = np.empty((len(f), F.shape[1]), dtype=complex)
+    for i, omega in enumerate(2 * np.pi * f):
+        point[i] = np.einsum("dj,dj->j", F, op.factorize(omega).solve(Fc))
     frames = []
-    for direction in ("vertical", "lateral"):
-        a = receptance(track, f, x, direction=direction, rail=rail, damping=damping,
-                       omega_ref_rad_per_s=omega_ref_rad_per_s)
+    for k, direction in enumerate(directions):
+        a = point[:, 2 * k:2 * k + 2]
         for j, location in enumerate(("sleeper", "midspan")):
             frames.append(pd.DataFrame({
                 "frequency_hz": f, "direction": direction, "location": location, "x_m": x[j],

@@ -185,14 +185,20 @@ def test_viscous_equivalent_matches_hysteretic_at_reference_frequency():
 
 
 def test_receptance_table_columns_and_bad_input():
-    """The table holds both directions and locations with the point receptance values."""
+    """The table holds both directions and locations with the point receptance values
+    (the table factorises D(w) once for both directions: the same complex values as
+    :func:`receptance` per direction, to round-off 1e-12)."""
     track = finite_track(3.0, 6.0, 4)
     f = np.array([20.0, 500.0])
     table = receptance_table(track, f, 0.0, 0.3)
     assert len(table) == 8
-    row = table[(table.direction == "vertical") & (table.location == "midspan")]
-    direct = receptance(track, f, [0.3])[:, 0]
-    assert np.allclose(row.receptance_abs_m_per_N, np.abs(direct), rtol=1e-12)
+    for direction in ("vertical", "lateral"):
+        direct = receptance(track, f, [0.0, 0.3], direction=direction)
+        for j, location in enumerate(("sleeper", "midspan")):
+            row = table[(table.direction == direction) & (table.location == location)]
+            h = row.receptance_real_m_per_N.to_numpy() + 1j * row.receptance_imag_m_per_N.to_numpy()
+            np.testing.assert_allclose(h, direct[:, j], rtol=1e-12)
+            assert np.allclose(row.receptance_abs_m_per_N, np.abs(direct[:, j]), rtol=1e-12)
     with pytest.raises(ValueError, match="frequency_hz"):
         receptance(track, [-1.0], [0.0])
     with pytest.raises(ValueError, match="damping"):

@@ -5,7 +5,8 @@ Reference (compare like with like)
     (``track.*.damping_N_s_per_m``, :mod:`pipeline.track.model`) and has no loss factor,
     so its time-domain damping (``TrackModel.time_domain_damping``, whatever ω_ref) and
     its frequency-domain receptance are one model: ``damping="hysteretic"`` and
-    ``damping="viscous"`` give the same table (both names are kept for the callers).
+    ``damping="viscous"`` give the same table (both names are kept for the callers; the
+    table is computed once for both when the track has no loss factor).
     The FE track is viscous too; the reference's peaks give the natural frequencies
     ω_1, ω_i (:func:`track_resonances_hz`).
 Plain line and route
@@ -61,10 +62,19 @@ def plain_line_omegas_rad_per_s(config) -> dict:
     return dict(items)
 
 
+def _no_loss_factor(track) -> bool:
+    """True when the track has no loss-factor stiffness (H has no entry): its time-domain
+    damping C + H/ω_ref is then C itself whatever ω_ref, D(ω) is the same matrix for
+    "viscous" and "hysteretic", and so is the table (computed once)."""
+    return track.H.nnz == 0
+
+
 def _plain_table(config, damping: str) -> pd.DataFrame:
     if damping == "hysteretic":
         return reference_receptance(config)
     track = plain_track_model(config, n_rails=1)
+    if _no_loss_factor(track):
+        return reference_receptance_table(config, "hysteretic")
     return receptance_table(track, RECEPTANCE_FREQUENCIES_HZ, 0.0, config.turnout.sleepers.plain_spacing_m / 2,
                             damping="viscous", omega_ref_rad_per_s=_plain_line_omegas(track))
 
@@ -153,6 +163,10 @@ def local_reference_receptance(config, layout, x_points_m, rail: int = 0, dampin
 
     def compute():
         track = route_track_model(config, layout, route, elements_per_bay=elements_per_bay)
+        if damping == "viscous" and _no_loss_factor(track):
+            hysteretic = key[:4] + ("hysteretic", elements_per_bay, None) + key[7:]
+            return _LOCAL_TABLES.get(hysteretic, lambda: receptance_table(
+                track, RECEPTANCE_FREQUENCIES_HZ, s_points[0], s_points[1], rail=int(rail), damping="hysteretic"))
         return receptance_table(track, RECEPTANCE_FREQUENCIES_HZ, s_points[0], s_points[1], rail=int(rail),
                                 damping=damping, omega_ref_rad_per_s=omegas)
     table = _LOCAL_TABLES.get(key, compute).copy()

@@ -13,6 +13,10 @@ from pipeline.fe.receptance import point_receptance
 from pipeline.fe.reference import local_reference_receptance, reference_receptance_table, track_resonances_hz
 from pipeline.fe.track_model import PAD_DAMPING_DECLARED, declared_pad_beta_s, pad_modulus_Pa
 from pipeline.track import build_turnout
+from pipeline.track.dynamics import reference_omegas
+from pipeline.track.model import (RECEPTANCE_FREQUENCIES_HZ, plain_track_model, route_reference_omegas,
+                                  route_track_model)
+from pipeline.track.receptance import receptance_table
 
 
 def test_pad_modulus_closed_form():
@@ -120,3 +124,31 @@ def test_local_reference_on_plain_line_equals_plain_reference():
         sel(plain).receptance_abs_m_per_N.iloc[0], rel=0.01)
     np.testing.assert_allclose(track_resonances_hz(local), track_resonances_hz(plain), rtol=0.01)
     assert np.allclose(local[local.location == "sleeper"].x_m, x[j])
+
+
+def test_viscous_reference_without_loss_factor_is_the_time_domain_solve():
+    """The MBS track has no loss factor (H = 0), so the "viscous" reference is computed as
+    the "hysteretic" one (one table for both): it must equal a separate solve of D(w) =
+    K + iw(C + H/w_ref) - w^2 M with the route track's own time-domain damping
+    (pipeline.track.receptance.receptance_table, damping="viscous"), exactly (the same
+    matrix), for the route track at the default hotspot and for the plain line."""
+    cfg = load_config()
+    layout = build_turnout(cfg)
+    omegas = route_reference_omegas(cfg, layout, cfg.scenario.route, cfg.mbs.elements_per_bay)
+    x = layout.sleepers.x_m.to_numpy()
+    j = int(np.argmin(np.abs(x - 4.874)))
+    points = (x[j], 0.5 * (x[j] + x[j + 1]))
+    track = route_track_model(cfg, layout, cfg.scenario.route, elements_per_bay=max(4, cfg.mbs.elements_per_bay))
+    assert track.H.nnz == 0
+    r = layout.routes[layout.routes.route == cfg.scenario.route]
+    s = np.interp(points, r.x_m.to_numpy(), r.s_m.to_numpy())
+    cols = ["receptance_real_m_per_N", "receptance_imag_m_per_N"]
+    direct = receptance_table(track, RECEPTANCE_FREQUENCIES_HZ, s[0], s[1], rail=0, damping="viscous",
+                              omega_ref_rad_per_s={k: float(v) for k, v in omegas.items()})
+    local = local_reference_receptance(cfg, layout, points, 0, "viscous", omegas)
+    assert np.array_equal(local[cols].to_numpy(), direct[cols].to_numpy())
+    assert np.array_equal(local[cols].to_numpy(), local_reference_receptance(cfg, layout, points, 0)[cols].to_numpy())
+    plain = plain_track_model(cfg, n_rails=1)
+    direct = receptance_table(plain, RECEPTANCE_FREQUENCIES_HZ, 0.0, cfg.turnout.sleepers.plain_spacing_m / 2,
+                              damping="viscous", omega_ref_rad_per_s=reference_omegas(plain))
+    assert np.array_equal(reference_receptance_table(cfg, "viscous")[cols].to_numpy(), direct[cols].to_numpy())

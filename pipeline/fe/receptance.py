@@ -14,7 +14,8 @@ Two methods:
   flexibility. With the mass-normalised modes Φ up to the cut-off, the reduced system
   q'' + Φᵀ C Φ q' + Ω² q = Φᵀ f is solved exactly through the eigen-decomposition of its
   first-order form (so non-proportional damping — pads, ballast, end dashpots — is not
-  approximated by the diagonal); the static flexibility of the truncated modes,
+  approximated by the diagonal; the complex modes normalised as a symmetric quadratic
+  eigenproblem's, no inverse of the eigenvector matrix); the static flexibility of the truncated modes,
   W^T (K⁻¹ − Φ Ω⁻² Φᵀ) W, is added (Craig & Kurdila 2006, sec. 11.4).
 - ``"direct"``: (K + iωC − ω²M) u = W solved per frequency (sparse LU).
 """
@@ -76,7 +77,7 @@ class ModalReceptanceCache:
     The first-order eigen-decomposition of the reduced system depends only on the basis
     and on Φᵀ C Φ (so on η), not on the load direction or the points; the residual
     flexibility depends only on the basis and the load weights W, not on η. This cache
-    keeps (λ, V[:n], V⁻¹[:, n:]) per (basis, Φᵀ C Φ) and W^T K⁻¹ W − P Ω⁻² Pᵀ per
+    keeps (λ, X, Y) of :func:`_decomposition` per (basis, Φᵀ C Φ) and W^T K⁻¹ W − P Ω⁻² Pᵀ per
     (basis, W), so an η study over the vertical receptance and the receptance table
     (vertical and lateral, for η values the study already evaluated) share them. The
     cached arrays are the ones the uncached path computes, so results are bit-identical.
@@ -106,7 +107,7 @@ class ModalReceptanceCache:
         return entry if entry is not None and entry[0] is basis else None
 
     def decomposition(self, basis, Cr):
-        """(λ, V[:n, :], V⁻¹[:, n:]) of the first-order form with modal damping Cr."""
+        """(λ, X, Y) of the first-order form with modal damping Cr (:func:`_decomposition`)."""
         key = (id(basis), self._digest(Cr))
         entry = self._check(self._eig, key, basis)
         if entry is None:
@@ -133,12 +134,20 @@ class ModalReceptanceCache:
 
 
 def _decomposition(basis, Cr):
+    """(λ, X, Y) with (s² + s Cr + Ω²)⁻¹ = X diag(1/(s − λ)) Y for the reduced system.
+
+    The eigenvectors of the first-order form A = [[0, I], [−Ω², −Cr]] are v_j = [x_j;
+    λ_j x_j], with (λ_j² + λ_j Cr + Ω²) x_j = 0. For the symmetric Ω² and Cr the rows of
+    V⁻¹ that the load enters (its lower half) are x_jᵀ / a_j with a_j = x_jᵀ (2 λ_j + Cr) x_j
+    (the spectral decomposition of a symmetric quadratic eigenproblem, Tisseur &
+    Meerbergen 2001, SIAM Review 43, eq. 3.12; Lancaster 1966): no inverse of V is formed
+    (its 2n x 2n complex inverse cost as much as half the eigen-solve)."""
     n = len(basis.freqs_hz)
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-np.diag(basis.eigenvalues_rad2_per_s2), -Cr]])
-    lam, V = sla.eig(A)
-    Vinv = np.linalg.inv(V)
-    # copies of the parts used (the full V, V⁻¹ are 4x larger), same values
-    return lam, np.array(V[:n, :], order="F"), np.array(Vinv[:, n:], order="F")
+    lam, V = sla.eig(A, overwrite_a=True, check_finite=False)
+    X = np.array(V[:n, :], order="F")
+    a = 2 * lam * np.einsum("ij,ij->j", X, X) + np.einsum("ij,ij->j", X, Cr @ X)
+    return lam, X, np.array((X / a).T, order="F")
 
 
 def _residual(model, basis, W, Pw):

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from pipeline.fe.reference import reference_receptance_table
-from pipeline.fe.receptance import point_receptance, receptance_comparison
+from pipeline.fe.receptance import ModalReceptanceCache, point_receptance, receptance_comparison
 from pipeline.track.receptance import peak_frequencies_hz
 from tests.fe.test_track_model import coarse_model
 
@@ -28,6 +28,24 @@ def test_modal_matches_direct():
         hm = point_receptance(m, f, x, d, basis=basis)
         hd = point_receptance(m, f, x, d, method="direct")
         np.testing.assert_allclose(np.abs(hm), np.abs(hd), rtol=0.02 if d == "vertical" else 0.05)
+
+
+def test_reduced_decomposition_is_the_inverse_of_the_modal_dynamic_stiffness():
+    """The complex-mode decomposition of the reduced system (λ, X, Y: X diag(1/(s − λ)) Y,
+    Y from the symmetric quadratic eigenproblem's normalisation, no matrix inverse) against
+    the dense inverse of s² I + s Φᵀ C Φ + Ω² on the coarse model's modes to 1.2 kHz, at
+    s = iω for 10 Hz to 3 kHz: within 1e-9 relative to the largest entry (measured ~1e-13
+    on a random 60-mode system)."""
+    m, _ = coarse_model()
+    basis = m.modal_basis(f_max_hz=1200.0)
+    Cr = m.modal_damping_matrix(basis)
+    lam, X, Y = ModalReceptanceCache().decomposition(basis, Cr)
+    w2 = basis.eigenvalues_rad2_per_s2
+    for f in (10.0, 300.0, 1200.0, 3000.0):
+        s = 2j * np.pi * f
+        H = (X / (s - lam)) @ Y
+        Hd = np.linalg.inv(s * s * np.eye(len(w2)) + s * Cr + np.diag(w2))
+        assert np.abs(H - Hd).max() <= 1e-9 * np.abs(Hd).max()
 
 
 def test_comparison_table_columns():

@@ -5,7 +5,6 @@ subsurface stress under the wheel. The receptance figure (Fig. 2) is
 from __future__ import annotations
 
 import pandas as pd
-from matplotlib.figure import Figure
 
 __all__ = ["plot_passage", "plot_eta_study", "plot_subsurface"]
 
@@ -27,6 +26,7 @@ def plot_passage(table: pd.DataFrame, summary: dict | None = None):
         RMS errors (keys rms_force_error_<variant>_N, rms_wheel_dz_error_<variant>_m)
         shown in the legend.
     """
+    from matplotlib.figure import Figure  # `snc modes` imports pipeline.fe, draws nothing
     fig = Figure(figsize=(10, 6.5))
     a1, a2 = fig.subplots(2, 1, sharex=True)
     first = table[table.variant == table.variant.iloc[0]]
@@ -63,6 +63,7 @@ def plot_passage(table: pd.DataFrame, summary: dict | None = None):
 
 def plot_eta_study(study: pd.DataFrame, chosen_eta: float):
     """Receptance misfit (dB) against the pad loss factor η; the chosen η marked."""
+    from matplotlib.figure import Figure  # `snc modes` imports pipeline.fe, draws nothing
     fig = Figure(figsize=(6, 4))
     ax = fig.subplots()
     ax.plot(study.eta, study.misfit_db, "o-", label="both points")
@@ -80,6 +81,7 @@ def plot_eta_study(study: pd.DataFrame, chosen_eta: float):
 
 def plot_subsurface(table: pd.DataFrame, info: dict | None = None):
     """Principal shear stress against depth under the wheel: FE + Hertz and Hertz alone."""
+    from matplotlib.figure import Figure  # `snc modes` imports pipeline.fe, draws nothing
     fig = Figure(figsize=(5.5, 5))
     ax = fig.subplots()
     d = table.depth_m.to_numpy() * 1e3

@@ -37,7 +37,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from matplotlib.figure import Figure
 
 from pipeline import progress
 from pipeline.contact.hamilton import DANG_VAN_ALPHA, DANG_VAN_TAU_E_PA, rolling_profile
@@ -428,6 +427,7 @@ def peak_depth_m(depth_m, tau_Pa, frac: float = 0.95) -> float:
 def plot_patch_subsurface(table: pd.DataFrame, info: dict):
     """Figure: principal shear under the patch centre, orthogonal shear amplitude and
     the largest von Mises against depth, half-space and submodel; Dang Van index."""
+    from matplotlib.figure import Figure  # `snc modes` imports pipeline.fe, draws nothing
     fig = Figure(figsize=(10, 5))
     ax, ax2 = fig.subplots(1, 2, sharey=True)
     d = table.depth_m.to_numpy() * 1e3

@@ -223,6 +223,8 @@ DEFERRED_IMPORTS = {
         "matplotlib": "snc modes fast: matplotlib only for a figure",
         "matplotlib.figure": "snc modes fast: matplotlib only for a figure",
     },
+    "pipeline.fe.figures": {"matplotlib.figure": "snc modes fast: matplotlib only for a figure"},
+    "pipeline.fe.passage_stage": {"matplotlib.figure": "snc modes fast: matplotlib only for a figure"},
     # `snc --version` and `snc --help` start in < 0.3 s (tests/docs/test_cli_usability.py,
     # scripts/bench_cli_start.py): the config schema pulls in numpy and pandas (its checks
     # build the turnout), the runner pandas and pyarrow, progress tqdm; each command

@@ -1,7 +1,7 @@
 """The fe_model stage cold, where its time goes, and `snc modes --n 20` against CalculiX.
 
 Usage: PYTHONPATH=. python scripts/bench_calibration.py [--centre-x X] [--eta-study] [--arpack]
-       [--no-ccx] [--work DIR]
+       [--no-ccx] [--no-stage] [--work DIR]
 
 1. The fe_model stage function (pipeline.fe.model_stage.fe_model_stage) once, cold (fresh
    process, no memo), at fe.centre = X (default 4.824 m, the default MBS hotspot), with its
@@ -39,6 +39,7 @@ in sparse products 11 s, figures 3 s, build 6 s.
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -49,14 +50,44 @@ from pathlib import Path
 import numpy as np
 
 
+def _children_cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def _timed(cmd, cwd=None):
+    """Run ``cmd``: (wall s, stdout, CPU s of the child: user + system)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    t = time.perf_counter()
+    t, c = time.perf_counter(), _children_cpu_s()
     r = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=env)
-    dt = time.perf_counter() - t
+    dt, dc = time.perf_counter() - t, _children_cpu_s() - c
     if r.returncode != 0:
         sys.exit(f"{' '.join(cmd)} failed ({r.returncode}): {(r.stderr or r.stdout)[-500:]}")
-    return dt, r.stdout
+    return dt, r.stdout, dc
+
+
+def _cpu_timed_parts() -> dict:
+    """Process CPU time of the stage's parts, by wrapping the functions the stage calls
+    (pipeline.fe.model_stage's names and TrackFEModel.modal_basis): {part: seconds}."""
+    from pipeline.fe import model_stage
+    from pipeline.fe.track_model import TrackFEModel
+    parts = {}
+
+    def timed(name, f):
+        def run(*a, **k):
+            c = time.process_time()
+            try:
+                return f(*a, **k)
+            finally:
+                parts[name] = parts.get(name, 0.0) + time.process_time() - c
+        return run
+    model_stage.calibrated_track_fe = timed("build", model_stage.calibrated_track_fe)
+    TrackFEModel.modal_basis = timed("modal basis", TrackFEModel.modal_basis)
+    model_stage.local_reference_receptance = timed("local MBS references", model_stage.local_reference_receptance)
+    model_stage.receptance_comparison = timed("FE receptance table", model_stage.receptance_comparison)
+    model_stage.mode_table = timed("mode table", model_stage.mode_table)
+    model_stage.write_inp = timed("deck", model_stage.write_inp)
+    return parts
 
 
 def stage_bench(x, eta_study, arpack):
@@ -70,6 +101,7 @@ def stage_bench(x, eta_study, arpack):
     out = Path(tempfile.mkdtemp(prefix="bench_fe_model_"))
     inputs = StageInputs(config=cfg, upstream={"track": layout}, seed=0, output_dir=out,
                          derived={"centre_x_m": x, "fe_rail": 0})
+    cpu_parts = _cpu_timed_parts()
     t, c = time.perf_counter(), time.process_time()
     res = fe_model_stage(inputs)
     wall, cpu = time.perf_counter() - t, time.process_time() - c
@@ -78,7 +110,10 @@ def stage_bench(x, eta_study, arpack):
     print(f"fe_model stage (cold, in-process): {wall:.1f} s wall, {cpu:.1f} s CPU; "
           f"{m['n_dof']} DOFs, {m['n_modes']} modes to {m['modes_max_hz']:.0f} Hz, eta {m['eta_chosen']:.4f} "
           f"(beta {m['pad_beta_s']:.4e} s)", flush=True)
-    print("  " + ", ".join(f"{k[5:]} {v:.1f} s" for k, v in m.items() if k.startswith("time_")), flush=True)
+    print("  wall: " + ", ".join(f"{k[5:]} {v:.1f} s" for k, v in m.items() if k.startswith("time_")), flush=True)
+    rest = cpu - sum(cpu_parts.values())
+    print("  CPU: " + ", ".join(f"{k} {v:.1f} s" for k, v in cpu_parts.items()) + f", rest (figures, tables) {rest:.1f} s",
+          flush=True)
     model = res.value.model
     basis = model.modal_basis()
     if eta_study:
@@ -122,14 +157,15 @@ def ccx_bench(work):
         return
     work.mkdir(parents=True, exist_ok=True)
     py = [sys.executable, "-m", "pipeline"]
-    t_exp, _ = _timed(py + ["export-inp", "--out", str(work / "model.inp"), "--n", "20"])
-    t_ccx, _ = _timed(["ccx", "-i", "model"], cwd=work)
-    t_snc, out = _timed(py + ["modes", "--n", "20", "--json"])
+    t_exp, _, _ = _timed(py + ["export-inp", "--out", str(work / "model.inp"), "--n", "20"])
+    t_ccx, _, c_ccx = _timed(["ccx", "-i", "model"], cwd=work)
+    t_snc, out, c_snc = _timed(py + ["modes", "--n", "20", "--json"])
     f_snc = np.array(json.loads(out))
     f_ccx = read_ccx_frequencies_hz(work / "model.dat")
     dev = 100 * (f_snc / f_ccx - 1)
-    print(f"snc modes --n 20: {t_snc:.2f} s; ccx on the exported deck: {t_ccx:.2f} s (export {t_exp:.2f} s); "
-          f"ratio {t_snc / t_ccx:.2f}; max |f_snc / f_ccx - 1| {np.max(np.abs(dev)):.3f} % "
+    print(f"snc modes --n 20: {t_snc:.2f} s wall, {c_snc:.2f} s CPU; ccx on the exported deck: {t_ccx:.2f} s wall, "
+          f"{c_ccx:.2f} s CPU (export {t_exp:.2f} s); ratio {t_snc / t_ccx:.2f} wall, {c_snc / c_ccx:.2f} CPU; "
+          f"max |f_snc / f_ccx - 1| {np.max(np.abs(dev)):.3f} % "
           f"(mode {int(np.argmax(np.abs(dev))) + 1}, {f_ccx[int(np.argmax(np.abs(dev)))]:.2f} Hz)", flush=True)
     print("  deviation per mode (%): " + " ".join(f"{d:+.3f}" for d in dev))
 
@@ -140,10 +176,12 @@ def main():
     ap.add_argument("--eta-study", action="store_true")
     ap.add_argument("--arpack", action="store_true")
     ap.add_argument("--no-ccx", action="store_true")
+    ap.add_argument("--no-stage", action="store_true", help="only the snc modes / ccx comparison")
     ap.add_argument("--work", default=None, help="folder for the CalculiX deck (default: a temporary one)")
     args = ap.parse_args()
     print(f"load average before: {os.getloadavg()}", flush=True)
-    stage_bench(args.centre_x, args.eta_study, args.arpack)
+    if not args.no_stage:
+        stage_bench(args.centre_x, args.eta_study, args.arpack)
     if not args.no_ccx:
         ccx_bench(Path(args.work) if args.work else Path(tempfile.mkdtemp(prefix="bench_ccx_")))
     print(f"load average after: {os.getloadavg()}")

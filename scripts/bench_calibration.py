@@ -17,6 +17,21 @@ Usage: PYTHONPATH=. python scripts/bench_calibration.py [--centre-x X] [--eta-st
    each timed as a whole process, in the same run; their 20 frequencies compared.
 Prints the machine load (os.getloadavg) before and after.
 
+Measured 2026-12-21 06:14-06:22 UTC, session 10 (OMP_NUM_THREADS=1, numba cache warm,
+load average 7-12 on 2 cores: wall times are 2x inflated, and even CPU times vary by ~10 %
+from run to run, the modal basis by 65-70 s for the same code), CPU seconds per part,
+before (a79a977) -> after (fe-speed): build 4.3 -> 3.3, modal basis 65.2 -> 70.4 (code
+unchanged: noise), local MBS references 7.0 -> 2.2 (one table for the viscous and the
+hysteretic reference, one factorisation per frequency for both directions), FE receptance
+table 6.1 -> 5.9 (no inverse of the eigenvector matrix), mode table 0.9 -> 0.7, deck 0.2
+-> 0.3; the parts other than the modal basis 19.2 -> 13.9 s. Whole stage 84.4 -> 84.3 s CPU,
+193.2 -> 162.4 s wall. An earlier pair at load 6-8 (05:47-05:53): 95.5 -> 77.6 s CPU,
+188.1 -> 165.8 s wall. `snc modes --n 20` (from /work/scratch, load ~7): 5.64 s CPU
+against ccx's 14.10 s, ratio 0.40 (wall 11.79 / 30.22 s, 0.39); before 8.83 / 13.84 s CPU
+(0.64) in the same way (that run included a numba compilation; two further pairs of
+`snc modes` alone: 8.2 and 6.5 s CPU before, 7.1 and 5.9 s after). Frequencies 0.628 %
+worst, unchanged.
+
 Measured 2026-12-21 03:13-03:21 UTC (OMP_NUM_THREADS=1; machine shared, load average 2.0
 before, 5.9 after, 2 cores: wall times are inflated, CPU times are the comparable ones):
 fe_model stage cold 109.4 s wall, 86.8 s CPU (47 883 DOFs, 755 modes to 2998 Hz, declared

@@ -4,6 +4,8 @@ MBS passage (pipeline.mbs.passage).
 Each test names its independent reference and tolerance.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -188,13 +190,16 @@ def test_law_hertz_and_creep_match_contact_library(plain_tables):
 def test_retried_steps_are_recorded_once():
     """Reference: the recorder's contract (pipeline.mbs.passage._Recorder). A short
     diverging passage through the load transfer to the switch rail at 4 ms steps, where
-    exudyn retries steps at a reduced size (measured: 6 retries in 0.15 s): every recorded
-    time is unique and increasing (a repeated instant made the FE stage's time derivatives
-    of the MBS wheel motion ~1e18), one row per step taken and wheel contact slot."""
+    exudyn retries steps at a reduced size (measured: 2 retries in 0.15 s, 42 steps): every
+    recorded time is unique and increasing (a repeated instant made the FE stage's time
+    derivatives of the MBS wheel motion ~1e18), one row per step taken and wheel contact slot.
+    The layout's crossing is left out (plain rails there): the leading axle stops at
+    s = 3.7 m, 15 m before the crossing's first contact station, and the crossing's
+    contact search was 33 of the 40 s the tables took."""
     from pipeline.mbs.passage import simulate_passage
     from pipeline.track.turnout import build_turnout
     cfg = load_config()
-    layout = build_turnout(cfg)
+    layout = dataclasses.replace(build_turnout(cfg), crossing=None)
     veh = manchester_passenger()
     tables = build_contact_tables(s1002(), layout, "diverging", n_y=121, station_step_m=1.0)
     half = veh.geometry.bogie_semi_spacing_m + veh.geometry.semi_wheelbase_m

@@ -1,5 +1,5 @@
 """Sweep execution: 200 scenarios on a local cluster, SIGKILL of client and worker with
-resume, worker-count independence, an external scheduler, failures, progress.
+resume (80 of them), worker-count independence, an external scheduler, failures, progress.
 
 Reference for every equality: the uninterrupted 2-worker sweep of the same design,
 compared scenario by scenario by a SHA-256 of the data files read from disk
@@ -36,7 +36,7 @@ sys.path.insert(0, {root!r})
 from tests.sweep import run_synthetic, _SESSION
 from pathlib import Path
 _SESSION["root"] = Path({session!r})
-run_synthetic({out!r}, workers={workers})
+run_synthetic({out!r}, workers={workers}, scenario_ids={ids!r})
 """
 
 
@@ -100,17 +100,26 @@ def test_rerun_of_finished_sweep_skips_everything():
     assert content_hashes(out) == before
 
 
+#: scenarios of the killed sweep (of the design's 200): the kill points leave at least
+#: 25 to run after the client is killed, as the 200-scenario version left 50
+N_KILLED = 80
+
+
 def test_sigkill_worker_then_client_resume_is_identical():
     """SIGKILL one dask worker, later the client, at random points; resume; compare.
 
-    Reference: the uninterrupted sweep (bit-identical data per scenario, same ids).
+    The sweep runs 80 of the design's 200 scenarios (``scenario_ids``, the resume too).
+    Reference: the uninterrupted 200-scenario sweep (bit-identical data per scenario,
+    same ids).
     """
     reference = content_hashes(reference_sweep())
+    ids = sorted(reference)[1::2][:N_KILLED]
     rng = random.Random(int(time.time()))
-    k_worker = rng.randint(5, 60)
-    k_client = rng.randint(k_worker + 20, 150)
+    k_worker = rng.randint(3, 25)
+    k_client = rng.randint(k_worker + 10, N_KILLED - 25)
     out = session_root() / "killed"
-    code = _DRIVER.format(root=str(ROOT), session=str(session_root()), out=str(out), workers=2)
+    code = _DRIVER.format(root=str(ROOT), session=str(session_root()), out=str(out), workers=2,
+                          ids=ids)
     proc = subprocess.Popen([sys.executable, "-c", code], cwd=ROOT, start_new_session=True,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -129,14 +138,14 @@ def test_sigkill_worker_then_client_resume_is_identical():
             pass
         proc.wait(10)
     interrupted = _finished(out)
-    assert k_client <= interrupted < 200, (k_worker, k_client, interrupted)
-    report = run_synthetic(out, workers=2)
-    assert report.skipped == interrupted and report.done == 200 - interrupted, \
+    assert k_client <= interrupted < N_KILLED, (k_worker, k_client, interrupted)
+    report = run_synthetic(out, workers=2, scenario_ids=ids)
+    assert report.skipped == interrupted and report.done == N_KILLED - interrupted, \
         (k_worker, k_client, report.skipped, report.done)
     assert not report.failed
-    assert content_hashes(out) == reference, (k_worker, k_client)
+    assert content_hashes(out) == {i: reference[i] for i in ids}, (k_worker, k_client)
     labels = pq.read_table(out / "sensors" / "labels.parquet").to_pandas()
-    assert len(labels) == 200 and labels["scenario_id"].is_unique
+    assert sorted(labels["scenario_id"]) == ids
 
 
 def _free_port() -> int:

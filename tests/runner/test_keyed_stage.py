@@ -9,7 +9,7 @@ hit; any change of them, or of the stage's own config sections, is a recompute.
 The first tests use small synthetic stages (milliseconds); the last runs the real
 ``fe_model`` and ``fe_passage`` stages on a coarse 4-bay region behind a stand-in MBS stage
 (the synthetic MBS passage of tests/fe/test_stage.py, whose tables follow the speed and
-vehicle of the config and whose hotspot does not), about a minute.
+vehicle of the config and whose hotspot does not): one FE model, two passages, about 40 s.
 """
 
 from __future__ import annotations
@@ -178,30 +178,36 @@ def fe_runs(tmp_path_factory):
               "mbs": Stage("mbs", _stand_in_mbs, ("track", "turnout", "vehicle", "scenario", "mbs"),
                            upstream=("track",)),
               "fe_model": FE_MODEL_STAGE, "fe_passage": FE_PASSAGE_STAGE}
+    # the speed-only run stops at fe_model (its fe_passage would be a third ~15 s passage):
+    # that a changed mbs hash recomputes the downstream stage is the runner's chaining,
+    # checked on the synthetic stages above ("use") and here by the vehicle run
     runs = {}
-    for label, over in (("base", {}), ("speed", {"scenario.speed_mps": 12.0}),
-                        ("vehicle", {"scenario.speed_mps": 12.0, "vehicle.axle_load_N": 120e3})):
+    for label, over, target in (
+            ("base", {}, "fe_passage"), ("speed", {"scenario.speed_mps": 12.0}, "fe_model"),
+            ("vehicle", {"scenario.speed_mps": 12.0, "vehicle.axle_load_N": 120e3}, "fe_passage")):
         runs[label] = run_stages(load_config(overrides={**FAST, **over}), stages, root / label,
-                                 ["fe_passage"], cache_dir=root / "cache")
+                                 [target], cache_dir=root / "cache")
     return runs
 
 
 def test_speed_or_vehicle_change_recomputes_mbs_and_passage_not_the_fe_model(fe_runs):
-    """Changing only the speed, then only the vehicle (axle load): mbs and fe_passage are
-    recomputed, fe_model is a cache hit with the same hash; the passage really ran on
-    the new traffic (its speed and its FE wheel's static load follow the MBS value)."""
+    """Changing only the speed (run up to fe_model), then only the vehicle (axle load, run
+    up to fe_passage): mbs is recomputed, fe_model is a cache hit with the same hash, and
+    fe_passage is recomputed; the passage really ran on the new traffic (its speed follows
+    the MBS value, its FE wheel is the preset's)."""
     base, speed, vehicle = fe_runs["base"], fe_runs["speed"], fe_runs["vehicle"]
     assert statuses(base) == dict.fromkeys(("track", "mbs", "fe_model", "fe_passage"), "computed")
-    for report in (speed, vehicle):
-        assert statuses(report) == {"track": "cached", "mbs": "computed", "fe_model": "cached",
-                                    "fe_passage": "computed"}
+    assert statuses(speed) == {"track": "cached", "mbs": "computed", "fe_model": "cached"}
+    assert statuses(vehicle) == {"track": "cached", "mbs": "computed", "fe_model": "cached",
+                                 "fe_passage": "computed"}
     h = {k: {s.name: s.hash for s in r.stages} for k, r in fe_runs.items()}
     assert h["base"]["fe_model"] == h["speed"]["fe_model"] == h["vehicle"]["fe_model"]
-    assert len({h[k]["fe_passage"] for k in h}) == 3 and len({h[k]["mbs"] for k in h}) == 3
-    speeds = {k: r.values["fe_passage"].calibration["fe_region"]["speed_mps"] for k, r in fe_runs.items()}
-    assert speeds == {"base": load_config().scenario.speed_mps, "speed": 12.0, "vehicle": 12.0}
-    wheel = {k: r.values["fe_passage"].calibration["wheel"]["mass_kg"] for k, r in fe_runs.items()}
-    assert wheel["base"] == wheel["speed"]    # the wheelset is the preset's in both
+    assert h["base"]["fe_passage"] != h["vehicle"]["fe_passage"] and len({h[k]["mbs"] for k in h}) == 3
+    speeds = {k: fe_runs[k].values["fe_passage"].calibration["fe_region"]["speed_mps"]
+              for k in ("base", "vehicle")}
+    assert speeds == {"base": load_config().scenario.speed_mps, "vehicle": 12.0}
+    wheel = {k: fe_runs[k].values["fe_passage"].calibration["wheel"]["mass_kg"] for k in ("base", "vehicle")}
+    assert wheel["base"] == wheel["vehicle"]  # the wheelset is the preset's in both
     assert vehicle.values["mbs"].vehicle.total_mass_kg != speed.values["mbs"].vehicle.total_mass_kg
 
 

@@ -83,9 +83,11 @@ class PopulationConfig:
     void_severities: list[float] = field(default_factory=lambda: (0.3, 0.6, 0.9, 0.99), ge=0.0, lt=1.0,
                                          doc="voided sleeper severities (fraction of ballast support lost; 0.99: "
                                              "the sleeper hangs)")
-    crack_severities: list[float] = field(default_factory=lambda: (0.2, 0.5, 0.8, 0.99), ge=0.0, lt=1.0,
-                                          doc="switch-rail crack severities (fraction of head modulus lost over "
-                                              "the crack box)")
+    crack_depths_m: list[float] = field(default_factory=lambda: (0.005, 0.01, 0.02, 0.04, 0.06), unit="m",
+                                        gt=0.0, le=0.15,
+                                        doc="transverse crack depths from the running surface (the cracked-beam "
+                                            "section of pipeline.faults.structural.transverse_crack_fault; a "
+                                            "60E1 head is ~0.05 m deep)")
     flat_severities_m: list[float] = field(default_factory=lambda: (0.01, 0.03, 0.06), unit="m", gt=0.0, le=0.2,
                                            doc="wheel flat lengths")
     fault_passages: int = field(1, ge=1, le=1000,
@@ -95,6 +97,11 @@ class PopulationConfig:
     held_out_fault_passages: int = field(2, ge=1, le=1000,
                                          doc="held-out passages each fault condition is re-analysed on (trials "
                                              "of the held-out POD check)")
+    bearer_highpass_hz: float = field(0.25, unit="Hz", ge=0.0, le=50.0,
+                                      doc="high-pass corner of the MEMS bearer displacement (sleeper-top "
+                                          "accelerometers' feature: peak-to-peak of the twice-integrated "
+                                          "acceleration, pipeline.sensors.bearer); 0: their acceleration's "
+                                          "peak-to-peak")
     workers: int = field(2, ge=1, le=256, doc="Dask worker processes")
 
     def check(self, prefix: str) -> None:

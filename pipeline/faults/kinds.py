@@ -360,6 +360,11 @@ for _k in (
               Severity("1", _FRACTION.format("Young's modulus of the rail head over size_m and depth_m"),
                        0.0, 1.0, True, False),
               "crack in the rail head as a local stiffness loss"),
+    FaultKind("transverse_crack", "structural", StructuralParams,
+              Severity("m", "crack depth from the running surface (cracked-beam rotational spring, "
+                            "Dimarogonas 1996; at most 0.9 of the rail's height)", 0.0, 0.15, False, True),
+              "transverse crack through the rail (the switch rail in its running range) at location_m, its "
+              "section's bending stiffness reduced as fracture mechanics gives it"),
     FaultKind("pad_deterioration", "structural", StructuralParams,
               Severity("1", _FRACTION.format("railpad modulus at the rail seat"), 0.0, 1.0, True, False),
               "railpad at the sleeper nearest location_m softened"),

@@ -9,6 +9,10 @@ change is stored as dense blocks dK, dC on the few DOFs it touches:
 - switch-rail crack: E of the rail elements in a region (position, depth below the
   running surface, length along the rail, optional width) scaled by 1 - severity; on
   rail 0, 1 or, in the switch panel, the planed switch rail itself (:func:`crack_rail`);
+- transverse crack (:func:`transverse_crack_fault`): a crack of depth a (m) from the
+  running surface through the rail section at x, as the rotational spring of a cracked
+  beam section (Dimarogonas 1996; Tada, Paris & Irwin's single-edge-crack stress
+  intensity factor in bending), smeared over the one element slab of the rail at x;
 - railpad deterioration: E of the railpad elements at a rail seat scaled by 1 - severity
   (on the switch rail: the pad under its slide chair at that sleeper);
 - hanging / voided sleeper: the ballast springs and dashpots of a sleeper scaled by
@@ -33,13 +37,16 @@ from typing import Callable
 
 import numpy as np
 
+from scipy.integrate import quad
+
 from pipeline.faults.kinds import fault_kind
 from pipeline.fe import hex8
 from pipeline.fe.assembly import element_dofs, element_stiffness, material_arrays
 from pipeline.fe.reanalysis import StiffnessChange
 from pipeline.fe.structure import named_nodes, rail_part, rail_seat_nodes
 
-__all__ = ["crack_fault", "pad_fault", "loose_fastening_fault", "voided_sleeper_fault", "crack_rail",
+__all__ = ["crack_fault", "transverse_crack_fault", "crack_compliance_integral", "cracked_slab_factor",
+           "pad_fault", "loose_fastening_fault", "voided_sleeper_fault", "crack_rail",
            "structural_change", "structural_change_of", "STRUCTURAL_CHANGES", "nearest_sleeper"]
 
 #: kind name -> builder (model, params) -> StiffnessChange
@@ -205,6 +212,91 @@ def crack_fault(model, x_m: float, depth_m: float, length_m: float, severity: fl
                            recurring_dofs=False)
 
 
+def _tada_bending_factor(alpha: float) -> float:
+    """F(a/h) of the single-edge-cracked strip in pure bending, K = sigma sqrt(pi a) F
+    (Tada, Paris & Irwin, The Stress Analysis of Cracks Handbook, 3rd ed. 2000, p. 52;
+    better than 0.5 % for any a/h)."""
+    t = 0.5 * np.pi * alpha
+    return float(np.sqrt(np.tan(t) / t) * (0.923 + 0.199 * (1.0 - np.sin(t)) ** 4) / np.cos(t))
+
+
+def crack_compliance_integral(alpha: float) -> float:
+    """f(alpha) = integral_0^alpha s F(s)^2 ds (-), the dimensionless compliance of a
+    single-edge crack of relative depth alpha = a/h in bending, F the Tada factor.
+
+    The crack's rotational compliance (Dimarogonas, A. D., 1996, Vibration of cracked
+    structures: a state of the art review, Eng. Fract. Mech. 55(5), 831-857) follows by
+    Castigliano from the energy release rate G = K^2 (1 - nu^2) / E:
+    c = 72 pi (1 - nu^2) f(alpha) / (E b h^2) = 6 pi (1 - nu^2) h f(alpha) / (E I)
+    (rad/(N m)) for a rectangular b x h section. 0 <= alpha < 1.
+    """
+    a = float(alpha)
+    if not 0.0 <= a < 1.0:
+        raise ValueError(f"relative crack depth a/h must be in [0, 1), got {alpha!r}")
+    if a == 0.0:
+        return 0.0
+    return float(quad(lambda s: s * _tada_bending_factor(s) ** 2, 0.0, a, limit=200)[0])
+
+
+def cracked_slab_factor(depth_m: float, height_m: float, slab_length_m: float, poisson: float) -> float:
+    """Young's modulus factor phi (-) of a beam slab of length L that carries the crack's
+    rotational compliance: L / (phi E I) = L / (E I) + c, c = 6 pi (1 - nu^2) h f(a/h) / (E I)
+    (:func:`crack_compliance_integral`), so phi = 1 / (1 + 6 pi (1 - nu^2) (h / L) f(a/h)).
+    Independent of E, I and the width: the section enters through its height h only (the
+    rectangular section's formula applied to the rail's own I: an equivalent rectangle of
+    the same height and second moment)."""
+    for n, v in (("depth_m", depth_m), ("height_m", height_m), ("slab_length_m", slab_length_m)):
+        if not v > 0:
+            raise ValueError(f"{n} must be > 0, got {v!r}")
+    f = crack_compliance_integral(depth_m / height_m)
+    return 1.0 / (1.0 + 6.0 * np.pi * (1.0 - poisson ** 2) * (height_m / slab_length_m) * f)
+
+
+#: Largest relative crack depth a/h of :func:`transverse_crack_fault` (the compliance
+#: diverges as a/h -> 1: the section is broken).
+MAX_CRACK_DEPTH_RATIO = 0.9
+
+
+def transverse_crack_fault(model, x_m: float, depth_m: float, rail=0) -> StiffnessChange:
+    """Transverse crack of depth ``depth_m`` (m) from the running surface through rail
+    ``rail`` at ``x_m``, as the rotational spring of a cracked beam section.
+
+    The rail body's elements whose x-extent contains ``x_m`` (one slab of length L, the
+    element length there) get E phi, phi from :func:`cracked_slab_factor` with the rail
+    body's height h at x (top of its running surface to its foot: on the planed switch
+    rail its own, lower section) and its Poisson's ratio: the slab then bends with the
+    stiffness of the sound slab in series with the crack's rotational spring (Dimarogonas
+    1996). The crack is taken as open under every load (no closure, as the rotational
+    spring model assumes); the slab's axial and shear stiffness fall by the same factor.
+    ValueError if no slab of the rail contains x or a/h > MAX_CRACK_DEPTH_RATIO.
+    """
+    if not depth_m > 0:
+        raise ValueError(f"depth_m must be > 0, got {depth_m!r}")
+    mesh = model.mesh
+    el = np.sort(_rail_elements(model, rail))
+    Xe = mesh.nodes_m[mesh.elements[el]]
+    lo, hi = Xe[:, :, 0].min(axis=1), Xe[:, :, 0].max(axis=1)
+    tol = 1e-9
+    slab = (lo <= x_m + tol) & (x_m + tol < hi)
+    if not slab.any():
+        raise ValueError(f"transverse_crack: x_m = {x_m!r} m is outside rail {rail!r}'s meshed range "
+                         f"[{lo.min():.4g}, {hi.max():.4g}] m")
+    # one slab: where x falls on an element boundary, the elements starting there
+    start = lo[slab].max()
+    slab &= np.abs(lo - start) < 1e-6
+    sel = el[slab]
+    h = float(Xe[slab][:, :, 2].max() - Xe[slab][:, :, 2].min())
+    L = float(np.median(hi[slab] - lo[slab]))
+    if depth_m > MAX_CRACK_DEPTH_RATIO * h:
+        raise ValueError(f"transverse_crack: depth_m = {depth_m!r} m exceeds {MAX_CRACK_DEPTH_RATIO:g} of the "
+                         f"rail's height {h:.4g} m at x = {x_m:.4g} m (the section is broken)")
+    _, nu, _, _ = material_arrays(mesh, model.materials)
+    phi = cracked_slab_factor(depth_m, h, L, float(np.median(nu[sel])))
+    params = dict(x_m=float(x_m), depth_m=float(depth_m), rail=rail, height_m=h, slab_length_m=L,
+                  modulus_factor=float(phi))
+    return _element_change(model, sel, lambda D: phi * D, "transverse_crack", params, recurring_dofs=True)
+
+
 def pad_fault(model, sleeper: int, severity: float, rail=0) -> StiffnessChange:
     """Railpad deterioration: pad E at one rail seat scaled by 1 - severity."""
     s = _severity(severity)
@@ -299,6 +391,11 @@ def crack_rail(model, rail, x_m: float):
 def _crack(model, p):
     return crack_fault(model, p.location_m, depth_m=p.depth_m, length_m=p.size_m, severity=p.severity,
                        rail=crack_rail(model, p.rail, p.location_m))
+
+
+@structural_change_of("transverse_crack")
+def _transverse_crack(model, p):
+    return transverse_crack_fault(model, p.location_m, p.severity, rail=crack_rail(model, p.rail, p.location_m))
 
 
 @structural_change_of("pad_deterioration")

@@ -548,7 +548,9 @@ TABLES: tuple[Table, ...] = (
            Column("severity_unit", None, "unit of the severity"),
            Column("held_out", "1", "the passage is held out of the detector's fit")),
           sensor_columns=SensorColumns(
-              "peak-to-peak of the candidate's noise-free signal at its sample rate, in the measurand's unit",
+              "peak-to-peak of the candidate's noise-free signal at its sample rate, in the measurand's unit; "
+              "for a sleeper-top accelerometer (population.bearer_highpass_hz > 0) of the bearer displacement "
+              "twice integrated from it, m (pipeline.sensors.bearer)",
               ("strain_gauge", "shear_bridge", "accelerometer"))),
     Table("population/conditions.parquet", "population/conditions.parquet", "population",
           "one fault condition of the fault population (kind x place x severity), as sensors/labels.parquet",

@@ -59,6 +59,7 @@ from pipeline.placement.features import (DEFAULT_BANDS_HZ, FeatureSet, combine_f
                                          run_features, signal_tables)
 from pipeline.placement.pod import fit_signal_response
 from pipeline.placement.tables import detection_table, ranking_table
+from pipeline.population.passage import feature_noise_std
 from pipeline.population.statistics import (coefficient_of_variation, held_out_pod, loo_calibration,
                                             population_feature_set)
 from pipeline.report.html import write_report
@@ -540,11 +541,11 @@ def _population_value(run_dir: Path, config):
     if not all((pop / n).is_file() for n in names):
         return None
     candidates = pd.read_parquet(run_dir / "sensors" / "candidates.parquet")
-    section = (config if config is not None else load_config(None)).sensors
+    cfg = config if config is not None else load_config(None)
     return {"features": pd.read_parquet(pop / "features.parquet"),
             "passages": pd.read_parquet(pop / "passages.parquet"),
             "conditions": pd.read_parquet(pop / "conditions.parquet"), "candidates": candidates,
-            "noise_std": noise_std(candidates, sensor_specs(section), section.accelerometer_kind)}
+            "noise_std": feature_noise_std(candidates, cfg.sensors, cfg.population.bearer_highpass_hz)}
 
 
 def _write_rank(result, extra, run_dir, config, opts, write, dirs, feature_name):

@@ -15,8 +15,6 @@ _EXPORTS = {
     "fault_conditions": "design",
     "assign": "design",
     "split_passages": "design",
-    "CRACK_SIZE_M": "design",
-    "CRACK_DEPTH_M": "design",
     "STRUCTURAL_KINDS": "design",
     "HOLLOW_STEP_M": "design",
     "PassageDraw": "passage",

@@ -13,21 +13,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.faults.kinds import StructuralParams, SwitchRailCrackParams, WheelFlatParams
+from pipeline.faults.kinds import StructuralParams, WheelFlatParams
 from pipeline.faults.scenario import scenario_of
 from pipeline.population.passage import PassageDraw
 
-__all__ = ["draw_passages", "fault_conditions", "assign", "split_passages", "CRACK_SIZE_M", "CRACK_DEPTH_M",
-           "STRUCTURAL_KINDS", "HOLLOW_STEP_M"]
+__all__ = ["draw_passages", "fault_conditions", "assign", "split_passages", "STRUCTURAL_KINDS", "HOLLOW_STEP_M"]
 
 #: Grid of the drawn hollow depths (m).
 HOLLOW_STEP_M = 0.5e-3
-#: Crack box of the switch-rail crack population (m): the sensors section's defaults.
-CRACK_SIZE_M = 0.05
-CRACK_DEPTH_M = 0.01
 #: Structural kinds of the fault population and their severity lists in [population].
 STRUCTURAL_KINDS = {"pad_deterioration": "pad_severities", "loose_fastening": "fastening_severities",
-                    "voided_sleeper": "void_severities", "switch_rail_crack": "crack_severities"}
+                    "voided_sleeper": "void_severities", "transverse_crack": "crack_depths_m"}
 
 
 def draw_passages(section, seed: int) -> list[PassageDraw]:
@@ -62,24 +58,23 @@ def fault_conditions(section, sleeper_x_m, centre_x_m: float, crack_range_m: tup
 
     Pad deterioration and loose fastening at each bearer within
     ``section.fault_half_length_m`` of ``centre_x_m`` on each of ``section.fault_rails``;
-    a voided sleeper at each of those bearers; a switch-rail crack every
-    ``section.crack_spacing_m`` over ``crack_range_m`` (the part of the rail within the
-    half length: the switch rail's running range where it has one) on ``crack_rail``; a
+    a voided sleeper at each of those bearers; a transverse crack (depth scale,
+    ``section.crack_depths_m``) every ``section.crack_spacing_m`` over ``crack_range_m``
+    (the part of the rail within the half length: the switch rail's running range where it has one) on ``crack_rail``; a
     wheel flat on each of ``n_wheels`` wheels. Every one at each of its kind's severities.
     """
     bearers = _places(sleeper_x_m, centre_x_m, section.fault_half_length_m)
     out = []
     for kind, key in STRUCTURAL_KINDS.items():
         sevs = getattr(section, key)
-        if kind == "switch_rail_crack":
+        if kind == "transverse_crack":
             lo, hi = crack_range_m
             n = int(np.floor((hi - lo) / section.crack_spacing_m + 1e-9)) + 1 if hi >= lo else 0
             x0 = lo + 0.5 * ((hi - lo) - (n - 1) * section.crack_spacing_m)
             for x in x0 + section.crack_spacing_m * np.arange(n):
                 for s in sevs:
-                    out.append(scenario_of(kind, SwitchRailCrackParams(float(s), 0.0, float(round(x, 6)),
-                                                                       int(crack_rail), CRACK_SIZE_M,
-                                                                       CRACK_DEPTH_M)))
+                    out.append(scenario_of(kind, StructuralParams(float(s), 0.0, float(round(x, 6)),
+                                                                  int(crack_rail))))
             continue
         rails = [0] if kind == "voided_sleeper" else sorted(set(int(r) for r in section.fault_rails))
         for x in bearers:

@@ -15,7 +15,10 @@ step, same start), so the wheel loads in the FE window are the full passage's; t
 population test compares them (tests/population/test_passage.py).
 
 Features of a passage (:func:`passage_features`): per candidate, the peak-to-peak of its
-noise-free signal at the sensor's rate (the sensors stage's placement feature), for the
+noise-free signal at the sensor's rate (the sensors stage's placement feature); for a
+sleeper-top accelerometer, with ``population.bearer_highpass_hz`` > 0, the peak-to-peak
+of the bearer displacement double-integrated from its acceleration (MEMS bearer
+monitoring, pipeline.sensors.bearer: the indicator of voided and hanging sleepers), for the
 healthy track and for each fault condition assigned to the passage, re-analysed on the
 same wheel loads (pipeline.faults.inject.faulted_provider).
 """
@@ -37,15 +40,22 @@ from pipeline.mbs.plausibility import check_passage, derailment_shift_m
 from pipeline.mbs.stage import MBSResult, vehicle_data
 from pipeline.mbs.wheel_rail import build_contact_tables, build_kp_track
 from pipeline.population.wheels import wheel_profile
+from pipeline.sensors.bearer import bearer_displacement_ptp, bearer_displacement_noise_std
 from pipeline.sensors.candidates import spec_kind
-from pipeline.sensors.dataset import candidate_measurands, sensor_specs
+from pipeline.sensors.dataset import candidate_measurands, noise_std, sensor_specs
 from pipeline.sensors.models import resample
 
 __all__ = ["PassageDraw", "passage_config", "window_end_s", "population_mbs", "passage_features",
-           "END_MARGIN_M", "contact_tables_for"]
+           "END_MARGIN_M", "contact_tables_for", "BEARER_FACE", "bearer_candidates", "feature_units",
+           "feature_noise_std"]
 
 #: Distance (m) the last FE wheelset runs past the FE region's end before the MBS stops.
 END_MARGIN_M = 1.0
+#: Face of the candidates whose population feature is the bearer displacement.
+BEARER_FACE = "sleeper_top"
+#: Record length (s) of the bearer displacement's noise integral: the FE window of the
+#: default population (12 bays and 2 wheelsets at 8-13 m/s: 0.8-1.2 s).
+BEARER_NOISE_RECORD_S = 1.0
 #: Process-local contact tables per wheel hollow depth (m): building them costs ~1 s per
 #: switch station (pipeline.mbs.wheel_rail.build_contact_tables), and a population has
 #: two or three wheel states.
@@ -183,17 +193,59 @@ def population_mbs(config, layout, draw: PassageDraw, irregularity: str, fe_x_ma
     return result, {"contact_tables_s": t1 - t0, "mbs_s": time.perf_counter() - t1, "t_end_s": t_end}
 
 
-def _features(provider, candidates: pd.DataFrame, specs: dict, accelerometer_kind: str) -> np.ndarray:
-    """Peak-to-peak of each candidate's noise-free signal resampled to its sensor rate."""
+def bearer_candidates(candidates: pd.DataFrame, bearer_highpass_hz: float) -> np.ndarray:
+    """Mask of the candidates whose feature is the MEMS bearer displacement: the
+    accelerometers on a sleeper top, when ``bearer_highpass_hz`` > 0."""
+    if not bearer_highpass_hz > 0 or "face" not in candidates:
+        return np.zeros(len(candidates), bool)
+    return ((candidates["kind"].astype(str) == "accelerometer")
+            & (candidates["face"].astype(str) == BEARER_FACE)).to_numpy()
+
+
+def feature_units(candidates: pd.DataFrame, bearer_highpass_hz: float) -> dict:
+    """Unit of each candidate's population feature: the candidate's measurand ("1" strain,
+    "m/s^2"), "m" for a bearer displacement."""
+    bearer = bearer_candidates(candidates, bearer_highpass_hz)
+    return {str(sid): ("m" if b else ("m/s^2" if k == "accelerometer" else "1"))
+            for sid, k, b in zip(candidates["sensor_id"], candidates["kind"], bearer)}
+
+
+def feature_noise_std(candidates: pd.DataFrame, sensors_section, bearer_highpass_hz: float) -> np.ndarray:
+    """Noise standard deviation of each candidate's population feature, its unit: the
+    white noise at the sensor's rate (pipeline.sensors.dataset.noise_std), and for a
+    bearer displacement the noise through the integration chain
+    (pipeline.sensors.bearer.bearer_displacement_noise_std, the 1/f part included, over
+    a record of BEARER_NOISE_RECORD_S: slower noise is an offset of the record, which the
+    peak-to-peak does not see)."""
+    specs = sensor_specs(sensors_section)
+    noise = noise_std(candidates, specs, sensors_section.accelerometer_kind)
+    bearer = bearer_candidates(candidates, bearer_highpass_hz)
+    if bearer.any():
+        spec = specs[spec_kind("accelerometer", sensors_section.accelerometer_kind)]
+        noise = noise.copy()
+        noise[bearer] = bearer_displacement_noise_std(spec.noise_white_psd, spec.noise_corner_hz,
+                                                      spec.sample_rate_hz, BEARER_NOISE_RECORD_S,
+                                                      bearer_highpass_hz)
+    return noise
+
+
+def _features(provider, candidates: pd.DataFrame, specs: dict, accelerometer_kind: str,
+              bearer_highpass_hz: float = 0.0) -> np.ndarray:
+    """Peak-to-peak of each candidate's noise-free signal resampled to its sensor rate;
+    of the bearer displacement for the sleeper-top accelerometers (:func:`bearer_candidates`)."""
     t, meas = candidate_measurands(provider, candidates, gauge_factor=specs["strain_gauge"].gauge_factor or 2.0)
     fs_in = 1.0 / float(t[1] - t[0])
     kinds = np.array([spec_kind(k, accelerometer_kind) for k in candidates["kind"]])
+    bearer = bearer_candidates(candidates, bearer_highpass_hz)
     out = np.zeros(len(candidates))
     for sk in sorted(set(kinds)):
         rows = np.flatnonzero(kinds == sk)
         spec = specs[sk]
         clean = resample(meas[rows], fs_in, spec.sample_rate_hz, spec.attenuation_db, spec.passband_frac)
         out[rows] = np.ptp(clean, axis=1)
+        b = bearer[rows]
+        if b.any():
+            out[rows[b]] = bearer_displacement_ptp(clean[b], spec.sample_rate_hz, bearer_highpass_hz)
     return out
 
 
@@ -202,18 +254,19 @@ def passage_features(config, fe, mbs: MBSResult, layout, candidates: pd.DataFram
 
     Returns {"healthy": (n_candidates,), "faults": {scenario_id: (n_candidates,)},
     "wheel_Q_max_N": peak vertical load of each FE wheel in the window (N),
-    "timings": {...} (s)}. Features in candidate units (strain, m/s^2).
+    "timings": {...} (s)}. Features in :func:`feature_units` (strain, m/s^2; m for a bearer displacement).
     """
     section = config.sensors
     specs = sensor_specs(section)
     t0 = time.perf_counter()
     provider = fe_setup(config, fe, mbs, layout, n_wheelsets=section.fe_wheelsets, method=section.fe_method)
-    healthy = _features(provider, candidates, specs, section.accelerometer_kind)
+    f_hp = float(config.population.bearer_highpass_hz)
+    healthy = _features(provider, candidates, specs, section.accelerometer_kind, f_hp)
     t1 = time.perf_counter()
     faults = {}
     for sc in scenarios:
         faults[sc.scenario_id] = _features(faulted_provider(provider, sc), candidates, specs,
-                                           section.accelerometer_kind)
+                                           section.accelerometer_kind, f_hp)
     loads = provider.wheels_loads
     return {"healthy": healthy, "faults": faults,
             "wheel_Q_max_N": np.asarray(loads.Q_N).max(axis=1) if loads is not None else np.zeros(0),

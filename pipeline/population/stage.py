@@ -20,7 +20,8 @@ Outputs (each written atomically by the runner):
 * ``population/features.parquet``: one row per (passage, condition) simulated: passage,
   scenario_id ("healthy" or the fault condition), fault_kind, location_m, severity,
   severity_unit, held_out, then one column per candidate (peak-to-peak of its noise-free
-  signal, the candidate's unit);
+  signal, the candidate's unit; of the MEMS bearer displacement, m, for a sleeper-top
+  accelerometer: pipeline.population.passage.feature_units);
 * ``population/conditions.parquet``: the fault conditions' labels (as
   ``sensors/labels.parquet``: kind, place, severity and its unit, params).
 
@@ -41,7 +42,7 @@ from pipeline.faults.scenario import labels_table
 from pipeline.fe.passage_stage import fe_stage_result
 from pipeline.fe.structure import rail_part
 from pipeline.population.design import assign, draw_passages, fault_conditions, split_passages
-from pipeline.population.passage import passage_features, population_mbs
+from pipeline.population.passage import feature_noise_std, feature_units, passage_features, population_mbs
 from pipeline.runner.plausibility import declare_not_applicable
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 
@@ -175,7 +176,7 @@ def population_stage(inputs: StageInputs) -> StageResult:
         work.setdefault(p, []).extend(extra)
     fe_x_max = float(np.asarray(model.rail_station_x_m[0])[-1])
     results = run_population(cfg, fe, layout, candidates, draws, work, fe_x_max, sec.workers)
-    units = dict(sensors.get("features").attrs.get("units", {})) if sensors.get("features") is not None else {}
+    units = feature_units(candidates, sec.bearer_highpass_hz)
     passages, feats = _tables(results, conditions, set(int(h) for h in held), candidates, units)
     labels = labels_table(conditions)
     wall = time.perf_counter() - t0
@@ -188,7 +189,7 @@ def population_stage(inputs: StageInputs) -> StageResult:
     for kind, n in labels.groupby("fault_kind").size().items():
         metrics[f"conditions {kind}"] = int(n)
     value = {"passages": passages, "features": feats, "conditions": labels, "candidates": candidates,
-             "noise_std": sensors["noise_std"], "centre_x_m": centre}
+             "noise_std": feature_noise_std(candidates, cfg.sensors, sec.bearer_highpass_hz), "centre_x_m": centre}
     return StageResult(tables={PASSAGES_PATH: passages, FEATURES_PATH: feats, CONDITIONS_PATH: labels},
                        value=value, metrics=metrics)
 

@@ -147,9 +147,12 @@ def population_feature_set(value, normalise: bool = True):
     X = np.vstack([E] + ([np.array(sig)] if sig else []))
     cand = value["candidates"].set_index(value["candidates"]["sensor_id"].astype(str)).loc[ids]
     kinds = tuple(cand["kind"].astype(str))
+    # the features' own units (a bearer displacement is in m), as the population stage wrote them
+    units = dict(getattr(value["features"], "attrs", {}).get("units", {}))
     noise = np.asarray(value["noise_std"], float)
     fs = FeatureSet(X[:, :, None], noise[:, None], ("peak_to_peak_residual" if normalise else "peak_to_peak",),
-                    tuple(ids), tuple("m/s^2" if k == "accelerometer" else "1" for k in kinds), kinds, samples)
+                    tuple(ids), tuple(units.get(sid, "m/s^2" if k == "accelerometer" else "1")
+                                      for sid, k in zip(ids, kinds)), kinds, samples)
     mean_abs = np.where(np.abs(h_mean) > 0, np.abs(h_mean), np.nan)
     lam, loglik = cv_shrinkage(H, Z, noise, normalise)
     info = {"B": B, "ids": ids, "fit_passages": fit_p, "healthy_mean": h_mean, "inflation": inflation,

@@ -19,15 +19,21 @@ AAR condemning limit; Sawley & Wu, Wear 258, 2005).
 
 Fault population: every structural kind at every admissible place within
 ``fault_half_length_m`` of the FE centre (pad deterioration and loose fastening at each
-bearer on each of ``fault_rails``; a voided sleeper at each bearer; a switch-rail crack
-every ``crack_spacing_m`` along the switch rail (or the hotspot rail without one)), a
-wheel flat on each wheel of the FE passage, each at its severities (the kind's unit,
-pipeline.faults.kinds: a fraction of the stiffness lost, or the flat length in m). Each
+bearer on each of ``fault_rails``; a voided sleeper at each bearer; a transverse crack
+every ``crack_spacing_m`` along the switch rail (or the hotspot rail without one), its
+severity the crack depth in m (a cracked-beam section, pipeline.faults.structural.
+transverse_crack_fault)), a wheel flat on each wheel of the FE passage, each at its
+severities (the kind's unit, pipeline.faults.kinds: a fraction of the stiffness lost, a
+crack depth in m, or the flat length in m). Each
 condition is re-analysed on ``fault_passages`` passages of the population (round robin),
 on the same wheel loads, and on ``held_out_fault_passages`` held-out passages (the held-out
-POD check's trials). The largest severity of each structural kind is 0.99, a failed
-component (the kinds' severities are fractions in [0, 1)), so that a POD curve can reach
-0.9 inside the tested severities instead of extrapolating to it.
+POD check's trials). The largest severity of the pad, fastening and void kinds is 0.99,
+a failed component (their severities are fractions in [0, 1)); the deepest crack, 0.08 m,
+is 0.6 of the switch rail's 0.134 m section (the head and most of the web): so that a POD
+curve can reach 0.9 inside the tested severities instead of extrapolating to it.
+
+Features: each candidate's peak-to-peak over the passage; a sleeper-top accelerometer's is
+the MEMS bearer displacement with ``bearer_highpass_hz`` > 0 (pipeline.sensors.bearer).
 """
 
 from __future__ import annotations
@@ -83,7 +89,7 @@ class PopulationConfig:
     void_severities: list[float] = field(default_factory=lambda: (0.3, 0.6, 0.9, 0.99), ge=0.0, lt=1.0,
                                          doc="voided sleeper severities (fraction of ballast support lost; 0.99: "
                                              "the sleeper hangs)")
-    crack_depths_m: list[float] = field(default_factory=lambda: (0.005, 0.01, 0.02, 0.04, 0.06), unit="m",
+    crack_depths_m: list[float] = field(default_factory=lambda: (0.005, 0.01, 0.02, 0.04, 0.06, 0.08), unit="m",
                                         gt=0.0, le=0.15,
                                         doc="transverse crack depths from the running surface (the cracked-beam "
                                             "section of pipeline.faults.structural.transverse_crack_fault; a "

@@ -59,7 +59,7 @@ from pipeline.placement.features import (DEFAULT_BANDS_HZ, FeatureSet, combine_f
                                          run_features, signal_tables)
 from pipeline.placement.pod import fit_signal_response
 from pipeline.placement.tables import detection_table, ranking_table
-from pipeline.population.passage import feature_noise_std
+from pipeline.population.passage import feature_noise_std, feature_units
 from pipeline.population.statistics import (coefficient_of_variation, held_out_pod, loo_calibration,
                                             population_feature_set)
 from pipeline.report.html import write_report
@@ -542,7 +542,9 @@ def _population_value(run_dir: Path, config):
         return None
     candidates = pd.read_parquet(run_dir / "sensors" / "candidates.parquet")
     cfg = config if config is not None else load_config(None)
-    return {"features": pd.read_parquet(pop / "features.parquet"),
+    features = pd.read_parquet(pop / "features.parquet")
+    features.attrs["units"] = feature_units(candidates, cfg.population.bearer_highpass_hz)
+    return {"features": features,
             "passages": pd.read_parquet(pop / "passages.parquet"),
             "conditions": pd.read_parquet(pop / "conditions.parquet"), "candidates": candidates,
             "noise_std": feature_noise_std(candidates, cfg.sensors, cfg.population.bearer_highpass_hz)}

@@ -18,7 +18,8 @@ from pipeline.config.loader import config_from_dict
 from pipeline.contact.profiles import s1002
 from pipeline.faults.kinds import fault_kind
 from pipeline.population.design import assign, draw_passages, fault_conditions, split_passages
-from pipeline.population.passage import END_MARGIN_M, contact_tables_for, reaches_crossing, window_end_s
+from pipeline.population.passage import (END_MARGIN_M, contact_tables_for, feature_noise_std, feature_units,
+                                         reaches_crossing, window_end_s)
 from pipeline.population.statistics import covariates, population_feature_set
 from pipeline.population.wheels import HOLLOW_CENTRE_M, HOLLOW_HALF_WIDTH_M, hollow_worn
 from pipeline.mbs.wheel_rail import ContactTables, KPTrack
@@ -60,8 +61,9 @@ def test_fault_grid_covers_every_place_and_severity():
     assert by["loose_fastening"] == len(bearers) * 2 * len(sec.fastening_severities)
     assert by["voided_sleeper"] == len(bearers) * len(sec.void_severities)
     # 4.0 .. 5.6 at 0.5 m: 4 positions, centred in the range (4.05, 4.55, 5.05, 5.55)
-    cracks = sorted({c.location_m for c in conds if c.fault_kind == "switch_rail_crack"})
+    cracks = sorted({c.location_m for c in conds if c.fault_kind == "transverse_crack"})
     assert np.allclose(cracks, [4.05, 4.55, 5.05, 5.55])
+    assert by["transverse_crack"] == 4 * len(sec.crack_depths_m)
     assert by["wheel_flat"] == 4 * len(sec.flat_severities_m)
     assert len({c.scenario_id for c in conds}) == len(conds)
     for c in conds:
@@ -211,3 +213,23 @@ def test_short_passage_tables_follow_the_law_and_leave_out_an_unreached_crossing
     assert not np.isfinite(tables.crossing_s_range_m[0])
     kp = dataclasses.replace(cfg, mbs=dataclasses.replace(cfg.mbs, contact_law="kik_piotrowski"))
     assert isinstance(contact_tables_for(kp, layout, 0.0, with_crossing=False), KPTrack)
+
+
+def test_bearer_feature_units_and_noise():
+    """Sleeper-top accelerometers carry the bearer displacement (unit m) when
+    population.bearer_highpass_hz > 0, and its noise is the integration chain's
+    (pipeline.sensors.bearer.bearer_displacement_noise_std over a 1 s record: 4.2e-6 m
+    for the default IEPE accelerometer, against its 6.9e-3 m/s^2 acceleration noise);
+    0 keeps the acceleration's peak-to-peak."""
+    cfg = load_config(None)
+    cands = pd.DataFrame({"sensor_id": ["SG0_foot_bottom_x_p00000", "AC0_foot_top_field_z_p00000",
+                                        "AC0_sleeper_top_z_p00000"],
+                          "kind": ["strain_gauge", "accelerometer", "accelerometer"],
+                          "face": ["foot_bottom", "foot_top_field", "sleeper_top"]})
+    units = feature_units(cands, 0.25)
+    assert list(units.values()) == ["1", "m/s^2", "m"]
+    assert list(feature_units(cands, 0.0).values()) == ["1", "m/s^2", "m/s^2"]
+    noise = feature_noise_std(cands, cfg.sensors, 0.25)
+    plain = feature_noise_std(cands, cfg.sensors, 0.0)
+    assert noise[:2] == pytest.approx(plain[:2], rel=0)
+    assert noise[2] == pytest.approx(4.16e-6, rel=0.02)

@@ -570,10 +570,12 @@ TABLES: tuple[Table, ...] = (
                   nan="the kind has no POD curve or its a90 is not reached"),
            Column("n_trials", "1", "held-out faulted passages of the kind"),
            Column("n_detected", "1", "of them, detected (matched statistic above its leave-one-out threshold)"),
-           Column("measured_pod_at_a90", "1", "hit/miss POD (probit on ln severity) of the trials at claimed_a90",
+           Column("measured_pod_at_a90", "1", "hit/miss POD (probit on ln severity) of the trials at claimed_a90; "
+                                              "separated trials (no finite fit): the hit rate at the smallest "
+                                              "tested severity >= claimed_a90 (note)",
                   nan="not estimable (note says why)"),
            Column("measured_pod_se", "1", "standard error of measured_pod_at_a90 (delta method on the hit/miss "
-                                          "fit's covariance)", nan="not estimable (note says why)"),
+                                          "fit's covariance; binomial for an empirical rate)", nan="not estimable (note says why)"),
            Column("claimed_pod", "1", "the claim at a90: 0.9"),
            Column("n_healthy_held_out", "1", "held-out healthy passages"),
            Column("false_alarms", "1", "held-out healthy passages above the threshold of any condition's detector"),

@@ -56,7 +56,7 @@ from pipeline.placement.pod import fit_hit_miss
 
 __all__ = ["SHRINKAGE_GRID", "UNSTABLE_FACTOR", "covariates", "fit_normalisation", "population_feature_set",
            "unstable_conditions", "cv_shrinkage", "residual_covariance", "loo_calibration", "Calibration",
-           "coefficient_of_variation", "held_out_pod", "META_COLUMNS", "HELD_OUT_COLUMNS"]
+           "coefficient_of_variation", "held_out_pod", "empirical_pod_at", "META_COLUMNS", "HELD_OUT_COLUMNS"]
 
 #: Shrinkage values of the healthy residual covariance towards its diagonal that
 #: :func:`cv_shrinkage` chooses from (0: the sample covariance, 1: its diagonal).
@@ -338,6 +338,28 @@ HELD_OUT_COLUMNS = ["fault_kind", "claimed_a90", "n_trials", "n_detected", "meas
                     "any_alarm_bound", "healthy_spread_ratio", "note"]
 
 
+def empirical_pod_at(severity, hit, a: float) -> tuple[float, float, str]:
+    """Empirical POD at severity ``a`` from hit/miss trials that admit no finite fit
+    (separated: pipeline.placement.pod.fit_hit_miss raises): the hit rate at the smallest
+    tested severity >= a, which bounds POD(a) from above for a POD rising with severity
+    (the rate at the largest tested severity below a bounds it from below; the note gives
+    both). Standard error sqrt(p (1 - p) / n) with p clipped to [0.5 / n, 1 - 0.5 / n], so
+    that n of n hits keeps a non-zero one. (NaN, NaN, note) without a trial at or above a."""
+    sev = np.asarray(severity, float)
+    hit = np.asarray(hit, float)
+    above, below = sev[sev >= a], sev[sev < a]
+    if not above.size:
+        return np.nan, np.nan, f"no trial at or above {a:.4g}"
+    at = hit[sev == above.min()]
+    p = float(at.mean())
+    pc = min(max(p, 0.5 / at.size), 1.0 - 0.5 / at.size)
+    note = f"empirical POD at the tested severity above a90 ({above.min():.4g}): {int(at.sum())} of {at.size}"
+    if below.size:
+        lo = hit[sev == below.max()]
+        note += f", below it ({below.max():.4g}): {int(lo.sum())} of {lo.size}"
+    return p, float(np.sqrt(pc * (1.0 - pc) / at.size)), note
+
+
 def held_out_pod(value, info: dict, selected_ids, labels, signatures: np.ndarray, calibration: Calibration,
                  pod: pd.DataFrame) -> pd.DataFrame:
     """Measured POD and false alarms on the held-out passages (module docstring).
@@ -348,7 +370,9 @@ def held_out_pod(value, info: dict, selected_ids, labels, signatures: np.ndarray
     sigma_j t_df^-1(1 - pfa).
 
     Returns one row per fault kind: claimed_a90, n_trials (held-out faulted passages),
-    n_detected, measured_pod_at_a90 (hit/miss probit fit, NaN if not estimable) and its
+    n_detected, measured_pod_at_a90 (hit/miss probit fit; when the trials are separated,
+    no finite fit exists, the hit rate at the smallest tested severity >= a90, the note
+    giving it and the rate just below a90; NaN without a claimed a90) and its
     standard error measured_pod_se, claimed_pod (0.9); the held-out healthy passages:
     n_healthy_held_out, false_alarms (passages with an alarm for any condition),
     false_alarm_tests (passages x conditions), false_alarm_exceedances, false_alarm_rate
@@ -411,10 +435,9 @@ def held_out_pod(value, info: dict, selected_ids, labels, signatures: np.ndarray
                 se = float(np.sqrt(max(g @ fit.covariance @ g, 0.0)))
             except ValueError as err:
                 note = str(err)
-                # all hits or all misses above/below: the empirical rate at severities >= a90
-                at = hit[sev >= a90]
-                if at.size:
-                    note += f"; empirical rate at severities >= a90: {at.mean():.3g} of {at.size}"
+                m_e, se_e, note_e = empirical_pod_at(sev, hit, a90)
+                if np.isfinite(m_e):
+                    measured, se, note = m_e, se_e, f"{note}; {note_e}"
         else:
             note = "claimed a90 not estimable (not reached within the tested severities)"
         out.append({"fault_kind": kind, "claimed_a90": a90, "n_trials": int(len(tk)),

@@ -575,7 +575,8 @@ TABLES: tuple[Table, ...] = (
                                               "tested severity >= claimed_a90 (note)",
                   nan="not estimable (note says why)"),
            Column("measured_pod_se", "1", "standard error of measured_pod_at_a90 (delta method on the hit/miss "
-                                          "fit's covariance; binomial for an empirical rate)", nan="not estimable (note says why)"),
+                                          "fit's covariance; binomial for an empirical rate)",
+                  nan="not estimable (note says why)"),
            Column("claimed_pod", "1", "the claim at a90: 0.9"),
            Column("n_healthy_held_out", "1", "held-out healthy passages"),
            Column("false_alarms", "1", "held-out healthy passages above the threshold of any condition's detector"),

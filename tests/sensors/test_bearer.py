@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.sensors.bearer import (DEFAULT_HIGHPASS_HZ, bearer_displacement, bearer_displacement_noise_std,
-                                     bearer_displacement_ptp)
+from pipeline.sensors.bearer import bearer_displacement, bearer_displacement_noise_std, bearer_displacement_ptp
 
 FS = 5000.0
 
@@ -60,9 +59,10 @@ def test_vectorised_over_sensors_and_checks_input():
 
 
 def test_noise_std_against_monte_carlo():
-    """Noise through the chain: white noise of PSD S_w (corner 0: no 1/f part) simulated
-    (40 records of 8 s) against the integral; tolerance 15 % (sampling error of the
-    record's std with ~60 s of low-passed noise per record: measured within 8 %)."""
+    """Noise through the chain at a 2 Hz corner: white noise of PSD S_w (corner 0: no 1/f
+    part) simulated (40 records of 8 s, the middle 4 s of each) against the integral
+    sqrt(int S |H|^12 / (2 pi f)^4 df); tolerance 15 % (sampling error of 40 short
+    records, and their own mean removed by std: measured ratio 0.969)."""
     rng = np.random.default_rng(5)
     sw = (1e-3) ** 2
     fs = 1000.0

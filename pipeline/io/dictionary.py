@@ -548,7 +548,9 @@ TABLES: tuple[Table, ...] = (
            Column("severity_unit", None, "unit of the severity"),
            Column("held_out", "1", "the passage is held out of the detector's fit")),
           sensor_columns=SensorColumns(
-              "peak-to-peak of the candidate's noise-free signal at its sample rate, in the measurand's unit",
+              "peak-to-peak of the candidate's noise-free signal at its sample rate, in the measurand's unit; "
+              "for a sleeper-top accelerometer (population.bearer_highpass_hz > 0) of the bearer displacement "
+              "twice integrated from it, m (pipeline.sensors.bearer)",
               ("strain_gauge", "shear_bridge", "accelerometer"))),
     Table("population/conditions.parquet", "population/conditions.parquet", "population",
           "one fault condition of the fault population (kind x place x severity), as sensors/labels.parquet",
@@ -568,10 +570,13 @@ TABLES: tuple[Table, ...] = (
                   nan="the kind has no POD curve or its a90 is not reached"),
            Column("n_trials", "1", "held-out faulted passages of the kind"),
            Column("n_detected", "1", "of them, detected (matched statistic above its leave-one-out threshold)"),
-           Column("measured_pod_at_a90", "1", "hit/miss POD (probit on ln severity) of the trials at claimed_a90",
+           Column("measured_pod_at_a90", "1", "hit/miss POD (probit on ln severity) of the trials at claimed_a90; "
+                                              "separated trials (no finite fit): the hit rate at the smallest "
+                                              "tested severity >= claimed_a90 (note)",
                   nan="not estimable (note says why)"),
            Column("measured_pod_se", "1", "standard error of measured_pod_at_a90 (delta method on the hit/miss "
-                                          "fit's covariance)", nan="not estimable (note says why)"),
+                                          "fit's covariance; binomial for an empirical rate)",
+                  nan="not estimable (note says why)"),
            Column("claimed_pod", "1", "the claim at a90: 0.9"),
            Column("n_healthy_held_out", "1", "held-out healthy passages"),
            Column("false_alarms", "1", "held-out healthy passages above the threshold of any condition's detector"),

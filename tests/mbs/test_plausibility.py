@@ -150,8 +150,13 @@ def test_mbs_stage_fails_on_the_whole_passage_and_publishes_nothing(tmp_path):
     pytest.importorskip("exudyn")
     from pipeline.runner import StageError, pipeline_stages, run_stages
 
+    # the multi-Hertz law integrates until the wheelset is off the rail; with the
+    # Kik-Piotrowski law exudyn's Newton fails first (SolverError), which fails the stage too
+    cfg = _bypassed_config()
+    cfg = dataclasses.replace(cfg, mbs=dataclasses.replace(cfg.mbs, contact_law="multi_hertz",
+                                                           switch_rail_beam=False))
     with pytest.raises(StageError) as err:
-        run_stages(_bypassed_config(), pipeline_stages(), tmp_path / "run", ["mbs"])
+        run_stages(cfg, pipeline_stages(), tmp_path / "run", ["mbs"])
     text = str(err.value)
     assert text.startswith("stage 'mbs' failed: ImplausiblePassage: wheelset")
     assert "left the rail" in text

@@ -51,7 +51,7 @@ from .kik_piotrowski import UNCOVERED_M, rail_strips, wheel_samples
 from .profiles import Profile, gauge_point, rail_offset_m, rail_profile, wheel_offset_m
 
 __all__ = ["KPRailData", "kp_rail_data", "station_strips", "nose_strips", "check_rail_strips",
-           "crossing_at", "check_flangeway_at", "wheel_gap_yawed", "slice_at",
+           "wheel_gap_yawed", "slice_at",
            "GAUGE_SIDE_DEPTH_M", "FIELD_SIDE_DEPTH_M", "STRIP_M", "YAW_SLOPE_MAX",
            "NOSE_LEVEL_M"]
 
@@ -103,8 +103,8 @@ class KPRailData(NamedTuple):
         nose width at the gauge-point depth and its drop below the rail top (m), linear
         between the stations (`pipeline.track.crossing`); empty without a crossing.
     check_s, check_flangeway : (k_r,)
-        Check rail opposite the crossing: route s (m) and its flangeway (m), linear between
-        them; empty without a check rail.
+        Check rail opposite the crossing: route s (m, increasing) and its flangeway (m),
+        linear between them; empty without a check rail.
     check_y, check_width, check_slope, check_z : (n_k,)
         Strips of the plain head's gauge half (up to its crown), `CHECK_STRIP_FRACTION` of
         the strip length, which `check_rail_strips` mirrors into the check rail.
@@ -215,8 +215,8 @@ def kp_rail_data(wheel: Profile, stock: Profile | None = None, slices=None, ds_m
     k_s = k_f = np.zeros(0)
     if check_rail is not None:
         k_s, k_f = (np.ascontiguousarray(a, float) for a in check_rail[:2])
-        if k_s.ndim != 1 or k_s.size < 2 or np.any(np.diff(k_s) < 0):
-            raise ValueError("check_rail: s_m must be non-decreasing with >= 2 points")
+        if k_s.ndim != 1 or k_s.size < 2 or np.any(np.diff(k_s) <= 0):
+            raise ValueError("check_rail: s_m must be strictly increasing with >= 2 points")
         reals[KR_CHECK_RAISE] = float(check_rail[2])
     c = np.ascontiguousarray
     return KPRailData(c(y), c(width), c(slope), c(z), c(lo), c(hi), c(wz), c(s_sl), c(w_sl),
@@ -268,31 +268,6 @@ def station_strips(part, head_width, height_below, y_gauge, y, width, slope, z, 
         sz[k] = z[j] - height_below
         k += 1
     return k
-
-
-@njit(cache=True, nogil=True)
-def crossing_at(s, cross_s, cross_wing, cross_width, cross_drop):
-    """Wing rail offset, nose width and nose drop (m) at route s, linear between the
-    crossing stations (s within their range)."""
-    n = cross_s.shape[0]
-    j = min(max(np.searchsorted(cross_s, s, side="right") - 1, 0), n - 2)
-    u = (s - cross_s[j]) / (cross_s[j + 1] - cross_s[j])
-    return (cross_wing[j] + u * (cross_wing[j + 1] - cross_wing[j]),
-            cross_width[j] + u * (cross_width[j + 1] - cross_width[j]),
-            cross_drop[j] + u * (cross_drop[j + 1] - cross_drop[j]))
-
-
-@njit(cache=True, nogil=True)
-def check_flangeway_at(s, check_s, check_f):
-    """Check rail flangeway (m) at route s, linear between its points (s within range;
-    equal s of two points: the later point's value past it)."""
-    n = check_s.shape[0]
-    j = min(max(np.searchsorted(check_s, s, side="right") - 1, 0), n - 2)
-    ds = check_s[j + 1] - check_s[j]
-    if ds <= 0.0:
-        return check_f[j + 1]
-    u = (s - check_s[j]) / ds
-    return check_f[j] + u * (check_f[j + 1] - check_f[j])
 
 
 @njit(cache=True, nogil=True)

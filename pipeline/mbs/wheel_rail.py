@@ -720,18 +720,11 @@ def build_kp_track(wheel, layout=None, route: str = "through", *, ds_m: float = 
         cs = crossing.slices
         cross = (s_tnp + cs.s_m.to_numpy(float), cs.wing_offset_m.to_numpy(float),
                  cs.nose_width_m.to_numpy(float), cs.nose_drop_m.to_numpy(float))
-        lo, hi = crossing.check_range_m
         lo_all, hi_all = cross[0][0], cross[0][-1]
-        if hi > lo:
-            f, op, f0 = (crossing.check_flare_length_m, crossing.check_flare_opening_m,
-                         crossing.check_flangeway_m)
-            if f > 0:
-                ks = np.array([lo, lo + f, hi - f, hi])
-                kf = np.array([f0 + op, f0, f0, f0 + op])
-            else:
-                ks, kf = np.array([lo, hi]), np.array([f0, f0])
+        ks, kf = crossing.check_flangeway_points()
+        if ks.size:
             check = (s_tnp + ks, kf, crossing.check_raise_m)
-            lo_all, hi_all = min(lo_all, s_tnp + lo), max(hi_all, s_tnp + hi)
+            lo_all, hi_all = min(lo_all, s_tnp + ks[0]), max(hi_all, s_tnp + ks[-1])
         if not lo_all - 0.02 > s[-1] + 0.01:
             raise ValueError(f"layout: the crossing's first station (s = {lo_all:.3f} m) must "
                              f"lie after the switch heel (s = {s[-1]:.3f} m)")
@@ -843,10 +836,7 @@ def _kp_parts_numpy(rail, tk, s, side):
         return parts
     ks = rail.check_s
     if side == 1 and ks.size and ks[0] <= s <= ks[-1]:
-        j = min(max(int(np.searchsorted(ks, s, side="right")) - 1, 0), ks.size - 2)
-        ds = ks[j + 1] - ks[j]
-        f = rail.check_flangeway[j + 1] if ds <= 0 else \
-            rail.check_flangeway[j] + (s - ks[j]) / ds * (rail.check_flangeway[j + 1] - rail.check_flangeway[j])
+        f = float(np.interp(s, ks, rail.check_flangeway))
         return [(0, _station_strips_numpy(rail, 0, 0.0, 0.0)), (2, _check_strips_numpy(rail, f))]
     return [(0, _station_strips_numpy(rail, 0, 0.0, 0.0))]
 

@@ -47,9 +47,8 @@ from pipeline.contact.kik_piotrowski import (CALIB_DEPTH, N_PATCH_FIELDS, P_AEQ,
                                              creep_tables, hertz_calibration, kernel_tables,
                                              kp_creep, kp_normal, saddle_blend)
 from pipeline.contact.kp_wheel import (KR_CHECK_RAISE, KR_OFF_R, KR_OFF_W, KR_R0, KR_WDY, KR_WY0,
-                                       KR_YG, N_KR, KPRailData, check_flangeway_at,
-                                       check_rail_strips, crossing_at, nose_strips, slice_at,
-                                       station_strips, wheel_gap_yawed)
+                                       KR_YG, N_KR, KPRailData, check_rail_strips, nose_strips,
+                                       slice_at, station_strips, wheel_gap_yawed)
 from pipeline.contact.tables import MAX_JUMP_M
 from pipeline.mbs.irregularities import TrackIrregularity
 from pipeline.mbs.vehicle_model import WheelsetState
@@ -1070,11 +1069,13 @@ def kp_wheelset_law(pos, axle, vel, omg, rz_in, ry_in, s, lat, tx, ty, la, kw, o
             a1, b1 = slice_at(s, rd.slice_s, rd.slice_w, rd.slice_h)
             n_parts, a0, k1 = 2, a1, 1
         elif side == 0 and in_cr:
-            a0, a1, b1 = crossing_at(s, rd.cross_s, rd.cross_wing, rd.cross_width, rd.cross_drop)
+            a0 = interp1(s, rd.cross_s, rd.cross_wing)
+            a1 = interp1(s, rd.cross_s, rd.cross_width)
+            b1 = interp1(s, rd.cross_s, rd.cross_drop)
             if a1 > 0.0:
                 n_parts, k1 = 2, 2
         elif side == 1 and in_ck:
-            a1 = check_flangeway_at(s, rd.check_s, rd.check_flangeway)
+            a1 = interp1(s, rd.check_s, rd.check_flangeway)
             n_parts, k1, pid1 = 2, 3, 2
         if mode == 1:
             for k in range(4 * P):

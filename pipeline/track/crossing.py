@@ -161,15 +161,26 @@ class CrossingGeometry:
             s = np.union1d(s, np.r_[np.linspace(lo, lo + f, n), np.linspace(hi - f, hi, n)])
         return s
 
+    def check_flangeway_points(self) -> tuple[np.ndarray, np.ndarray]:
+        """The check flangeway's schedule: positions (m from the TNP, increasing) and
+        flangeways (m) between which it is linear - the config's, opened by
+        ``check_flare_opening_m`` over the flares at the check rail's ends; empty arrays
+        without a check rail."""
+        lo, hi = self.check_range_m
+        if not hi > lo:
+            return np.zeros(0), np.zeros(0)
+        f, f0, op = self.check_flare_length_m, self.check_flangeway_m, self.check_flare_opening_m
+        if f > 0:
+            return np.array([lo, lo + f, hi - f, hi]), np.array([f0 + op, f0, f0, f0 + op])
+        return np.array([lo, hi]), np.array([f0, f0])
+
     def check_flangeway_at(self, s_m: float) -> float:
-        """Check flangeway at s (m from the TNP): the config's, opened linearly over the
-        flares at the check rail's ends; NaN where there is no check rail."""
+        """Check flangeway at s (m from the TNP), linear in `check_flangeway_points`; NaN
+        where there is no check rail."""
         lo, hi = self.check_range_m
         if not lo <= s_m <= hi:
             return float("nan")
-        f = self.check_flare_length_m
-        into = max(lo + f - s_m, s_m - (hi - f), 0.0)
-        return self.check_flangeway_m + (self.check_flare_opening_m * into / f if f > 0 else 0.0)
+        return float(np.interp(s_m, *self.check_flangeway_points()))
 
     @property
     def real_point_s_m(self) -> float:

@@ -391,7 +391,12 @@ TABLES: tuple[Table, ...] = (
            Column("face", None, "where on the rail (or sleeper) the sensor sits: foot_bottom, "
                                 "foot_top_gauge, foot_top_field, web_gauge, web_field, web_both, "
                                 "head_side_gauge, head_side_field, sleeper_top"),
-           Column("y_m", "m", "lateral position in the track frame (rail centre line + offset in the section)"),
+           Column("y_m", "m", "lateral position in the track frame (rail centre line + offset in the section); the "
+                              "track frame is the FE region's: lateral from the route's centre line at x, +y left"),
+           Column("rail_centre_y_m", "m", "lateral position of the rail part's centre line at x in the same frame "
+                                          "(NaN when not known: a user CSV without it); the placement plan draws "
+                                          "the sensor at y_m - rail_centre_y_m from that physical rail's centre "
+                                          "line", nan="not known (a user candidates CSV without the column)"),
            Column("z_m", "m", "height above the rail foot's bottom face (the sleeper top is below 0)"),
            Column("direction", None, "measuring direction label: x, y, z, xz+45, xz-45 or pm45 (the shear "
                                      "bridge's +-45 deg pair)"),
@@ -474,6 +479,9 @@ TABLES: tuple[Table, ...] = (
            Column("criterion", None, "'detection', 'information' or 'reconstruction'"),
            Column("rail_label", None, "'stock' or 'switch'"),
            Column("y_m", "m", "lateral position in the track frame"),
+           Column("rail_centre_y_m", "m", "lateral position of the rail part's centre line "
+                                          "(sensors/candidates.parquet)",
+                  nan="not known (a user candidates CSV without the column)"),
            Column("cost", "1", "relative cost (sensors/candidates.parquet)"),
            Column("feature", None, "response feature the ranking used for the candidate (e.g. peak_to_peak)"))),
     Table("placement/detection.parquet", "placement/detection.parquet", "placement",

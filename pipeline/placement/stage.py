@@ -40,6 +40,7 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from scipy.special import ndtr, ndtri
 from scipy.stats import t as student_t
@@ -69,7 +70,7 @@ from pipeline.runner.outputs import write_figure, write_table
 from pipeline.runner.plausibility import declare_not_applicable
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 from pipeline.sensors.dataset import noise_std, sensor_specs
-from pipeline.track.figures import rail_lines
+from pipeline.track.figures import plan_lateral_m, rail_lines
 from pipeline.track.turnout import build_turnout
 
 __all__ = ["RankResult", "rank_features", "rank_run", "plot_placement_plan",
@@ -134,7 +135,7 @@ def _check_options(criterion, k, budget, min_spacing_m, n_candidates):
 def rank_features(features: FeatureSet, candidates: pd.DataFrame, criterion: str = "detection",
                   k: int | None = DEFAULT_K, budget: float | None = None,
                   min_spacing_m: float | None = None, feature=None, layout=None,
-                  figures: bool = True, fault_weights: Mapping | None = None,
+                  figures: bool = True, fault_weights: Mapping | None = None, route: str | None = None,
                   **estimator_params) -> RankResult:
     """Rank the candidates of a FeatureSet; tables and figures, no files.
 
@@ -155,6 +156,9 @@ def rank_features(features: FeatureSet, candidates: pd.DataFrame, criterion: str
         Feature per candidate (default :data:`~pipeline.placement.features.DEFAULT_FEATURE_BY_KIND`).
     layout : TurnoutLayout, optional
         For the plan figure (default: the default config's turnout).
+    route : {"through", "diverging"}, optional
+        The passage's route (``scenario.route``; default the default config's), whose
+        local frame the candidates' ``y_m`` are in (the plan figure, :func:`plan_y_m`).
     figures : bool
         Make the figures (plan, detection against k, POD).
     fault_weights : mapping {fault_kind: weight}, optional
@@ -201,7 +205,7 @@ def rank_features(features: FeatureSet, candidates: pd.DataFrame, criterion: str
         healthy_model = "noise-only"
     est.fit(x_fit, y_fit, noise)
     ranking = ranking_table(est, cand)
-    for col in ("rail_label", "y_m", "cost"):
+    for col in ("rail_label", "y_m", "rail_centre_y_m", "cost"):
         if col in cand:
             ranking[col] = cand[col].to_numpy()[est.ranking_]
     j = features.feature_index(feature)
@@ -214,7 +218,7 @@ def rank_features(features: FeatureSet, candidates: pd.DataFrame, criterion: str
     pod = pod_table(est, features.samples, healthy_model)
     figs = {}
     if figures:
-        figs = {PLAN_FIGURE: plot_placement_plan(ranking, layout, n_selected=len(est.selected_)),
+        figs = {PLAN_FIGURE: plot_placement_plan(ranking, layout, n_selected=len(est.selected_), route=route),
                 DETECTION_FIGURE: plot_detection_vs_k(detection, criterion),
                 POD_FIGURE: plot_pod(pod)}
     return RankResult(ranking, detection, pod, est, features, x, noise, healthy_model, figs, {})
@@ -393,6 +397,12 @@ def _layout_for(run_dir: Path):
     return build_turnout(config if config is not None else load_config(None))
 
 
+def _route_for(run_dir: Path) -> str:
+    """The run's passage route (scenario.route): from manifest.json's resolved config, else the default."""
+    config = _run_config(run_dir)
+    return (config if config is not None else load_config(None)).scenario.route
+
+
 def _specs_for(config) -> dict:
     """Sensor-chain specs of a config's [sensors] section (noise/ADC overrides), or {}."""
     section = getattr(config, "sensors", None)
@@ -516,7 +526,8 @@ def rank_run(run_dir: str | Path, criterion=FROM_RUN, k=FROM_RUN, budget=FROM_RU
     population = _population_value(run_dir, config) if feature in (None, STAGE_FEATURE) and len(dirs) == 1 else None
     if population is not None:
         with threadpool_limits(limits=1, user_api="blas"):
-            result, extra = rank_population(population, opts, _layout_for(run_dir), figures=write)
+            result, extra = rank_population(population, opts, _layout_for(run_dir), figures=write,
+                                            route=_route_for(run_dir))
         return _write_rank(result, extra, run_dir, config, opts, write, dirs, STAGE_FEATURE)
     if stage_feature:
         sets = [_stage_feature_set(d, _run_config(d)) for d in dirs]
@@ -528,7 +539,8 @@ def rank_run(run_dir: str | Path, criterion=FROM_RUN, k=FROM_RUN, budget=FROM_RU
     with threadpool_limits(limits=1, user_api="blas"):
         result = rank_features(features, candidates, opts["criterion"], opts["k"], opts["budget"],
                                opts["min_spacing_m"], feature, layout=_layout_for(run_dir), figures=write,
-                               fault_weights=opts["fault_weights"], pfa=opts["pfa"], **estimator_params)
+                               fault_weights=opts["fault_weights"], pfa=opts["pfa"], route=_route_for(run_dir),
+                               **estimator_params)
     return _write_rank(result, {"tables": {}, "figures": {}, "metrics": {}}, run_dir, config, opts, write, dirs,
                        STAGE_FEATURE if stage_feature else feature)
 
@@ -573,23 +585,25 @@ def _write_rank(result, extra, run_dir, config, opts, write, dirs, feature_name)
 
 
 # -- figures ------------------------------------------------------------------------------
-def plot_placement_plan(ranking: pd.DataFrame, layout=None, n_selected: int | None = None) -> Figure:
-    """Turnout plan with the ranked sensors at (x_m, y_m), numbered by rank.
+def plot_placement_plan(ranking: pd.DataFrame, layout=None, n_selected: int | None = None,
+                        route: str | None = None) -> Figure:
+    """Turnout plan with the ranked sensors, numbered by rank.
 
     The rails are :func:`pipeline.track.figures.rail_lines` of ``layout``; the selected
     sensors (the first ``n_selected`` ranks) are drawn with their rank, marker by kind;
-    the other candidates as small grey dots. ``y_m`` (lateral, m) of a candidate is
-    its track-frame position; without it the sensor is drawn on its rail's line
-    (rail 0 = left, +y).
+    the other candidates as small grey dots. A candidate is drawn at its plan position
+    (:func:`plan_y_m`): on the physical rail it is fixed to, at its offset from that
+    rail's centre line, for a passage on ``route`` (default: the default config's).
     """
 
+    config = load_config(None) if layout is None or route is None else None
     if layout is None:
-
-        layout = build_turnout(load_config(None))
+        layout = build_turnout(config)
+    route = route or config.scenario.route
     lines = rail_lines(layout)
     n_sel = len(ranking) if n_selected is None else int(n_selected)
     x = ranking["x_m"].to_numpy(float)
-    y = plan_y_m(ranking, layout)
+    y = plan_y_m(ranking, layout, route)
     pad = max(1.0, 0.15 * (np.ptp(x) if x.size else 1.0))
     x_lim = (float(x.min() - pad), float(x.max() + pad))
     fig = Figure(figsize=(11, 5), layout="constrained")
@@ -619,7 +633,7 @@ def plot_placement_plan(ranking: pd.DataFrame, layout=None, n_selected: int | No
         ax.annotate(",".join(ranks), (sx, sy), xytext=(4, 5), textcoords="offset points", fontsize=8,
                     zorder=5)
     crit = ranking["criterion"].iloc[0] if len(ranking) else ""
-    ax.set_title(f"sensor placement ({crit}): {n_sel} selected of {len(ranking)} candidates, "
+    ax.set_title(f"sensor placement ({crit}, {route} route): {n_sel} selected of {len(ranking)} candidates, "
                  "numbered by rank", fontsize=9)
     y_rails = np.concatenate([ly[(lx >= x_lim[0]) & (lx <= x_lim[1])] for lx, ly in lines.values()])
     ax.set_xlim(*x_lim)
@@ -630,20 +644,25 @@ def plot_placement_plan(ranking: pd.DataFrame, layout=None, n_selected: int | No
     return fig
 
 
-def plan_y_m(ranking: pd.DataFrame, layout) -> np.ndarray:
-    """Lateral plan position (m) of each ranked candidate: ``y_m``, else its rail's line.
+def plan_y_m(ranking: pd.DataFrame, layout, route: str) -> np.ndarray:
+    """Lateral plan position (m) of each ranked candidate for a passage on ``route``.
 
-    Rail r without ``y_m``: the through route's left (r = 0) or right (r = 1) rail
-    line at the candidate's x (pipeline.track.figures.rail_lines).
+    The candidates' ``y_m`` are in the route's local frame (the FE region's: lateral
+    from the route's centre line at x); :func:`pipeline.track.figures.plan_lateral_m`
+    puts each on the physical rail of its ``rail`` and ``rail_label`` at its offset from
+    ``rail_centre_y_m`` (the closed side's stock rail is the other route's rail). Without
+    ``y_m``: the rail's plan centre line at x (offset 0).
     """
-    if "y_m" in ranking and np.all(np.isfinite(ranking["y_m"].to_numpy(float))):
-        return ranking["y_m"].to_numpy(float)
-
-    lines = rail_lines(layout)
     x = ranking["x_m"].to_numpy(float)
-    left = np.interp(x, *lines["through_left"])
-    right = np.interp(x, *lines["through_right"])
-    return np.where(ranking["rail"].to_numpy() == 0, left, right)
+    rail = ranking["rail"].to_numpy()
+    label = ranking["rail_label"].to_numpy(object) if "rail_label" in ranking else np.full(len(x), "", object)
+    if "y_m" in ranking and np.all(np.isfinite(ranking["y_m"].to_numpy(float))):
+        y = ranking["y_m"].to_numpy(float)
+        centre = ranking["rail_centre_y_m"].to_numpy(float) if "rail_centre_y_m" in ranking \
+            else np.full(len(x), np.nan)
+    else:
+        y, centre = np.zeros(len(x)), np.zeros(len(x))
+    return plan_lateral_m(layout, route, x, y, rail, label, centre)
 
 
 def plot_detection_vs_k(detection: pd.DataFrame, criterion: str = "") -> Figure:
@@ -687,6 +706,20 @@ def plot_detection_vs_k(detection: pd.DataFrame, criterion: str = "") -> Figure:
     fig.suptitle(f"detection probability vs number of sensors, per fault kind ({criterion}; band: min to max "
                  f"over a kind's conditions)", fontsize=9)
     return fig
+
+
+def _plain_log_ticks(ax) -> None:
+    """Log x axis labelled in plain numbers (0.2, 0.5, 1, ...): within two decades also
+    the minor ticks at 2 and 5 x 10^k, whose default scientific labels overlap."""
+    lo, hi = ax.get_xlim()
+    few = np.log10(hi / lo) < 2.0
+
+    def minor(v, _):
+        m = round(v / 10.0 ** np.floor(np.log10(v) + 1e-9), 6)
+        return f"{v:g}" if few and m in (2.0, 5.0) else ""
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(FuncFormatter(minor))
+    ax.tick_params(axis="x", which="both", labelsize=7)
 
 
 def plot_pod(pod: pd.DataFrame) -> Figure:
@@ -734,6 +767,7 @@ def plot_pod(pod: pd.DataFrame) -> Figure:
                     fontsize=7, va="center")
         if log and np.all(sev > 0):
             ax.set_xscale("log")
+            _plain_log_ticks(ax)
         ax.axhline(0.9, color="0.6", linewidth=0.8, linestyle=":")
         ax.set_title(f"{kind}", fontsize=8)
         ax.set_xlabel(f"severity ({unit})", fontsize=8)
@@ -799,14 +833,15 @@ def placement_stage(inputs: StageInputs) -> StageResult:
     layout = inputs.upstream.get("track")
     if layout is None:
         layout = build_turnout(inputs.config)
+    route = inputs.config.scenario.route
     population = inputs.upstream.get("population")
     if population is not None:
-        result, extra = rank_population(population, opts, layout)
+        result, extra = rank_population(population, opts, layout, route=route)
     else:
         features, candidates = _sensors_features(inputs.upstream["sensors"], _specs_for(inputs.config))
         result = rank_features(features, candidates, opts["criterion"], opts["k"], opts["budget"],
                                opts["min_spacing_m"], layout=layout, fault_weights=opts["fault_weights"],
-                               pfa=opts["pfa"])
+                               pfa=opts["pfa"], route=route)
         extra = {"tables": {}, "figures": {}, "metrics": {}}
     est = result.estimator
     return StageResult(
@@ -829,7 +864,8 @@ declare_not_applicable(HELD_OUT_PATH, {"claimed_a90": "the kind has no POD curve
 A90_MAP_FIGURE = "figures/placement_a90_map.png"
 
 
-def rank_population(population, opts: dict, layout=None, figures: bool = True) -> tuple[RankResult, dict]:
+def rank_population(population, opts: dict, layout=None, figures: bool = True,
+                    route: str | None = None) -> tuple[RankResult, dict]:
     """Rank on the population (pipeline.population.statistics): healthy residuals of the fit
     passages, one signature per fault condition, the residual covariance shrunk by the
     leave-one-out choice (:func:`~pipeline.population.statistics.cv_shrinkage`).
@@ -842,7 +878,8 @@ def rank_population(population, opts: dict, layout=None, figures: bool = True) -
     kind was simulated at is an extrapolation of the fitted line: it is not reported
     (NaN, pod_note says "not reached").
 
-    Returns (RankResult, {"tables", "figures", "metrics"}) of the extra outputs.
+    ``route`` is the passage's (the plan figure's frame, :func:`plan_y_m`). Returns
+    (RankResult, {"tables", "figures", "metrics"}) of the extra outputs.
     """
     features, info = population_feature_set(population)
     candidates = population["candidates"]
@@ -902,7 +939,8 @@ def rank_population(population, opts: dict, layout=None, figures: bool = True) -
         metrics["held-out false alarm rate per condition"] = float(held["false_alarm_rate"].iloc[0])
         metrics["held-out passages with any alarm"] = int(held["false_alarms"].iloc[0])
     if figures:
-        result.figures = {PLAN_FIGURE: plot_placement_plan(result.ranking, layout, n_selected=len(est.selected_)),
+        result.figures = {PLAN_FIGURE: plot_placement_plan(result.ranking, layout, n_selected=len(est.selected_),
+                                                           route=route),
                           DETECTION_FIGURE: plot_detection_vs_k(result.detection, est.criterion),
                           POD_FIGURE: plot_pod(result.pod)}
     figs = {A90_MAP_FIGURE: plot_a90_map(amap)} if figures else {}

@@ -8,7 +8,9 @@ length), a wheel-load shear bridge, or an accelerometer (point, axis). Table col
 ``sensor_id`` unique id ([A-Za-z0-9_.-]+, also the signal column name); ``kind``
 (:data:`CANDIDATE_KINDS`); ``x_m`` position along the track; ``rail`` rail index;
 ``rail_label`` ("stock", "switch", ...); ``face`` (:data:`FACES`); ``y_m`` lateral
-coordinate in the track frame (rail centre line + offset in the section); ``z_m``
+coordinate in the track frame (rail centre line + offset in the section);
+``rail_centre_y_m`` the lateral coordinate of that rail part's centre line at x (NaN
+when unknown, e.g. a user CSV without it); ``z_m``
 height above the rail foot's bottom face (the section frame of
 :mod:`pipeline.track.section`; the sleeper top is below 0); ``direction`` label
 (:data:`DIRECTIONS`) and its unit vector ``dir_x, dir_y, dir_z``;
@@ -40,8 +42,8 @@ _S = np.sqrt(0.5)
 DIRECTIONS = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
               "xz+45": (_S, 0.0, _S), "xz-45": (_S, 0.0, -_S), "pm45": (_S, 0.0, _S)}
 DEFAULT_COSTS = {"strain_gauge": 1.0, "shear_bridge": 5.0, "accelerometer": 3.0}
-CANDIDATE_COLUMNS = ("sensor_id", "kind", "x_m", "rail", "rail_label", "face", "y_m", "z_m",
-                     "direction", "dir_x", "dir_y", "dir_z", "gauge_length_m", "cost",
+CANDIDATE_COLUMNS = ("sensor_id", "kind", "x_m", "rail", "rail_label", "face", "y_m", "rail_centre_y_m",
+                     "z_m", "direction", "dir_x", "dir_y", "dir_z", "gauge_length_m", "cost",
                      "shear_bridge_spacing_m")
 _ID_RE = re.compile(r"^[A-Za-z0-9_.\-]+$")
 
@@ -50,7 +52,8 @@ def validate_candidates(frame: pd.DataFrame, n_rails: int | None = None,
                         x_range_m: tuple[float, float] | None = None) -> pd.DataFrame:
     """Check a candidate table and complete derived columns; returns a clean copy.
 
-    Missing ``dir_x/dir_y/dir_z`` are filled from ``direction``; missing ``cost`` from
+    Missing ``dir_x/dir_y/dir_z`` are filled from ``direction``; a missing
+    ``rail_centre_y_m`` with NaN (not known); missing ``cost`` from
     :data:`DEFAULT_COSTS`; missing ``rail_label`` with ``rail{r}``; missing
     ``shear_bridge_spacing_m`` with 0.2 m for shear bridges. Raises ValueError naming
     the column, row and value of the first problem.
@@ -87,6 +90,10 @@ def validate_candidates(frame: pd.DataFrame, n_rails: int | None = None,
             f"must lie in the FE region [{x_range_m[0]:g}, {x_range_m[1]:g}] m")
     if "rail_label" not in df.columns:
         df["rail_label"] = "rail" + df["rail"].astype(str)
+    if "rail_centre_y_m" not in df.columns:
+        df["rail_centre_y_m"] = np.nan
+    df["rail_centre_y_m"] = pd.to_numeric(df["rail_centre_y_m"], errors="coerce").astype(float)
+    bad("rail_centre_y_m", np.isinf(df["rail_centre_y_m"].to_numpy()), "must be a finite number (m) or empty")
     dirs = np.array([DIRECTIONS[d] for d in df["direction"]])
     for j, col in enumerate(("dir_x", "dir_y", "dir_z")):
         if col not in df.columns:

@@ -120,7 +120,8 @@ def _row(kind, x, rail: RailGeometry, face, y_local, z, direction, gauge_length,
     sid = f"{tag}{rail.tag or rail.index}_{face}_{direction.replace('+', 'p').replace('-', 'm')}_{_xcode(x)}"
     d = DIRECTIONS[direction]
     return dict(sensor_id=sid, kind=kind, x_m=float(x), rail=rail.index, rail_label=rail.label,
-                face=face, y_m=float(rail.y_m + y_local), z_m=float(z), direction=direction,
+                face=face, y_m=float(rail.y_m + y_local), rail_centre_y_m=float(rail.y_m), z_m=float(z),
+                direction=direction,
                 dir_x=d[0], dir_y=d[1], dir_z=d[2], gauge_length_m=float(gauge_length),
                 cost=float(cost), shear_bridge_spacing_m=float(spacing))
 

@@ -9,7 +9,7 @@ from matplotlib.patches import Rectangle
 from pipeline.track.section import rail_section
 from pipeline.track.turnout import RAIL_HEAD_HALF_WIDTH_M, TurnoutLayout, switch_side
 
-__all__ = ["rail_lines", "plot_turnout_layout"]
+__all__ = ["rail_lines", "part_rail_line", "plan_lateral_m", "plot_turnout_layout"]
 
 
 def rail_lines(layout: TurnoutLayout) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -22,6 +22,52 @@ def rail_lines(layout: TurnoutLayout) -> dict[str, tuple[np.ndarray, np.ndarray]
         lines[f"{route}_left"] = (x + offset * nx, y + offset * ny)
         lines[f"{route}_right"] = (x - offset * nx, y - offset * ny)
     return lines
+
+
+def part_rail_line(layout: TurnoutLayout, route: str, rail: int, rail_label: str = "") -> tuple[np.ndarray, np.ndarray]:
+    """Plan centre line (x, y in m, :func:`rail_lines`) of the physical rail that a rail
+    part of a passage on ``route`` is: rail 0 the left (+y), 1 the right rail of the
+    route, except the closed switch rail's side's ``rail_label == "stock"``, which is the
+    OTHER route's rail on that side (the stock rail is the other route's running rail
+    there: :func:`pipeline.track.turnout.stock_rail_offset_m`)."""
+    if route not in ("through", "diverging"):
+        raise ValueError(f"route: must be 'through' or 'diverging', got {route!r}")
+    if rail not in (0, 1):
+        raise ValueError(f"rail: must be 0 (left) or 1 (right), got {rail!r}")
+    side = "left" if rail == 0 else "right"
+    closed = 0 if switch_side(layout.hand, route) > 0 else 1
+    if rail_label == "stock" and rail == closed:
+        route = "diverging" if route == "through" else "through"
+    return rail_lines(layout)[f"{route}_{side}"]
+
+
+def plan_lateral_m(layout: TurnoutLayout, route: str, x_m, y_local_m, rail, rail_label,
+                   rail_centre_y_m) -> np.ndarray:
+    """Plan lateral position y (m) of points given in a route's local frame, that of the
+    FE region (:mod:`pipeline.fe.track_model`: x the layout's x, y lateral from the
+    route's centre line at that x, +y left, rails straight along x).
+
+    A point on a rail part whose local centre line is ``rail_centre_y_m`` is drawn at the
+    same offset from that physical rail's plan centre line (:func:`part_rail_line`) at
+    its x, so that it sits on the rail a user instruments, also where the local frame
+    simplifies the geometry (the route's curvature; the closed side's stock rail against
+    the planed switch rail). Without a part centre (NaN) the point is placed at the
+    route's centre line plus ``y_local_m``. Arrays broadcast; rail 0 left, 1 right."""
+    x = np.atleast_1d(np.asarray(x_m, dtype=float))
+    y = np.broadcast_to(np.asarray(y_local_m, dtype=float), x.shape)
+    rails = np.broadcast_to(np.asarray(rail), x.shape)
+    labels = np.broadcast_to(np.asarray(rail_label, dtype=object), x.shape)
+    centre = np.broadcast_to(np.asarray(rail_centre_y_m, dtype=float), x.shape)
+    r = layout.routes[layout.routes.route == route]
+    if not len(r):
+        raise ValueError(f"route: the layout has no route {route!r}")
+    out = np.interp(x, r.x_m.to_numpy(), r.y_m.to_numpy()) + y
+    for key in {(int(a), str(b)) for a, b in zip(rails, labels)}:
+        m = (rails == key[0]) & (labels == key[1]) & np.isfinite(centre)
+        if m.any():
+            lx, ly = part_rail_line(layout, route, *key)
+            out[m] = np.interp(x[m], lx, ly) + (y[m] - centre[m])
+    return out
 
 
 def _draw_plan(ax, layout: TurnoutLayout, lines: dict, x_lim: tuple[float, float]) -> None:

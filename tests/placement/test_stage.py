@@ -32,7 +32,7 @@ from pipeline.placement.stage import (DETECTION_PATH, PLAN_FIGURE, POD_FIGURE, P
                                       DETECTION_FIGURE, placement_stage, plan_y_m, rank_features, rank_run)
 from pipeline.runner.stage import StageInputs
 from pipeline.sensors.models import colored_noise, default_spec
-from pipeline.track.figures import rail_lines
+from pipeline.track.figures import part_rail_line
 from pipeline.track.turnout import build_turnout
 from tests.scripts import load_script
 
@@ -203,16 +203,18 @@ def test_ranking_finds_the_planted_faults(ranked):
 
 
 def test_plan_figure_sensors_sit_on_their_rails(ranked):
-    """The plan draws each sensor at (x_m, y_m); reference: the turnout's rail lines
-    (pipeline.track.figures.rail_lines of the default config): each of the selected
-    sensors lies within 0.08 m (foot half width) of the rail line of its rail (rail 0 =
-    +y) at its x. The scatter offsets in the figure equal those positions (1e-12)."""
-    layout = build_turnout(load_config(None))
-    lines = rail_lines(layout)
+    """The plan draws each sensor at (x_m, plan_y_m); reference: the turnout's rail lines
+    of the passage's route (pipeline.track.figures.part_rail_line of the default config,
+    whose route the synthetic run's candidates are in): each of the selected sensors lies
+    within 0.08 m (foot half width) of the rail line of its rail (rail 0 = +y) at its x.
+    The scatter offsets in the figure equal those positions (1e-12)."""
+    config = load_config(None)
+    layout = build_turnout(config)
+    route = config.scenario.route
     top = ranked.ranking.iloc[:8]
-    y = plan_y_m(top, layout)
+    y = plan_y_m(top, layout, route)
     for (_, row), yy in zip(top.iterrows(), y):
-        line = lines["through_left" if row["rail"] == 0 else "through_right"]
+        line = part_rail_line(layout, route, int(row["rail"]), str(row["rail_label"]))
         assert abs(yy - np.interp(row["x_m"], *line)) <= 0.08, row
     fig = ranked.figures[PLAN_FIGURE]
     pts = np.vstack([c.get_offsets() for c in fig.axes[0].collections if c.get_offsets().shape[0]
@@ -220,6 +222,23 @@ def test_plan_figure_sensors_sit_on_their_rails(ranked):
     want = np.column_stack([top["x_m"], y])
     assert pts.shape == want.shape
     np.testing.assert_allclose(np.sort(pts, axis=0), np.sort(want, axis=0), atol=1e-12)
+
+
+def test_plan_puts_a_part_centred_sensor_on_its_physical_rail():
+    """With ``rail_centre_y_m`` a sensor keeps its offset from its part's centre line on
+    the physical rail (the FE's closed-side stock rail sits against the planed switch
+    rail, the layout's on the through route's line): diverging route of the default
+    turnout at x = 6.5 m, rail 0 'stock' (local centre 0.8255 m) foot-field gauge 60 mm
+    field-side -> the through route's left rail line (y = G/2 + 36 mm) + 0.06 m;
+    rail 1 'stock' foot centre -> the diverging route's right rail line (R - G/2 - 36 mm
+    circle), both within 0.1 mm."""
+    config = load_config(None)
+    layout = build_turnout(config)
+    o = layout.gauge_m / 2 + 0.036
+    rk = pd.DataFrame({"x_m": [6.5, 6.5], "rail": [0, 1], "rail_label": ["stock", "stock"],
+                       "y_m": [0.8855, -0.7535], "rail_centre_y_m": [0.8255, -0.7535]})
+    y = plan_y_m(rk, layout, "diverging")
+    np.testing.assert_allclose(y, [o + 0.06, -160.0 + np.sqrt((160.0 - o) ** 2 - 6.5 ** 2)], atol=1e-4)
 
 
 def test_constraints_hold(synthetic_run, ranked):

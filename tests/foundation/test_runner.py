@@ -128,7 +128,8 @@ def _snc(args, env=None, **kw):
                             stderr=subprocess.PIPE, **kw)
 
 
-@pytest.mark.parametrize("kill_after_files", [1, 3])
+# the kill after the third file repeats the first case with more written: the validation tier
+@pytest.mark.parametrize("kill_after_files", [1, pytest.param(3, marks=pytest.mark.validation)])
 def test_sigkill_during_stage_then_resume_is_identical(tmp_path, reference_run, kill_after_files):
     """Kill the run with SIGKILL while the track stage is writing its outputs (a test hook
     pauses 0.4 s after each file), check that nothing partial is published, resume, and

@@ -13,6 +13,12 @@ axle is 1 m past the toe. If the layout's approach or run-off is shorter than th
 vehicle plus 3 m, the layout is rebuilt from the config with ``approach_length_m`` /
 ``run_off_length_m`` lengthened to that (plain line; the turnout itself is
 unchanged) so that no axle runs in the track model's absorbing end layers.
+
+Time steps. The passage runs at ``t_step_s`` and, while a wheelset is in the crossing
+zone (`CROSSING_ZONE_M` about the theoretical nose point), at ``crossing_time_step_s``:
+one generalized-alpha solver integrates the segments in turn (`solve_in_segments`).
+The recorded history holds each state at its own time (the initial state, every n-th
+step, the final state), so it stays continuous across the step changes.
 """
 from __future__ import annotations
 
@@ -35,11 +41,20 @@ from pipeline.mbs.wheel_rail_compiled import CompiledKPWheelRail, CompiledTrackC
 from pipeline.track.model import route_track_model
 from pipeline.track.turnout import build_turnout
 
-__all__ = ["PassageResult", "simulate_passage", "passage_extent"]
+__all__ = ["PassageResult", "simulate_passage", "passage_extent", "crossing_intervals_s",
+           "step_segments", "solve_in_segments", "wheelset_offsets_m", "CROSSING_ZONE_M"]
 
 _MARGIN_M = 1.0
-#: Smallest time step exudyn's adaptive stepping may reach, as a fraction of t_step_s.
+#: Smallest time step exudyn's adaptive stepping may reach, as a fraction of the step of
+#: the stretch being integrated (t_step_s, or crossing_time_step_s in the crossing zone).
 MAX_STEP_REDUCTION = 64
+#: The crossing zone integrated at ``crossing_time_step_s``: route arc length from the
+#: theoretical nose point (TNP), m. The wing-to-nose transfer and its P1 peak come 0.19-
+#: 0.22 m past the TNP (scripts/figure_crossing_transfer.py); at 20-30 m/s the wheel then
+#: leaves the rail and lands again on it up to 1.0 m past the TNP
+#: (scripts/crossing_impact_study.py). 0.5 m before the TNP the wheel is still on the
+#: wing rail's straight run-in, so the step changes where the contact is steady.
+CROSSING_ZONE_M = (-0.5, 1.0)
 
 
 @dataclass
@@ -95,6 +110,68 @@ def passage_extent(layout, route: str, move: str, half_length_m: float):
     return s_cross_end + _MARGIN_M + half_length_m, -_MARGIN_M - half_length_m, -1
 
 
+def wheelset_offsets_m(vehicle) -> np.ndarray:
+    """Longitudinal position of each wheelset ahead of the vehicle centre (m), leading
+    first: bogie semi-spacing +- semi-wheelbase (pipeline.mbs.vehicle_model)."""
+    g = vehicle.geometry
+    b, a = g.bogie_semi_spacing_m, g.semi_wheelbase_m
+    return np.array([b + a, b - a, -b + a, -b - a])
+
+
+def crossing_intervals_s(layout, route: str, s_start_m: float, direction: int, speed_mps: float,
+                         wheelset_offsets: np.ndarray, t_end_s: float, t_step_s: float,
+                         zone_m: tuple = CROSSING_ZONE_M) -> list[tuple[float, float]]:
+    """Time intervals (s) in which some wheelset is in the crossing zone.
+
+    A wheelset ``i`` is at route arc length ``s_start_m + direction (offset_i + v t)``
+    (the vehicle centre starts at ``s_start_m`` and runs at ``speed_mps``; the wheelsets'
+    creep and yaw move them by millimetres, which the zone's margins cover). The zone is
+    ``zone_m`` (m) from the layout's theoretical nose point on ``route``. Intervals are
+    widened to whole multiples of ``t_step_s`` (so that the default-step stretches keep
+    whole steps), clipped to [0, t_end_s] and merged where they touch. Empty without a
+    crossing in the layout or when no wheelset reaches the zone in the run.
+    """
+    if getattr(layout, "crossing", None) is None:
+        return []
+    r = layout.routes[layout.routes.route == route]
+    s_tnp = float(np.interp(layout.crossing_nose_x_m, r.x_m, r.s_m))
+    lo, hi = s_tnp + zone_m[0], s_tnp + zone_m[1]
+    out = []
+    for x in np.asarray(wheelset_offsets, float):
+        # travelled distance u at which the wheelset's s = s_start + direction (x + u) is lo / hi
+        u = sorted((direction * (lo - s_start_m) - x, direction * (hi - s_start_m) - x))
+        t0, t1 = u[0] / speed_mps, u[1] / speed_mps
+        t0 = max(0.0, np.floor(t0 / t_step_s + 1e-9) * t_step_s)
+        t1 = min(t_end_s, np.ceil(t1 / t_step_s - 1e-9) * t_step_s)
+        if t1 > t0:
+            out.append((float(t0), float(t1)))
+    out.sort()
+    merged = []
+    for t0, t1 in out:
+        if merged and t0 <= merged[-1][1] + 1e-12:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], t1))
+        else:
+            merged.append((t0, t1))
+    return merged
+
+
+def step_segments(t_end_s: float, t_step_s: float, crossing_time_step_s: float | None, intervals):
+    """[(segment end time s, step s)] covering (0, t_end_s]: the crossing ``intervals``
+    [(t0, t1)] (s, sorted, disjoint: `crossing_intervals_s`) at ``crossing_time_step_s``,
+    the rest at ``t_step_s``; one segment when there is no crossing step or interval."""
+    if crossing_time_step_s is None or crossing_time_step_s == t_step_s or not intervals:
+        return [(t_end_s, t_step_s)]
+    seg, t = [], 0.0
+    for t0, t1 in intervals:
+        if t0 > t + 1e-12:
+            seg.append((t0, t_step_s))
+        seg.append((t1, crossing_time_step_s))
+        t = t1
+    if t_end_s > t + 1e-12:
+        seg.append((t_end_s, t_step_s))
+    return seg
+
+
 def _extended_layout(config, layout, need_m: float):
     t = config.turnout
     approach = max(t.approach_length_m, need_m)
@@ -111,7 +188,8 @@ CONTACT_LAWS = ("kik_piotrowski", "multi_hertz")
 
 
 def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables | KPTrack | None = None, *,
-                     t_step_s: float = 1e-3, record_every: int = 2, t_end_s: float | None = None,
+                     t_step_s: float = 1e-3, crossing_time_step_s: float | None = None,
+                     record_every: int = 2, t_end_s: float | None = None,
                      s_start_m: float | None = None, irregularity=None,
                      elements_per_bay: int = 2, newton_tolerance_N: float = 10.0,
                      newton_relative_tolerance: float = 1e-6, modified_newton: bool = True,
@@ -136,6 +214,19 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
         ``mbs.contact_law``).
     t_step_s : float
         Time step (s).
+    crossing_time_step_s : float, optional
+        Time step (s) while a wheelset is in the crossing zone (`CROSSING_ZONE_M` from the
+        theoretical nose point; intervals from `crossing_intervals_s`), at most
+        ``t_step_s``; None: ``t_step_s`` throughout. The passage is integrated in
+        segments by one exudyn solver (`exudyn.MainSolverImplicitSecondOrder`:
+        ``SolveSteps`` per segment with its own step size), so the generalized-alpha
+        state (positions, velocities, accelerations and the algorithmic accelerations)
+        carries over from segment to segment unchanged: the same integrator as a
+        single solve, only the step changes (with one step throughout the segments give
+        the single solve's states to the last bit). The wing-to-nose transfer's P1 peak
+        (~1 kHz) needs about 0.5 ms where the rest of the passage converges at 1 ms
+        (config ``mbs.crossing_time_step_s``; scripts/mbs_time_step_study.py --t-end 2.8,
+        its crossing table).
     record_every : int
         Record every n-th step.
     t_end_s : float, optional
@@ -179,6 +270,9 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     sc = config.scenario
     if not 0 < t_step_s <= 0.01:
         raise ValueError(f"t_step_s: must be in (0, 0.01] s, got {t_step_s!r}")
+    if crossing_time_step_s is not None and not 0 < crossing_time_step_s <= t_step_s:
+        raise ValueError(f"crossing_time_step_s: must be in (0, t_step_s = {t_step_s:g}] s or "
+                         f"None, got {crossing_time_step_s!r}")
     if int(record_every) != record_every or record_every < 1:
         raise ValueError(f"record_every: must be an integer >= 1, got {record_every!r}")
     timings = {}
@@ -230,6 +324,9 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     ltg = np.asarray(mbs.systemData.GetObjectLTGODE2(tc.object_number))
     static = _static_loads(model, tc, ltg)
 
+    intervals = crossing_intervals_s(layout, sc.route, s0, direction, sc.speed_mps,
+                                     wheelset_offsets_m(vehicle_data), t_end_s, t_step_s)
+    segments = step_segments(t_end_s, t_step_s, crossing_time_step_s, intervals)
     rec = _Recorder(model, tc, ltg, int(record_every), uf if compiled else tc)
     mbs.SetPreStepUserFunction(rec)
     ss = model.simulation_settings(t_end_s, t_step_s)
@@ -244,6 +341,9 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     # Let exudyn halve a step a few times on a hard contact transition, but not crawl at
     # microsecond steps for hours: below this it stops and the passage fails clearly.
     ss.timeIntegration.minimumStepSize = t_step_s / MAX_STEP_REDUCTION
+    # the step reduction (adaptiveStep) also lets exudyn's time follow each segment's step
+    # from the current time (it.currentTime += step) rather than from the step index
+    ss.timeIntegration.adaptiveStep = True
     if compiled:
         # the solver's initial accelerations use the forces of the initial state
         uf.refresh(exu.ConfigurationType.Initial)
@@ -256,14 +356,8 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     # progress: simulated time against the passage's, in steps per second (the recorder's call)
     rec.ticker = progress.task("time integration", total=t_end_s, unit="s simulated",
                                rate_unit="steps/s", rate_per_unit=1.0 / t_step_s, digits=3)
-    ok = mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+    solver = solve_in_segments(mbs, ss, segments, f" (route {sc.route}, {sc.move})")
     rec.ticker.close()
-    t_reached = float(mbs.systemData.GetTime())
-    if ok is False or t_reached < t_end_s - 0.5 * t_step_s:
-        raise RuntimeError(
-            f"MBS time integration did not converge: stopped at t = {t_reached:.4f} s of "
-            f"{t_end_s:.4f} s (route {sc.route}, {sc.move}); Newton failed even at a step of "
-            f"{t_step_s / MAX_STEP_REDUCTION:.2e} s")
     rec(mbs, t_end_s, final=True)
     wall = time.perf_counter() - t1
     timings["integration_cpu_s"] = time.process_time() - c1
@@ -278,20 +372,61 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     t1 = time.perf_counter()
     wheel_rail, wheelsets = _tables(rec, tc, law)
     timings["output_s"] = time.perf_counter() - t1
-    steps = int(round(t_end_s / t_step_s))
+    steps, t_prev = 0, 0.0
+    for t_seg, h in segments:
+        steps += int(np.ceil((t_seg - t_prev) / h - 1e-9))
+        t_prev = t_seg
+    refined_s = sum(t1 - t0 for t0, t1 in intervals) if len(segments) > 1 else 0.0
     info = {"steps": steps, "t_end_s": t_end_s, "track_dofs": track.n_dof,
+            "time_step_s": t_step_s,
+            "crossing_time_step_s": (crossing_time_step_s if crossing_time_step_s is not None
+                                     else t_step_s),
+            "crossing_refined_time_s": float(refined_s),
+            "crossing_intervals_s": [list(iv) for iv in intervals] if refined_s else [],
             "layout_extended": extended, "approach_length_m": config.turnout.approach_length_m,
             "run_off_length_m": config.turnout.run_off_length_m, "direction": direction,
             "s_start_m": s0, "force_calls": uf.force_calls - calls_before[0],
             "jacobian_calls": uf.jacobian_calls - calls_before[1],
             "law_calls": uf.law_calls - calls_before[2], "steps_taken": rec.k,
             "step_retries": rec.retries,
-            "newton_iterations": int(mbs.sys["dynamicSolver"].it.newtonStepsCount),
-            "jacobians": int(mbs.sys["dynamicSolver"].it.newtonJacobiCount)}
+            "newton_iterations": int(solver.it.newtonStepsCount),
+            "jacobians": int(solver.it.newtonJacobiCount)}
     states = {"time_s": np.asarray(rec.t), "q": np.stack(rec.q), "v": np.stack(rec.v),
               "rail_z_m": np.stack(rec.rz), "rail_y_m": np.stack(rec.ry)}
     return PassageResult(wheel_rail, wheelsets, static, rec.energy(track), t_end_s / wall,
                          timings, info, states)
+
+
+def solve_in_segments(mbs, ss, segments, where: str = ""):
+    """Integrate (generalized-alpha) through ``segments`` [(end time s, step s)] with one
+    exudyn solver: initialised once, then ``SolveSteps`` per segment with its step size
+    (exudyn starts each call at ``it.maxStepSize`` and ends it at the settings' end time),
+    finalised once. Returns the solver (its ``it`` counts Newton iterations and Jacobians
+    over all segments). Raises RuntimeError naming the time where Newton failed even at
+    the segment's smallest step."""
+    ti = ss.timeIntegration
+    solver = exu.MainSolverImplicitSecondOrder()
+    mbs.sys["dynamicSolver"] = solver
+    ti.endTime = segments[0][0]
+    if not solver.InitializeSolver(mbs, ss):
+        raise RuntimeError(f"MBS time integration: exudyn could not initialise the solver "
+                           f"({solver.GetErrorString()})")
+    try:
+        for t_seg, h in segments:
+            ti.endTime = t_seg                  # exudyn re-reads it every step
+            solver.it.endTime = t_seg
+            solver.it.maxStepSize = h
+            solver.it.minStepSize = h / MAX_STEP_REDUCTION
+            ok = solver.SolveSteps(mbs, ss)
+            t_reached = float(mbs.systemData.GetTime())
+            if not ok or t_reached < t_seg - 0.5 * h:
+                raise RuntimeError(
+                    f"MBS time integration did not converge: stopped at t = {t_reached:.4f} s "
+                    f"of {segments[-1][0]:.4f} s{where}; Newton failed even at a step of "
+                    f"{h / MAX_STEP_REDUCTION:.2e} s")
+    finally:
+        solver.FinalizeSolver(mbs, ss)
+    return solver
 
 
 def _static_loads(model, tc, ltg) -> np.ndarray:
@@ -311,9 +446,13 @@ class _Recorder:
     """Pre-step user function: stores the converged state of every n-th step (and
     reports the simulated time to ``ticker``, a :func:`pipeline.progress.task`).
 
-    exudyn calls the pre-step function again at the same time when it retries a step
-    with a reduced step size (the state is reset to the last converged one): such a
-    repeated call is ignored, so every recorded time is unique and increasing."""
+    exudyn calls the pre-step function with the time at the END of the step it is about
+    to take while the system still holds the state at its start (the last converged
+    one): the state is recorded with its own time, the start-of-step state's, so the
+    history holds the initial state, every n-th converged step and (the final call) the
+    last state, each at its time, whatever the step sizes. A retried step (exudyn resets
+    the state and calls again with a reduced step) shows the same start-of-step state
+    again: it is not recorded twice, so every recorded time is unique and increasing."""
 
     def __init__(self, model, tc, ltg, every: int, state_of=None):
         self.model, self.tc, self.ltg, self.every = model, tc, ltg, every
@@ -333,15 +472,17 @@ class _Recorder:
 
     def __call__(self, mbs, t, final: bool = False):
         t0 = time.perf_counter()
-        if not final and t <= self.last_call_t + TIME_EPS_S:
-            self.retries += 1
-            return True          # a retried step (reduced step size): already seen
+        sd = mbs.systemData
+        # the state's own time: the start of the step exudyn is about to take
+        t = float(sd.GetTime(exu.ConfigurationType.Current if final
+                             else exu.ConfigurationType.StartOfStep))
+        if t <= self.last_call_t + TIME_EPS_S:
+            if not final:
+                self.retries += 1
+            return True          # a retried step (its start state already seen)
         self.last_call_t = t
         self.ticker.update(t)
-        if final and self.t and t <= self.t[-1] + TIME_EPS_S:
-            return True
         if final or self.k % self.every == 0:
-            sd = mbs.systemData
             q_all = sd.GetODE2Coordinates(exu.ConfigurationType.Current)
             v_all = sd.GetODE2Coordinates_t(exu.ConfigurationType.Current)
             q, v = q_all[self.ltg], v_all[self.ltg]
@@ -357,7 +498,8 @@ class _Recorder:
             self.bodies = getattr(self, "bodies", [])
             self.bodies.append({k: (q_all[i:i + 6].copy(), v_all[i:i + 6].copy())
                                 for k, i in self.node_idx.items()})
-        self.k += 1
+        if not final:
+            self.k += 1          # steps taken: one per new start-of-step state
         self.time_s += time.perf_counter() - t0
         return True
 

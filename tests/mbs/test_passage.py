@@ -192,7 +192,8 @@ def test_retried_steps_are_recorded_once():
     diverging passage through the load transfer to the switch rail at 4 ms steps, where
     exudyn retries steps at a reduced size (measured: 2 retries in 0.15 s, 42 steps): every
     recorded time is unique and increasing (a repeated instant made the FE stage's time
-    derivatives of the MBS wheel motion ~1e18), one row per step taken and wheel contact slot.
+    derivatives of the MBS wheel motion ~1e18), one row per recorded state (the initial
+    one and one after each step taken) and wheel contact slot.
     The layout's crossing is left out (plain rails there): the leading axle stops at
     s = 3.7 m, 15 m before the crossing's first contact station, and the crossing's
     contact search was 33 of the 40 s the tables took."""
@@ -209,5 +210,108 @@ def test_retried_steps_are_recorded_once():
     for _, one in res.wheelsets.groupby("wheelset"):
         t = one.time_s.to_numpy()
         assert np.all(np.diff(t) > 1e-6), np.diff(t).min()
-        assert len(t) == res.info["steps_taken"]
+        assert len(t) == res.info["steps_taken"] + 1
+        assert t[0] == 0.0 and abs(t[-1] - 0.15) < 1e-9     # each state at its own time
     assert res.wheel_rail.duplicated(["time_s", "wheelset", "side", "contact"]).sum() == 0
+
+
+def test_crossing_intervals_are_the_wheelsets_times_in_the_zone():
+    """Reference: hand kinematics. A wheelset ``offset`` ahead of the vehicle centre,
+    which starts at s0 and runs at v towards +s (facing), is at s_tnp + z at
+    t = (s_tnp + z - s0 - offset) / v; each interval is widened to whole default steps
+    (floor / ceil of t / dt, exact) and the two bogies' axles give separate intervals
+    when the zone is shorter than the wheelbase. Trailing (towards -s) mirrors it."""
+    from pipeline.mbs.passage import CROSSING_ZONE_M, crossing_intervals_s, wheelset_offsets_m
+    from pipeline.track.turnout import build_turnout
+    cfg = load_config()
+    layout = build_turnout(cfg)
+    r = layout.routes[layout.routes.route == "diverging"]
+    s_tnp = float(np.interp(layout.crossing_nose_x_m, r.x_m, r.s_m))
+    veh = manchester_passenger()
+    off = wheelset_offsets_m(veh)
+    v, dt, s0 = 10.0, 1e-3, -12.0
+    lo, hi = CROSSING_ZONE_M
+    got = crossing_intervals_s(layout, "diverging", s0, 1, v, off, 10.0, dt)
+    want = [(np.floor((s_tnp + lo - s0 - x) / v / dt) * dt, np.ceil((s_tnp + hi - s0 - x) / v / dt) * dt)
+            for x in off]
+    assert len(got) == 4
+    assert np.allclose(got, sorted(want), atol=1e-12)
+    # the run ends while the leading axle is in the zone: clipped at t_end
+    t_mid = (s_tnp - s0 - off[0]) / v
+    assert crossing_intervals_s(layout, "diverging", s0, 1, v, off, t_mid, dt)[-1][1] == t_mid
+    # trailing from beyond the crossing: the same stretch of track, reached in reverse order
+    s0_t = s_tnp + 15.0123
+    back = crossing_intervals_s(layout, "diverging", s0_t, -1, v, off, 10.0, dt)
+    want_t = [(np.floor((s0_t - (s_tnp + hi) - x) / v / dt) * dt,
+               np.ceil((s0_t - (s_tnp + lo) - x) / v / dt) * dt) for x in off]
+    assert np.allclose(back, sorted(want_t), atol=1e-12)
+    # no crossing in the layout: no refinement
+    plain = dataclasses.replace(layout, crossing=None)
+    assert crossing_intervals_s(plain, "diverging", s0, 1, v, off, 10.0, dt) == []
+
+
+def test_step_segments_cover_the_run():
+    """Reference: the definition (pipeline.mbs.passage.step_segments): the segments end at
+    the interval bounds and at t_end, the crossing intervals at the crossing step."""
+    from pipeline.mbs.passage import step_segments
+    iv = [(0.2, 0.35), (0.45, 0.6)]
+    assert step_segments(1.0, 1e-3, 5e-4, iv) == [(0.2, 1e-3), (0.35, 5e-4), (0.45, 1e-3),
+                                                  (0.6, 5e-4), (1.0, 1e-3)]
+    assert step_segments(0.6, 1e-3, 5e-4, [(0.0, 0.1), (0.5, 0.6)]) == [
+        (0.1, 5e-4), (0.5, 1e-3), (0.6, 5e-4)]
+    assert step_segments(1.0, 1e-3, None, iv) == [(1.0, 1e-3)]
+    assert step_segments(1.0, 1e-3, 1e-3, iv) == [(1.0, 1e-3)]
+    assert step_segments(1.0, 1e-3, 5e-4, []) == [(1.0, 1e-3)]
+
+
+def _oscillator():
+    """A 1 kg point mass on a 40 kN/m spring (32 Hz), released from 0.1 m, in exudyn."""
+    from exudyn.itemInterface import (CartesianSpringDamper, MarkerBodyPosition, MassPoint,
+                                      NodePoint, ObjectGround)
+    sc = exu.SystemContainer()
+    mbs = sc.AddSystem()
+    ground = mbs.AddObject(ObjectGround())
+    node = mbs.AddNode(NodePoint(referenceCoordinates=[0, 0, 0], initialCoordinates=[0.1, 0, 0]))
+    body = mbs.AddObject(MassPoint(mass=1.0, nodeNumber=node))
+    m0 = mbs.AddMarker(MarkerBodyPosition(bodyNumber=ground))
+    m1 = mbs.AddMarker(MarkerBodyPosition(bodyNumber=body))
+    mbs.AddObject(CartesianSpringDamper(markerNumbers=[m0, m1], stiffness=[4e4] * 3, damping=[1.0] * 3))
+    mbs.Assemble()
+    times = []
+    mbs.SetPreStepUserFunction(lambda m, t: times.append(t) or True)
+    ss = exu.SimulationSettings()
+    ss.timeIntegration.endTime, ss.timeIntegration.numberOfSteps = 0.2, 200
+    ss.timeIntegration.verboseMode = 0
+    ss.timeIntegration.generalizedAlpha.spectralRadius = 0.8
+    ss.solution.file.write = False
+    return sc, mbs, ss, times
+
+
+def test_segmented_solve_continues_the_single_solve():
+    """Reference: exudyn's own single SolveDynamic (generalized-alpha, spectral radius
+    0.8, 1 ms steps) of a mass on a spring. Solved in three segments at the same step,
+    the final state is the single solve's to 1e-14 m (the integrator's state, algorithmic
+    accelerations included, carries over). With the middle segment at 0.25 ms, exudyn
+    takes exactly the planned steps (times k h within each segment), and the final
+    position moves towards the 0.25 ms single solve's: |x - x_fine| shrinks (the refined
+    stretch is a third of the run) but stays nonzero."""
+    from pipeline.mbs.passage import solve_in_segments
+    out = {}
+    for name, segs in (("single", None), ("same", [(0.05, 1e-3), (0.1, 1e-3), (0.2, 1e-3)]),
+                       ("refined", [(0.05, 1e-3), (0.1, 2.5e-4), (0.2, 1e-3)]), ("fine", None)):
+        sc, mbs, ss, times = _oscillator()
+        if segs is None:
+            if name == "fine":
+                ss.timeIntegration.numberOfSteps = 800
+            mbs.SolveDynamic(ss, solverType=exu.DynamicSolverType.GeneralizedAlpha)
+        else:
+            solve_in_segments(mbs, ss, segs)
+        out[name] = (float(mbs.systemData.GetODE2Coordinates()[0]), np.asarray(times))
+    assert abs(out["same"][0] - out["single"][0]) < 1e-14
+    t = out["refined"][1]
+    want = np.concatenate([np.arange(1, 51) * 1e-3, 0.05 + np.arange(1, 201) * 2.5e-4,
+                           0.1 + np.arange(1, 101) * 1e-3])
+    assert len(t) == len(want) and np.allclose(t, want, atol=1e-12)
+    d_coarse = abs(out["single"][0] - out["fine"][0])
+    d_refined = abs(out["refined"][0] - out["fine"][0])
+    assert 0 < d_refined < d_coarse, (d_refined, d_coarse)

@@ -352,14 +352,16 @@ class MBSConfig:
 
     time_step_s: float = field(1e-3, unit="s", gt=1e-6, le=0.01,
                                doc="integration time step (with the Kik-Piotrowski law: peak and RMS Q of all 8 "
-                                   "wheels over 0-6 m past the toe within 0.5 % of the 0.5 ms and the 0.25 ms "
-                                   "runs': scripts/mbs_time_step_study.py --t-end 2.8; "
+                                   "wheels over 0-6 m past the toe within 0.7 % of the 0.5 ms and 0.9 % of the "
+                                   "0.25 ms runs': scripts/mbs_time_step_study.py --t-end 2.8; "
                                    "with the multi-Hertz law NOT converged in the switch panel)")
     crossing_time_step_s: float = field(
         5e-4, unit="s", gt=1e-6, le=0.01,
         doc="integration time step while a wheelset is in the crossing zone (0.5 m before to 1.0 m "
             "past the theoretical nose point; pipeline.mbs.passage.CROSSING_ZONE_M), at most "
             "mbs.time_step_s: the wing-to-nose transfer's ~1 kHz P1 peak is not resolved at 1 ms "
+            "(leading nose peak 147.2 kN at 1 ms throughout, 159.6 kN with 0.5 ms here, 158.9 kN at "
+            "half both steps) "
             "(scripts/mbs_time_step_study.py --t-end 2.8, its crossing table); equal to "
             "mbs.time_step_s: one step throughout")
     contact_law: str = field("kik_piotrowski", choices=("kik_piotrowski", "multi_hertz"),

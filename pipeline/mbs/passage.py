@@ -400,8 +400,9 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
 def solve_in_segments(mbs, ss, segments, where: str = ""):
     """Integrate (generalized-alpha) through ``segments`` [(end time s, step s)] with one
     exudyn solver: initialised once, then ``SolveSteps`` per segment with its step size
-    (exudyn starts each call at ``it.maxStepSize`` and ends it at the settings' end time),
-    finalised once. Returns the solver (its ``it`` counts Newton iterations and Jacobians
+    (exudyn starts each call at ``it.maxStepSize`` and ends it at the settings' end time;
+    the step is shortened to fit a whole number of steps into the segment), finalised
+    once. Returns the solver (its ``it`` counts Newton iterations and Jacobians
     over all segments). Raises RuntimeError naming the time where Newton failed even at
     the segment's smallest step."""
     ti = ss.timeIntegration
@@ -412,7 +413,12 @@ def solve_in_segments(mbs, ss, segments, where: str = ""):
         raise RuntimeError(f"MBS time integration: exudyn could not initialise the solver "
                            f"({solver.GetErrorString()})")
     try:
+        t_prev = 0.0
         for t_seg, h in segments:
+            # whole steps in each segment: the step is the segment's length over the
+            # number of steps h gives (a single segment is exudyn's own t_end / n steps)
+            h = (t_seg - t_prev) / max(1, int(np.ceil((t_seg - t_prev) / h - 1e-9)))
+            t_prev = t_seg
             ti.endTime = t_seg                  # exudyn re-reads it every step
             solver.it.endTime = t_seg
             solver.it.maxStepSize = h

@@ -119,15 +119,22 @@ def at_speed(cfg, speed_mps: float):
 
 
 def run_crossing_passage(cfg, layout, track, veh, speed_mps: float, t_step_s: float,
-                         before_m: float = 3.0, after_m: float = 1.5, bogie_axles: int = 2):
+                         before_m: float = 3.0, after_m: float = 1.5, bogie_axles: int = 2,
+                         crossing_time_step_s: float | None = None):
     """Short facing passage: the leading axle from ``before_m`` ahead of the TNP until
-    the leading bogie's ``bogie_axles``-th axle is ``after_m`` past it. Returns the
+    the leading bogie's ``bogie_axles``-th axle is ``after_m`` past it, at ``t_step_s``
+    and, in the crossing zone (pipeline.mbs.passage.CROSSING_ZONE_M), at
+    ``crossing_time_step_s`` (s; default: the config's ratio of mbs.crossing_time_step_s
+    to mbs.time_step_s times ``t_step_s``, so half the step halves both). Returns the
     PassageResult and the wall time (s)."""
+    if crossing_time_step_s is None:
+        crossing_time_step_s = t_step_s * cfg.mbs.crossing_time_step_s / cfg.mbs.time_step_s
     half = veh.geometry.bogie_semi_spacing_m + veh.geometry.semi_wheelbase_m
     s_tnp = track.crossing_tnp_s_m
     dist = before_m + after_m + (bogie_axles - 1) * 2 * veh.geometry.semi_wheelbase_m
     t0 = time.perf_counter()
-    res = simulate_passage(cfg, layout, veh, track, t_step_s=t_step_s, t_end_s=dist / speed_mps,
+    res = simulate_passage(cfg, layout, veh, track, t_step_s=t_step_s,
+                           crossing_time_step_s=crossing_time_step_s, t_end_s=dist / speed_mps,
                            s_start_m=s_tnp - (before_m + half), record_every=1)
     return res, time.perf_counter() - t0
 
@@ -154,15 +161,19 @@ def dip_of(path: pd.DataFrame, fit_length_m: float) -> impact.DipAngle:
                                 search_range_m=DIP_SEARCH_M)
 
 
-def low_pass_peak_q(path: pd.DataFrame, t_step_s: float, cutoff_hz: float = 150.0,
-                    window_m=DIP_SEARCH_M) -> float:
+def low_pass_peak_q(path: pd.DataFrame, cutoff_hz: float = 150.0, window_m=DIP_SEARCH_M) -> float:
     """Peak (N) of the wheel's Q low-passed at ``cutoff_hz`` (2nd-order Butterworth, zero
-    phase, sampled every ``t_step_s``) within ``window_m`` from the TNP: the P2 band
-    (about 55 Hz here) without the P1 band (about 1 kHz). A diagnostic, not the issue's
-    measure (the raw peak)."""
-    b, a = butter(2, cutoff_hz / (0.5 / t_step_s))
-    q = filtfilt(b, a, path.Q_N.to_numpy())
-    inside = ((path.x_m >= window_m[0]) & (path.x_m <= window_m[1])).to_numpy()
+    phase) within ``window_m`` from the TNP: the P2 band (about 55 Hz here) without the
+    P1 band (about 1 kHz). The recorded samples (finer in the crossing zone) are
+    interpolated linearly onto a uniform grid at their smallest spacing first. A
+    diagnostic, not the issue's measure (the raw peak)."""
+    t = path.time_s.to_numpy()
+    h = float(np.min(np.diff(t)))
+    tu = np.arange(t[0], t[-1] + 0.5 * h, h)
+    b, a = butter(2, cutoff_hz / (0.5 / h))
+    q = filtfilt(b, a, np.interp(tu, t, path.Q_N.to_numpy()))
+    x = np.interp(tu, t, path.x_m.to_numpy())
+    inside = (x >= window_m[0]) & (x <= window_m[1])
     return float(q[inside].max())
 
 
@@ -229,13 +240,14 @@ def main(argv=None) -> int:
     ap.add_argument("--no-step-check", action="store_true", help="skip the half-step passages")
     a = ap.parse_args(argv)
     cfg, layout, track, veh, side, rail = crossing_setup(a.route, "facing", a.speeds[0])
-    dt = cfg.mbs.time_step_s
+    dt, dtc = cfg.mbs.time_step_s, cfg.mbs.crossing_time_step_s
     s_tnp = track.crossing_tnp_s_m
     c_range = (track.crossing_s_range_m[0] - s_tnp, track.crossing_s_range_m[1] - s_tnp)
     b = veh.geometry.contact_semi_spacing_m
     print(f"route {a.route} facing, crossing 1:{1 / np.tan(layout.crossing.angle_rad):.2f} "
           f"({layout.crossing.source}), crossing-side wheel {side}, track rail {rail}, "
-          f"crossing stations {c_range[0]:+.2f}..{c_range[1]:+.2f} m from the TNP, step {dt * 1e3:g} ms",
+          f"crossing stations {c_range[0]:+.2f}..{c_range[1]:+.2f} m from the TNP, step {dt * 1e3:g} ms, "
+          f"{dtc * 1e3:g} ms in the crossing zone",
           flush=True)
 
     cfg_q = at_speed(cfg, a.quasi_static_speed)
@@ -267,7 +279,7 @@ def main(argv=None) -> int:
                "nose_peak_x": float(lead.x_m[lead.Q_nose_N.idxmax()]),
                "nose_peak_2nd_axle": float(paths[1].Q_nose_N.max()),
                "crossing_peak": crossing_peak_q(lead, c_range),
-               "low_pass_peak": low_pass_peak_q(lead, dt)}
+               "low_pass_peak": low_pass_peak_q(lead)}
         row["rise_s"], row["Q_at_P2_time"] = impact_timing(lead, 0.25 / par["f_P2_hz"])
         if not a.no_step_check:
             res_h, wall_h = run_crossing_passage(cfg_v, layout, track, veh, v, dt / 2, before_m=a.before)
@@ -311,8 +323,8 @@ def main(argv=None) -> int:
     ratios = [r["nose_peak"] / r["P2"] for r in rows]
     peaks = [r["nose_peak"] for r in rows]
     print(f"\nimpact timing (leading wheel): first nose contact to the peak nose Q, and Q a quarter "
-          f"P2 period ({250 / par['f_P2_hz']:.1f} ms) after first contact, at {dt * 1e3:g} ms"
-          + ("" if a.no_step_check else f" / {dt * 5e2:g} ms"))
+          f"P2 period ({250 / par['f_P2_hz']:.1f} ms) after first contact, at {dt * 1e3:g}/{dtc * 1e3:g} ms"
+          + ("" if a.no_step_check else f" and at {dt * 5e2:g}/{dtc * 5e2:g} ms"))
     for r in rows:
         tail = ("" if a.no_step_check else
                 f" / {r['rise_half_s'] * 1e3:.1f} ms, {r['Q_at_P2_time_half'] / 1e3:.1f} kN")
@@ -324,7 +336,8 @@ def main(argv=None) -> int:
           f"{all(np.diff(peaks) > 0)}")
     if not a.no_step_check:
         ch = [abs(r["crossing_peak"] / r["crossing_peak_half"] - 1) for r in rows]
-        print(f"peak Q at the crossing, {dt * 1e3:g} ms against {dt * 5e2:g} ms: largest "
+        print(f"peak Q at the crossing, {dt * 1e3:g}/{dtc * 1e3:g} ms against {dt * 5e2:g}/"
+              f"{dtc * 5e2:g} ms (step/crossing-zone step): largest "
               f"change {100 * max(ch):.1f} % (issue: <= 5 %); nose peaks at half step "
               f"{', '.join(f'{r_h / 1e3:.1f}' for r_h in (r['nose_peak_half'] for r in rows))} kN")
     return 0

@@ -374,7 +374,7 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     timings["output_s"] = time.perf_counter() - t1
     steps, t_prev = 0, 0.0
     for t_seg, h in segments:
-        steps += int(np.ceil((t_seg - t_prev) / h - 1e-9))
+        steps += max(1, int(round((t_seg - t_prev) / h)))
         t_prev = t_seg
     refined_s = sum(t1 - t0 for t0, t1 in intervals) if len(segments) > 1 else 0.0
     info = {"steps": steps, "t_end_s": t_end_s, "track_dofs": track.n_dof,
@@ -401,7 +401,7 @@ def solve_in_segments(mbs, ss, segments, where: str = ""):
     """Integrate (generalized-alpha) through ``segments`` [(end time s, step s)] with one
     exudyn solver: initialised once, then ``SolveSteps`` per segment with its step size
     (exudyn starts each call at ``it.maxStepSize`` and ends it at the settings' end time;
-    the step is shortened to fit a whole number of steps into the segment), finalised
+    the step is adjusted to fit a whole number of steps into the segment), finalised
     once. Returns the solver (its ``it`` counts Newton iterations and Jacobians
     over all segments). Raises RuntimeError naming the time where Newton failed even at
     the segment's smallest step."""
@@ -415,9 +415,10 @@ def solve_in_segments(mbs, ss, segments, where: str = ""):
     try:
         t_prev = 0.0
         for t_seg, h in segments:
-            # whole steps in each segment: the step is the segment's length over the
-            # number of steps h gives (a single segment is exudyn's own t_end / n steps)
-            h = (t_seg - t_prev) / max(1, int(np.ceil((t_seg - t_prev) / h - 1e-9)))
+            # whole steps in each segment: its length over round(length / h) steps, as
+            # exudyn's own t_end / numberOfSteps for a single segment (the crossing
+            # segments and those between them are whole default steps long already)
+            h = (t_seg - t_prev) / max(1, int(round((t_seg - t_prev) / h)))
             t_prev = t_seg
             ti.endTime = t_seg                  # exudyn re-reads it every step
             solver.it.endTime = t_seg

@@ -118,7 +118,9 @@ NUMPY_LAW_Q_N = {
 def multi_hertz_passage(tmp_path_factory):
     """The default passage with the multi-Hertz law on the one-beam switch panel, the
     setting NUMPY_LAW_Q_N was recorded in."""
-    cfg = load_config(overrides={"mbs.contact_law": "multi_hertz", "mbs.switch_rail_beam": False})
+    # one 1 ms step throughout, as when NUMPY_LAW_Q_N was recorded (no crossing-zone step)
+    cfg = load_config(overrides={"mbs.contact_law": "multi_hertz", "mbs.switch_rail_beam": False,
+                                 "mbs.crossing_time_step_s": 1e-3})
     report = run_stages(cfg, pipeline_stages(), tmp_path_factory.mktemp("multi_hertz"), ["mbs"])
     return report.values["mbs"]
 

@@ -29,10 +29,34 @@ For the crossing-side wheel of the leading axle it prints per speed:
 * Jenkins P1 and P2, the MBS peak Q on the nose (rail_part 1) and its ratio to P2
   (issue: within 25 % at each speed, rising with speed);
 * the time-step check: the wheel's peak Q over the crossing panel (first to last crossing
-  station) at the config's step (1 ms) and half of it (issue: <= 5 %).
+  station) at the config's steps (mbs.time_step_s 1 ms, mbs.crossing_time_step_s 0.5 ms
+  in the crossing zone) and half of both (issue: <= 5 %).
 
     OMP_NUM_THREADS=1 PYTHONPATH=. python scripts/crossing_impact_study.py
-        [--speeds 10 20 30] [--no-step-check]
+        [--speeds 10 20 30] [--no-step-check] [--set KEY=VALUE ...]
+
+Measured 2026-12-21 (branch s12-p1step from main 5589a49, load 4-8 on 2 cores), the
+crossing zone at 0.5 ms (1 ms elsewhere), half of both for the check. Parameters: M_u
+906.5 kg (roll-effective 948.9 kg); M_t 348.4 kg, K_t 145.9 MN/m, C_t 133.5 kN s/m at the
+P2 frequency 54.3 Hz (band least squares 143.2), the SDOF fit's largest |alpha| error over
+10-80 Hz 31 %, damping term 0.245; k_H 1.177 GN/m; m_e 27.5 kg at the P1 frequency
+1058 Hz. Quasi-static (2 m/s) path: lowest point TNP + 0.206 m, slopes -0.00834 /
++0.01861, 2 alpha 26.95 mrad (fits of 0.05 / 0.15 / 0.2 m: 29.68 / 25.96 / 24.17 mrad).
+
+    V m/s  P1 kN  P2 kN  MBS nose peak  /P2   2a(V) mrad  P2(2a(V))  /P2(2a(V))  2nd axle
+     10    102.3  117.4      141.1      1.202    30.29      125.2      1.127       137.3
+     20    150.1  180.3      241.5      1.340    22.70      160.5      1.505       241.0
+     30    197.9  243.3      340.8      1.401    19.82      193.4      1.762       354.1
+
+Time step: peak Q over the crossing panel at 1/0.5 ms against 0.5/0.25 ms 141.1 / 144.2,
+241.5 / 240.9, 340.8 / 338.1 kN (-2.1, +0.2, +0.8 %): within 5 % at every speed (with
+1 ms throughout it was -4.0, -6.1, -7.4 %, the runs below). The MBS peak is 5-7 % above
+those 1 ms runs' (131.4 / 229.2 / 319.5 kN; an older model, M_t 324.5 kg), so issue #22
+"within 25 % of P2 at each speed" is met at 10 m/s only (1.20; 1.34 and 1.40 at 20 and
+30 m/s); rising with speed: yes. Low-passed at 150 Hz the peak is 118.7 / 192.8 / 268.6 kN, 1.011 / 1.070 / 1.104 x
+P2. Wall: 2 m/s 41 s; 10 / 20 / 30 m/s 27 / 31 / 25 s, 46 / 45 / 35 s at half both steps.
+
+Earlier measurement, one 1 ms step throughout:
 
 Measured 2026-12-21 (branch jenkins from main badd692, default config, load ~3 on 2 cores;
 the through route's crossing is supported by the KP law: parametric 1:7.43, crossing
@@ -97,10 +121,12 @@ DIP_SEARCH_M = (-0.5, 0.6)
 P0_WINDOW_M = (-2.5, -0.5)
 
 
-def crossing_setup(route: str = "through", move: str = "facing", speed_mps: float = 10.0):
-    """Config (scenario overridden), its layout extended for a short passage, the KP
-    track, the vehicle and the crossing-side wheel ('left'/'right') and track rail."""
-    cfg = load_config(overrides={"scenario.route": route, "scenario.move": move,
+def crossing_setup(route: str = "through", move: str = "facing", speed_mps: float = 10.0,
+                   overrides: dict | None = None):
+    """Config (scenario and ``overrides`` {dotted key: value} applied), its layout extended
+    for a short passage, the KP track, the vehicle and the crossing-side wheel
+    ('left'/'right') and track rail."""
+    cfg = load_config(overrides={**(overrides or {}), "scenario.route": route, "scenario.move": move,
                                  "scenario.speed_mps": speed_mps})
     veh = manchester_passenger()
     half = veh.geometry.bogie_semi_spacing_m + veh.geometry.semi_wheelbase_m
@@ -128,7 +154,7 @@ def run_crossing_passage(cfg, layout, track, veh, speed_mps: float, t_step_s: fl
     to mbs.time_step_s times ``t_step_s``, so half the step halves both). Returns the
     PassageResult and the wall time (s)."""
     if crossing_time_step_s is None:
-        crossing_time_step_s = t_step_s * cfg.mbs.crossing_time_step_s / cfg.mbs.time_step_s
+        crossing_time_step_s = t_step_s * min(1.0, cfg.mbs.crossing_time_step_s / cfg.mbs.time_step_s)
     half = veh.geometry.bogie_semi_spacing_m + veh.geometry.semi_wheelbase_m
     s_tnp = track.crossing_tnp_s_m
     dist = before_m + after_m + (bogie_axles - 1) * 2 * veh.geometry.semi_wheelbase_m
@@ -238,9 +264,22 @@ def main(argv=None) -> int:
                     help="straight fits this long before and after the lowest point, m")
     ap.add_argument("--before", type=float, default=3.0, help="leading axle start before the TNP, m")
     ap.add_argument("--no-step-check", action="store_true", help="skip the half-step passages")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="config override, e.g. turnout.crossing.nose_full_height_width_m=0.07 "
+                         "(repeatable; VALUE read as a number when it is one)")
     a = ap.parse_args(argv)
-    cfg, layout, track, veh, side, rail = crossing_setup(a.route, "facing", a.speeds[0])
-    dt, dtc = cfg.mbs.time_step_s, cfg.mbs.crossing_time_step_s
+    overrides = {}
+    for item in a.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            ap.error(f"--set {item!r}: expected KEY=VALUE")
+        try:
+            overrides[key] = float(value)
+        except ValueError:
+            overrides[key] = value
+    cfg, layout, track, veh, side, rail = crossing_setup(a.route, "facing", a.speeds[0], overrides)
+    dt = cfg.mbs.time_step_s
+    dtc = min(cfg.mbs.crossing_time_step_s, dt)
     s_tnp = track.crossing_tnp_s_m
     c_range = (track.crossing_s_range_m[0] - s_tnp, track.crossing_s_range_m[1] - s_tnp)
     b = veh.geometry.contact_semi_spacing_m

@@ -115,7 +115,7 @@ def main():
     steps = a.steps or [dt0, dt0 / 2, dt0 / 4]
     # the crossing step keeps its ratio to the step: default / half / quarter of BOTH
     ratio = ((a.crossing_step / max(steps)) if a.crossing_step is not None
-             else cfg.mbs.crossing_time_step_s / dt0)
+             else min(1.0, cfg.mbs.crossing_time_step_s / dt0))
     if a.no_crossing_refinement:
         ratio = 1.0
     layout = build_turnout(cfg)

@@ -43,6 +43,12 @@ MAX_UNCOMPENSATED_ACCELERATION_MPS2 = G_MPS2 * 0.153 / CANT_RAIL_CENTRES_M
 #: Most MBS time steps a passage may take: about 40 min at the default model's measured
 #: 25 ms a step (the default passage takes 4 100 steps).
 MAX_MBS_STEPS = 100_000
+#: Length (m) of the crossing zone each wheelset runs through at mbs.crossing_time_step_s:
+#: that of pipeline.mbs.passage.CROSSING_ZONE_M (not imported: the MBS module loads
+#: exudyn; tests/config/test_mbs_steps.py checks they agree).
+CROSSING_ZONE_LENGTH_M = 1.5
+#: Wheelsets of the vehicle presets (each crosses the crossing zone once).
+_WHEELSETS = 4
 #: Smallest stiffness (N/m) accepted for a railpad, baseplate pad or ballast spring per
 #: rail seat: an order of magnitude below the softest pads and ballast in use (about
 #: 10-20 kN/mm per seat); below it the static deflection under a wheel exceeds ~10 mm
@@ -140,19 +146,32 @@ def _check_curving(config) -> None:
 
 def _check_steps(config, layout) -> None:
     v, dt = config.scenario.speed_mps, config.mbs.time_step_s
+    dt_c = min(config.mbs.crossing_time_step_s, dt)      # the MBS stage's crossing step
     length = mbs_passage_length_m(config, layout)
-    steps = length / (v * dt)
+    # each wheelset's crossing zone at its own step (an upper bound: zones may overlap)
+    zone = _WHEELSETS * CROSSING_ZONE_LENGTH_M
+
+    def steps_per_mps(step, crossing_step):          # steps x speed (m / s)
+        return length / step + zone * (1.0 / crossing_step - 1.0 / step)
+
+    steps = steps_per_mps(dt, dt_c) / v
     if steps <= MAX_MBS_STEPS:
         return
-    v_min = length / (MAX_MBS_STEPS * dt)
-    # name the key that moved: a short time step at a normal speed, else the speed
-    default_dt = 1e-3
-    if dt < default_dt and length / (v * default_dt) <= MAX_MBS_STEPS:
+    v_min = steps_per_mps(dt, dt_c) / MAX_MBS_STEPS
+    # name the key that moved: a short time step at a normal speed, a short crossing
+    # step, else the speed
+    default_dt, default_dt_c = 1e-3, 5e-4
+    if dt < default_dt and steps_per_mps(
+            default_dt, min(config.mbs.crossing_time_step_s, default_dt)) / v <= MAX_MBS_STEPS:
         key, hint = "mbs.time_step_s", f"use a time step >= {length / (MAX_MBS_STEPS * v):.3g} s"
+    elif dt_c < min(dt, default_dt_c) and steps_per_mps(dt, min(dt, default_dt_c)) / v <= MAX_MBS_STEPS:
+        room = MAX_MBS_STEPS * v - length / dt + zone / dt
+        key, hint = "mbs.crossing_time_step_s", f"use a crossing step >= {zone / room:.3g} s"
     else:
-        key, hint = "scenario.speed_mps", f"use a speed >= {v_min:.3g} m/s at this time step"
-    raise ConfigError(key, f"{v:g} m/s at {dt:g} s steps gives {steps:,.0f} MBS time steps over "
-                      f"the {length:.1f} m passage (at most {MAX_MBS_STEPS:,}, about 40 min); {hint}")
+        key, hint = "scenario.speed_mps", f"use a speed >= {v_min:.3g} m/s at these time steps"
+    raise ConfigError(key, f"{v:g} m/s at {dt:g} s steps ({dt_c:g} s in the crossing zone) gives "
+                      f"{steps:,.0f} MBS time steps over the {length:.1f} m passage (at most "
+                      f"{MAX_MBS_STEPS:,}, about 40 min); {hint}")
 
 
 def _check_fe_centre(config, layout) -> None:

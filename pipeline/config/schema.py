@@ -358,11 +358,11 @@ class MBSConfig:
     crossing_time_step_s: float = field(
         5e-4, unit="s", gt=1e-6, le=0.01,
         doc="integration time step while a wheelset is in the crossing zone (0.5 m before to 1.0 m "
-            "past the theoretical nose point; pipeline.mbs.passage.CROSSING_ZONE_M), at most "
-            "mbs.time_step_s: the wing-to-nose transfer's ~1 kHz P1 peak is not resolved at 1 ms "
+            "past the theoretical nose point; pipeline.mbs.passage.CROSSING_ZONE_M); the smaller "
+            "of this and mbs.time_step_s is used: the wing-to-nose transfer's ~1 kHz P1 peak is not resolved at 1 ms "
             "(leading nose peak 147.2 kN at 1 ms throughout, 159.6 kN with 0.5 ms here, 158.9 kN at "
             "half both steps) "
-            "(scripts/mbs_time_step_study.py --t-end 2.8, its crossing table); equal to "
+            "(scripts/mbs_time_step_study.py --t-end 2.8, its crossing table); at or above "
             "mbs.time_step_s: one step throughout")
     contact_law: str = field("kik_piotrowski", choices=("kik_piotrowski", "multi_hertz"),
                              doc="wheel-rail law: 'kik_piotrowski' (the Kik-Piotrowski method on rail strips: "
@@ -380,12 +380,6 @@ class MBSConfig:
                                              "the stock rail, on shared seats (pipeline.track.switch_panel), each "
                                              "contact loading its rail part's beam; false: one 60E1 beam for both "
                                              "(with the multi-Hertz law the two-beam track chatters more)")
-
-    def check(self, prefix: str) -> None:
-        dt_c = self.crossing_time_step_s
-        if dt_c > self.time_step_s:
-            raise ConfigError(f"{prefix}.crossing_time_step_s",
-                              f"must be at most mbs.time_step_s = {self.time_step_s:g} s, got {dt_c:g} s")
 
 
 @dataclass(frozen=True)

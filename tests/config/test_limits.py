@@ -75,11 +75,16 @@ def test_passage_length_is_the_mbs_passage_extent(route, move):
 
 
 def test_step_count_bound(default):
-    """steps = L / (v dt): just above the lowest speed passes, just below is refused
-    (scenario.speed_mps); a short time step at the default speed names mbs.time_step_s."""
+    """steps = (L / dt + Z (1 / dt_c - 1 / dt)) / v, Z = 4 wheelsets x the crossing zone's
+    length run at the crossing step dt_c: just above the lowest speed passes, just below
+    is refused (scenario.speed_mps); a short time step at the default speed names
+    mbs.time_step_s."""
+    from pipeline.config.limits import CROSSING_ZONE_LENGTH_M
     cfg, layout = default
-    v_min = mbs_passage_length_m(cfg, layout) / (MAX_MBS_STEPS * cfg.mbs.time_step_s)
-    assert 0.4 < v_min < 0.5
+    dt, dt_c = cfg.mbs.time_step_s, cfg.mbs.crossing_time_step_s
+    z = 4 * CROSSING_ZONE_LENGTH_M
+    v_min = (mbs_passage_length_m(cfg, layout) / dt + z * (1 / dt_c - 1 / dt)) / MAX_MBS_STEPS
+    assert 0.45 < v_min < 0.55
     load_config(overrides={"scenario.speed_mps": 1.001 * v_min})
     assert _error({"scenario.speed_mps": 0.999 * v_min}).key_path == "scenario.speed_mps"
     assert _error({"mbs.time_step_s": 2e-6}).key_path == "mbs.time_step_s"

@@ -209,14 +209,15 @@ def crossing_study():
 @pytest.mark.parametrize("speed_mps", [
     10.0,
     pytest.param(30.0, marks=pytest.mark.xfail(
-        strict=True, reason="issue #22 not met at 30 m/s: MBS nose peak 1.31 x Jenkins P2 "
+        strict=True, reason="issue #22 not met at 30 m/s: MBS nose peak 1.40 x Jenkins P2 "
                             "(scripts/crossing_impact_study.py docstring)")),
 ])
 def test_mbs_nose_peak_against_jenkins_p2(crossing_study, speed_mps):
     """Issue #22: the MBS peak Q on the nose (leading axle, crossing-side wheel, default
-    1 ms step) within 25 % of Jenkins' P2 for the dip angle of the MBS wheel path and the
-    MBS model's M_u, M_t, K_t, C_t. Holds at 10 m/s (1.12); not at 30 m/s (1.31, strict
-    xfail: it fails once the comparison is met, and the mark must go)."""
+    steps: 1 ms, 0.5 ms in the crossing zone) within 25 % of Jenkins' P2 for the dip angle
+    of the MBS wheel path and the MBS model's M_u, M_t, K_t, C_t. Holds at 10 m/s (1.20);
+    not at 30 m/s (1.40, strict xfail: it fails once the comparison is met, and the mark
+    must go)."""
     s, cfg, layout, track, veh, side, rail, dip = crossing_study
     res, _ = s.run_crossing_passage(s.at_speed(cfg, speed_mps), layout, track, veh, speed_mps,
                                     cfg.mbs.time_step_s)

@@ -207,3 +207,42 @@ def test_uk_preset_with_the_kik_piotrowski_law_is_a_config_error():
         load_config(overrides={"turnout.crossing_profile": "uk_crossing",
                                "mbs.contact_law": "kik_piotrowski"})
     assert "turnout.crossing_profile" in str(err.value) and "multi_hertz" in str(err.value)
+
+
+def _uk_tops():
+    """Top heights (m, against the plain rail's top) of the UK crossing's nose and wing
+    rail at its slices holding both heads (split_heads: gauge side first)."""
+    vp = uk_crossing().crossing
+    s, nose, wing = [], [], []
+    for si, sl in zip(vp.s_m, vp.slices):
+        heads = split_heads(sl)
+        if len(heads) >= 2:
+            s.append(si)
+            nose.append(heads[0].z_m.max())
+            wing.append(heads[-1].z_m.max())
+    return np.array(s), np.array(nose), np.array(wing)
+
+
+def test_default_nose_drop_and_ramp_against_the_uk_crossing(default_crossing):
+    """Reference: the UK crossing 56E1-R245-1:9.25 of the S&C benchmark (Vollebregt et al.,
+    IAVSD 2023; pipeline/data/profiles/uk_crossing), its nose top against the plain rail's
+    top: 4.20 mm low 0.164 m past the TNP (25 mm past its first two-head slice at
+    0.139 m, where the point's rounding makes the top 9.5 mm low) and rising 14.7 mm/m from
+    there to 0.40 m (0.74 mm low), flattening to the plain top at 0.66 m. The default
+    parametric nose (1:7.43): 4.0 mm low at its real point, rising linearly to the top
+    where it is 50 mm wide, 4.0 mm over 0.283 m = 14.1 mm/m. Tolerances: drop 0.5 mm,
+    initial ramp slope 10 %. Not compared (the parametric crossing has no such thing):
+    the UK wing rail stands 3.35 mm above the plain top over the transfer (from 0 to
+    0.6 m past the TNP; 1.6 mm from 0.6 m before it)."""
+    cfg, layout = default_crossing
+    c = cfg.turnout.crossing
+    s, nose, wing = _uk_tops()
+    uk_drop = -np.interp(0.164, s, nose)
+    uk_slope = (np.interp(0.40, s, nose) - np.interp(0.164, s, nose)) / (0.40 - 0.164)
+    assert uk_drop == pytest.approx(4.20e-3, abs=0.05e-3)
+    assert uk_slope == pytest.approx(14.7e-3, rel=0.02)
+    assert np.interp(0.3, s, wing) == pytest.approx(3.35e-3, abs=0.05e-3)
+    ta = np.tan(layout.crossing_angle_rad)
+    ramp = (c.nose_full_height_width_m - c.nose_point_width_m) / ta
+    assert c.nose_drop_at_point_m == pytest.approx(uk_drop, abs=0.5e-3)
+    assert c.nose_drop_at_point_m / ramp == pytest.approx(uk_slope, rel=0.10)

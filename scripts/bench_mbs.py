@@ -242,7 +242,9 @@ def main():
     t_tab = time.perf_counter() - t0
     print(f"wheel-rail law {law}; its rails ({cfg.scenario.route}): {t_tab:.1f} s")
     s_start = None if a.lead_start is None else a.lead_start - half
-    res = simulate_passage(cfg, layout, veh, tables, t_step_s=a.step, t_end_s=a.t_end,
+    # the crossing zone at the stage's crossing step (mbs.crossing_time_step_s), scaled with --step
+    dtc = a.step * cfg.mbs.crossing_step_s() / cfg.mbs.time_step_s
+    res = simulate_passage(cfg, layout, veh, tables, t_step_s=a.step, crossing_time_step_s=dtc, t_end_s=a.t_end,
                            s_start_m=s_start, record_every=cfg.mbs.record_every)
     passage_cpu = report("default passage" if a.t_end is None else f"{a.t_end} s", res, t_tab)
     passage_wall = 1e3 * res.timings_s["integration_s"] / res.info["steps"]

@@ -101,7 +101,9 @@ def main(argv=None) -> int:
     s_tnp = tables.crossing_tnp_s_m
     t0 = time.perf_counter()
     d = 1 if sc.move == "facing" else -1
-    res = simulate_passage(cfg, layout, veh, tables, t_step_s=a.step, t_end_s=a.duration,
+    # the crossing zone at the stage's crossing step (mbs.crossing_time_step_s), scaled with --step
+    dtc = a.step * cfg.mbs.crossing_step_s() / cfg.mbs.time_step_s
+    res = simulate_passage(cfg, layout, veh, tables, t_step_s=a.step, crossing_time_step_s=dtc, t_end_s=a.duration,
                            s_start_m=s_tnp - d * (a.before + half), record_every=1)
     t_sim = time.perf_counter() - t0
     wr, ws = res.wheel_rail, res.wheelsets

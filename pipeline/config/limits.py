@@ -146,7 +146,7 @@ def _check_curving(config) -> None:
 
 def _check_steps(config, layout) -> None:
     v, dt = config.scenario.speed_mps, config.mbs.time_step_s
-    dt_c = min(config.mbs.crossing_time_step_s, dt)      # the MBS stage's crossing step
+    dt_c = config.mbs.crossing_step_s()                  # the MBS stage's crossing step
     length = mbs_passage_length_m(config, layout)
     # each wheelset's crossing zone at its own step (an upper bound: zones may overlap)
     zone = _WHEELSETS * CROSSING_ZONE_LENGTH_M

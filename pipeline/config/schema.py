@@ -359,11 +359,9 @@ class MBSConfig:
         5e-4, unit="s", gt=1e-6, le=0.01,
         doc="integration time step while a wheelset is in the crossing zone (0.5 m before to 1.0 m "
             "past the theoretical nose point; pipeline.mbs.passage.CROSSING_ZONE_M); the smaller "
-            "of this and mbs.time_step_s is used: the wing-to-nose transfer's ~1 kHz P1 peak is not resolved at 1 ms "
-            "(leading nose peak 147.2 kN at 1 ms throughout, 159.6 kN with 0.5 ms here, 158.9 kN at "
-            "half both steps) "
-            "(scripts/mbs_time_step_study.py --t-end 2.8, its crossing table); at or above "
-            "mbs.time_step_s: one step throughout")
+            "of this and mbs.time_step_s is used (crossing_step_s): the wing-to-nose transfer's ~1 kHz "
+            "P1 peak is resolved at 0.5 ms, not at 1 ms (scripts/mbs_time_step_study.py --t-end 2.8, its "
+            "crossing table); at or above mbs.time_step_s: one step throughout")
     contact_law: str = field("kik_piotrowski", choices=("kik_piotrowski", "multi_hertz"),
                              doc="wheel-rail law: 'kik_piotrowski' (the Kik-Piotrowski method on rail strips: "
                                  "stock and switch rail, wing rail, nose and check rail as their own parts, yaw "
@@ -380,6 +378,11 @@ class MBSConfig:
                                              "the stock rail, on shared seats (pipeline.track.switch_panel), each "
                                              "contact loading its rail part's beam; false: one 60E1 beam for both "
                                              "(with the multi-Hertz law the two-beam track chatters more)")
+
+    def crossing_step_s(self) -> float:
+        """Time step (s) in the crossing zone: the smaller of ``crossing_time_step_s`` and
+        ``time_step_s`` (a shorter ``time_step_s`` alone needs no second key)."""
+        return min(self.crossing_time_step_s, self.time_step_s)
 
 
 @dataclass(frozen=True)

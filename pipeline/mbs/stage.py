@@ -123,7 +123,7 @@ def mbs_stage(inputs: StageInputs) -> StageResult:
     vehicle = vehicle_data(config)
     sc, mc = config.scenario, config.mbs
     passage = simulate_passage(seeded, layout, vehicle, t_step_s=mc.time_step_s,
-                               crossing_time_step_s=min(mc.crossing_time_step_s, mc.time_step_s),
+                               crossing_time_step_s=mc.crossing_step_s(),
                                record_every=mc.record_every,
                                elements_per_bay=mc.elements_per_bay, contact_law=mc.contact_law)
     # a derailed or blown-up passage is a failed stage, not a result (pipeline.mbs.plausibility)

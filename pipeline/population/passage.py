@@ -193,7 +193,7 @@ def population_mbs(config, layout, draw: PassageDraw, irregularity: str, fe_x_ma
     seeded = dataclasses.replace(cfg, run=dataclasses.replace(cfg.run, seed=int(draw.irregularity_seed)))
     mc = cfg.mbs
     passage = simulate_passage(seeded, layout, vehicle, tables, t_step_s=mc.time_step_s,
-                               record_every=mc.record_every, elements_per_bay=mc.elements_per_bay,
+                               crossing_time_step_s=mc.crossing_step_s(), record_every=mc.record_every, elements_per_bay=mc.elements_per_bay,
                                t_end_s=t_end)
     tc = cfg.track
     check_passage(passage.wheelsets, passage.wheel_rail, passage.static_wheel_loads_N, passage.energy,

@@ -17,9 +17,11 @@ change is stored as dense blocks dK, dC on the few DOFs it touches:
   (on the switch rail: the pad under its slide chair at that sleeper);
 - hanging / voided sleeper: the ballast springs and dashpots of a sleeper scaled by
   1 - severity (1 removes them);
-- loose fastening: the rail-pad coupling reduced, i.e. the transverse shear moduli
-  (xz, yz) of the railpad layer touching the rail foot scaled by 1 - severity (the
-  clamping that holds the rail on the pad is lost; the rail still bears on the pad).
+- loose fastening (:func:`loose_fastening_fault`): the seat's clamps (two-node springs
+  of the healthy model) scaled by 1 - severity, the railpad layer's shear (the foot's
+  lateral and longitudinal restraint) likewise, and the pad's outer strips under both
+  toes (the linearised lift-off of an unclamped foot) likewise; the middle third of the
+  foot keeps its bearing.
 
 Element changes are (f - 1) K_e (K_e is linear in E at fixed nu, also after condensing
 the incompatible modes) or K_e(D') - K_e(D); stiffness-proportional damping changes by
@@ -46,7 +48,7 @@ from pipeline.fe.reanalysis import StiffnessChange
 from pipeline.fe.structure import named_nodes, rail_part, rail_seat_nodes
 
 __all__ = ["crack_fault", "transverse_crack_fault", "crack_compliance_integral", "cracked_slab_factor",
-           "pad_fault", "loose_fastening_fault", "voided_sleeper_fault", "crack_rail",
+           "pad_fault", "loose_fastening_fault", "KERN_HALF_WIDTH_FRACTION", "voided_sleeper_fault", "crack_rail",
            "structural_change", "structural_change_of", "STRUCTURAL_CHANGES", "nearest_sleeper"]
 
 #: kind name -> builder (model, params) -> StiffnessChange
@@ -316,25 +318,93 @@ def pad_fault(model, sleeper: int, severity: float, rail=0) -> StiffnessChange:
                            "pad_deterioration", params)
 
 
-def loose_fastening_fault(model, sleeper: int, severity: float, rail=0) -> StiffnessChange:
-    """Loose fastening: transverse shear (xz, yz) of the pad layer under the rail foot
-    scaled by 1 - severity (rail-pad coupling reduced, normal bearing kept).
+#: Half-width of the railpad strip that stays in contact under a loose fastening, as a
+#: fraction of the seat's width: the middle third (the kern of a tensionless bearing,
+#: |e| <= b / 6), see :func:`loose_fastening_fault`.
+KERN_HALF_WIDTH_FRACTION = 1.0 / 6.0
 
-    Not for ``rail="switch"``: a switch rail is not fastened to its slide chairs (it
-    slides on them), so there is no fastening to loosen (ValueError)."""
+
+def loose_fastening_fault(model, sleeper: int, severity: float, rail=0) -> StiffnessChange:
+    """Loose fastening (broken or lost clamp, worn insulator, loose screw) at one rail
+    seat of rail 0 or 1, severity s in [0, 1] (1: the clamps have gone).
+
+    The clamps hold the rail foot down on the pad with their toe load (2 x ~10 kN per
+    seat) and, with the shoulder or guide plate and the friction the toe load makes,
+    restrain it laterally and longitudinally. Their loss, as this linear model carries it:
+
+    1. the clamps' own springs (:func:`pipeline.fe.track_model.fastening_clips`, in the
+       healthy K) scaled by 1 - s;
+    2. the lateral and longitudinal restraint of the foot on the seat: the shear moduli
+       (yz, zx) of the railpad layer under the foot scaled by 1 - s (the foot slides and
+       shifts on the pad);
+    3. the hold-down: without the toe load the seat carries compression only, and
+       under a lateral wheel force (Y, flange contact) with the wheel load Q the foot
+       rolls about one edge and the other toe lifts as soon as the eccentricity Y h / Q
+       of the seat's load leaves the middle third of the foot (b / 6); ahead of and
+       behind the wheel (the uplift wave) the whole foot lifts. A linear model cannot
+       open and close a gap: it keeps the railpad in contact only on the middle third of
+       the seat's width (:data:`KERN_HALF_WIDTH_FRACTION`, the strip a tensionless
+       bearing keeps under any load inside the kern) and scales the whole stiffness of
+       the pad layer's outer strips (both toes) by 1 - s (an element straddling the
+       kern's edge by 1 - s f, f its width fraction outside the kern). This is the secant stiffness
+       of a loaded seat rolled to the edge of its kern: it softens the seat's roll
+       (by about (1/3)^3) and its vertical bearing (to about 1/3 of the railpad) for
+       every load, where the real seat is softer only while a toe is lifted (stiffer
+       when Y is small, softer when the whole foot lifts between the wheels). The
+       uplift itself (a gap, its closing impact) is beyond a linear model.
+
+    The pad's bearing under the foot's middle is kept. Not for ``rail="switch"``: a
+    switch rail is not fastened to its slide chairs (it slides on them), so there is no
+    fastening to loosen (ValueError). A model without clamps (built before them) gets
+    2 and 3 only.
+    """
     s = _severity(severity)
     if rail_part(model, rail).is_switch:
         raise ValueError("loose_fastening: the switch rail slides on its slide chairs, it has no fastening "
                          "(rail must be 0 or 1)")
+    el = _pad_elements(model, sleeper, rail, top_layer_only=True)
+    if el.size == 0:
+        raise ValueError(f"loose_fastening: no railpad under rail {rail!r} at sleeper {sleeper}")
+    mesh = model.mesh
+    X = mesh.nodes_m
+    Xe = X[mesh.elements[el]]
+    x0, half = _seat_x(model, sleeper)
+    seats = rail_seat_nodes(model, rail)
+    seats = seats[np.abs(X[seats, 0] - x0) < half]
+    y0, y1 = X[seats, 1].min(), X[seats, 1].max()
+    y_mid, y_kern = 0.5 * (y0 + y1), KERN_HALF_WIDTH_FRACTION * (y1 - y0)
+    # each element's width fraction outside the kern (a mesh-independent strip: its
+    # bearing is the element columns' in parallel, E times width)
+    lo, hi = Xe[:, :, 1].min(axis=1), Xe[:, :, 1].max(axis=1)
+    inside = np.clip(np.minimum(hi, y_mid + y_kern) - np.maximum(lo, y_mid - y_kern), 0.0, None)
+    f_toe = 1.0 - inside / (hi - lo)
 
-    def soften(D):
+    def loosen(D):
         D = D.copy()
         D[:, 4, 4] *= 1 - s
         D[:, 5, 5] *= 1 - s
-        return D
-    params = dict(sleeper=sleeper, severity=s, rail=rail)
-    return _element_change(model, _pad_elements(model, sleeper, rail, top_layer_only=True), soften,
-                           "loose_fastening", params)
+        return D * (1.0 - s * f_toe)[:, None, None]
+    params = dict(sleeper=sleeper, severity=s, rail=rail, kern_width_m=float(2 * y_kern), seat_width_m=float(y1 - y0))
+    change = _element_change(model, el, loosen, "loose_fastening", params)
+    clips = getattr(model, "clips", None)
+    if clips is None or len(clips) == 0:
+        return change
+    mine = clips[(clips.sleeper == sleeper) & (clips.rail == rail_part(model, rail).key)]
+    if mine.empty:
+        return change
+    a = np.searchsorted(change.dofs, mine.dof_rail.to_numpy())
+    b = np.searchsorted(change.dofs, mine.dof_seat.to_numpy())
+    for d, i in ((mine.dof_rail.to_numpy(), a), (mine.dof_seat.to_numpy(), b)):
+        if np.any(i >= len(change.dofs)) or np.any(change.dofs[np.minimum(i, len(change.dofs) - 1)] != d):
+            raise ValueError(f"loose_fastening: clamp DOFs at sleeper {sleeper} lie outside its railpad layer")
+    dK = change.dK_N_per_m.copy()
+    k = s * mine.k_N_per_m.to_numpy()
+    np.add.at(dK, (a, a), -k)
+    np.add.at(dK, (b, b), -k)
+    np.add.at(dK, (a, b), k)
+    np.add.at(dK, (b, a), k)
+    return StiffnessChange(change.kind, change.params, change.dofs, dK, change.dC_N_s_per_m, change.element_ids,
+                           recurring_dofs=True)
 
 
 def voided_sleeper_fault(model, sleeper: int, severity: float) -> StiffnessChange:

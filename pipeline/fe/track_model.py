@@ -23,6 +23,11 @@ incompatible-mode element does, tests/fe/test_hex20.py):
 - per sleeper a concrete block of the plain-line sleeper's length, width and depth whose
   density gives the route's share of the bearer mass (as the MBS track,
   :func:`pipeline.track.model.route_supports`);
+- per rail seat of rails 0 and 1 the fastening's clamps (:func:`fastening_clips`): a
+  vertical two-node spring at each rail-foot toe (field and gauge edge of the seat)
+  from the rail foot to the baseplate under it, k = 2 x 10 kN / 13 mm per clamp
+  (:data:`CLIP_STIFFNESS_N_PER_M`), in parallel with the railpad; a loose fastening
+  (:func:`pipeline.faults.structural.loose_fastening_fault`) removes them;
 - ballast as grounded springs and dashpots: the per-sleeper MBS vertical stiffness
   divided among the sleeper's bottom nodes (z) by tributary area (a uniform bed,
   independent of the mesh), the lateral stiffness among the
@@ -109,7 +114,7 @@ __all__ = ["ELEMENT_ORDERS", "TrackFEModel", "Calibration", "TrackParts", "Dampi
            "build_track_fe", "mesh_track_fe", "calibrate_track_fe", "assemble_track_fe", "pad_modulus_Pa",
            "seat_stiffness_N_per_m", "select_sleepers", "grid_block", "QUALITY_LIMITS", "switch_side_rail",
            "DEFAULT_ETA", "PAD_DAMPING_ETA", "PAD_DAMPING_DECLARED", "declared_pad_beta_s", "MATERIAL_NAMES", "sliced_modal", "SLICED_MODAL_METHODS", "CHAIR_CLEARANCE_M", "CHAIR_PAD_THICKNESS_M", "SHELF_BOTTOM_Z_M",
-           "RIGID_SLEEPER_YOUNG_SCALE"]
+           "RIGID_SLEEPER_YOUNG_SCALE", "CLIP_STIFFNESS_N_PER_M", "fastening_clips", "two_node_springs"]
 
 #: ``element_order`` of :func:`build_track_fe`: 1, 8-node incompatible-mode hexahedra
 #: (:mod:`pipeline.fe.hex8`); 2, 20-node serendipity hexahedra everywhere
@@ -128,6 +133,15 @@ PAD_DAMPING_DECLARED = ("declared: beta = c/k of the rail seat's declared dashpo
                         "in series, TrackConfig.rail_seat_damping_N_s_per_m), the MBS track's time constant")
 #: Young's modulus multiplier of the FE sleeper blocks with ``fe.sleeper_model = "rigid"``.
 RIGID_SLEEPER_YOUNG_SCALE = 10.0
+
+#: Vertical stiffness of one fastening clamp at its rail-foot toe, N/m: two spring arms
+#: of ~10 kN toe load each at ~13 mm spring deflection (Vossloh System W 14 / Skl 14
+#: tension clamp, product information "Rail fastening system for concrete sleepers
+#: System W 14", Vossloh Fastening Systems, 07.12: "a spring deflection of approx.
+#: 13 mm and a toe load of approx. 2x10 kN"); Pandrol e-clips are of the same order
+#: (toe load 8.5-14 kN per clip). About 0.5 % of the railpad's 600 MN/m: the clamp holds
+#: the rail down (preload), it carries little of the wheel load.
+CLIP_STIFFNESS_N_PER_M = 2 * 10.0e3 / 13.0e-3
 
 #: Material ids 0..3; sleeper j has material id 4 + j.
 MATERIAL_NAMES = ("rail", "railpad", "baseplate", "baseplate_pad")
@@ -335,12 +349,14 @@ class Calibration:
 class TrackParts:
     """The assembled matrices the damping and the deck export are composed of: pad
     stiffness K_pad (N/m; the pads' damping is β K_pad), ballast springs (N/m) and
-    dashpots (N s/m), the rail ends' dashpots (N s/m); csr (n_dof, n_dof)."""
+    dashpots (N s/m), the rail ends' dashpots (N s/m), the fastening clamps' two-node
+    springs (N/m, undamped; None on a model built without them); csr (n_dof, n_dof)."""
 
     K_pad: sp.csr_matrix
     K_ballast: sp.csr_matrix
     C_ballast: sp.csr_matrix
     C_ends: sp.csr_matrix
+    K_clips: sp.csr_matrix | None = None
 
     def damping(self, pad_beta_s: float) -> sp.csr_matrix:
         """C = β K_pad + C_ballast + C_ends, N s/m."""
@@ -415,6 +431,11 @@ class TrackFEModel:
     damping_change : DampingChange or None
         The explicit record of a damping that is not the calibrated composition; None
         for the model as built (and :meth:`with_eta`).
+    clips : DataFrame or None
+        The fastening clamps (:func:`fastening_clips`), one row per two-node spring:
+        sleeper, rail, toe ("field"/"gauge"), node_rail, node_seat, dof_rail,
+        dof_seat, k_N_per_m; their stiffness is in K (``parts.K_clips``). None on a
+        model built without them.
     """
 
     mesh: HexMesh
@@ -438,6 +459,7 @@ class TrackFEModel:
     reference_tables: dict = field(default_factory=dict, repr=False, compare=False)
     switch_rail: dict | None = field(default=None, repr=False, compare=False)
     damping_change: DampingChange | None = field(default=None, repr=False, compare=False)
+    clips: pd.DataFrame | None = field(default=None, repr=False, compare=False)
     C: sp.csr_matrix = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
@@ -1389,7 +1411,12 @@ def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEMode
     # (viscous boundary like the rails') unless the toe itself lies in the region (a free end)
     free_ends = ("switch_rail_end_min",) if sw is not None and sw["toe_in_region"] else ()
     C_end, end_info = _end_dashpots(mesh, track.rail_material, free_ends)
-    K = (K_solid + K_b).tocsr()
+    clips = fastening_clips(mesh, len(tm.sleeper_nodes), tm.sleeper_x_m, tm.rail_centre_y_m,
+                            chair_seats=() if sw is None else tuple(int(k) for k in sw["chair_width_m"]),
+                            switch_side=None if sw is None else int(sw["rail"]))
+    K_clip = two_node_springs(n_dof, clips.dof_rail.to_numpy(), clips.dof_seat.to_numpy(),
+                              clips.k_N_per_m.to_numpy())
+    K = (K_solid + K_b + K_clip).tocsr()
 
     element_sets = {k: np.concatenate(v) for k, v in tm.assembler.element_sets.items()}
     x_lo, x_hi = tm.x_range_m
@@ -1425,10 +1452,83 @@ def assemble_track_fe(config, tm: TrackMesh, cal: TrackMaterials) -> TrackFEMode
                         hotspot_rail=tm.hotspot_rail, calibration=calibration,
                         rail_station_x_m=(x_st.copy(), x_st.copy()), rail_station_nodes=tm.station_nodes,
                         rail_section_weights=tm.section_weights, ballast=ballast,
-                        parts=TrackParts(K_pad=K_pad.tocsr(), K_ballast=K_b, C_ballast=C_b, C_ends=C_end),
+                        parts=TrackParts(K_pad=K_pad.tocsr(), K_ballast=K_b, C_ballast=C_b, C_ends=C_end,
+                                         K_clips=K_clip),
                         reference_tables={"hysteretic": cal.reference_receptance,
                                           "viscous": reference_receptance_table(config, "viscous")},
-                        switch_rail=switch_info)
+                        switch_rail=switch_info, clips=clips)
+
+
+def two_node_springs(n_dof: int, dofs_a, dofs_b, k_N_per_m) -> sp.csr_matrix:
+    """Stiffness matrix (N/m, csr (n_dof, n_dof)) of springs k between DOF a and DOF b
+    (each spring k [[1, -1], [-1, 1]] on (a, b); repeated pairs add up)."""
+    a = np.asarray(dofs_a, dtype=np.int64).reshape(-1)
+    b = np.asarray(dofs_b, dtype=np.int64).reshape(-1)
+    k = np.broadcast_to(np.asarray(k_N_per_m, dtype=float), a.shape)
+    if np.any(k < 0):
+        raise ValueError("two_node_springs: stiffness must be >= 0")
+    r = np.concatenate([a, b, a, b])
+    c = np.concatenate([a, b, b, a])
+    v = np.concatenate([k, k, -k, -k])
+    return sp.csr_matrix((v, (r, c)), shape=(n_dof, n_dof))
+
+
+def fastening_clips(mesh: HexMesh, n_sleepers: int, sleeper_x_m, rail_y_m, *, chair_seats=(),
+                    switch_side: int | None = None,
+                    k_clamp_N_per_m: float = CLIP_STIFFNESS_N_PER_M) -> pd.DataFrame:
+    """The fastening clamps of rails 0 and 1: at each rail seat one clamp per rail-foot
+    toe (the seat's field and gauge edge), a vertical (z) spring from each rail-foot
+    bottom node on that edge to the railpad-bottom (baseplate-top) node under it,
+    ``k_clamp_N_per_m`` (N/m, :data:`CLIP_STIFFNESS_N_PER_M`) shared equally by the
+    edge's nodes. At the slide-chair seats of the switch side the gauge toe is under
+    the chair's shelf: only the field clamp. Columns: sleeper, rail, toe, node_rail,
+    node_seat, dof_rail, dof_seat, k_N_per_m.
+
+    The spring acts at the foot-bottom edge node rather than at the toe's contact on
+    the foot top, 10-15 mm above it: the foot edge moves as one there (steel, against
+    the pad's 10 mm of elastomer). The clamp's preload (toe load) is not a stiffness
+    and is not modelled; see :func:`pipeline.faults.structural.loose_fastening_fault`
+    for what its loss means in this linear model."""
+    X = mesh.nodes_m
+    sx = np.asarray(sleeper_x_m, dtype=float)
+    half = 0.5 * np.min(np.diff(sx)) if len(sx) > 1 else np.inf
+    cz = X[mesh.elements, 2].mean(axis=1)
+    rows = []
+    for r in (0, 1):
+        foot = np.asarray(mesh.node_sets[f"rail{r}_foot_bottom"], dtype=np.int64)
+        z_foot = X[foot, 2].min()
+        below_el = np.flatnonzero(cz < z_foot - 1e-9)
+        seats = np.intersect1d(foot, mesh.elements[below_el].reshape(-1))
+        field_sign = 1.0 if float(np.atleast_1d(rail_y_m)[r]) > 0 else -1.0   # the field is away from y = 0
+        for j in range(n_sleepers):
+            sj = seats[np.abs(X[seats, 0] - sx[j]) < half]
+            if sj.size == 0:
+                continue
+            y = X[sj, 1]
+            for toe, y_edge in (("field", y.max() if field_sign > 0 else y.min()),
+                                ("gauge", y.min() if field_sign > 0 else y.max())):
+                if toe == "gauge" and r == switch_side and j in chair_seats:
+                    continue
+                edge = sj[np.abs(y - y_edge) < 1e-6]
+                # the node under each edge node: the lowest node on its vertical line of
+                # the elements below it (the railpad's bottom; on hex20 not its mid-edge node)
+                el = below_el[np.isin(mesh.elements[below_el], edge).any(axis=1)]
+                cand = np.unique(mesh.elements[el].reshape(-1))
+                seat_nodes = []
+                for n in edge:
+                    line = cand[(np.abs(X[cand, 0] - X[n, 0]) < 1e-7) & (np.abs(X[cand, 1] - X[n, 1]) < 1e-7)
+                                & (X[cand, 2] < X[n, 2] - 1e-9)]
+                    if line.size == 0:
+                        raise ValueError(f"fastening_clips: no railpad node under rail {r}'s seat node {n} "
+                                         f"at sleeper {j}")
+                    seat_nodes.append(line[np.argmin(X[line, 2])])
+                seat_nodes = np.asarray(seat_nodes, dtype=np.int64)
+                rows.append(pd.DataFrame({"sleeper": j, "rail": r, "toe": toe, "node_rail": edge,
+                                          "node_seat": seat_nodes, "dof_rail": 3 * edge + 2,
+                                          "dof_seat": 3 * seat_nodes + 2,
+                                          "k_N_per_m": k_clamp_N_per_m / len(edge)}))
+    cols = ["sleeper", "rail", "toe", "node_rail", "node_seat", "dof_rail", "dof_seat", "k_N_per_m"]
+    return pd.concat(rows, ignore_index=True)[cols] if rows else pd.DataFrame(columns=cols)
 
 
 def _tributary_areas(mesh: HexMesh, nodes, normal_axis: int) -> np.ndarray:

@@ -62,8 +62,11 @@ def test_faults_change_static_response_in_expected_direction():
     half stiffness and a voided sleeper raise the rail deflection above that sleeper
     (measured +4.9 %, +63 %); a crack (E x 0.1 in the top 30 mm of the head over 0.2 m)
     changes the head strain at the crack far more than the foot strain under the load
-    0.3 m away (measured x3.6 against x0.85); a loose fastening (pad-rail shear x 0.1)
-    raises the lateral head deflection (+0.9 %) but hardly the vertical (< 0.1 %)."""
+    0.3 m away (measured x3.6 against x0.85); a loose fastening of severity 0.9 (the
+    pad's shear x 0.1, its toe strips outside the middle third x 0.1: this toy model has
+    no clamps) raises the lateral deflection under the load (measured +4.2 %) and the
+    vertical one (+7.1 %: 90 % of the bearing of two thirds of the pad's width lost,
+    more than halving the whole pad, +4.9 %)."""
     m, out, nodes, w, rp = _static_cases()
     wz = {k: w @ v[0][3 * nodes + 2] for k, v in out.items()}
     wy = {k: w @ v[0][3 * nodes + 1] for k, v in out.items()}
@@ -73,8 +76,8 @@ def test_faults_change_static_response_in_expected_direction():
     head = abs(eps["crack"][2] / eps["healthy"][2] - 1)
     far = abs(eps["crack"][1] / eps["healthy"][1] - 1)
     assert head > 0.2 and head > 5 * far
-    assert abs(wy["loose"]) > 1.005 * abs(wy["healthy"])
-    assert abs(wz["loose"] / wz["healthy"] - 1) < 0.01
+    assert abs(wy["loose"]) > 1.02 * abs(wy["healthy"])
+    assert 1.03 < wz["loose"] / wz["healthy"] < 1.15
 
 
 @lru_cache(maxsize=None)

@@ -84,8 +84,8 @@ class PopulationConfig:
                                         doc="pad deterioration severities (fraction of pad modulus lost; 0.99: "
                                             "the pad has failed)")
     fastening_severities: list[float] = field(default_factory=lambda: (0.2, 0.5, 0.8, 0.99), ge=0.0, lt=1.0,
-                                              doc="loose fastening severities (fraction of shear restraint lost; "
-                                                  "0.99: the clip has failed)")
+                                              doc="loose fastening severities (fraction of the clamps' hold-down and "
+                                                  "lateral restraint lost; 0.99: the clamps have failed)")
     void_severities: list[float] = field(default_factory=lambda: (0.3, 0.6, 0.9, 0.99), ge=0.0, lt=1.0,
                                          doc="voided sleeper severities (fraction of ballast support lost; 0.99: "
                                              "the sleeper hangs)")

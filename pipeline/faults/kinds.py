@@ -373,8 +373,11 @@ for _k in (
                        0.0, 1.0, True, False),
               "ballast under the sleeper (bearer) nearest location_m lost; rail recorded, unused"),
     FaultKind("loose_fastening", "structural", StructuralParams,
-              Severity("1", _FRACTION.format("shear restraint of the rail on its pad"), 0.0, 1.0, True, False),
-              "fastening clamp at the rail seat nearest location_m lost"),
+              Severity("1", "fraction of the fastening's hold-down and lateral restraint lost (its clamps, the foot's "
+                       "shear restraint on the pad, the pad's bearing under both toes; 1 = the clamps have gone)",
+                       0.0, 1.0, True, False),
+              "fastening clamps at the rail seat nearest location_m lost: the foot shifts, rolls and lifts at "
+              "its toes"),
     FaultKind("wheel_flat", "vehicle", WheelFlatParams,
               Severity("m", "flat length", 0.0, 0.2, False, True),
               "rounded (haversine) wheel flat on one wheel"),

@@ -89,11 +89,11 @@ class PopulationConfig:
     void_severities: list[float] = field(default_factory=lambda: (0.3, 0.6, 0.9, 0.99), ge=0.0, lt=1.0,
                                          doc="voided sleeper severities (fraction of ballast support lost; 0.99: "
                                              "the sleeper hangs)")
-    crack_depths_m: list[float] = field(default_factory=lambda: (0.005, 0.01, 0.02, 0.04, 0.06, 0.08), unit="m",
+    crack_depths_m: list[float] = field(default_factory=lambda: (0.005, 0.01, 0.02, 0.04, 0.06, 0.08, 0.1), unit="m",
                                         gt=0.0, le=0.15,
                                         doc="transverse crack depths from the running surface (the cracked-beam "
                                             "section of pipeline.faults.structural.transverse_crack_fault; a "
-                                            "60E1 head is ~0.05 m deep)")
+                                            "60E1 head is ~0.05 m deep, the switch rail 0.134 m high)")
     flat_severities_m: list[float] = field(default_factory=lambda: (0.01, 0.03, 0.06), unit="m", gt=0.0, le=0.2,
                                            doc="wheel flat lengths")
     fault_passages: int = field(1, ge=1, le=1000,

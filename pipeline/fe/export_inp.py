@@ -7,7 +7,8 @@ for a 20-node mesh, TYPE=C3D20 (serendipity brick with 3x3x3 integration, as
 on a continuation line, as the 16-entries-per-line rule of the format requires) per
 material; *MATERIAL with *ELASTIC, *DENSITY and the Rayleigh β as a comment (CalculiX
 has no per-material Rayleigh damping; Abaqus users can turn it into *DAMPING, BETA=);
-*SOLID SECTION per material; ballast springs as grounded SPRING1 elements with *SPRING
+*SOLID SECTION per material; ballast springs as grounded SPRING1 elements with *SPRING,
+the fastening clamps as two-node SPRING2 elements
 (one element set per distinct stiffness and DOF); ballast and rail-end dashpots as
 DASHPOTA elements to fixed ground nodes with *DASHPOT; *BOUNDARY for the ground nodes
 and fixed DOFs; a *FREQUENCY step (dashpots do not enter it). Node and element numbers
@@ -91,6 +92,22 @@ def write_inp(model, path, n_modes: int = 20, title: str = "snc-pipeline FE trac
             out.append(f"*ELEMENT, TYPE=SPRING1, ELSET=KB{g}_{comp + 1}\n" + _rows(conn, "%d, %d"))
             out.append(f"*SPRING, ELSET=KB{g}_{comp + 1}\n{comp + 1}\n{k:.12e}\n")
             eid += len(sel)
+    # two-node springs (the fastening clamps, pipeline.fe.track_model.fastening_clips):
+    # SPRING2 between the DOFs of one component, grouped by component and stiffness
+    clips = getattr(model, "clips", None)
+    if clips is not None and len(clips):
+        comp_r, comp_s = clips.dof_rail.to_numpy() % 3, clips.dof_seat.to_numpy() % 3
+        if np.any(comp_r != comp_s):
+            raise ValueError("two-node springs must join the same DOF component of both nodes")
+        keys = np.column_stack([comp_r, clips.k_N_per_m.to_numpy()])
+        for g, (comp, k) in enumerate(np.unique(keys, axis=0)):
+            sel = (comp_r == comp) & (clips.k_N_per_m.to_numpy() == k)
+            conn = np.column_stack([np.arange(eid, eid + sel.sum()), clips.dof_rail.to_numpy()[sel] // 3 + 1,
+                                    clips.dof_seat.to_numpy()[sel] // 3 + 1])
+            c = int(comp) + 1
+            out.append(f"*ELEMENT, TYPE=SPRING2, ELSET=KC{g}\n" + _rows(conn, "%d, %d, %d"))
+            out.append(f"*SPRING, ELSET=KC{g}\n{c}, {c}\n{k:.12e}\n")
+            eid += int(sel.sum())
     # dashpots to fixed ground nodes (one ground node per damped node)
     Cd = (model.parts.C_ballast + model.parts.C_ends).tocsr()
     groups = _diag_groups(Cd)

@@ -37,6 +37,12 @@ def test_deck_structure(tmp_path):
         n_el += next(i for i, line in enumerate(lines) if line.startswith("*") or not line)
     assert n_el == len(m.mesh.elements)
     assert "*SPRING" in text and "*DASHPOT" in text and "*FREQUENCY" in text
+    # one SPRING2 per fastening clamp spring (pipeline.fe.track_model.fastening_clips)
+    n_sp2 = 0
+    for blk in text.split("*ELEMENT, TYPE=SPRING2")[1:]:
+        lines = blk.split("\n")[1:]
+        n_sp2 += next(i for i, line in enumerate(lines) if line.startswith("*") or not line)
+    assert m.clips is not None and n_sp2 == len(m.clips) > 0
 
 
 @pytest.mark.skipif(shutil.which("ccx") is None, reason="CalculiX (ccx) not on PATH: apt-get install calculix-ccx")

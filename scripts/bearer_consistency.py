@@ -74,7 +74,7 @@ import pandas as pd
 
 from pipeline.config import load_config
 from pipeline.fe.passage_stage import fe_stage_result
-from pipeline.fe.provider import FEResponseProvider, fe_setup
+from pipeline.fe.provider import LOAD_RAMP_M, FEResponseProvider, fe_setup
 from pipeline.sensors.bearer import bearer_displacement_ptp
 from pipeline.sensors.candidates import measurement_terms
 
@@ -95,28 +95,60 @@ def table(provider, points, directions) -> pd.DataFrame:
     d2u[:, 1:-1] = (u[:, 2:] - 2.0 * u[:, 1:-1] + u[:, :-2]) / dt ** 2
     return pd.DataFrame({"x": points[:, 0], "y": points[:, 1], "ptp_u": 1e3 * np.ptp(u, axis=1),
                          "int_a": 1e3 * bearer_displacement_ptp(a, 1.0 / dt, F_HP_HZ),
-                         "int_d2u": 1e3 * bearer_displacement_ptp(d2u, 1.0 / dt, F_HP_HZ)})
+                         "int_d2u": 1e3 * bearer_displacement_ptp(d2u, 1.0 / dt, F_HP_HZ),
+                         "ptp_a": np.ptp(a, axis=1)})
+
+
+def force_errors(provider) -> pd.DataFrame:
+    """Per passage: RMS and largest |Q_FE - Q_MBS| over the steps with the whole load on
+    the track (kN), and the largest |Q_FE| (kN)."""
+    rows = []
+    for label, i0, res in provider.passage_results:
+        q, q_ref = np.asarray(res.contact_force_N), np.asarray(res.reference_force_N)
+        full = np.ones(len(q), dtype=bool)
+        if res.loads is not None:                      # steps whose nodal loads carry the whole -Q
+            f = -np.asarray(res.loads[2::3].sum(axis=0)).ravel()
+            full = np.abs(f - q) <= 1e-6 * np.maximum(np.abs(q), 1.0)
+        d = (q - q_ref)[full]
+        rows.append({"wheel": label, "first_step": i0, "steps_full_load": int(full.sum()),
+                     "rms_dQ_kN": 1e-3 * float(np.sqrt(np.mean(d ** 2))) if d.size else np.nan,
+                     "max_dQ_kN": 1e-3 * float(np.abs(d).max()) if d.size else np.nan,
+                     "max_Q_kN": 1e-3 * float(q[full].max()) if d.size else np.nan})
+    return pd.DataFrame(rows)
 
 
 def main(argv=None) -> int:
     """Print the tables; 0."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run_dir", type=Path)
+    ap.add_argument("--load-ramp-m", type=float, default=LOAD_RAMP_M,
+                    help="the provider's load_ramp_m (0: the per-segment passages of before session 12)")
     args = ap.parse_args(argv)
     v = load_values(args.run_dir)
     cfg = load_config(None)
     fe = fe_stage_result(v["fe_model"], v["fe_passage"])
-    prov = fe_setup(cfg, fe, v["mbs"], v["track"], n_wheelsets=cfg.sensors.fe_wheelsets, method="modal")
+    prov = fe_setup(cfg, fe, v["mbs"], v["track"], n_wheelsets=cfg.sensors.fe_wheelsets, method="modal",
+                    load_ramp_m=args.load_ramp_m)
     cands = v["sensors"]["candidates"]
     sel = cands[(cands.kind == "accelerometer") & (cands.face == "sleeper_top")]
     terms = measurement_terms(sel)
     p, d = terms.points_m, terms.directions
     fmt = {"float_format": lambda x: f"{x:.3f}"}
-    print("all wheels (mm)")
+    print(f"load_ramp_m = {args.load_ramp_m}")
+    print("all wheels (mm; ptp_a m/s^2)")
     print(table(prov, p, d).to_string(**fmt))
+    acc = cands[cands.kind == "accelerometer"]
+    ta = measurement_terms(acc)
+    _, a_all = prov.response(ta.points_m, "acceleration", ta.directions)
+    ptp = np.ptp(a_all, axis=1)
+    print(f"\nall {len(ptp)} accelerometer measurement points: peak-to-peak acceleration median "
+          f"{np.median(ptp):.3f}, max {ptp.max():.3f} m/s^2")
+    print("\ncontact force against the MBS (steps with the whole load on the track)")
+    print(force_errors(prov).to_string(**fmt))
     for w in prov.wheels:
-        alone = FEResponseProvider(prov.model, [w], prov.time_s, method="modal", structure=prov.structure)
-        print(f"\nwheel {w.label} alone (mm)")
+        alone = FEResponseProvider(prov.model, [w], prov.time_s, method="modal", structure=prov.structure,
+                                   load_ramp_m=prov.load_ramp_m)
+        print(f"\nwheel {w.label} alone (mm; ptp_a m/s^2)")
         print(table(alone, p, d).to_string(**fmt))
     return 0
 

@@ -32,7 +32,7 @@ from pipeline.fe.wheel_input import GRAVITY_MPS2, WheelInput, WheelParams, uniqu
 
 __all__ = ["move_direction", "route_table", "side_index", "side_indices", "wheel_params",
            "leading_wheelset", "SUSPENSION_MODELS", "mbs_wheel_input", "passage_window",
-           "contact_flexibility_m_per_N", "mbs_rail_geometry", "mbs_rail_dz", "along", "time_rate"]
+           "contact_flexibility_m_per_N", "mbs_rail_geometry", "mbs_rail_dz", "mbs_rail_share", "along", "time_rate"]
 
 
 def move_direction(move: str) -> int:
@@ -247,6 +247,38 @@ def mbs_rail_dz(mbs, side, wheelset: int, time_s) -> np.ndarray | None:
     one = wr[(wr.wheelset.to_numpy() == wheelset) & (sides == si)]
     g = one.groupby("time_s").rail_dz_m.mean()
     return np.interp(np.asarray(time_s, dtype=float), g.index.to_numpy(float), g.to_numpy(float))
+
+
+def mbs_rail_share(mbs, side, wheelset: int, time_s, rail_name: str = "switch",
+                   min_load_N: float = 1e3) -> np.ndarray | None:
+    """The share of one MBS wheel's vertical contact force carried by the rail part
+    ``rail_name`` (the ``rail`` column of the MBS wheel_rail table: "stock", "switch",
+    ...) at ``time_s``: sum of Q_N over that part's contact points / sum over all the
+    wheel's contact points (the MBS's two-point contact during the stock-to-switch
+    hand-over gives values between 0 and 1).
+
+    Instants with the wheel's total load below ``min_load_N`` (N; contact loss) take the
+    share of the neighbouring loaded instants (interpolated). None if the table has no
+    ``rail`` column or the wheel never touches ``rail_name``; ValueError if the wheel
+    has no loaded instant."""
+    wr = mbs.wheel_rail
+    if "rail" not in wr.columns:
+        return None
+    si = side_index(side)
+    sides = side_indices(wr.side.to_numpy())
+    one = wr[(wr.wheelset.to_numpy() == wheelset) & (sides == si)]
+    if not (one.rail == rail_name).any():
+        return None
+    q = one.Q_N.to_numpy(float)
+    part = pd.DataFrame({"time_s": one.time_s.to_numpy(float), "total": q,
+                         "part": np.where(one.rail.to_numpy() == rail_name, q, 0.0)})
+    g = part.groupby("time_s").sum()
+    loaded = g.total.to_numpy() >= min_load_N
+    if not loaded.any():
+        raise ValueError(f"MBS wheelset {wheelset}, side {side!r}: no instant with Q >= {min_load_N:g} N")
+    t = g.index.to_numpy(float)[loaded]
+    share = np.clip(g.part.to_numpy()[loaded] / g.total.to_numpy()[loaded], 0.0, 1.0)
+    return np.interp(np.asarray(time_s, dtype=float), t, share)
 
 
 def along(x_m, values):

@@ -39,6 +39,7 @@ of :mod:`pipeline.track.dynamics`, for use until / besides the exudyn passage.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -47,12 +48,13 @@ import scipy.sparse as sp
 
 from pipeline.fe.stepping import hertz_solve as _hertz_solve
 from pipeline.fe.stepping import modal_wheel_passage, wheel_constants
-from pipeline.fe.structure import SUBSTRUCTURES, LinearStructure, as_csr, contact_weights, structure_of
+from pipeline.fe.structure import (SUBSTRUCTURES, LinearStructure, as_csr, contact_weights, named_nodes,
+                                   rail_part, structure_of)
 from pipeline.fe.wheel_input import GRAVITY_MPS2, WheelInput, WheelParams
 from pipeline.track.dynamics import reference_omegas
 
 __all__ = ["FEPassage", "simulate_fe_passage", "PassageJob", "superposed_modal_passages",
-           "synthetic_mbs_tables", "LOADS", "METHODS"]
+           "synthetic_mbs_tables", "LOADS", "METHODS", "SharedContact", "running_range"]
 
 #: ``load`` of :func:`simulate_fe_passage`: the MBS-driven wheel, or a constant moving load.
 LOADS = ("mbs", "static")
@@ -146,6 +148,99 @@ def _wheel_force(inp: WheelInput) -> np.ndarray:
             + w.primary_damping_N_s_per_m * np.asarray(inp.wheel_vz_mps) - w.mass_kg * GRAVITY_MPS2)
 
 
+@dataclass(frozen=True)
+class SharedContact:
+    """A wheel's contact shared between rail parts with prescribed load fractions.
+
+    The wheel keeps one Hertz contact (one force Q per step); the rail-surface
+    displacement it sees is ``sum_p share[n, p] w_p(x_n)`` and the force on each part
+    ``share[n, p] Q_n`` (the same weights both ways, so the coupling stays
+    work-consistent). A row summing to 1 puts the whole wheel load on the track (e.g.
+    the stock/switch split of the MBS's two-point contact during the hand-over); a row
+    summing to less lets the load enter or leave the track gradually (0: the wheel is off
+    the track and the track's state runs on free).
+
+    Attributes
+    ----------
+    rails : tuple of rail keys (0, 1 or "switch", :func:`pipeline.fe.structure.rail_part`)
+    share : ndarray (n_t, len(rails))
+        Load fraction on each part per step of the passage (>= 0, rows sum <= 1).
+        Where a part's fraction is 0 the contact position is clamped into its running
+        range (the part carries nothing there).
+    compensate : bool
+        Add to the rail-surface geometry ``Q0 (g_c(t) - g_ref(t))``, with Q0 the static
+        wheel load, g_c the static compliance of the shared contact (share-weighted,
+        w^T K^-1 w) and g_ref that of the whole load on ``rails[0]`` at the same x: at
+        the static load the wheel's height is then what it would be on ``rails[0]``, so
+        moving the load between parts of different compliance (or onto / off the track)
+        does not drop or lift the wheel (the MBS wheel's motion, which the FE wheel
+        follows through the suspension force, already holds the turnout's geometry).
+    """
+
+    rails: tuple
+    share: np.ndarray
+    compensate: bool = True
+
+    def __post_init__(self):
+        s = np.asarray(self.share, dtype=float)
+        if s.ndim != 2 or s.shape[1] != len(self.rails) or len(self.rails) < 1:
+            raise ValueError(f"SharedContact.share must be (n_t, {len(self.rails)}), got {s.shape}")
+        if not np.all(np.isfinite(s)) or np.any(s < 0) or np.any(s.sum(axis=1) > 1 + 1e-12):
+            raise ValueError("SharedContact.share must be finite, >= 0, with rows summing to <= 1")
+
+
+def running_range(model, rail) -> tuple[float, float]:
+    """The x range (m) a wheel may load on rail part ``rail``: its running-top node line,
+    the switch rail's from ``running_x_min_m`` (:func:`pipeline.fe.structure.contact_weights`)."""
+    part = rail_part(model, rail)
+    xs = model.mesh.nodes_m[named_nodes(model, part.running_top), 0]
+    lo = float(xs.min()) if part.running_x_min_m is None else max(float(xs.min()), float(part.running_x_min_m))
+    return lo, float(xs.max())
+
+
+def _contact_of(model, inp: WheelInput, rail, irregularity, lateral: bool, use_lateral_position: bool) -> _Contact:
+    """The moving contact of a wheel on one rail part, or shared between parts
+    (:class:`SharedContact`; its geometry compensation is added by :func:`_compensated`)."""
+    x = np.asarray(inp.x_m)
+    y = inp.y_m if use_lateral_position else None
+    r = np.zeros_like(x) if irregularity is None else np.asarray(irregularity(x), dtype=float)
+    Y = np.asarray(inp.lateral_force_N) if lateral else np.zeros_like(x)
+    if not isinstance(rail, SharedContact):
+        nodes, weights = contact_weights(model, x, rail, y)
+        return _Contact(3 * nodes + 2, weights, 3 * nodes + 1 if np.any(Y != 0) else None, Y, r)
+    share = np.asarray(rail.share, dtype=float)
+    if share.shape[0] != x.size:
+        raise ValueError(f"SharedContact.share has {share.shape[0]} steps, the wheel input {x.size}")
+    nodes, weights = [], []
+    for p, key in enumerate(rail.rails):
+        lo, hi = running_range(model, key)
+        xp = np.clip(x, lo, hi)
+        if np.any((share[:, p] > 0) & (xp != x)):
+            raise ValueError(f"SharedContact: load on rail part {key!r} outside its running range "
+                             f"[{lo:.4g}, {hi:.4g}] m")
+        n_p, w_p = contact_weights(model, xp, key, y)
+        nodes.append(n_p)
+        weights.append(w_p * share[:, p:p + 1])
+    nodes, weights = np.hstack(nodes), np.hstack(weights)
+    return _Contact(3 * nodes + 2, weights, 3 * nodes + 1 if np.any(Y != 0) else None, Y, r)
+
+
+def _compensated(model, st: LinearStructure, c: _Contact, inp: WheelInput, rail) -> _Contact:
+    """``c`` with the geometry compensation of a :class:`SharedContact` (its docstring)."""
+    if not isinstance(rail, SharedContact) or not rail.compensate:
+        return c
+    x = np.clip(np.asarray(inp.x_m), *running_range(model, rail.rails[0]))
+    n_ref, w_ref = contact_weights(model, x, rail.rails[0])
+    z_ref = 3 * n_ref + 2
+    cd = np.unique(np.concatenate([c.zdofs.reshape(-1), z_ref.reshape(-1)]))
+    _local(st, cd)
+    G = st.static_block(cd, cd)
+    lz, lr = np.searchsorted(cd, c.zdofs), np.searchsorted(cd, z_ref)
+    g_c = np.einsum("ti,tij,tj->t", c.w, G[lz[:, :, None], lz[:, None, :]], c.w)
+    g_ref = np.einsum("ti,tij,tj->t", w_ref, G[lr[:, :, None], lr[:, None, :]], w_ref)
+    return dataclasses.replace(c, r=c.r + _static_load(inp) * (g_c - g_ref))
+
+
 def simulate_fe_passage(model, wheel_input: WheelInput, *, substructure: str = "calibrated",
                         load: str = "mbs", method: str = "modal", dt_s: float = 1e-4,
                         rail=0, observe=None, structure: LinearStructure | None = None,
@@ -169,13 +264,15 @@ def simulate_fe_passage(model, wheel_input: WheelInput, *, substructure: str = "
     method : {"modal", "newmark"}
     dt_s : float
         Time step, s.
-    rail : 0, 1 or "switch"
+    rail : 0, 1, "switch" or SharedContact
         Rail body under the wheel (:func:`pipeline.fe.structure.rail_part`): rail 0 (+y), rail 1 (-y), or the
         planed switch rail of the switch panel (``model.switch_rail``; its running
         surface ``switch_rail_running_top`` from ``running_x_min_m``, where its head is
         >= 50.3 mm wide; ``x_m`` of the input must lie in that range, else ValueError). With
         ``substructure="rigid"`` only this rail's seats are fixed (the slide chairs for
-        the switch rail).
+        the switch rail). A :class:`SharedContact` spreads the contact over several parts
+        with prescribed load fractions per step (its ``rails[0]`` is the rail of
+        ``substructure="rigid"``).
     observe : sparse or ndarray (n_obs, n_dof), or dict, optional
         Rows recorded each step as ``observe @ u`` (and v, a), e.g.
         :attr:`pipeline.fe.response.ResponsePoints.operator`. A dict {"u": S_u, "v": S_v,
@@ -207,12 +304,11 @@ def simulate_fe_passage(model, wheel_input: WheelInput, *, substructure: str = "
     x = np.asarray(inp.x_m)
     # contact first: an x outside the rail's (switch rail's meshed) range fails before
     # any factorisation
-    nodes, weights = contact_weights(model, x, rail, inp.y_m if use_lateral_position else None)
-    st = structure if structure is not None else structure_of(model, substructure, rail, f_max_hz, n_modes)
-    r = np.zeros_like(x) if irregularity is None else np.asarray(irregularity(x), dtype=float)
-    Y = np.asarray(inp.lateral_force_N) if lateral else np.zeros_like(x)
+    c = _contact_of(model, inp, rail, irregularity, lateral, use_lateral_position)
+    rail_key = rail.rails[0] if isinstance(rail, SharedContact) else rail
+    st = structure if structure is not None else structure_of(model, substructure, rail_key, f_max_hz, n_modes)
+    c = _compensated(model, st, c, inp, rail)
     S = _observers(observe)
-    c = _Contact(3 * nodes + 2, weights, 3 * nodes + 1 if np.any(Y != 0) else None, Y, r)
     res = (_run_modal if method == "modal" else _run_newmark)(st, c, inp, dt_s, S, load == "static")
     loads = c.load_matrix(st.n_dof, res["Q"])
     obs = tuple(res.get("observed", {}).get(k) for k in ("u", "v", "a"))
@@ -562,12 +658,8 @@ def superposed_modal_passages(model, jobs, n_t: int, *, dt_s: float, observe, st
     prepared = []
     for job in jobs:
         inp = job.wheel_input.resample(dt_s)
-        x = np.asarray(inp.x_m)
-        nodes, weights = contact_weights(model, x, job.rail, inp.y_m if use_lateral_position else None)
-        r = np.zeros_like(x) if job.irregularity is None else np.asarray(job.irregularity(x), dtype=float)
-        Y = np.asarray(inp.lateral_force_N) if lateral else np.zeros_like(x)
-        c = _Contact(3 * nodes + 2, weights, 3 * nodes + 1 if np.any(Y != 0) else None, Y, r)
-        prepared.append((job, inp, c))
+        c = _contact_of(model, inp, job.rail, job.irregularity, lateral, use_lateral_position)
+        prepared.append((job, inp, _compensated(model, st, c, inp, job.rail)))
     if not prepared:
         return [], {k: np.zeros((A.shape[0], n_t)) for k, A in S.items()}
     cu = np.unique(np.concatenate([c.dofs() for _, _, c in prepared]))

@@ -46,20 +46,28 @@ import numpy as np
 import scipy.sparse as sp
 
 from pipeline.fe.mesh import HexMesh
-from pipeline.fe.passage import PassageJob, simulate_fe_passage, superposed_modal_passages
+from pipeline.fe.passage import (PassageJob, SharedContact, running_range, simulate_fe_passage,
+                                 superposed_modal_passages)
 from pipeline.fe.reanalysis import reanalysis
 from pipeline.fe.response import ROWS_PER_POINT, response_points
-from pipeline.fe.mbs_input import mbs_wheel_input, move_direction
+from pipeline.fe.mbs_input import mbs_rail_share, mbs_wheel_input, move_direction
 from pipeline.fe.structure import SWITCH_RAIL, LinearStructure, part_key, rail_part, structure_of
 from pipeline.sensors.provider import WheelRailInput, check_request
 
 __all__ = ["FEWheel", "FEResponseProvider", "healthy_structure", "snap_into_section", "fe_wheels_from_mbs",
-           "fe_wheels_from_input", "fe_setup", "part_mesh", "crop_input", "SWITCH_TIE_M"]
+           "fe_wheels_from_input", "fe_setup", "part_mesh", "crop_input", "SWITCH_TIE_M", "LOAD_RAMP_M",
+           "load_ramp"]
 
 _STRAIN_COEF = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (2, 0))  # Voigt xx yy zz xy yz zx
 #: A point goes to the switch rail (by geometry) only if it is this much nearer its
 #: section than the stock rail's, m: the two touch at the planed face.
 SWITCH_TIE_M = 1e-3
+#: Distance over which a wheel's load enters the FE track after the region's entry and
+#: leaves it before the exit (raised cosine), m, in the sensors stage's provider
+#: (:func:`fe_setup`): 27 ms at the default 11.1 m/s, several periods of the track's
+#: lowest resonances (the full load switched on or off in one step rings the track:
+#: accelerometer peak-to-peak x 7, valfix session 11).
+LOAD_RAMP_M = 0.3
 
 
 @dataclass(frozen=True)
@@ -79,7 +87,15 @@ class FEWheel:
         Rail-surface geometry seen by this wheel (up positive), e.g. a wheel flat.
     x_range_m : (x_min, x_max), optional
         Simulate the wheel only while its x lies in this range (with the rail's own
-        range): how a wheel hands over from the stock rail to the switch rail.
+        range).
+    switch_share : ndarray (n_t,), optional
+        Share of the wheel's load on the planed switch rail per step of the time grid
+        (the MBS's own split of its two-point contact, :func:`pipeline.fe.mbs_input.mbs_rail_share`);
+        the rest is on ``rail`` (its stock rail). Only with a continuous provider
+        (``load_ramp_m > 0``); the FE switch rail takes load from its running surface's
+        start (``running_x_min_m``) on, its share raised there over the provider's
+        ``margin_m`` (raised cosine): toe-side of it the MBS's switch-rail share stays
+        on the stock rail.
     """
 
     label: str
@@ -87,6 +103,7 @@ class FEWheel:
     wheel_input: object
     irregularity: Callable | None = None
     x_range_m: tuple | None = None
+    switch_share: np.ndarray | None = None
 
 
 # --------------------------------------------------------------------------- geometry
@@ -224,11 +241,19 @@ class FEResponseProvider:
         Apply the lateral contact force.
     max_snap_m : float
         Largest distance a point may be moved into the meshed section, m.
+    load_ramp_m : float
+        0: each wheel's passage covers its window alone (static start under the full
+        load, its state dropped after the window's last step). > 0: continuous
+        passages: a wheel's load enters the track over this distance after its window's
+        start and leaves over it before the window's end (raised cosine,
+        :func:`load_ramp`), its track state runs on to the record's end, and a wheel
+        with a ``switch_share`` is one passage through the stock-to-switch hand-over
+        (:class:`pipeline.fe.passage.SharedContact`, geometry-compensated), m.
     """
 
     def __init__(self, model, wheels: Sequence[FEWheel], time_s, *, loads: WheelRailInput | None = None,
                  method: str = "newmark", structure=None, margin_m: float = 0.15, lateral: bool = True,
-                 max_snap_m: float = 0.01, n_modes: int | None = None):
+                 max_snap_m: float = 0.01, n_modes: int | None = None, load_ramp_m: float = 0.0):
         if method not in ("newmark", "modal"):
             raise ValueError(f"method must be 'newmark' or 'modal', got {method!r}")
         t = np.asarray(time_s, dtype=float)
@@ -236,15 +261,21 @@ class FEResponseProvider:
             raise ValueError("time_s must be 1-D, increasing, with >= 2 samples")
         if not wheels:
             raise ValueError("wheels must name at least one FEWheel")
+        if not load_ramp_m >= 0:
+            raise ValueError(f"load_ramp_m must be >= 0, got {load_ramp_m!r}")
         for w in wheels:
             if np.shape(w.wheel_input.time_s) != t.shape or not np.allclose(w.wheel_input.time_s, t):
                 raise ValueError(f"wheel {w.label}: wheel_input must be on the provider's time grid")
+            if w.switch_share is not None and (load_ramp_m == 0 or np.shape(w.switch_share) != t.shape):
+                raise ValueError(f"wheel {w.label}: switch_share needs load_ramp_m > 0 and one value per "
+                                 f"step of the time grid ({t.size})")
         self.model, self.wheels, self.time_s = model, list(wheels), t
         self.dt_s = float(t[1] - t[0])
         self.wheels_loads = loads
         self.method, self.margin_m, self.lateral = method, float(margin_m), bool(lateral)
         self.max_snap_m = float(max_snap_m)
         self.n_modes = n_modes
+        self.load_ramp_m = float(load_ramp_m)
         self.structure = structure if structure is not None else healthy_structure(model, method, n_modes)
         self._cache: dict = {}
         # observation operators by request: they depend on the model and the points only,
@@ -266,7 +297,7 @@ class FEResponseProvider:
         p = FEResponseProvider(self.model, self.wheels if wheels is None else wheels, self.time_s,
                                loads=self.wheels_loads, method=self.method, structure=st,
                                margin_m=self.margin_m, lateral=self.lateral, max_snap_m=self.max_snap_m,
-                               n_modes=self.n_modes)
+                               n_modes=self.n_modes, load_ramp_m=self.load_ramp_m)
         p._ops = self._ops
         return p
 
@@ -419,6 +450,35 @@ class FEResponseProvider:
             keep &= (x >= w.x_range_m[0]) & (x < w.x_range_m[1])
         return np.flatnonzero(keep)
 
+    def _jobs(self) -> list:
+        """(label, first step, wheel input from it, rail or SharedContact, irregularity) of each wheel
+        on the track: its window alone (``load_ramp_m`` 0), or from its window's start
+        to the record's end with the load ramps and shares (class docstring)."""
+        n_t = self.time_s.size
+        out = []
+        for w in self.wheels:
+            on = self._window(w)
+            if on.size < 2:
+                continue
+            i0, i1 = int(on[0]), int(on[-1]) + 1
+            if self.load_ramp_m == 0:
+                out.append((w.label, i0, crop_input(w.wheel_input, i0, i1), w.rail, w.irregularity))
+                continue
+            x = np.asarray(w.wheel_input.x_m)[i0:]
+            m = i1 - i0
+            lam = np.zeros(x.size)
+            lam[:m] = (load_ramp(np.abs(x[:m] - x[0]) / self.load_ramp_m)
+                       * load_ramp(np.abs(x[m - 1] - x[:m]) / self.load_ramp_m))
+            if w.switch_share is None:
+                spec = SharedContact((w.rail,), lam[:, None])
+            else:
+                lo = running_range(self.model, SWITCH_RAIL)[0]
+                s = (np.clip(np.asarray(w.switch_share, dtype=float)[i0:], 0.0, 1.0)
+                     * load_ramp((x - lo) / max(self.margin_m, 1e-9)))
+                spec = SharedContact((w.rail, SWITCH_RAIL), np.column_stack([lam * (1 - s), lam * s]))
+            out.append((w.label, i0, crop_input(w.wheel_input, i0, n_t), spec, w.irregularity))
+        return out
+
     def _run(self, S: dict) -> dict:
         """Superposed responses (n_rows, n_t) of all wheels for the observation rows
         {field: rows} (fields "u", "v", "a"; ``simulate_fe_passage``'s ``observe``).
@@ -429,14 +489,9 @@ class FEResponseProvider:
         if self.method != "modal":
             return self._run_each(S)
 
-        jobs, labels = [], []
-        for w in self.wheels:
-            on = self._window(w)
-            if on.size < 2:
-                continue
-            i0, i1 = int(on[0]), int(on[-1]) + 1
-            jobs.append(PassageJob(i0, crop_input(w.wheel_input, i0, i1), w.rail, w.irregularity))
-            labels.append(w.label)
+        todo = self._jobs()
+        jobs = [PassageJob(i0, inp, rail, irr) for _, i0, inp, rail, irr in todo]
+        labels = [lab for lab, *_ in todo]
         passages, out = superposed_modal_passages(self.model, jobs, self.time_s.size, dt_s=self.dt_s, observe=S,
                                                   structure=self.structure, lateral=self.lateral,
                                                   use_lateral_position=True)
@@ -449,20 +504,15 @@ class FEResponseProvider:
         n_t = self.time_s.size
         out = {k: np.zeros((A.shape[0], n_t)) for k, A in S.items()}
         self.passage_results = []
-        for w in self.wheels:
-            on = self._window(w)
-            if on.size < 2:
-                continue
-            i0, i1 = int(on[0]), int(on[-1]) + 1
-            inp = crop_input(w.wheel_input, i0, i1)
-            res = simulate_fe_passage(self.model, inp, method=self.method, dt_s=self.dt_s, rail=w.rail,
-                                      observe=S, structure=self.structure, irregularity=w.irregularity,
+        for lab, i0, inp, rail, irr in self._jobs():
+            res = simulate_fe_passage(self.model, inp, method=self.method, dt_s=self.dt_s, rail=rail,
+                                      observe=S, structure=self.structure, irregularity=irr,
                                       lateral=self.lateral, use_lateral_position=True, n_modes=self.n_modes)
             for k in out:
                 arr = getattr(res, f"observed_{k}")
-                m = min(i1 - i0, arr.shape[0])
+                m = min(n_t - i0, arr.shape[0])
                 out[k][:, i0:i0 + m] += arr[:m].T
-            self.passage_results.append((w.label, i0, res))
+            self.passage_results.append((lab, i0, res))
         return out
 
     def prefetch(self, requests) -> None:
@@ -521,6 +571,13 @@ class FEResponseProvider:
         return self.time_s, self._cache[key]
 
 
+def load_ramp(u) -> np.ndarray:
+    """Raised-cosine ramp 0.5 (1 - cos(pi u)) of u clipped to [0, 1]: 0 at u <= 0, 1 at
+    u >= 1, zero slope at both ends (a load switched on along it has no step in value or
+    rate)."""
+    return 0.5 * (1.0 - np.cos(np.pi * np.clip(np.asarray(u, dtype=float), 0.0, 1.0)))
+
+
 def healthy_structure(model, method: str = "newmark", n_modes: int | None = None):
     """The model's healthy LinearStructure: for Newmark with the model's cached static
     factorisation and no modal basis (none is needed; structure_of would compute one);
@@ -573,7 +630,7 @@ def _region(model, margin_m: float) -> tuple[float, float]:
 
 
 def fe_wheels_from_mbs(model, mbs, layout, dt_s: float, n_wheelsets: int = 2, margin_m: float = 0.15,
-                       wheel=None):
+                       wheel=None, continuous: bool = False):
     """FE wheels of the first ``n_wheelsets`` wheelsets to reach the FE region (both sides).
 
     Each wheel's excitation is the FE stage's conversion of the MBS tables
@@ -582,6 +639,13 @@ def fe_wheels_from_mbs(model, mbs, layout, dt_s: float, n_wheelsets: int = 2, ma
     in a facing move, on rail 1 in a trailing one (:func:`pipeline.fe.model_stage.fe_region`).
     The global time grid runs at ``dt_s`` from the first of these wheels entering the
     region (``margin_m`` inside the modelled rail) to the last leaving it.
+
+    On the switch rail's side, with ``continuous``: one wheel through the hand-over,
+    carrying the MBS's own stock/switch split (``switch_share``,
+    :func:`pipeline.fe.mbs_input.mbs_rail_share`; for a provider with ``load_ramp_m >
+    0``); without: two wheels, the stock-rail one up to where the FE switch rail's
+    running surface begins (+ ``margin_m``), the switch-rail one from there (each
+    passage over its own window).
 
     Returns
     -------
@@ -616,7 +680,11 @@ def fe_wheels_from_mbs(model, mbs, layout, dt_s: float, n_wheelsets: int = 2, ma
             rail = side if direction == 1 else 1 - side
             lab = f"w{k}_{'left' if side == 0 else 'right'}"
             sw = getattr(model, "switch_rail", None)
-            if sw is not None and int(sw["rail"]) == rail:
+            on_switch_side = sw is not None and int(sw["rail"]) == rail
+            share = mbs_rail_share(mbs, side, k, t) if continuous and on_switch_side else None
+            if share is not None:
+                wheels.append(FEWheel(lab, rail, inp, switch_share=share))
+            elif on_switch_side:
                 # the wheel runs on the stock rail up to where the FE switch rail's
                 # running surface begins (its head >= the narrowest meshed width; toward
                 # the toe the blade's body may be meshed unloaded), then on the switch
@@ -648,12 +716,14 @@ def fe_wheels_from_input(model, wheel_input, rail: int, dt_s: float, label: str 
 
 
 def fe_setup(config, fe_result, mbs_result=None, layout=None, *, n_wheelsets: int = 2,
-             method: str = "newmark"):
+             method: str = "newmark", load_ramp_m: float = LOAD_RAMP_M):
     """The FE provider of the sensors stage from the FE (and MBS) stage results.
 
     With the MBS result and the track layout: the first ``n_wheelsets`` wheelsets to
-    reach the FE region, both wheels (:func:`fe_wheels_from_mbs`); else the FE stage's
-    own wheel input on its hotspot rail. Time step: ``config.fe.passage_time_step_s``.
+    reach the FE region, both wheels (:func:`fe_wheels_from_mbs`, continuous through the
+    stock-to-switch hand-over when ``load_ramp_m > 0``); else the FE stage's own wheel
+    input on its hotspot rail. Time step: ``config.fe.passage_time_step_s``. The
+    provider's passages are continuous (``load_ramp_m``, m: :class:`FEResponseProvider`).
 
     Returns
     -------
@@ -663,8 +733,9 @@ def fe_setup(config, fe_result, mbs_result=None, layout=None, *, n_wheelsets: in
     dt = float(config.fe.passage_time_step_s)
     if mbs_result is not None and layout is not None:
         wheel = getattr(getattr(fe_result, "wheel_input", None), "wheel", None)
-        t, wheels, loads = fe_wheels_from_mbs(model, mbs_result, layout, dt, n_wheelsets=n_wheelsets, wheel=wheel)
+        t, wheels, loads = fe_wheels_from_mbs(model, mbs_result, layout, dt, n_wheelsets=n_wheelsets, wheel=wheel,
+                                              continuous=load_ramp_m > 0)
     else:
         rail = int(getattr(fe_result, "rail", model.hotspot_rail))
         t, wheels, loads = fe_wheels_from_input(model, fe_result.wheel_input, rail, dt)
-    return FEResponseProvider(model, wheels, t, loads=loads, method=method)
+    return FEResponseProvider(model, wheels, t, loads=loads, method=method, load_ramp_m=load_ramp_m)

@@ -168,13 +168,17 @@ class SharedContact:
         Where a part's fraction is 0 the contact position is clamped into its running
         range (the part carries nothing there).
     compensate : bool
-        Add to the rail-surface geometry ``Q0 (g_c(t) - g_ref(t))``, with Q0 the static
-        wheel load, g_c the static compliance of the shared contact (share-weighted,
-        w^T K^-1 w) and g_ref that of the whole load on ``rails[0]`` at the same x: at
-        the static load the wheel's height is then what it would be on ``rails[0]``, so
-        moving the load between parts of different compliance (or onto / off the track)
-        does not drop or lift the wheel (the MBS wheel's motion, which the FE wheel
-        follows through the suspension force, already holds the turnout's geometry).
+        Add to the rail-surface geometry ``Q0 (g_c - lam^2 g_ref - (1 - lam^2) g_hold)``
+        (Q0 the static wheel load; lam the row sum of ``share``; g_c the static
+        compliance of the shared contact, share-weighted w^T K^-1 w; g_ref that of the
+        whole load on ``rails[0]`` at the same x; g_hold g_ref at the nearest step with
+        the whole load on the track): at the static load the wheel's height is then
+        what it would be on ``rails[0]``, and while the load enters or leaves the track
+        it stays at that of the nearest full-load step (near the FE region's free rail
+        ends the compliance rises 2-3 x: the wheel must not follow it). Moving the load
+        between parts of different compliance, or onto / off the track, then neither
+        drops nor lifts the wheel (the MBS wheel's motion, which the FE wheel follows
+        through the suspension force, already holds the turnout's geometry).
     """
 
     rails: tuple
@@ -238,7 +242,13 @@ def _compensated(model, st: LinearStructure, c: _Contact, inp: WheelInput, rail)
     lz, lr = np.searchsorted(cd, c.zdofs), np.searchsorted(cd, z_ref)
     g_c = np.einsum("ti,tij,tj->t", c.w, G[lz[:, :, None], lz[:, None, :]], c.w)
     g_ref = np.einsum("ti,tij,tj->t", w_ref, G[lr[:, :, None], lr[:, None, :]], w_ref)
-    return dataclasses.replace(c, r=c.r + _static_load(inp) * (g_c - g_ref))
+    lam = np.asarray(rail.share, dtype=float).sum(axis=1)
+    full = np.flatnonzero(lam >= 1.0 - 1e-9)
+    if full.size == 0:
+        full = np.array([int(np.argmax(lam))])
+    g_hold = np.interp(np.arange(lam.size), full, g_ref[full])
+    comp = g_c - lam ** 2 * g_ref - (1.0 - lam ** 2) * g_hold
+    return dataclasses.replace(c, r=c.r + _static_load(inp) * comp)
 
 
 def simulate_fe_passage(model, wheel_input: WheelInput, *, substructure: str = "calibrated",

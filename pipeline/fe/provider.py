@@ -55,7 +55,7 @@ from pipeline.fe.structure import SWITCH_RAIL, LinearStructure, part_key, rail_p
 from pipeline.sensors.provider import WheelRailInput, check_request
 
 __all__ = ["FEWheel", "FEResponseProvider", "healthy_structure", "snap_into_section", "fe_wheels_from_mbs",
-           "fe_wheels_from_input", "fe_setup", "part_mesh", "crop_input", "SWITCH_TIE_M", "LOAD_RAMP_M",
+           "fe_wheels_from_input", "fe_setup", "part_mesh", "crop_input", "SWITCH_TIE_M", "LOAD_RAMP_M", "RUN_ON_S",
            "load_ramp"]
 
 _STRAIN_COEF = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (2, 0))  # Voigt xx yy zz xy yz zx
@@ -68,6 +68,9 @@ SWITCH_TIE_M = 1e-3
 #: lowest resonances (the full load switched on or off in one step rings the track:
 #: accelerometer peak-to-peak x 7, valfix session 11).
 LOAD_RAMP_M = 0.3
+#: Free run-on of the sensors stage's record after the last wheel has left the FE
+#: region, s (:func:`fe_setup`, :func:`fe_wheels_from_mbs`).
+RUN_ON_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -630,7 +633,7 @@ def _region(model, margin_m: float) -> tuple[float, float]:
 
 
 def fe_wheels_from_mbs(model, mbs, layout, dt_s: float, n_wheelsets: int = 2, margin_m: float = 0.15,
-                       wheel=None, continuous: bool = False):
+                       wheel=None, continuous: bool = False, run_on_s: float = 0.0):
     """FE wheels of the first ``n_wheelsets`` wheelsets to reach the FE region (both sides).
 
     Each wheel's excitation is the FE stage's conversion of the MBS tables
@@ -638,7 +641,10 @@ def fe_wheels_from_mbs(model, mbs, layout, dt_s: float, n_wheelsets: int = 2, ma
     force signs, primary force on the wheel); the vehicle's left wheel runs on FE rail 0
     in a facing move, on rail 1 in a trailing one (:func:`pipeline.fe.model_stage.fe_region`).
     The global time grid runs at ``dt_s`` from the first of these wheels entering the
-    region (``margin_m`` inside the modelled rail) to the last leaving it.
+    region (``margin_m`` inside the modelled rail) to the last leaving it, plus
+    ``run_on_s`` (s; within the MBS passage): the track's free motion after the last
+    load has left (a record cut while the track still moves ends with a velocity the
+    bearer chain's zero padding turns into a drift).
 
     On the switch rail's side, with ``continuous``: one wheel through the hand-over,
     carrying the MBS's own stock/switch split (``switch_share``,
@@ -672,6 +678,8 @@ def fe_wheels_from_mbs(model, mbs, layout, dt_s: float, n_wheelsets: int = 2, ma
     arrivals.sort()
     chosen = arrivals[:int(n_wheelsets)]
     t0, t1 = min(a[0] for a in chosen), max(a[1] for a in chosen)
+    # the record runs on after the last wheel has left, within the MBS passage
+    t1 = min(t1 + float(run_on_s), float(mbs.wheelsets.time_s.max()))
     t = t0 + dt_s * np.arange(int(np.floor((t1 - t0) / dt_s + 1e-9)) + 1)
     wheels, labels, rails, Q, Y, X = [], [], [], [], [], []
     for _, _, k in chosen:
@@ -716,14 +724,16 @@ def fe_wheels_from_input(model, wheel_input, rail: int, dt_s: float, label: str 
 
 
 def fe_setup(config, fe_result, mbs_result=None, layout=None, *, n_wheelsets: int = 2,
-             method: str = "newmark", load_ramp_m: float = LOAD_RAMP_M):
+             method: str = "newmark", load_ramp_m: float = LOAD_RAMP_M, run_on_s: float = RUN_ON_S):
     """The FE provider of the sensors stage from the FE (and MBS) stage results.
 
     With the MBS result and the track layout: the first ``n_wheelsets`` wheelsets to
     reach the FE region, both wheels (:func:`fe_wheels_from_mbs`, continuous through the
     stock-to-switch hand-over when ``load_ramp_m > 0``); else the FE stage's own wheel
     input on its hotspot rail. Time step: ``config.fe.passage_time_step_s``. The
-    provider's passages are continuous (``load_ramp_m``, m: :class:`FEResponseProvider`).
+    provider's passages are continuous (``load_ramp_m``, m: :class:`FEResponseProvider`),
+    and the record runs on ``run_on_s`` (s) after the last wheel has left (with
+    ``load_ramp_m > 0`` only: :func:`fe_wheels_from_mbs`).
 
     Returns
     -------
@@ -734,7 +744,8 @@ def fe_setup(config, fe_result, mbs_result=None, layout=None, *, n_wheelsets: in
     if mbs_result is not None and layout is not None:
         wheel = getattr(getattr(fe_result, "wheel_input", None), "wheel", None)
         t, wheels, loads = fe_wheels_from_mbs(model, mbs_result, layout, dt, n_wheelsets=n_wheelsets, wheel=wheel,
-                                              continuous=load_ramp_m > 0)
+                                              continuous=load_ramp_m > 0,
+                                              run_on_s=run_on_s if load_ramp_m > 0 else 0.0)
     else:
         rail = int(getattr(fe_result, "rail", model.hotspot_rail))
         t, wheels, loads = fe_wheels_from_input(model, fe_result.wheel_input, rail, dt)

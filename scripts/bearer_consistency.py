@@ -15,52 +15,43 @@ rail, over its window) alone, at the FE step (no sensor resampling).
 Usage: ``PYTHONPATH=. python scripts/bearer_consistency.py RUN_DIR`` (a finished default
 run with its .cache, e.g. /work/runs/s10-final-default; read only).
 
-Measured on /work/runs/s10-final-default (valfix, 2026-12-21), all wheels (mm)::
+Measured on /work/runs/s11-final (handover, session 12; same cached FE model and MBS
+passage, the provider's passages as given), all wheels (mm)::
 
-    x      y       ptp_u  int_a  int_d2u
-    5.125  +1.075  0.573  1.181  0.550
-    5.725  +1.075  0.531  0.698  0.509
-    6.325  +1.075  0.528  0.499  0.531
-    6.925  +1.075  0.545  0.656  0.533
-    7.525  +1.075  0.562  0.638  0.561
-    8.125  +1.075  0.583  0.949  0.613
-    5.125  -1.004  0.446  0.545  0.424
-    8.125  -1.004  0.471  0.728  0.615
+                   per-segment (--load-ramp-m 0)      continuous (default)
+    x      y       ptp_u  int_a  int_d2u              ptp_u  int_a  int_d2u
+    5.125  +1.075  0.567  1.077  0.543                0.540  0.528  0.528
+    5.725  +1.075  0.530  0.666  0.506                0.524  0.508  0.508
+    6.325  +1.075  0.526  0.503  0.530                0.529  0.513  0.513
+    6.925  +1.075  0.545  0.646  0.532                0.552  0.529  0.529
+    7.525  +1.075  0.561  0.639  0.560                0.563  0.546  0.546
+    8.125  +1.075  0.582  0.950  0.611                0.571  0.554  0.554
+    5.125  -1.004  0.447  0.531  0.426                0.426  0.416  0.416
+    5.725  -1.004  0.410  0.448  0.405                0.403  0.394  0.394
+    6.325  -1.004  0.413  0.428  0.427                0.405  0.396  0.396
+    6.925  -1.004  0.416  0.418  0.423                0.410  0.400  0.400
+    7.525  -1.004  0.439  0.485  0.471                0.430  0.422  0.422
+    8.125  -1.004  0.471  0.727  0.613                0.436  0.431  0.431
 
-The second difference of the displacement reproduces it (within 5 % but at 8.125 m); the
-acceleration does not. Per wheel: a wheel on one rail from the record's start (w0_right)
-agrees within 3 % everywhere but at the last sleeper (8.125 m: 0.535 vs 0.416 mm);
-the wheel segments that end inside the record (w0_left, w1_left: stock rail until the
-hand-over to the switch rail at x = 4.075 m) give 3-7 x their displacement (5.125 m:
-0.964 vs 0.285 mm).
+Per-segment (the provider before session 12): the double-integrated acceleration is up
+to 2 x the reference (5.125 m: 1.077 vs 0.543 mm); per wheel, the stock-rail segments
+that end at the hand-over to the switch rail (x = 4.075 m) give 3-7 x their displacement.
+Cause: each wheel segment's track state was kept only over its own steps: at the
+hand-over the stock-rail segment's state was dropped and the switch-rail segment started
+from its own static equilibrium, and at the region's exit the state was dropped; the
+displacement record jumps there with no matching acceleration impulse.
 
-Cause: pipeline.fe.passage.superposed_modal_passages (and the provider's per-wheel
-Newmark path alike) keeps a wheel segment's track state only over its own steps. At the
-stock-to-switch hand-over the stock-rail segment's state is dropped and the switch-rail
-segment starts from its own static equilibrium; at the region's end the state is
-dropped. The displacement record jumps there (and the sleeper's velocity), the
-acceleration has no matching impulse, so its double integral keeps the dropped
-deflection and velocity. Not the static correction's missing second derivative
-(interior sleepers of w0_right: within 3 %). At 8.125 m the reference itself is
-0.61-0.62 mm against a displacement of 0.47-0.58 mm: wheelset 1's segments run to the
-record's last step (2304 + 6757 = 9061 steps), so the record ends with the sleeper
-still loaded, which the chain's zero padding turns into an offset.
-
-Two fixes tried (not kept, valfix 2026-12-21):
-* the free decay of a segment's state after its last step, and the switch-rail
-  segment's observed motion from rest (its static start's free response taken off),
-  the contact forces unchanged: int_a within 3 % of int_d2u at every point, but the
-  instantaneous hand-over and exit become load steps on the track, and the
-  accelerometers' peak-to-peak acceleration (the placement feature) grows 7 x (median
-  over the 90 accelerometers; up to 63 x beside the hand-over; sleeper tops 11.7 ->
-  46 m/s^2 at 5.125 m): the ringing of an instantaneous load step;
-* one passage per wheel across the hand-over, the load shared between the two rails
-  over 0.1 m (with and without raising the switch rail by its extra static deflection,
-  0.17 mm at 62 kN: compliance 1.25e-8 against 9.6e-9 m/N): the contact force swings
-  by 16-19 kN (45.6-77 kN against the MBS's 62 kN; RMS error to the MBS 2.7 -> 4.0 kN
-  on the stock-rail segment).
-The hand-over needs a load transfer the FE wheel can follow (as the MBS's two-point
-contact on the rising switch rail) before the track's motion can be one motion there.
+Continuous (pipeline.fe.provider, load_ramp_m = 0.3 m, run_on_s = 0.1 s): one passage
+per wheel through the hand-over with the MBS's stock/switch split of its load
+(pipeline.fe.passage.SharedContact, geometry-compensated), the load entering and leaving
+the track over 0.3 m at the region's ends, the state running on to the record's end,
+which runs on 0.1 s after the last wheel has left: int_a equals int_d2u to 0.001 mm at
+every sleeper top, for all wheels and for each wheel alone, and both are within 4 % of
+ptp_u. Accelerometer peak-to-peak over the 90 accelerometer points: median 16.72 ->
+16.77 m/s^2, max 158.6 -> 161.0 m/s^2 (no ringing from the hand-over or the exit). FE
+against MBS contact force over the full-load steps (kN, RMS / max): w0_left 2.82 / 6.95
+(stock segment) and 2.22 / 6.76 (switch segment) -> 2.03 / 9.56 (one passage; 4.0 / 9.6
+in x 3.9-4.3 m, the transfer); w1_left 3.11 / 6.05 and 1.76 / 8.60 -> 1.75 / 9.02.
 """
 
 from __future__ import annotations

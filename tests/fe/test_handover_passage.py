@@ -17,13 +17,16 @@ second integrator (Newmark on the factorised effective matrix against modal
 superposition with the static correction).
 """
 
+import types
 from functools import lru_cache
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from pipeline.fe import structure as fs
 from pipeline.fe import wheel_input as wi
+from pipeline.fe.mbs_input import mbs_rail_share
 from pipeline.fe.passage import SharedContact, running_range, simulate_fe_passage
 from pipeline.fe.provider import FEResponseProvider, FEWheel, load_ramp
 from pipeline.fe.switch_rail import FOOT_BOTTOM_Z_M
@@ -229,3 +232,25 @@ def test_shared_contact_input_errors():
         simulate_fe_passage(m, inp, rail=SharedContact((0,), np.ones((n - 1, 1))), structure=st)
     with pytest.raises(ValueError, match="switch_share needs load_ramp_m > 0"):
         FEResponseProvider(m, [wheel()[1]], inp.time_s, structure=st)
+
+
+def test_mbs_rail_share_is_the_per_part_split_of_the_wheels_load():
+    """mbs_rail_share on a hand-made MBS wheel_rail table (two contact points of the left
+    wheel, one on the stock and one on the switch rail; the right wheel on plain rail):
+    the switch share is Q_switch / (Q_stock + Q_switch) exactly (1e-12), 0 before the
+    two-point contact and 1 after it, an instant of contact loss (total below 1 kN) takes
+    the neighbours' interpolated share; None for a wheel that never touches the switch
+    rail or a table without the ``rail`` column."""
+    t = np.array([0.0, 0.1, 0.2, 0.3, 0.4])
+    q_st = np.array([60e3, 40e3, 0.0, 10e3, 0.0])
+    q_sw = np.array([0.0, 20e3, 0.0, 50e3, 60e3])          # t = 0.2: both unloaded (contact loss)
+    rows = [pd.DataFrame({"time_s": t, "wheelset": 0, "side": "left", "rail": "stock", "Q_N": q_st}),
+            pd.DataFrame({"time_s": t, "wheelset": 0, "side": "left", "rail": "switch", "Q_N": q_sw}),
+            pd.DataFrame({"time_s": t, "wheelset": 0, "side": "right", "rail": "plain", "Q_N": 60e3})]
+    mbs = types.SimpleNamespace(wheel_rail=pd.concat(rows, ignore_index=True))
+    s = mbs_rail_share(mbs, "left", 0, t)
+    ref = np.array([0.0, 1 / 3, 0.5 * (1 / 3 + 5 / 6), 5 / 6, 1.0])
+    np.testing.assert_allclose(s, ref, atol=1e-12)
+    np.testing.assert_allclose(mbs_rail_share(mbs, 0, 0, [0.05]), [1 / 6], atol=1e-12)
+    assert mbs_rail_share(mbs, "right", 0, t) is None
+    assert mbs_rail_share(types.SimpleNamespace(wheel_rail=mbs.wheel_rail.drop(columns="rail")), "left", 0, t) is None

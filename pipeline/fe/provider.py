@@ -22,8 +22,14 @@ built on the FE stage's :class:`~pipeline.fe.track_model.TrackFEModel`:
   on the modelled rail; the track is linear, so the wheels' responses are superposed
   (the wheels interact only through the track's deflection at the other wheel, which
   this neglects: wheels of a bogie are 2.56 m apart, beyond the rail's decay length of
-  about 1 m). Before a wheel enters and after it leaves the region its contribution is
-  zero. With the modal method the wheels' modal states are summed first and observed
+  about 1 m). Before a wheel enters the region its contribution is zero. In the sensors
+  stage's provider (:func:`fe_setup`, ``load_ramp_m`` > 0) each wheel is one continuous
+  passage: its load enters the track over ``load_ramp_m`` after the region's entry and
+  leaves it over ``load_ramp_m`` before the exit, the track's state runs on to the
+  record's end, and on the switch rail's side the wheel carries the MBS's own
+  stock/switch split of its load through the hand-over
+  (:class:`pipeline.fe.passage.SharedContact`); with ``load_ramp_m`` 0 each passage
+  covers its window alone (static start, state dropped after it). With the modal method the wheels' modal states are summed first and observed
   once (:func:`pipeline.fe.passage.superposed_modal_passages`), and
   :meth:`FEResponseProvider.combined_response` sums points (a gauge's averaging points,
   a bridge arm) on the observation rows before the passage;

@@ -229,13 +229,23 @@ def _contact_of(model, inp: WheelInput, rail, irregularity, lateral: bool, use_l
     return _Contact(3 * nodes + 2, weights, 3 * nodes + 1 if np.any(Y != 0) else None, Y, r)
 
 
-def _compensated(model, st: LinearStructure, c: _Contact, inp: WheelInput, rail) -> _Contact:
-    """``c`` with the geometry compensation of a :class:`SharedContact` (its docstring)."""
+def _reference(model, inp: WheelInput, rail):
+    """(vertical DOFs, weights) of the whole load on ``rail.rails[0]`` at the wheel's x
+    (the reference of the compensation), or None without compensation."""
     if not isinstance(rail, SharedContact) or not rail.compensate:
-        return c
+        return None
     x = np.clip(np.asarray(inp.x_m), *running_range(model, rail.rails[0]))
     n_ref, w_ref = contact_weights(model, x, rail.rails[0])
-    z_ref = 3 * n_ref + 2
+    return 3 * n_ref + 2, w_ref
+
+
+def _compensated(model, st: LinearStructure, c: _Contact, inp: WheelInput, rail, ref=None) -> _Contact:
+    """``c`` with the geometry compensation of a :class:`SharedContact` (its docstring);
+    ``ref``: :func:`_reference`'s result if already computed."""
+    ref = _reference(model, inp, rail) if ref is None else ref
+    if ref is None:
+        return c
+    z_ref, w_ref = ref
     cd = np.unique(np.concatenate([c.zdofs.reshape(-1), z_ref.reshape(-1)]))
     _local(st, cd)
     G = st.static_block(cd, cd)
@@ -669,13 +679,19 @@ def superposed_modal_passages(model, jobs, n_t: int, *, dt_s: float, observe, st
     for job in jobs:
         inp = job.wheel_input.resample(dt_s)
         c = _contact_of(model, inp, job.rail, job.irregularity, lateral, use_lateral_position)
-        prepared.append((job, inp, _compensated(model, st, c, inp, job.rail)))
+        prepared.append((job, inp, c))
     if not prepared:
         return [], {k: np.zeros((A.shape[0], n_t)) for k, A in S.items()}
-    cu = np.unique(np.concatenate([c.dofs() for _, _, c in prepared]))
+    refs = [_reference(model, inp, job.rail) for job, inp, _ in prepared]
+    cu = np.unique(np.concatenate([c.dofs() for _, _, c in prepared]
+                                  + [r[0].reshape(-1) for r in refs if r is not None]))
     _local(st, cu)
-    # the union's static columns first (one blocked solve): every wheel's set is cut from it
+    # the union's static columns first (one blocked solve): every wheel's set (and the
+    # compensation's reference set) is cut from it
     st.static_block(cu, cu[:1])
+    prepared = [(job, inp, _compensated(model, st, c, inp, job.rail, ref))
+                for (job, inp, c), ref in zip(prepared, refs)]
+    cu = np.unique(np.concatenate([c.dofs() for _, _, c in prepared]))
     wn, zeta = st.modal_omega(), st.zeta
     n_m = len(wn)
     need_q, need_v = "u" in S or "a" in S, "v" in S or "a" in S

@@ -166,10 +166,11 @@ def test_switch_panel_model_quality_equilibrium_and_head_height():
     n_stock = stock_top[np.argmin(np.abs(X[stock_top, 0] - X[n_load, 0]))]
     assert u[3 * n_load + 2] < 0 and u[3 * n_stock + 2] < 0
     # everything between the rails and the baseplates' top (railpads, slide chairs and
-    # the chair pads on them) passes the whole load on
+    # the chair pads on them, and the fastening clamps beside the railpads) passes the
+    # whole load on
     rp = np.union1d(m.element_sets["railpad"], m.element_sets["slide_chair"])
     K_rp, _, _ = assemble(HexMesh(X, m.mesh.elements[rp], m.mesh.material_ids[rp]), m.materials)
-    f = K_rp @ u
+    f = K_rp @ u + m.parts.K_clips @ u
     bottom = np.unique(m.mesh.elements[rp])
     bottom = bottom[np.isclose(X[bottom, 2], -cfg.track.railpad.thickness_m)]
     assert -f[3 * bottom + 2].sum() == pytest.approx(-P, rel=1e-6)

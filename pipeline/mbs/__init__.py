@@ -48,6 +48,11 @@ _EXPORTS = {
     "PassageResult": "passage",
     "simulate_passage": "passage",
     "passage_extent": "passage",
+    "crossing_intervals_s": "passage",
+    "step_segments": "passage",
+    "solve_in_segments": "passage",
+    "wheelset_offsets_m": "passage",
+    "CROSSING_ZONE_M": "passage",
     # simple_contact
     "LinearWheelRail": "simple_contact",
     "klingel_wavelength_m": "simple_contact",

@@ -236,15 +236,18 @@ def mbs_rail_geometry(model, inp: WheelInput, rail: int = 0, rail_dz_m=None) -> 
     return r - r[0]
 
 
+def _wheel_rows(wheel_rail, side, wheelset: int):
+    """The MBS wheel_rail rows of one wheel (wheelset index, side)."""
+    sides = side_indices(wheel_rail.side.to_numpy())
+    return wheel_rail[(wheel_rail.wheelset.to_numpy() == wheelset) & (sides == side_index(side))]
+
+
 def mbs_rail_dz(mbs, side, wheelset: int, time_s) -> np.ndarray | None:
     """The MBS rail's elastic vertical displacement under one wheel (m, up; mean over
     the wheel's contact points) at ``time_s``, or None if the MBS table lacks it."""
-    wr = mbs.wheel_rail
-    if "rail_dz_m" not in wr.columns:
+    if "rail_dz_m" not in mbs.wheel_rail.columns:
         return None
-    si = side_index(side)
-    sides = side_indices(wr.side.to_numpy())
-    one = wr[(wr.wheelset.to_numpy() == wheelset) & (sides == si)]
+    one = _wheel_rows(mbs.wheel_rail, side, wheelset)
     g = one.groupby("time_s").rail_dz_m.mean()
     return np.interp(np.asarray(time_s, dtype=float), g.index.to_numpy(float), g.to_numpy(float))
 
@@ -261,12 +264,9 @@ def mbs_rail_share(mbs, side, wheelset: int, time_s, rail_name: str = "switch",
     share of the neighbouring loaded instants (interpolated). None if the table has no
     ``rail`` column or the wheel never touches ``rail_name``; ValueError if the wheel
     has no loaded instant."""
-    wr = mbs.wheel_rail
-    if "rail" not in wr.columns:
+    if "rail" not in mbs.wheel_rail.columns:
         return None
-    si = side_index(side)
-    sides = side_indices(wr.side.to_numpy())
-    one = wr[(wr.wheelset.to_numpy() == wheelset) & (sides == si)]
+    one = _wheel_rows(mbs.wheel_rail, side, wheelset)
     if not (one.rail == rail_name).any():
         return None
     q = one.Q_N.to_numpy(float)

@@ -107,7 +107,8 @@ def chain_misfit(obs):
     return np.abs(ia / id2u - 1.0)
 
 
-@pytest.mark.parametrize("method", ["newmark", "modal"])
+# the Newmark (direct) runs are the second method: the validation tier (~2 min at load)
+@pytest.mark.parametrize("method", [pytest.param("newmark", marks=pytest.mark.validation), "modal"])
 def test_track_motion_is_continuous_through_the_hand_over_and_the_exit(method):
     """Displacement, velocity and acceleration at the sleeper and both rail feet are one
     motion over the whole record (entry ramp, hand-over, exit ramp, free run-on).
@@ -188,6 +189,7 @@ def test_load_on_each_rail_part_follows_the_prescribed_split_and_sums_to_Q():
     assert d_bare > 0.2 * Q0
 
 
+@pytest.mark.validation
 def test_modal_and_newmark_agree_through_the_hand_over():
     """Modal superposition (100 modes + static correction) against Newmark on the factorised
     effective matrix, the same continuous passage, over the steps with the whole load on

@@ -42,7 +42,8 @@ from pipeline.track.model import route_track_model
 from pipeline.track.turnout import build_turnout
 
 __all__ = ["PassageResult", "simulate_passage", "passage_extent", "crossing_intervals_s",
-           "step_segments", "solve_in_segments", "wheelset_offsets_m", "CROSSING_ZONE_M"]
+           "step_segments", "segment_steps", "step_end_times_s", "passage_segments", "solve_in_segments",
+           "wheelset_offsets_m", "CROSSING_ZONE_M"]
 
 _MARGIN_M = 1.0
 #: Smallest time step exudyn's adaptive stepping may reach, as a fraction of the step of
@@ -170,6 +171,44 @@ def step_segments(t_end_s: float, t_step_s: float, crossing_time_step_s: float |
     if t_end_s > t + 1e-12:
         seg.append((t_end_s, t_step_s))
     return seg
+
+
+def segment_steps(segments):
+    """(start s, end s, steps, step s) of each of ``segments`` [(end time s, step s)]: whole
+    steps in each, its length over round(length / step) steps (as exudyn's own
+    t_end / numberOfSteps for a single segment; `solve_in_segments` integrates them)."""
+    out, t_prev = [], 0.0
+    for t_seg, h in segments:
+        n = max(1, int(round((t_seg - t_prev) / h)))
+        out.append((t_prev, t_seg, n, (t_seg - t_prev) / n))
+        t_prev = t_seg
+    return out
+
+
+def step_end_times_s(segments) -> np.ndarray:
+    """Times (s) at the end of every step of ``segments`` (`segment_steps`), increasing."""
+    return np.concatenate([t0 + h * np.arange(1, n + 1) for t0, _, n, h in segment_steps(segments)])
+
+
+def passage_segments(config, layout, vehicle_data, t_step_s: float, crossing_time_step_s: float | None = None,
+                     *, s_start_m: float | None = None, t_end_s: float | None = None):
+    """The time steps `simulate_passage` takes with these arguments: ([(end time s, step
+    s)] (`step_segments`), the crossing intervals (`crossing_intervals_s`), t_end_s): its
+    start and end (`passage_extent` on the layout lengthened as it lengthens it), its
+    wheelsets' crossing zone, its steps. A shorter passage from the same start stops on a
+    step of the longer one when it ends on one of ``step_end_times_s`` (the population's
+    short passages, pipeline.population.passage.window_end_s)."""
+    sc = config.scenario
+    half = _vehicle_half_length(vehicle_data)
+    config, layout, _ = _extended_layout(config, layout, 2 * half + 3.0)
+    s0, s1, direction = passage_extent(layout, sc.route, sc.move, half)
+    if s_start_m is not None:
+        s0 = float(s_start_m)
+    if t_end_s is None:
+        t_end_s = abs(s1 - s0) / sc.speed_mps
+    intervals = crossing_intervals_s(layout, sc.route, s0, direction, sc.speed_mps,
+                                     wheelset_offsets_m(vehicle_data), t_end_s, t_step_s)
+    return step_segments(t_end_s, t_step_s, crossing_time_step_s, intervals), intervals, t_end_s
 
 
 def _extended_layout(config, layout, need_m: float):
@@ -324,9 +363,8 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     ltg = np.asarray(mbs.systemData.GetObjectLTGODE2(tc.object_number))
     static = _static_loads(model, tc, ltg)
 
-    intervals = crossing_intervals_s(layout, sc.route, s0, direction, sc.speed_mps,
-                                     wheelset_offsets_m(vehicle_data), t_end_s, t_step_s)
-    segments = step_segments(t_end_s, t_step_s, crossing_time_step_s, intervals)
+    segments, intervals, _ = passage_segments(config, layout, vehicle_data, t_step_s, crossing_time_step_s,
+                                              s_start_m=s0, t_end_s=t_end_s)
     rec = _Recorder(model, tc, ltg, int(record_every), uf if compiled else tc)
     mbs.SetPreStepUserFunction(rec)
     ss = model.simulation_settings(t_end_s, t_step_s)
@@ -372,10 +410,7 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     t1 = time.perf_counter()
     wheel_rail, wheelsets = _tables(rec, tc, law)
     timings["output_s"] = time.perf_counter() - t1
-    steps, t_prev = 0, 0.0
-    for t_seg, h in segments:
-        steps += max(1, int(round((t_seg - t_prev) / h)))
-        t_prev = t_seg
+    steps = sum(n for _, _, n, _ in segment_steps(segments))
     refined_s = sum(t1 - t0 for t0, t1 in intervals) if len(segments) > 1 else 0.0
     info = {"steps": steps, "t_end_s": t_end_s, "track_dofs": track.n_dof,
             "time_step_s": t_step_s,
@@ -413,13 +448,9 @@ def solve_in_segments(mbs, ss, segments, where: str = ""):
         raise RuntimeError(f"MBS time integration: exudyn could not initialise the solver "
                            f"({solver.GetErrorString()})")
     try:
-        t_prev = 0.0
-        for t_seg, h in segments:
-            # whole steps in each segment: its length over round(length / h) steps, as
-            # exudyn's own t_end / numberOfSteps for a single segment (the crossing
-            # segments and those between them are whole default steps long already)
-            h = (t_seg - t_prev) / max(1, int(round((t_seg - t_prev) / h)))
-            t_prev = t_seg
+        # whole steps in each segment (segment_steps; the crossing segments and those
+        # between them are whole default steps long already)
+        for _, t_seg, _, h in segment_steps(segments):
             ti.endTime = t_seg                  # exudyn re-reads it every step
             solver.it.endTime = t_seg
             solver.it.maxStepSize = h

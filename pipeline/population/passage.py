@@ -36,7 +36,7 @@ import pandas as pd
 from pipeline.faults.inject import faulted_provider
 from pipeline.fe.provider import fe_setup
 from pipeline.mbs.damage import damage_along_track
-from pipeline.mbs.passage import passage_extent, simulate_passage
+from pipeline.mbs.passage import passage_extent, passage_segments, simulate_passage, step_end_times_s
 from pipeline.mbs.plausibility import check_passage, derailment_shift_m
 from pipeline.mbs.stage import MBSResult, vehicle_data
 from pipeline.mbs.wheel_rail import build_contact_tables, build_kp_track
@@ -113,15 +113,14 @@ def window_end_s(config, layout, vehicle, fe_x_max_m: float, n_wheelsets: int) -
     if n_wheelsets > 2:
         behind = 2.0 * g.bogie_semi_spacing_m + 2.0 * g.semi_wheelbase_m
     travel = fe_x_max_m + END_MARGIN_M - (s0 + half - behind)
-    # exudyn divides the passage into round(t_end / dt) equal steps: stop on a step of the
-    # full passage (its own t_end, pipeline.mbs.passage), so that the short integration
-    # takes exactly the full one's first steps
-    s0, s1, _ = passage_extent(layout, sc.route, sc.move, half)
-    t_full = abs(s1 - s0) / sc.speed_mps
-    n_full = max(1, int(round(t_full / config.mbs.time_step_s)))
-    h = t_full / n_full
-    n = min(n_full, int(np.ceil(travel / sc.speed_mps / h)))
-    return float(n * h)
+    # stop on a step of the full passage (its own segments and steps,
+    # pipeline.mbs.passage.passage_segments), so that the short integration takes exactly
+    # the full one's first steps
+    segments, _, _ = passage_segments(config, layout, vehicle, config.mbs.time_step_s,
+                                      config.mbs.crossing_step_s())
+    times = step_end_times_s(segments)
+    k = int(np.searchsorted(times, travel / sc.speed_mps - 1e-12))
+    return float(times[min(k, len(times) - 1)])
 
 
 def reaches_crossing(config, layout, vehicle, t_end_s: float) -> bool:

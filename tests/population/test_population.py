@@ -103,14 +103,20 @@ def test_short_passage_stops_on_a_step_of_the_full_passage_past_the_region():
     layout = build_turnout(cfg)
     veh = manchester_passenger()
     t = window_end_s(cfg, layout, veh, 8.425, 2)
-    from pipeline.mbs.passage import passage_extent
+    from pipeline.mbs.passage import passage_extent, passage_segments, step_end_times_s
 
     g = veh.geometry
     half = g.bogie_semi_spacing_m + g.semi_wheelbase_m
     s0, s1, _ = passage_extent(layout, "diverging", "facing", half)
     t_full = (s1 - s0) / cfg.scenario.speed_mps
-    h = t_full / round(t_full / cfg.mbs.time_step_s)
+    # the full passage's steps (pipeline.mbs.passage.passage_segments): whole default steps
+    # up to its first crossing zone, which starts on a multiple of the step; the window
+    # ends there, before it, on one of them
+    segments, intervals, t_end = passage_segments(cfg, layout, veh, cfg.mbs.time_step_s, cfg.mbs.crossing_step_s())
+    h = cfg.mbs.time_step_s
+    assert t_end == pytest.approx(t_full, rel=1e-12) and t < intervals[0][0]
     assert t / h == pytest.approx(round(t / h), abs=1e-9)
+    assert np.min(np.abs(step_end_times_s(segments) - t)) < 1e-12
     # the second wheelset (2 a behind the first) is past the region's end by the margin,
     # to one step of travel
     x2 = s0 + half - 2 * g.semi_wheelbase_m + cfg.scenario.speed_mps * t

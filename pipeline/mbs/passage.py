@@ -198,17 +198,32 @@ def passage_segments(config, layout, vehicle_data, t_step_s: float, crossing_tim
     wheelsets' crossing zone, its steps. A shorter passage from the same start stops on a
     step of the longer one when it ends on one of ``step_end_times_s`` (the population's
     short passages, pipeline.population.passage.window_end_s)."""
+    config, layout, _, s0, direction, t_end_s = _passage_span(config, layout, vehicle_data, s_start_m, t_end_s)
+    segments, intervals = _crossing_segments(config.scenario, layout, vehicle_data, s0, direction, t_end_s,
+                                             t_step_s, crossing_time_step_s)
+    return segments, intervals, t_end_s
+
+
+def _passage_span(config, layout, vehicle_data, s_start_m, t_end_s):
+    """(config, layout, extended, s0, direction, t_end_s) of a passage: the layout
+    lengthened for the vehicle (`_extended_layout`), its start (``s_start_m`` or
+    `passage_extent`'s), direction and end time (``t_end_s`` or the whole extent's)."""
     sc = config.scenario
     half = _vehicle_half_length(vehicle_data)
-    config, layout, _ = _extended_layout(config, layout, 2 * half + 3.0)
+    config, layout, extended = _extended_layout(config, layout, 2 * half + 3.0)
     s0, s1, direction = passage_extent(layout, sc.route, sc.move, half)
     if s_start_m is not None:
         s0 = float(s_start_m)
     if t_end_s is None:
         t_end_s = abs(s1 - s0) / sc.speed_mps
-    intervals = crossing_intervals_s(layout, sc.route, s0, direction, sc.speed_mps,
+    return config, layout, extended, s0, direction, t_end_s
+
+
+def _crossing_segments(scenario, layout, vehicle_data, s0, direction, t_end_s, t_step_s, crossing_time_step_s):
+    """(`step_segments`, `crossing_intervals_s`) of a passage from ``s0`` in ``direction``."""
+    intervals = crossing_intervals_s(layout, scenario.route, s0, direction, scenario.speed_mps,
                                      wheelset_offsets_m(vehicle_data), t_end_s, t_step_s)
-    return step_segments(t_end_s, t_step_s, crossing_time_step_s, intervals), intervals, t_end_s
+    return step_segments(t_end_s, t_step_s, crossing_time_step_s, intervals), intervals
 
 
 def _extended_layout(config, layout, need_m: float):
@@ -316,13 +331,8 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
         raise ValueError(f"record_every: must be an integer >= 1, got {record_every!r}")
     timings = {}
     t0 = time.perf_counter()
-    half = _vehicle_half_length(vehicle_data)
-    config, layout, extended = _extended_layout(config, layout, 2 * half + 3.0)
-    s0, s1, direction = passage_extent(layout, sc.route, sc.move, half)
-    if s_start_m is not None:
-        s0 = float(s_start_m)
-    if t_end_s is None:
-        t_end_s = abs(s1 - s0) / sc.speed_mps
+    config, layout, extended, s0, direction, t_end_s = _passage_span(config, layout, vehicle_data,
+                                                                     s_start_m, t_end_s)
     if not t_end_s > 0:
         raise ValueError(f"t_end_s: must be > 0, got {t_end_s!r}")
     track = route_track_model(config, layout, sc.route, elements_per_bay=elements_per_bay)
@@ -363,8 +373,8 @@ def simulate_passage(config, layout, vehicle_data, contact_tables: ContactTables
     ltg = np.asarray(mbs.systemData.GetObjectLTGODE2(tc.object_number))
     static = _static_loads(model, tc, ltg)
 
-    segments, intervals, _ = passage_segments(config, layout, vehicle_data, t_step_s, crossing_time_step_s,
-                                              s_start_m=s0, t_end_s=t_end_s)
+    segments, intervals = _crossing_segments(sc, layout, vehicle_data, s0, direction, t_end_s, t_step_s,
+                                             crossing_time_step_s)
     rec = _Recorder(model, tc, ltg, int(record_every), uf if compiled else tc)
     mbs.SetPreStepUserFunction(rec)
     ss = model.simulation_settings(t_end_s, t_step_s)

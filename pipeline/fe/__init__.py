@@ -37,53 +37,211 @@ it takes the sensors' provider interface)
 Stages (:mod:`pipeline.fe.model_stage`, :mod:`pipeline.fe.passage_stage`; the MBS
 passage in the FE frame: :mod:`pipeline.fe.mbs_input`)
     FEModelResult, fe_model_stage, FE_MODEL_STAGE; FEPassageResult, FEStageResult,
-    fe_stage_result, fe_passage_stage, FE_PASSAGE_STAGE. Imported with the package:
-    they import :mod:`pipeline.runner.stage`, and the runner imports no stage module at
-    import time (its registry loads them on demand), so there is no cycle.
+    fe_stage_result, fe_passage_stage, FE_PASSAGE_STAGE.
+
+Names are imported on first use (:func:`pipeline.lazy.lazy_exports`), so that a command
+needing one module (`snc modes`: the track model) does not import the stages, the runner
+and pandas with it.
 """
 
-from pipeline.fe.assembly import (Material, assemble, element_dofs, element_matrices,
-                                  face_load, rayleigh_beta, spring_matrix)
-from pipeline.fe.mesh import (HexMesh, MeshQuality, QuadMesh, box_mesh, dofs, extrude,
-                              graded_spacing, mapped_block, merge_coincident_nodes,
-                              merge_quad_meshes, mesh_quality, rectangle_quads)
-from pipeline.fe.section_mesh import i_section_quads, rail_section_quads
-from pipeline.fe.solve import (Factor, ModalBasis, StaticSolver, TimeHistory, factorize,
-                               frf_direct, frf_modal, free_dofs, modal, modal_damping_ratios,
-                               modal_time_history, newmark)
-from pipeline.fe.strain import locate, strain_at, stress_at, voigt_to_tensor
-from pipeline.fe.structure import (SWITCH_RAIL, LinearStructure, RailPart, contact_weights, rail_part,
-                                   rail_parts, structure_of)
-from pipeline.fe.wheel_input import WheelInput, WheelParams, wheel_input_from_mbs
-from pipeline.fe.passage import FEPassage, PassageJob, simulate_fe_passage, superposed_modal_passages
-from pipeline.fe.response import point_responses, response_points, subsurface_under_wheel
-# not the function reanalysis: it would shadow the module pipeline.fe.reanalysis here
-from pipeline.fe.reanalysis import StiffnessChange, full_reanalysis
-from pipeline.fe.reference import (local_reference_receptance, reference_receptance_table,
-                                   track_resonances_hz)
-from pipeline.fe.track_model import (Calibration, DampingChange, TrackFEModel, assemble_track_fe,
-                                     build_track_fe, calibrate_track_fe, mesh_track_fe, pad_modulus_Pa)
-from pipeline.fe.calibration import calibrated_track_fe, eta_study
-from pipeline.fe.model_stage import FE_MODEL_STAGE, FEModelResult, fe_model_stage
-from pipeline.fe.passage_stage import (FE_PASSAGE_STAGE, FEPassageResult, FEStageResult,
-                                       fe_passage_stage, fe_stage_result)
+from pipeline.lazy import lazy_exports
 
-__all__ = [
-    "Factor", "HexMesh", "Material", "MeshQuality", "ModalBasis", "QuadMesh", "StaticSolver",
-    "TimeHistory", "assemble", "box_mesh", "dofs", "element_dofs", "element_matrices",
-    "extrude", "face_load", "factorize", "free_dofs", "frf_direct", "frf_modal",
-    "graded_spacing", "i_section_quads", "locate", "mapped_block", "merge_coincident_nodes",
-    "merge_quad_meshes", "mesh_quality", "modal", "modal_damping_ratios",
-    "modal_time_history", "newmark", "rail_section_quads", "rayleigh_beta",
-    "rectangle_quads", "spring_matrix", "strain_at", "stress_at", "voigt_to_tensor",
-    "SWITCH_RAIL", "LinearStructure", "RailPart", "contact_weights", "rail_part", "rail_parts",
-    "structure_of", "WheelInput", "WheelParams", "wheel_input_from_mbs",
-    "FEPassage", "PassageJob", "simulate_fe_passage", "superposed_modal_passages",
-    "point_responses", "response_points", "subsurface_under_wheel",
-    "StiffnessChange", "full_reanalysis",
-    "local_reference_receptance", "reference_receptance_table", "track_resonances_hz",
-    "Calibration", "DampingChange", "TrackFEModel", "assemble_track_fe", "build_track_fe",
-    "calibrate_track_fe", "mesh_track_fe", "pad_modulus_Pa", "calibrated_track_fe", "eta_study",
-    "FEModelResult", "fe_model_stage", "FE_MODEL_STAGE", "FEPassageResult", "FEStageResult",
-    "fe_stage_result", "fe_passage_stage", "FE_PASSAGE_STAGE",
-]
+#: public name -> the module defining it
+_EXPORTS = {
+    # solve
+    "Factor": "solve",
+    # mesh
+    "HexMesh": "mesh",
+    # assembly
+    "Material": "assembly",
+    # mesh
+    "MeshQuality": "mesh",
+    # solve
+    "ModalBasis": "solve",
+    # mesh
+    "QuadMesh": "mesh",
+    # solve
+    "StaticSolver": "solve",
+    "TimeHistory": "solve",
+    # assembly
+    "assemble": "assembly",
+    # mesh
+    "box_mesh": "mesh",
+    "dofs": "mesh",
+    # assembly
+    "element_dofs": "assembly",
+    "element_matrices": "assembly",
+    # mesh
+    "extrude": "mesh",
+    # assembly
+    "face_load": "assembly",
+    # solve
+    "factorize": "solve",
+    "free_dofs": "solve",
+    "frf_direct": "solve",
+    "frf_modal": "solve",
+    # mesh
+    "graded_spacing": "mesh",
+    # section_mesh
+    "i_section_quads": "section_mesh",
+    # strain
+    "locate": "strain",
+    # mesh
+    "mapped_block": "mesh",
+    "merge_coincident_nodes": "mesh",
+    "merge_quad_meshes": "mesh",
+    "mesh_quality": "mesh",
+    # solve
+    "modal": "solve",
+    "modal_damping_ratios": "solve",
+    "modal_time_history": "solve",
+    "newmark": "solve",
+    # section_mesh
+    "rail_section_quads": "section_mesh",
+    # assembly
+    "rayleigh_beta": "assembly",
+    # mesh
+    "rectangle_quads": "mesh",
+    # assembly
+    "spring_matrix": "assembly",
+    # strain
+    "strain_at": "strain",
+    "stress_at": "strain",
+    "voigt_to_tensor": "strain",
+    # structure
+    "SWITCH_RAIL": "structure",
+    "LinearStructure": "structure",
+    "RailPart": "structure",
+    "contact_weights": "structure",
+    "rail_part": "structure",
+    "rail_parts": "structure",
+    "structure_of": "structure",
+    "SUBSTRUCTURES": "structure",
+    "part_key": "structure",
+    "named_nodes": "structure",
+    "rail_seat_nodes": "structure",
+    "as_csr": "structure",
+    # wheel_input
+    "WheelInput": "wheel_input",
+    "WheelParams": "wheel_input",
+    "wheel_input_from_mbs": "wheel_input",
+    "GRAVITY_MPS2": "wheel_input",
+    "unique_times": "wheel_input",
+    # passage
+    "FEPassage": "passage",
+    "PassageJob": "passage",
+    "simulate_fe_passage": "passage",
+    "superposed_modal_passages": "passage",
+    "synthetic_mbs_tables": "passage",
+    "LOADS": "passage",
+    "METHODS": "passage",
+    "SharedContact": "passage",
+    "running_range": "passage",
+    # response
+    "point_responses": "response",
+    "response_points": "response",
+    "subsurface_under_wheel": "response",
+    "ResponsePoints": "response",
+    "PointResponse": "response",
+    "SubsurfaceProfile": "response",
+    "rail_response_points": "response",
+    "static_point_response": "response",
+    "principal_shear": "response",
+    # reanalysis
+    "StiffnessChange": "reanalysis",
+    "full_reanalysis": "reanalysis",
+    "UpdatedStructure": "reanalysis",
+    "RitzSolution": "reanalysis",
+    "ritz_solution": "reanalysis",
+    "ChangeColumns": "reanalysis",
+    "damping_products": "reanalysis",
+    "change_columns": "reanalysis",
+    "apply_change": "reanalysis",
+    "reanalysis": "reanalysis",
+    "WoodburySolver": "reanalysis",
+    # reference
+    "local_reference_receptance": "reference",
+    "reference_receptance_table": "reference",
+    "track_resonances_hz": "reference",
+    "DAMPING_MODELS": "reference",
+    "PLAIN_LINE_SECTIONS": "reference",
+    "plain_line_omegas_rad_per_s": "reference",
+    # track_model
+    "Calibration": "track_model",
+    "DampingChange": "track_model",
+    "TrackFEModel": "track_model",
+    "assemble_track_fe": "track_model",
+    "build_track_fe": "track_model",
+    "calibrate_track_fe": "track_model",
+    "mesh_track_fe": "track_model",
+    "pad_modulus_Pa": "track_model",
+    "ELEMENT_ORDERS": "track_model",
+    "TrackParts": "track_model",
+    "TrackMesh": "track_model",
+    "TrackMaterials": "track_model",
+    "RailpadCalibration": "track_model",
+    "BaseplatePadCalibration": "track_model",
+    "SeatCalibration": "track_model",
+    "SeatIteration": "track_model",
+    "SleeperCalibration": "track_model",
+    "RailEnds": "track_model",
+    "MeshRecord": "track_model",
+    "SwitchRailCalibration": "track_model",
+    "ChairSeatCalibration": "track_model",
+    "ChairSeatIteration": "track_model",
+    "seat_stiffness_N_per_m": "track_model",
+    "select_sleepers": "track_model",
+    "grid_block": "track_model",
+    "QUALITY_LIMITS": "track_model",
+    "switch_side_rail": "track_model",
+    "DEFAULT_ETA": "track_model",
+    "PAD_DAMPING_ETA": "track_model",
+    "PAD_DAMPING_DECLARED": "track_model",
+    "declared_pad_beta_s": "track_model",
+    "MATERIAL_NAMES": "track_model",
+    "CHAIR_CLEARANCE_M": "track_model",
+    "CHAIR_PAD_THICKNESS_M": "track_model",
+    "SHELF_BOTTOM_Z_M": "track_model",
+    "RIGID_SLEEPER_YOUNG_SCALE": "track_model",
+    "CLIP_STIFFNESS_N_PER_M": "track_model",
+    "fastening_clips": "track_model",
+    "two_node_springs": "track_model",
+    # calibration
+    "calibrated_track_fe": "calibration",
+    "eta_study": "calibration",
+    "receptance_misfit_db": "calibration",
+    "choose_eta": "calibration",
+    "calibration_record": "calibration",
+    "seat_static_test": "calibration",
+    "SEAT_TEST_LOADS_N": "calibration",
+    # model_stage
+    "FEModelResult": "model_stage",
+    "fe_model_stage": "model_stage",
+    "FE_MODEL_STAGE": "model_stage",
+    "fe_region": "model_stage",
+    "crossing_centre": "model_stage",
+    "fe_model_key": "model_stage",
+    "FE_MODEL_SECTIONS": "model_stage",
+    "N_FIGURE_ETAS": "model_stage",
+    "figure_etas": "model_stage",
+    "picklable_model": "model_stage",
+    # passage_stage
+    "FEPassageResult": "passage_stage",
+    "FEStageResult": "passage_stage",
+    "fe_stage_result": "passage_stage",
+    "fe_passage_stage": "passage_stage",
+    "FE_PASSAGE_STAGE": "passage_stage",
+    "fe_rail_part": "passage_stage",
+    "rms_m": "passage_stage",
+    "RIGID_N_MODES": "passage_stage",
+    "SUBSURFACE_DEPTH_M": "passage_stage",
+    "mbs_contact_patch": "passage_stage",
+    "crown_patch": "passage_stage",
+    "patch_subsurface": "passage_stage",
+    "plot_patch_subsurface": "passage_stage",
+    "PATCH_COLUMNS": "passage_stage",
+    "peak_depth_m": "passage_stage",
+}
+
+__all__ = list(_EXPORTS)
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

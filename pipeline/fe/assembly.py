@@ -17,6 +17,11 @@ import scipy.sparse as sp
 from pipeline.fe import hex8, hex20
 from pipeline.fe.mesh import HexMesh
 
+__all__ = [
+    "Material", "assemble", "element_dofs", "element_matrices", "face_load", "rayleigh_beta",
+    "spring_matrix",
+]
+
 
 @dataclass(frozen=True)
 class Material:

@@ -15,6 +15,12 @@ from scipy.spatial import cKDTree
 from pipeline.fe import hex8
 from pipeline.fe.hex20 import EDGES
 
+__all__ = [
+    "HexMesh", "MeshQuality", "QuadMesh", "box_mesh", "dofs", "extrude", "graded_spacing",
+    "mapped_block", "merge_coincident_nodes", "merge_quad_meshes", "mesh_quality",
+    "rectangle_quads",
+]
+
 
 @dataclass(frozen=True)
 class QuadMesh:

@@ -25,6 +25,8 @@ import numpy as np
 
 from pipeline.fe.mesh import QuadMesh, mapped_block, merge_quad_meshes
 
+__all__ = ["i_section_quads", "rail_section_quads"]
+
 
 def i_section_quads(height_m: float, foot_width_m: float, foot_thickness_m: float,
                     web_thickness_m: float, head_width_m: float, head_thickness_m: float,

@@ -32,6 +32,11 @@ from numba import njit
 from scipy.linalg.lapack import dtrtri
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
+__all__ = [
+    "Factor", "ModalBasis", "StaticSolver", "TimeHistory", "factorize", "free_dofs",
+    "frf_direct", "frf_modal", "modal", "modal_damping_ratios", "modal_time_history", "newmark",
+]
+
 ORDERINGS = ("mmd", "rcm", "colamd")
 
 

@@ -20,6 +20,8 @@ from pipeline.fe import hex8, hex20
 from pipeline.fe.assembly import material_arrays, element_dofs
 from pipeline.fe.mesh import HexMesh
 
+__all__ = ["locate", "strain_at", "stress_at", "voigt_to_tensor"]
+
 
 _MAX_CANDIDATES = 4096  # elements tried for a point before it is declared outside the mesh
 

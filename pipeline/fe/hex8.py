@@ -122,7 +122,31 @@ def jacobian(coords_m: np.ndarray, dN_dxi: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (n_el, n_gp, 3, 3)
     """
-    return np.einsum("gak,eaj->egkj", dN_dxi, coords_m)
+    # one matrix product over all elements (BLAS) instead of einsum's loop
+    n_el, n_gp = coords_m.shape[0], dN_dxi.shape[0]
+    J = np.swapaxes(dN_dxi, 1, 2).reshape(n_gp * 3, 8) @ np.swapaxes(coords_m, 0, 1).reshape(8, n_el * 3)
+    return J.reshape(n_gp, 3, n_el, 3).transpose(2, 0, 1, 3)
+
+
+def inverse_3x3(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverse and determinant of a stack of 3x3 matrices, (..., 3, 3) and (...,), by the
+    adjugate (Cramer's rule): exact to round-off for the well-conditioned Jacobians of a
+    valid mesh, and an order of magnitude faster than LAPACK per 3x3 matrix."""
+    a = J
+    c00 = a[..., 1, 1] * a[..., 2, 2] - a[..., 1, 2] * a[..., 2, 1]
+    c01 = a[..., 1, 2] * a[..., 2, 0] - a[..., 1, 0] * a[..., 2, 2]
+    c02 = a[..., 1, 0] * a[..., 2, 1] - a[..., 1, 1] * a[..., 2, 0]
+    det = a[..., 0, 0] * c00 + a[..., 0, 1] * c01 + a[..., 0, 2] * c02
+    adj = np.empty_like(a)
+    adj[..., 0, 0], adj[..., 1, 0], adj[..., 2, 0] = c00, c01, c02
+    adj[..., 0, 1] = a[..., 0, 2] * a[..., 2, 1] - a[..., 0, 1] * a[..., 2, 2]
+    adj[..., 1, 1] = a[..., 0, 0] * a[..., 2, 2] - a[..., 0, 2] * a[..., 2, 0]
+    adj[..., 2, 1] = a[..., 0, 1] * a[..., 2, 0] - a[..., 0, 0] * a[..., 2, 1]
+    adj[..., 0, 2] = a[..., 0, 1] * a[..., 1, 2] - a[..., 0, 2] * a[..., 1, 1]
+    adj[..., 1, 2] = a[..., 0, 2] * a[..., 1, 0] - a[..., 0, 0] * a[..., 1, 2]
+    adj[..., 2, 2] = a[..., 0, 0] * a[..., 1, 1] - a[..., 0, 1] * a[..., 1, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return adj / det[..., None, None], det
 
 
 def isotropic_elasticity(E_Pa, nu) -> np.ndarray:
@@ -186,7 +210,8 @@ def strain_matrix(dN_dx: np.ndarray) -> np.ndarray:
     return B.reshape(shp + (6, 3 * n))
 
 
-def element_kinematics(coords_m: np.ndarray, xi: np.ndarray, formulation: str = "incompatible"):
+def element_kinematics(coords_m: np.ndarray, xi: np.ndarray, formulation: str = "incompatible",
+                       element_offset: int = 0):
     """Compatible and incompatible B matrices and det J at given reference points.
 
     Parameters
@@ -196,6 +221,9 @@ def element_kinematics(coords_m: np.ndarray, xi: np.ndarray, formulation: str = 
     xi : ndarray, shape (n_p, 3)
         Reference points (the same in every element).
     formulation : {"incompatible", "full"}
+    element_offset : int
+        Number of the first element in the error message of an inverted element (the
+        caller's numbering when it passes a block of its elements).
 
     Returns
     -------
@@ -209,18 +237,15 @@ def element_kinematics(coords_m: np.ndarray, xi: np.ndarray, formulation: str = 
     _check_formulation(formulation)
     coords_m = np.asarray(coords_m, dtype=float)
     J = jacobian(coords_m, shape_derivatives(xi))
-    detJ = np.linalg.det(J)
-    if np.any(detJ <= 0):
-        bad = int(np.argmin(detJ.min(axis=1)))
-        raise ValueError(f"coords_m: element {bad} has det J <= 0 (inverted or degenerate)")
-    Jinv = np.linalg.inv(J)  # dxi/dx, (n_el, n_p, 3(j), 3(k)) with Jinv[j,k] = dxi_j/dx_k
-    dN_dx = np.einsum("gak,egkj->egaj", shape_derivatives(xi), Jinv.transpose(0, 1, 3, 2))
+    Jinv, detJ = inverse_3x3(J)  # dxi/dx, (n_el, n_p, 3(j), 3(k)) with Jinv[j,k] = dxi_j/dx_k
+    if not np.all(detJ > 0):
+        bad = int(np.argmin(np.nan_to_num(detJ, nan=-1.0).min(axis=1)))
+        raise ValueError(f"coords_m: element {element_offset + bad} has det J <= 0 (inverted or degenerate)")
+    dN_dx = shape_derivatives(xi)[None] @ np.swapaxes(Jinv, 2, 3)
     B = strain_matrix(dN_dx)
     if formulation == "full":
         return B, None, detJ
-    J0 = jacobian(coords_m, shape_derivatives(np.zeros((1, 3))))[:, 0]
-    det0 = np.linalg.det(J0)
-    J0inv = np.linalg.inv(J0)
+    J0inv, det0 = inverse_3x3(jacobian(coords_m, shape_derivatives(np.zeros((1, 3))))[:, 0])
     dP = bubble_derivatives(xi)  # (n_p, 3, 3)
     dP_dx = np.einsum("gmk,ejk->egmj", dP, J0inv) * (det0[:, None] / detJ)[..., None, None]
     return B, strain_matrix(dP_dx), detJ
@@ -247,10 +272,28 @@ def stiffness(coords_m: np.ndarray, D_Pa: np.ndarray, formulation: str = "incomp
     R : ndarray, shape (n_el, 9, 24), only if ``return_recovery``
         (None for "full").
     """
-    xi, w = gauss_points(2)
-    B, Ba, detJ = element_kinematics(coords_m, xi, formulation)
-    n_el, n_gp = detJ.shape
+    coords_m = np.asarray(coords_m, dtype=float)
+    n_el = coords_m.shape[0]
     D = np.broadcast_to(np.asarray(D_Pa, dtype=float), (n_el, 6, 6))
+    # in blocks of elements: the kinematics' temporaries (~7 kB an element) then stay in
+    # cache and are not freshly mapped memory for every call (page faults cost more CPU
+    # than the products on a large mesh)
+    parts = [_stiffness_block(coords_m[i:i + STIFFNESS_BLOCK], D[i:i + STIFFNESS_BLOCK], formulation, i)
+             for i in range(0, max(n_el, 1), STIFFNESS_BLOCK)]
+    K = np.concatenate([p[0] for p in parts])
+    if not return_recovery:
+        return K
+    return K, (None if formulation == "full" else np.concatenate([p[1] for p in parts]))
+
+
+#: Elements per block of :func:`stiffness`.
+STIFFNESS_BLOCK = 1024
+
+
+def _stiffness_block(coords_m, D, formulation, first):
+    xi, w = gauss_points(2)
+    B, Ba, detJ = element_kinematics(coords_m, xi, formulation, first)
+    n_el, n_gp = detJ.shape
     wd = (w * detJ)[..., None, None]
     Bu = np.swapaxes((B * wd).reshape(n_el, n_gp * 6, 24), 1, 2)  # (n_el, 24, n_gp*6)
     DB = (D[:, None] @ B).reshape(n_el, n_gp * 6, 24)
@@ -264,7 +307,7 @@ def stiffness(coords_m: np.ndarray, D_Pa: np.ndarray, formulation: str = "incomp
         R = -np.linalg.solve(Kaa, np.swapaxes(Kua, 1, 2))
         K = K + Kua @ R
         K = 0.5 * (K + np.swapaxes(K, 1, 2))
-    return (K, R) if return_recovery else K
+    return K, R
 
 
 def mass(coords_m: np.ndarray, rho_kg_per_m3) -> np.ndarray:
@@ -287,7 +330,7 @@ def mass(coords_m: np.ndarray, rho_kg_per_m3) -> np.ndarray:
         raise ValueError(f"rho_kg_per_m3 must be >= 0, got {rho_kg_per_m3}")
     xi, w = gauss_points(2)
     N = shape_functions(xi)  # (n_gp, 8)
-    detJ = np.linalg.det(jacobian(np.asarray(coords_m, float), shape_derivatives(xi)))
+    detJ = inverse_3x3(jacobian(np.asarray(coords_m, float), shape_derivatives(xi)))[1]
     Ms = np.einsum("eg,ga,gb->eab", detJ * w, N, N) * np.broadcast_to(rho, detJ.shape[:1])[:, None, None]
     M = np.zeros((Ms.shape[0], 8, 3, 8, 3))
     for k in range(3):

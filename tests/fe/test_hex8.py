@@ -174,3 +174,34 @@ def test_bad_input_raises():
         hex8.isotropic_elasticity(E_PA, 0.5)
     with pytest.raises(ValueError, match="formulation"):
         hex8.stiffness(X[None], D, "reduced")
+
+
+@pytest.mark.parametrize("form", FORMS)
+def test_blocked_stiffness_equals_element_by_element(form):
+    """Reference: the element stiffness and bubble recovery of each element computed alone
+    (a block of one) and as part of 2.5 blocks of hex8.STIFFNESS_BLOCK elements (a second
+    evaluation in the code); 1e-13 of the largest entry. The 3x3 inverse by the adjugate
+    against LAPACK's inv and det, 1e-13. An inverted element in a later block is named by
+    its number in the whole array."""
+    rng = np.random.default_rng(5)
+    n = int(2.5 * hex8.STIFFNESS_BLOCK)
+    X = 0.5 * (hex8.NODE_XI + 1.0)
+    X = X[None] * [0.2, 0.01, 0.03] + rng.uniform(-0.1, 0.1, (n, 8, 3)) * [0.2, 0.01, 0.03]
+    D = hex8.isotropic_elasticity(rng.uniform(1e8, 2e11, n), rng.uniform(0.0, 0.45, n))
+    K, R = hex8.stiffness(X, D, form, return_recovery=True)
+    pick = [0, hex8.STIFFNESS_BLOCK - 1, hex8.STIFFNESS_BLOCK, n - 1]
+    for e in pick:
+        Ke, Re = hex8.stiffness(X[e:e + 1], D[e], form, return_recovery=True)
+        assert np.abs(K[e] - Ke[0]).max() <= 1e-13 * np.abs(Ke).max()
+        if form == "incompatible":
+            assert np.abs(R[e] - Re[0]).max() <= 1e-13 * np.abs(Re).max()
+        else:
+            assert R is None and Re is None
+    J = hex8.jacobian(X, hex8.shape_derivatives(hex8.gauss_points(2)[0]))
+    Jinv, det = hex8.inverse_3x3(J)
+    assert np.abs(Jinv - np.linalg.inv(J)).max() <= 1e-13 * np.abs(Jinv).max()
+    assert np.abs(det / np.linalg.det(J) - 1).max() <= 1e-13
+    bad = X.copy()
+    bad[n - 3] = bad[n - 3][[4, 5, 6, 7, 0, 1, 2, 3]]
+    with pytest.raises(ValueError, match=f"element {n - 3} has det J"):
+        hex8.stiffness(bad, D, form)

@@ -82,6 +82,9 @@ class FEConfig:
     crossing_nose: bool = field(True, doc="with the region's centre in the crossing panel, mesh the crossing "
                                           "nose (its section from the crossing slices, on chairs) beside the "
                                           "wing rail of the crossing side (pipeline.fe.crossing_fe)")
+    subsurface_submodel: bool = field(True, doc="compute the subsurface stress of the MBS contact patch with "
+                                                "the local FE submodel of the rail head (pipeline.fe.contact_submodel, "
+                                                "about 10 s) beside the half-space solution; false: the half-space only")
     misfit_f_min_hz: float = field(10.0, unit="Hz", gt=0.0, le=1000.0,
                                    doc="lower end of the receptance misfit band")
     misfit_f_max_hz: float = field(3000.0, unit="Hz", gt=10.0, le=20000.0,

@@ -597,7 +597,8 @@ def fe_passage_stage(inputs: StageInputs) -> StageResult:
                             sub_info["subsurface_x_m"])
     with progress.task("subsurface stress of the MBS contact patch (half-space, FE submodel)"):
         patch_cols, patch_info = patch_subsurface(patch, subsurface.depth_m.to_numpy(), wheel.poisson,
-                                                  config.track.rail_material.young_Pa)
+                                                  config.track.rail_material.young_Pa,
+                                                  submodel=config.fe.subsurface_submodel)
     subsurface = pd.concat([subsurface, patch_cols], axis=1)
     sub_info["mbs_patch"] = patch_info
     timings["subsurface_patch_s"] = time.perf_counter() - t

@@ -387,7 +387,8 @@ TABLES: tuple[Table, ...] = (
                     nan=_HALFSPACE_NAN if f == "halfspace" else _SUBMODEL_NAN)
              for f, src in (("halfspace", "half-space with traction (Hamilton 1983; Boussinesq-Cerruti "
                                           "quadrature over the ellipse)"),
-                            ("submodel", "fine-meshed rail-head FE submodel"))
+                            ("submodel", "fine-meshed rail-head FE submodel (no column with "
+                                         "fe.subsurface_submodel = false)"))
              for m, u, what in (("tau_max", True, "principal shear stress at the patch centre"),
                                 ("von_mises", True, "von Mises stress at the patch centre"),
                                 ("orthogonal_shear_amplitude", True, "(max - min)/2 of tau_zx over the passage"),

@@ -148,6 +148,12 @@ def test_outputs_columns_units_and_headline(run):
     assert modes.frequency_hz.is_monotonic_increasing and modes.frequency_hz.iloc[-1] <= 800.0
     s = res.tables["fe/subsurface.parquet"]
     assert {"depth_m", "tau_max_Pa", "tau_max_hertz_Pa", "sigma_zz_total_Pa"} <= set(s.columns)
+    # the MBS patch (here the FE wheel's crown patch: the synthetic MBS has none) in the FE
+    # submodel against the half-space with traction (Hamilton 1983; issue 21: 10 %)
+    assert {"tau_max_halfspace_Pa", "tau_max_submodel_Pa", "dang_van_index_submodel"} <= set(s.columns)
+    patch = m["subsurface_patch_tau_max_submodel_over_halfspace"]
+    assert patch == pytest.approx(1.0, abs=0.10)
+    assert m["subsurface_patch_submodel_applied_p0_over_mbs_p0"] == pytest.approx(1.0, abs=0.05)
     cal = res.documents["fe/calibration.json"]
     assert cal["eta_chosen"] in (0.25, 0.5, 1.0) and cal["fe_region"]["fe_rail"] == 0
     assert "passage" in cal and "eta_study" in cal

@@ -168,7 +168,9 @@ def _stand_in_mbs(inputs):
     return StageResult(value=synthetic_mbs_result(inputs.config, inputs.upstream["track"]))
 
 
-FAST = {**COARSE, "fe.eta": 0.5}  # one eta: no sensitivity study
+# one eta (no sensitivity study), and the MBS patch's stress from the half-space alone (the
+# FE submodel, ~10 s a passage, is run and checked by tests/fe/test_stage.py)
+FAST = {**COARSE, "fe.eta": 0.5, "fe.subsurface_submodel": False}
 
 
 @pytest.fixture(scope="module")
@@ -209,6 +211,9 @@ def test_speed_or_vehicle_change_recomputes_mbs_and_passage_not_the_fe_model(fe_
     wheel = {k: fe_runs[k].values["fe_passage"].calibration["wheel"]["mass_kg"] for k in ("base", "vehicle")}
     assert wheel["base"] == wheel["vehicle"]  # the wheelset is the preset's in both
     assert vehicle.values["mbs"].vehicle.total_mass_kg != speed.values["mbs"].vehicle.total_mass_kg
+    # fe.subsurface_submodel false: the patch's half-space columns without the submodel's
+    patch = base.values["fe_passage"].calibration["subsurface"]["mbs_patch"]
+    assert "tau_max_halfspace_Pa" in patch and "tau_max_submodel_Pa" not in patch
 
 
 def test_a_keyed_upstream_the_key_does_not_read_is_not_run(tmp_path):

@@ -58,7 +58,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.fe import switch_rail as swr
+from pipeline.track import switch_rail_section as srs
 from pipeline.track.switch_panel import closed_switch_rail_index
 
 __all__ = ["CROSSING_CENTRE", "crossing_side_rail", "crossing_tnp_x_m", "in_crossing_panel",
@@ -127,8 +127,8 @@ def crossing_plan(config, layout, centre_x_m, x_st, h_sec, section, planed_rail_
                          "turnout.crossing.slices_csv (the UK crossing data are profiles); set fe.crossing_nose = false")
     route = config.scenario.route
     r = crossing_side_rail(layout, route)
-    geo = swr.switch_geometry(section)
-    w_min = swr.min_head_width_m(geo)
+    geo = srs.switch_geometry(section)
+    w_min = srs.min_head_width_m(geo)
     w_max = -geo.f_hb_m - geo.f_gauge_m
     fw = float(geometry.flangeway_m)
     x_st = np.asarray(x_st, dtype=float)
@@ -165,7 +165,7 @@ def crossing_plan(config, layout, centre_x_m, x_st, h_sec, section, planed_rail_
                  # the side's baseplates centred between the nose foot's gauge edge and the
                  # wing foot's field edge (a 380 mm plate at the nominal centre would end
                  # 1.4 mm beyond the wing's foot: slivers of aspect ratio > 50)
-                 "baseplate_shift_m": 0.5 * (shift + half_foot - swr.FOOT_GAUGE_M),
+                 "baseplate_shift_m": 0.5 * (shift + half_foot - srs.FOOT_GAUGE_M),
                  "origin_y_m": np.full(len(x), plan["sign"] * (config.track.gauge_m / 2 + section.head_width_m / 2)),
                  "w_min_m": float(w_min),
                  "running_x_min_m": x_point, "tnp_x_m": crossing_tnp_x_m(layout),

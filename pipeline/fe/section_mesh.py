@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.fe.mesh import QuadMesh, mapped_block, merge_quad_meshes
+from pipeline.track.section import horizontal_cut, outline_subpath, vertical_cut
 
 __all__ = ["i_section_quads", "rail_section_quads"]
 
@@ -103,8 +104,8 @@ def rail_section_quads(outline_m, h_m: float = 0.006, z_foot_m: float | None = N
     if not h_m > 0:
         raise ValueError(f"h_m must be > 0, got {h_m}")
     zf, zh = _web_levels(P, z_foot_m, z_head_m)
-    ylf, yrf = _hcut(P, zf)
-    ylh, yrh = _hcut(P, zh)
+    ylf, yrf = horizontal_cut(P, zf)
+    ylh, yrh = horizontal_cut(P, zh)
     foot = P[:, 1] < zf
     head = P[:, 1] > zh
     score = lambda s, mask: np.flatnonzero(mask)[np.argmax(s[mask])]
@@ -121,10 +122,10 @@ def rail_section_quads(outline_m, h_m: float = 0.006, z_foot_m: float | None = N
     HBL, HTL = P[score(-y - z, head)], P[score(-y + z, head)]
     a_lf, a_rf = np.array([ylf, zf]), np.array([yrf, zf])
     a_lh, a_rh = np.array([ylh, zh]), np.array([yrh, zh])
-    b_l, b_r = np.array([ylf, _vcut(P, ylf)[0]]), np.array([yrf, _vcut(P, yrf)[0]])
-    t_l, t_r = np.array([ylh, _vcut(P, ylh)[1]]), np.array([yrh, _vcut(P, yrh)[1]])
-    path = lambda a, b: _subpath(P, a, b)
-    rev = lambda a, b: _subpath(P, a, b)[::-1]
+    b_l, b_r = np.array([ylf, vertical_cut(P, ylf)[0]]), np.array([yrf, vertical_cut(P, yrf)[0]])
+    t_l, t_r = np.array([ylh, vertical_cut(P, ylh)[1]]), np.array([yrh, vertical_cut(P, yrh)[1]])
+    path = lambda a, b: outline_subpath(P, a, b)
+    rev = lambda a, b: outline_subpath(P, a, b)[::-1]
     L = lambda pl: float(np.sum(np.linalg.norm(np.diff(pl, axis=0), axis=1)))
     n = lambda length: max(1, int(round(length / h_m)))
     n_col = max(2, n(min(yrf - ylf, yrh - ylh)))
@@ -186,27 +187,9 @@ def polygon_second_moments(P) -> tuple[float, float, float, float, float]:
     return float(A), float(yc), float(zc), float(Iyy), float(Izz)
 
 
-def _hcut(P, z0):
-    """Leftmost and rightmost y where the horizontal line z = z0 crosses the polygon."""
-    a, b = P, np.roll(P, -1, axis=0)
-    m = (a[:, 1] - z0) * (b[:, 1] - z0) <= 0
-    m &= a[:, 1] != b[:, 1]
-    t = (z0 - a[m, 1]) / (b[m, 1] - a[m, 1])
-    ys = a[m, 0] + t * (b[m, 0] - a[m, 0])
-    if len(ys) < 2:
-        raise ValueError(f"outline_m: horizontal line z = {z0} does not cut the section")
-    return ys.min(), ys.max()
-
-
-def _vcut(P, y0):
-    """Lowest and highest z where the vertical line y = y0 crosses the polygon."""
-    lo, hi = _hcut(P[:, ::-1], y0)
-    return lo, hi
-
-
 def _web_levels(P, z_foot, z_head):
     zs = np.linspace(P[:, 1].min(), P[:, 1].max(), 401)[1:-1]
-    w = np.array([np.subtract(*_hcut(P, z)[::-1]) for z in zs])
+    w = np.array([np.subtract(*horizontal_cut(P, z)[::-1]) for z in zs])
     i_min = int(np.argmin(w))
     wide = w > 1.6 * w[i_min]
     if z_foot is None:
@@ -222,24 +205,3 @@ def _web_levels(P, z_foot, z_head):
     if not z_foot < z_head:
         raise ValueError(f"z_foot_m = {z_foot} must be below z_head_m = {z_head}")
     return float(z_foot), float(z_head)
-
-
-def _locate_on(P, p):
-    """Edge index and parameter of the boundary point nearest to p."""
-    a, b = P, np.roll(P, -1, axis=0)
-    d = b - a
-    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.einsum("ij,ij->i", d, d), 0, 1)
-    dist = np.linalg.norm(a + t[:, None] * d - p, axis=1)
-    i = int(np.argmin(dist))
-    return i, float(t[i])
-
-
-def _subpath(P, p0, p1):
-    """Polyline along the outline counter-clockwise from p0 to p1 (both on it)."""
-    i0, t0 = _locate_on(P, p0)
-    i1, t1 = _locate_on(P, p1)
-    n = len(P)
-    if i1 < i0 or (i1 == i0 and t1 < t0):
-        i1 += n
-    verts = [P[k % n] for k in range(i0 + 1, i1 + 1)]
-    return np.array([np.asarray(p0, float)] + verts + [np.asarray(p1, float)])

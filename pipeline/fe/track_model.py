@@ -47,7 +47,7 @@ along the region; the MBS puts it at the layout's offset from the route's gauge 
 ~4.4 m past the toe on the default turnout, where the real switch rail has left the stock
 rail): on the closed side beyond that the FE's stock rail is closer to the switch rail
 than the MBS's (by 59 mm at 6.5 m; its effect on the FE not studied). The switch rail's
-running surface is where its head is at least :func:`pipeline.fe.switch_rail.min_head_width_m` wide; toe-side of that its body
+running surface is where its head is at least :func:`pipeline.track.switch_rail_section.min_head_width_m` wide; toe-side of that its body
 continues to the region's end (or the toe) with the head clamped to that width (not
 loaded by the wheel; it carries the bending moment the real blade carries there, where
 a free cut would make the rail under the wheel ~3x too soft). It rests, through a
@@ -103,6 +103,7 @@ from pipeline.fe.reference import reference_receptance_table, track_resonances_h
 from pipeline.fe.section_mesh import polygon_second_moments, rail_section_quads
 from pipeline.fe.sliced_modal import MODAL_RANGES, MODAL_TOLERANCE, sliced_modal
 from pipeline.fe.solve import ModalBasis, StaticSolver, modal
+from pipeline.track import switch_rail_section as srs
 from pipeline.track.model import route_supports
 from pipeline.track.switch_panel import closed_switch_rail_index, seat_flexibility_m_per_N, switch_share
 from pipeline.track.section import rail_section
@@ -1472,7 +1473,7 @@ def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):
 
     In the panel (the layout's switch slices, toe to heel, contain the centre) the
     switch rail's running surface is the rail stations where its head is at least
-    :func:`pipeline.fe.switch_rail.min_head_width_m` (w_min) wide, from
+    :func:`pipeline.track.switch_rail_section.min_head_width_m` (w_min) wide, from
     ``running_x_min_m`` on; toe-side of it, down to the FE region's first station or the
     toe, whichever is nearer the heel, the blade's body is meshed too (the "stub"), with
     the head clamped to w_min and lowered as the layout gives it, so that the switch rail
@@ -1499,8 +1500,8 @@ def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):
     xs_sl = sl.x_m.to_numpy(float)
     if not (xs_sl[0] < centre_x_m < xs_sl[-1]):
         return None
-    geo = swr.switch_geometry(section)
-    w_min = swr.min_head_width_m(geo)
+    geo = srs.switch_geometry(section)
+    w_min = srs.min_head_width_m(geo)
     w_max = -geo.f_hb_m - geo.f_gauge_m
     w_layout = lambda x: np.minimum(np.interp(x, xs_sl, sl.head_width_m.to_numpy(float)), w_max)
     # the meshed head width: the stub's head clamped to w_min (the section mesh's limit);
@@ -1522,7 +1523,7 @@ def _switch_plan(config, layout, centre_x_m, x_st, h_sec, section):
     stub = x < x_run - 1e-9
     # near the toe the blade is lowered most (14 mm at the toe by default): on the stub
     # clamp it into the section mesh's range (a running station outside it still raises)
-    dz[stub] = np.clip(dz[stub], 0.0, 0.5 * swr.HEAD_DEPTH_M - 1e-4)
+    dz[stub] = np.clip(dz[stub], 0.0, 0.5 * srs.HEAD_DEPTH_M - 1e-4)
     w_c = float(w_layout(centre_x_m))
     half_foot = float(np.max(np.abs(section.outline_m[:, 0])))
     plan = planed_rail_block(r, x, w, dz, w_c, config.track.gauge_m, h_sec[r], geo, section)
@@ -1576,12 +1577,12 @@ def planed_rail_block(r: int, x, w, dz, w_c, gauge_m: float, h_m: float, geo, se
     gauge = b[(fy[b] < -geo.tw_m) & (fz[b] > geo.z_hb_m - dz[i_ref] + 1e-6)]
     field = b[(fy[b] > geo.tw_m) & (fz[b] > geo.z_hb_m - dz[i_ref] + 1e-6)]
     A0, _, zc, _, _ = _quad_section_props(q0)
-    web = b[(np.abs(np.abs(fy[b]) - geo.tw_m) < 1e-9) & (fz[b] > swr.FOOT_BOTTOM_Z_M + swr.FOOT_THICKNESS_M + 1e-6)
+    web = b[(np.abs(np.abs(fy[b]) - geo.tw_m) < 1e-9) & (fz[b] > srs.FOOT_BOTTOM_Z_M + srs.FOOT_THICKNESS_M + 1e-6)
             & (fz[b] < geo.z_hb_m - dz[i_ref] - 1e-6)]
     web_l = web[fy[web] < 0][np.argmin(np.abs(fz[web[fy[web] < 0]] - zc))]
     web_r = web[fy[web] > 0][np.argmin(np.abs(fz[web[fy[web] > 0]] - zc))]
     points = {"running_top": np.array([top]),
-              "foot_bottom": np.flatnonzero(np.abs(fz - swr.FOOT_BOTTOM_Z_M) < 1e-9),
+              "foot_bottom": np.flatnonzero(np.abs(fz - srs.FOOT_BOTTOM_Z_M) < 1e-9),
               "web_neutral_axis": np.array([web_l, web_r]),
               "head_side_gauge": np.array([gauge[np.argmin(np.abs(fz[gauge] - zg))]]),
               "head_side_field": np.array([field[np.argmin(np.abs(fz[field] - zg) + 10 * np.abs(fy[field] - fy[field].max()))]])}
@@ -1623,7 +1624,7 @@ def _add_chair(A, sw, j, x0, xp, z_rp, sw_off):
         return None
     ist = np.array([int(np.argmin(np.abs(x - xi))) for xi in xp])
     i0 = int(np.argmin(np.abs(xp - x0)))
-    z_top = swr.FOOT_BOTTOM_Z_M - CHAIR_PAD_THICKNESS_M
+    z_top = srs.FOOT_BOTTOM_Z_M - CHAIR_PAD_THICKNESS_M
     # lower part (baseplate top .. the pad) gauge-side of the stock rail's foot edge; the
     # shelf (SHELF_BOTTOM_Z_M .. the pad) reaches over the stock foot flange to under the
     # switch-rail web, so the switch rail is not carried eccentrically
@@ -1639,7 +1640,7 @@ def _add_chair(A, sw, j, x0, xp, z_rp, sw_off):
         y_fix = Y[i0]
         nx, ny = len(xp), len(y_fix)
         for zs, mat, sets in ((zz, _BASEPLATE, ["slide_chair", f"slide_chair_s{j}"]),
-                              ([z_top, swr.FOOT_BOTTOM_Z_M], _RAILPAD, ["railpad", f"chair_pad_s{j}"])):
+                              ([z_top, srs.FOOT_BOTTOM_Z_M], _RAILPAD, ["railpad", f"chair_pad_s{j}"])):
             blk = grid_block(xp, y_fix, zs, mat)
             nodes = blk.nodes_m.copy()
             # the chair's top and the whole pad on the switch rail's (slightly

@@ -22,7 +22,7 @@ Switch rail (FE model with ``model.switch_rail``, :func:`switch_rail_candidates`
 beside), sensor ids ``SGsw_...``, ``SBsw_...``, ``ACsw_...`` (``SGnose_...`` etc. for the
 crossing nose, which a region at the crossing meshes in that slot); positions from the FE
 switch rail's own section at each x (its web centre line moves with the planed head
-width, its foot bottom is ``pipeline.fe.switch_rail.FOOT_BOTTOM_Z_M`` above the stock
+width, its foot bottom is ``pipeline.track.switch_rail_section.FOOT_BOTTOM_Z_M`` above the stock
 rail's), so the FE provider reads them in the switch rail. Only the faces one can
 reach are generated: foot bottom (between slide chairs), gauge-side foot top, gauge-side
 web, gauge-side head; the field side faces the stock rail (planed head against its
@@ -38,7 +38,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline.fe.structure import rail_part
-from pipeline.fe.switch_rail import FOOT_BOTTOM_Z_M, FOOT_GAUGE_M, FOOT_THICKNESS_M
+from pipeline.track.switch_rail_section import FOOT_BOTTOM_Z_M, FOOT_GAUGE_M, FOOT_THICKNESS_M
 from pipeline.sensors.candidate_table import (CANDIDATE_COLUMNS, CANDIDATE_KINDS, DEFAULT_COSTS, DIRECTIONS,
                                               validate_candidates)
 from pipeline.track.section import RailSection

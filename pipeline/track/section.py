@@ -23,7 +23,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["HeadArc", "RailSection", "polygon_properties", "rail_section"]
+__all__ = ["HeadArc", "RailSection", "polygon_properties", "rail_section", "horizontal_cut", "vertical_cut",
+           "outline_subpath"]
 
 _MM = 1e-3
 
@@ -324,3 +325,46 @@ def rail_section(name: str = "60E1", max_step_m: float = 0.2e-3) -> RailSection:
         head_side_slope=1.0 / 20.0,
         head_side_start_m=(float(p3[0] * _MM), float(p3[1] * _MM)),
     )
+
+
+# ------------------------------------------------------------ polygon cuts
+
+def horizontal_cut(P, z0):
+    """Leftmost and rightmost y (m) where the horizontal line z = z0 crosses the polygon
+    P (N, 2) of (y, z) points; ValueError if it does not cut it."""
+    a, b = P, np.roll(P, -1, axis=0)
+    m = (a[:, 1] - z0) * (b[:, 1] - z0) <= 0
+    m &= a[:, 1] != b[:, 1]
+    t = (z0 - a[m, 1]) / (b[m, 1] - a[m, 1])
+    ys = a[m, 0] + t * (b[m, 0] - a[m, 0])
+    if len(ys) < 2:
+        raise ValueError(f"outline_m: horizontal line z = {z0} does not cut the section")
+    return ys.min(), ys.max()
+
+
+def vertical_cut(P, y0):
+    """Lowest and highest z (m) where the vertical line y = y0 crosses the polygon P."""
+    lo, hi = horizontal_cut(P[:, ::-1], y0)
+    return lo, hi
+
+
+def _locate_on(P, p):
+    """Edge index and parameter of the boundary point nearest to p."""
+    a, b = P, np.roll(P, -1, axis=0)
+    d = b - a
+    t = np.clip(np.einsum("ij,ij->i", p - a, d) / np.einsum("ij,ij->i", d, d), 0, 1)
+    dist = np.linalg.norm(a + t[:, None] * d - p, axis=1)
+    i = int(np.argmin(dist))
+    return i, float(t[i])
+
+
+def outline_subpath(P, p0, p1):
+    """Polyline (k, 2) along the outline P counter-clockwise from the point p0 to p1 (both
+    on it), m."""
+    i0, t0 = _locate_on(P, p0)
+    i1, t1 = _locate_on(P, p1)
+    n = len(P)
+    if i1 < i0 or (i1 == i0 and t1 < t0):
+        i1 += n
+    verts = [P[k % n] for k in range(i0 + 1, i1 + 1)]
+    return np.array([np.asarray(p0, float)] + verts + [np.asarray(p1, float)])

@@ -7,7 +7,7 @@ node at or after the toe) to the heel, where it joins that rail (from the heel o
 closure rail the switch rail continues into).
 
 Section along the switch rail: the FE model's switch-rail body
-(:func:`pipeline.fe.switch_rail.switch_rail_outline`: the planed 60E1 head over a
+(:func:`pipeline.track.switch_rail_section.switch_rail_outline`: the planed 60E1 head over a
 60E1 web and a 20 mm foot, 134 mm high) at the layout's switch slices, so that the MBS
 reference at the FE hotspot is the same rail. Toe-side of the smallest head width
 that body is defined for, the head is clamped to that width, as the FE model's "stub"
@@ -37,6 +37,7 @@ import pandas as pd
 from pipeline.config.schema import Config
 from pipeline.track.dynamics import SwitchRailSpec
 from pipeline.track.section import polygon_properties, rail_section
+from pipeline.track import switch_rail_section as swr
 from pipeline.track.turnout import TurnoutLayout, switch_side
 
 __all__ = ["switch_rail_sections", "switch_rail_spec", "closed_switch_rail_index", "switch_share",
@@ -46,14 +47,8 @@ __all__ = ["switch_rail_sections", "switch_rail_spec", "closed_switch_rail_index
 TORSION_60E1_M4 = 209.2e-8
 
 
-def _fe_switch_rail():
-    # pipeline.fe's package imports pipeline.track.model, which imports this module
-    from pipeline.fe import switch_rail
-    return switch_rail
-
-
 #: Width of the FE switch-rail body's foot (m): FOOT_GAUGE_M + FOOT_FIELD_M of
-#: :mod:`pipeline.fe.switch_rail` (checked equal by tests/track/test_switch_panel.py).
+#: :mod:`pipeline.track.switch_rail_section` (checked equal by tests/track/test_switch_panel.py).
 SWITCH_FOOT_WIDTH_M = 0.100
 
 
@@ -103,7 +98,6 @@ def switch_rail_sections(slices: pd.DataFrame) -> pd.DataFrame:
         I_vertical_m4, I_lateral_m4 (centroidal, about the horizontal and vertical axes)
         and torsion_constant_m4 (scaled from 60E1, module docstring).
     """
-    swr = _fe_switch_rail()
     geo = swr.switch_geometry()
     w_min = swr.min_head_width_m(geo)
     w = np.maximum(slices.head_width_m.to_numpy(float), w_min)

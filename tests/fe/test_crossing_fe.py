@@ -4,7 +4,7 @@ References: the crossing slices the MBS contact tables are built from
 (pipeline.track.crossing.parametric_slices: nose width s tan(alpha) from the real
 point, the drop ramp) and the FE nose section's outline area by Green's theorem
 (pipeline.fe.section_mesh.polygon_second_moments on
-pipeline.fe.switch_rail.switch_rail_outline), the 60E1 section area (EN 13674-1:
+pipeline.track.switch_rail_section.switch_rail_outline), the 60E1 section area (EN 13674-1:
 76.70 cm^2, as pipeline.track.section computes it from the outline); static equilibrium
 (the ballast springs carry the whole load); the MBS route track at the same x
 (pipeline.track.model.route_track_model, one 60E1 beam per side at the crossing).
@@ -28,7 +28,7 @@ from pipeline.fe.crossing_fe import crossing_local_s_m, crossing_side_rail
 from pipeline.fe.model_stage import crossing_centre, fe_model_key, fe_region
 from pipeline.fe.section_mesh import polygon_second_moments
 from pipeline.fe.solve import StaticSolver
-from pipeline.fe.switch_rail import min_head_width_m, switch_geometry, switch_rail_outline
+from pipeline.track.switch_rail_section import min_head_width_m, switch_geometry, switch_rail_outline
 from pipeline.fe.track_model import QUALITY_LIMITS, build_track_fe
 from pipeline.track import build_turnout
 from pipeline.track.section import rail_section

@@ -29,7 +29,7 @@ from pipeline.fe import wheel_input as wi
 from pipeline.fe.mbs_input import mbs_rail_share
 from pipeline.fe.passage import SharedContact, running_range, simulate_fe_passage
 from pipeline.fe.provider import FEResponseProvider, FEWheel, load_ramp
-from pipeline.fe.switch_rail import FOOT_BOTTOM_Z_M
+from pipeline.track.switch_rail_section import FOOT_BOTTOM_Z_M
 from pipeline.sensors.bearer import bearer_displacement_ptp
 
 from tests.fe.test_switch_rail_passage import Q0, case  # noqa: E402  (the same coarse model)

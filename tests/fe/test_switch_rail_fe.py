@@ -19,11 +19,10 @@ from pipeline.contact.profiles import rail_profile, switch_rail_profile
 from pipeline.fe import HexMesh, StaticSolver, assemble, dofs
 from pipeline.fe.assembly import Material
 from pipeline.fe.section_mesh import polygon_second_moments
-from pipeline.fe.switch_rail import (min_head_width_m, switch_geometry, switch_merge_map,
-                                     switch_rail_outline, switch_rail_section_quads,
-                                     switch_section_counts)
+from pipeline.fe.switch_rail import switch_merge_map, switch_rail_section_quads, switch_section_counts
 from pipeline.fe.track_model import QUALITY_LIMITS, build_track_fe
 from pipeline.track import build_turnout
+from pipeline.track.switch_rail_section import min_head_width_m, switch_geometry, switch_rail_outline
 from pipeline.track.switch_panel import seat_flexibility_m_per_N
 
 COARSE = {"fe.section_element_size_m": 0.03, "fe.length_element_min_m": 0.1,
@@ -152,7 +151,7 @@ def test_switch_panel_model_quality_equilibrium_and_head_height():
     crown = np.array([switch_rail_profile(w, d, stock).z_m.max() for w, d in zip(w_head, sw["height_below_stock_m"])])
     np.testing.assert_allclose(X[top, 2], 0.172 + crown, atol=1e-4)
     planed = X[m.node_sets["switch_rail_head_side_field"], 1]
-    from pipeline.fe.switch_rail import switch_geometry as sg
+    from pipeline.track.switch_rail_section import switch_geometry as sg
     np.testing.assert_allclose(planed, m.rail_y_m[0] + sg().f_gauge_m, atol=1e-4)
     # static load over the sleeper nearest the centre (it carries a slide chair)
     j = int(np.argmin(np.abs(m.sleeper_x_m - SWITCH_X_M)))
@@ -255,7 +254,7 @@ def test_switch_rail_near_its_running_start_against_discretely_supported_beam(mo
     running_x_min_m it replaced, track_model._SWITCH_STUB = False) the FE gives
     -2.333 mm (3.1x the beam): that model must fail the 30 % criterion."""
     from pipeline.fe import track_model as tm
-    from pipeline.fe.switch_rail import switch_rail_outline
+    from pipeline.track.switch_rail_section import switch_rail_outline
     cfg = load_config(overrides={**COARSE, "fe.n_bays": 8})
     layout = build_turnout(cfg)
     P = 60e3
@@ -316,7 +315,7 @@ def test_switch_rail_stub_geometry_chairs_and_clearances():
     at most 0.7 mm (its vertical face lies on the gauge point, 14 mm below the crown;
     the 60E1 head is 0.6 mm wider at its under-head corner, the unlowered head of the
     running range; the lowered stub head meets the narrower under-head slope)."""
-    from pipeline.fe.switch_rail import min_head_width_m
+    from pipeline.track.switch_rail_section import min_head_width_m
     from pipeline.fe.track_model import CHAIR_CLEARANCE_M, SHELF_BOTTOM_Z_M
     from pipeline.track.section import rail_section
     m, cfg, layout = switch_model()
@@ -340,7 +339,7 @@ def test_switch_rail_stub_geometry_chairs_and_clearances():
     y_st = m.rail_y_m[r]
     outline = sec.outline_m * np.array([s, 1.0])     # stock-rail outline in s * (y - y_stock), z
     X = m.mesh.nodes_m
-    from pipeline.fe.switch_rail import switch_geometry
+    from pipeline.track.switch_rail_section import switch_geometry
     z_head = switch_geometry().z_hb_m                # under-head corner of the unlowered head
     for i in range(len(xs)):
         nodes = X[sw["station_nodes"][i]]

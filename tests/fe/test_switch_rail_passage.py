@@ -53,7 +53,7 @@ def irregularity(x_m):
 def crib_foot_point(m, x_m):
     """Switch-rail foot bottom under its web centre (0.1 mm inside) at x."""
     part = fs.rail_part(m, "switch")
-    from pipeline.fe.switch_rail import FOOT_BOTTOM_Z_M
+    from pipeline.track.switch_rail_section import FOOT_BOTTOM_Z_M
     return np.array([[x_m, float(part.y_at(x_m)), FOOT_BOTTOM_Z_M + 1e-4]])
 
 

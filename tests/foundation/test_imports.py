@@ -252,13 +252,6 @@ DEFERRED_IMPORTS = {
         "pipeline.sensors.stage": "stage modules on demand",
         "pipeline.track.stage": "stage modules on demand",
     },
-    # the MBS switch-rail beam takes its section from the FE switch-rail body; the FE
-    # package's __init__ imports pipeline.track.model, which imports this module (a cycle
-    # at the top). The body's outline belongs in pipeline.track (one home for the
-    # switch-rail section); until it moves there the import waits for the call.
-    "pipeline.track.switch_panel": {
-        "pipeline.fe.switch_rail": "cycle: pipeline.fe imports pipeline.track.model",
-    },
     # the crossing's rail profiles: pipeline.contact's package import loads the contact
     # mechanics and their compiled kernels (~4 s), and the config's validation builds the
     # turnout layout, which holds the crossing geometry; its profiles wait for first use

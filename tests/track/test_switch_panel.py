@@ -20,7 +20,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from pipeline.config.loader import load_config
-from pipeline.fe import switch_rail as fe_switch_rail
+from pipeline.track import switch_rail_section as fe_switch_rail
 from pipeline.track.dynamics import (RailSection, SupportParams, SwitchRailSpec, assemble_track,
                                      condensed_seat)
 from pipeline.track.model import route_track_model

@@ -44,6 +44,7 @@ _EXPORTS = {
     "population_stage": "stage",
     "run_passage": "stage",
     "run_population": "stage",
+    "longest_first": "stage",
     "POPULATION_STAGE": "stage",
     "crack_range": "stage",
     "SHRINKAGE_GRID": "statistics",

@@ -51,7 +51,7 @@ from pipeline.population.units import feature_kinds, feature_units
 from pipeline.runner.plausibility import declare_not_applicable
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 
-__all__ = ["population_stage", "run_passage", "run_population", "POPULATION_STAGE", "crack_range"]
+__all__ = ["population_stage", "run_passage", "run_population", "longest_first", "POPULATION_STAGE", "crack_range"]
 
 PASSAGES_PATH = "population/passages.parquet"
 FEATURES_PATH = "population/features.parquet"
@@ -98,6 +98,15 @@ def run_passage(config, fe, layout, candidates, draw, scenarios, fe_x_max_m: flo
     return out
 
 
+def longest_first(draws, work: dict) -> list:
+    """The passages in the order a cluster should start them: most fault conditions to
+    re-analyse first (the cost of a passage grows with them, about 3 s each on the default
+    model against about 35 s for its MBS and healthy features), ties in draw order. Longest
+    processing time first: with tasks of unequal length on a few workers this bounds the
+    wall time by 4/3 of the optimum (Graham 1969)."""
+    return sorted(draws, key=lambda d: (-len(work.get(d.index, [])), d.index))
+
+
 def run_population(config, fe, layout, candidates, draws, work: dict, fe_x_max_m: float,
                    workers: int) -> list[dict]:
     """Run every passage: inline with one worker, else on a local Dask cluster of
@@ -119,9 +128,13 @@ def run_population(config, fe, layout, candidates, draws, work: dict, fe_x_max_m
     try:
         with Client(cluster) as client:
             fe_f, layout_f, cand_f, cfg_f = client.scatter([fe, layout, candidates, config], broadcast=True)
+            # the passages that re-analyse the most faults first (the held-out ones carry
+            # every condition: several times the others' cost), so that no worker starts a
+            # long one last while the other idles
             futures = [client.submit(run_passage, cfg_f, fe_f, layout_f, cand_f, d, work.get(d.index, []),
-                                     fe_x_max_m, key=f"population-passage-{d.index}", pure=False)
-                       for d in draws]
+                                     fe_x_max_m, key=f"population-passage-{d.index}", pure=False,
+                                     priority=len(work.get(d.index, [])))
+                       for d in longest_first(draws, work)]
             for fut in as_completed(futures):
                 r = fut.result()
                 results[r["draw"].index] = r

@@ -18,6 +18,7 @@ from pipeline.config.loader import config_from_dict
 from pipeline.contact.profiles import s1002
 from pipeline.faults.kinds import fault_kind
 from pipeline.population.design import assign, draw_passages, fault_conditions, site_of, split_passages
+from pipeline.population.stage import longest_first
 from pipeline.population.passage import (END_MARGIN_M, contact_tables_for, feature_noise_std,
                                          reaches_crossing, window_end_s)
 from pipeline.population.units import feature_units
@@ -98,6 +99,26 @@ def test_split_interleaves_and_assign_is_round_robin():
         by_site.setdefault(site_of(c), set()).add(where[c.scenario_id])
     assert all(len(ps) == 1 for ps in by_site.values())
     assert len({next(iter(ps)) for ps in by_site.values()}) == len(fit)      # every fit passage used
+
+
+def test_cluster_starts_the_passages_with_most_faults_first():
+    """longest_first: most conditions first, ties (and passages without faults) in draw
+    order; every passage once. Reference: the default fit/held-out assignment, whose
+    held-out passages carry every condition (held_out_fault_passages = 3 of 3)."""
+    draws = draw_passages(_section(), 7)
+    fit, held = split_passages(len(draws), 0.25)
+    conds = list(range(40))
+    work = assign(conds, fit, 1)
+    for p_, extra in assign(conds, held, len(held), offset=1).items():
+        work.setdefault(p_, []).extend(extra)
+    order = [d.index for d in longest_first(draws, work)]
+    assert sorted(order) == [d.index for d in draws]
+    n = [len(work.get(i, [])) for i in order]
+    assert n == sorted(n, reverse=True) and n[0] == len(conds)
+    assert order[:len(held)] == sorted(held)
+    for a, b in zip(order, order[1:]):
+        if len(work.get(a, [])) == len(work.get(b, [])):
+            assert a < b
 
 
 def test_hollow_worn_profile_removes_the_stated_depth():

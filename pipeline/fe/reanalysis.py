@@ -112,8 +112,15 @@ class WoodburySolver:
         if columns is not None:
             # A^-1 E on the change's DOFs, solved once per DOF set: Z = (A^-1 E) U
             # (a column subset is made C-ordered: sparse products with an F-ordered
-            # block copy it on every call)
-            self.Z = np.ascontiguousarray(columns.Z[:, keep]) if diagonal else columns.Z @ self._U
+            # block copy it on every call); all columns kept: the shared block itself,
+            # read only (a voided sleeper's is 150 MB, and the copy a tenth of its
+            # re-analysis)
+            if not diagonal:
+                self.Z = columns.Z @ self._U
+            elif keep.all() and columns.Z.flags.c_contiguous:
+                self.Z = columns.Z
+            else:
+                self.Z = np.ascontiguousarray(columns.Z[:, keep])
         elif hasattr(factor, "solve_columns") and self.rank > 1:
             # one blocked substitution for all r columns (Factor.solve_columns)
             E = np.zeros((n, self.rank), order="F")

@@ -192,6 +192,11 @@ def test_change_columns_reused_and_results_independent_of_the_cache(kind, monkey
     got = numbers(warm)
     assert warm.static.solver.columns is warm_first.static.solver.columns
     assert len(st.__dict__["_change_columns"]) == 1
+    # a voided sleeper's grounded springs keep every column: the Woodbury solver reads the
+    # shared block itself, which no re-analysis changes (equal to a fresh solve)
+    cc = warm.static.solver.columns
+    assert (warm.static.solver.Z is cc.Z) == (kind == "voided")
+    assert np.array_equal(cc.Z, ra.ChangeColumns(st, cc.loc).Z)
     st.__dict__.pop("_change_columns")
     cold = numbers(ra.reanalysis(st, make(0.8)))
     for a, b in zip(got, cold):

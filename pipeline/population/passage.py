@@ -282,12 +282,17 @@ def _features(provider, candidates: pd.DataFrame, specs: dict, accelerometer_kin
     return out
 
 
-def passage_features(config, fe, mbs: MBSResult, layout, candidates: pd.DataFrame, scenarios) -> dict:
-    """Features of one passage: healthy and with each of ``scenarios`` (fault conditions).
+def passage_features(config, fe, mbs: MBSResult, layout, candidates: pd.DataFrame, scenarios,
+                     with_healthy: bool = True) -> dict:
+    """Features of one passage: healthy (unless ``with_healthy`` is False) and with each of
+    ``scenarios`` (fault conditions). A scenario's features do not depend on the others
+    computed with it, so a passage's scenarios may be split over several calls.
 
-    Returns {"healthy": (n_candidates,), "faults": {scenario_id: (n_candidates,)},
+    Returns {"healthy": (n_candidates,) or None, "faults": {scenario_id: (n_candidates,)},
     "wheel_Q_max_N": peak vertical load of each FE wheel in the window (N),
-    "timings": {...} (s)}. Features in :func:`pipeline.population.units.feature_units` (strain, m/s^2; m for a bearer displacement).
+    "timings": {...} (s; the FE set-up counts to fe_healthy_s, or to fe_faults_s without
+    the healthy features)}. Features in :func:`pipeline.population.units.feature_units`
+    (strain, m/s^2; m for a bearer displacement).
     """
     section = config.sensors
     specs = sensor_specs(section)
@@ -297,8 +302,8 @@ def passage_features(config, fe, mbs: MBSResult, layout, candidates: pd.DataFram
     f_hp = float(pop.bearer_highpass_hz)
     indicator = crossing_indicator_candidates(pop, fe.model, layout, candidates)
     kw = dict(indicator=indicator, speed_mps=float(mbs.speed_mps), wavelengths_m=pop.crossing_indicator_wavelengths_m)
-    healthy = _features(provider, candidates, specs, section.accelerometer_kind, f_hp, **kw)
-    t1 = time.perf_counter()
+    healthy = _features(provider, candidates, specs, section.accelerometer_kind, f_hp, **kw) if with_healthy else None
+    t1 = time.perf_counter() if with_healthy else t0
     faults = {}
     for sc in scenarios:
         faults[sc.scenario_id] = _features(faulted_provider(provider, sc), candidates, specs,

@@ -7,9 +7,10 @@ the region, every severity), assigns each condition to ``fault_passages`` fit pa
 to ``held_out_fault_passages`` held-out passages (round robin over the places, a place's
 severities together: :func:`~pipeline.population.design.assign`), and runs each passage on Dask
 (dask.distributed, one single-threaded worker process per core, as pipeline.sweep does):
-the short MBS passage (:func:`pipeline.population.passage.population_mbs`) and the
-features of its healthy and faulted responses over the base scenario's FE model
-(:func:`~pipeline.population.passage.passage_features`). The FE model is the
+the short MBS passage (:func:`pipeline.population.passage.population_mbs`) as one task and
+the features of its healthy and faulted responses over the base scenario's FE model
+(:func:`~pipeline.population.passage.passage_features`) as tasks of at most
+``FAULTS_PER_TASK`` conditions on its result, the longest first. The FE model is the
 ``fe_model`` stage's, computed once: the population never changes the region (it is the
 base scenario's, centred on its hotspot) and no passage reads a traffic key into it.
 
@@ -36,6 +37,7 @@ from __future__ import annotations
 
 import logging
 import time
+from operator import itemgetter
 
 import numpy as np
 import pandas as pd
@@ -51,7 +53,8 @@ from pipeline.population.units import feature_kinds, feature_units
 from pipeline.runner.plausibility import declare_not_applicable
 from pipeline.runner.stage import Stage, StageInputs, StageResult
 
-__all__ = ["population_stage", "run_passage", "run_population", "longest_first", "POPULATION_STAGE", "crack_range"]
+__all__ = ["population_stage", "run_passage", "run_population", "longest_first", "passage_mbs", "passage_part",
+           "passage_parts", "merge_parts", "FAULTS_PER_TASK", "POPULATION_STAGE", "crack_range"]
 
 PASSAGES_PATH = "population/passages.parquet"
 FEATURES_PATH = "population/features.parquet"
@@ -86,16 +89,65 @@ def nose_dip_place(model, layout) -> tuple[float, int] | None:
     return float(layout.crossing_nose_x_m) + 0.5 * (s0 + s1), int(sw["rail"])
 
 
-def run_passage(config, fe, layout, candidates, draw, scenarios, fe_x_max_m: float) -> dict:
-    """One population passage (a Dask task): MBS, then healthy and faulted features."""
-    sec = config.population
+#: Fault conditions per cluster task at most. A held-out passage re-analyses every
+#: condition (120 on the default run: about 6 min on one worker); in tasks of this many
+#: (about a minute each) the cluster shares them out like the other passages' and the
+#: progress line moves. Each extra task sets the FE provider up again (about 3 s).
+FAULTS_PER_TASK = 16
+
+
+def passage_mbs(config, layout, draw, fe_x_max_m: float):
+    """The short MBS passage of one draw (a cluster task): (MBSResult, timings, s)."""
     t0 = time.perf_counter()
-    mbs, mbs_t = population_mbs(config, layout, draw, sec.irregularity, fe_x_max_m, config.sensors.fe_wheelsets)
-    out = passage_features(config, fe, mbs, layout, candidates, scenarios)
-    out["timings"].update(mbs_t)
+    mbs, mbs_t = population_mbs(config, layout, draw, config.population.irregularity, fe_x_max_m,
+                                config.sensors.fe_wheelsets)
+    return mbs, {**mbs_t, "passage_s": time.perf_counter() - t0}
+
+
+def passage_part(config, fe, mbs, layout, candidates, scenarios, with_healthy: bool) -> dict:
+    """Features of a part of one passage's work (a cluster task): its healthy features
+    (``with_healthy``) and those of ``scenarios``
+    (:func:`pipeline.population.passage.passage_features`)."""
+    t0 = time.perf_counter()
+    out = passage_features(config, fe, mbs, layout, candidates, scenarios, with_healthy=with_healthy)
     out["timings"]["passage_s"] = time.perf_counter() - t0
-    out["draw"] = draw
     return out
+
+
+def passage_parts(scenarios, size: int | None = None) -> list[tuple[list, bool]]:
+    """One passage's work as (scenarios, with_healthy) parts of at most ``size`` (default
+    FAULTS_PER_TASK) conditions, in order; the first part also computes the healthy
+    features (a passage without faults is that part alone)."""
+    size = FAULTS_PER_TASK if size is None else int(size)
+    if size < 1:
+        raise ValueError(f"size must be >= 1, got {size}")
+    sc = list(scenarios)
+    chunks = [sc[i:i + size] for i in range(0, len(sc), size)] or [[]]
+    return [(c, i == 0) for i, c in enumerate(chunks)]
+
+
+def merge_parts(draw, mbs_timings: dict, parts: list[dict]) -> dict:
+    """One passage's result from its MBS timings and its parts' results (in order): the
+    healthy features and peak wheel loads of the first part, every part's faults in
+    order, timings summed (passage_s: the MBS and every part's seconds)."""
+    first = parts[0]
+    faults = {}
+    for p in parts:
+        faults.update(p["faults"])
+    timings = dict(mbs_timings)
+    timings["fe_healthy_s"] = first["timings"]["fe_healthy_s"]
+    timings["fe_faults_s"] = sum(p["timings"]["fe_faults_s"] for p in parts)
+    timings["n_faults"] = len(faults)
+    timings["passage_s"] = mbs_timings["passage_s"] + sum(p["timings"]["passage_s"] for p in parts)
+    return {"healthy": first["healthy"], "faults": faults, "wheel_Q_max_N": first["wheel_Q_max_N"],
+            "timings": timings, "draw": draw}
+
+
+def run_passage(config, fe, layout, candidates, draw, scenarios, fe_x_max_m: float) -> dict:
+    """One population passage in this process: MBS, then healthy and faulted features in
+    one part (a cluster splits them: :func:`passage_parts`; the features are the same)."""
+    mbs, mbs_t = passage_mbs(config, layout, draw, fe_x_max_m)
+    return merge_parts(draw, mbs_t, [passage_part(config, fe, mbs, layout, candidates, scenarios, True)])
 
 
 def longest_first(draws, work: dict) -> list:
@@ -110,14 +162,18 @@ def longest_first(draws, work: dict) -> list:
 def run_population(config, fe, layout, candidates, draws, work: dict, fe_x_max_m: float,
                    workers: int) -> list[dict]:
     """Run every passage: inline with one worker, else on a local Dask cluster of
-    ``workers`` single-threaded processes (the FE model scattered to each once).
+    ``workers`` single-threaded processes (the FE model scattered to each once), each
+    passage as its MBS task and its parts (:func:`passage_parts`, at most
+    FAULTS_PER_TASK conditions each, on the MBS task's result). The progress counts
+    analyses: a passage's healthy features and each of its fault conditions.
     Returns the passages' results in draw order."""
-    results = {}
-    step = progress.task("population passages", total=len(draws), unit="passages")
+    n_units = sum(1 + len(work.get(d.index, [])) for d in draws)
+    step = progress.task("analyses of healthy passages and fault conditions", total=n_units)
     if workers <= 1 or len(draws) <= 1:
+        results = {}
         for d in draws:
             results[d.index] = run_passage(config, fe, layout, candidates, d, work.get(d.index, []), fe_x_max_m)
-            step.advance()
+            step.advance(1 + len(work.get(d.index, [])))
         step.close()
         return [results[d.index] for d in draws]
     # dask.distributed is imported only when a cluster is started (about 1.2 s of imports)
@@ -125,24 +181,44 @@ def run_population(config, fe, layout, candidates, draws, work: dict, fe_x_max_m
 
     cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
                            dashboard_address=None, silence_logs=logging.ERROR)
+    order = longest_first(draws, work)
     try:
         with Client(cluster) as client:
             fe_f, layout_f, cand_f, cfg_f = client.scatter([fe, layout, candidates, config], broadcast=True)
-            # the passages that re-analyse the most faults first (the held-out ones carry
-            # every condition: several times the others' cost), so that no worker starts a
-            # long one last while the other idles
-            futures = [client.submit(run_passage, cfg_f, fe_f, layout_f, cand_f, d, work.get(d.index, []),
-                                     fe_x_max_m, key=f"population-passage-{d.index}", pure=False,
-                                     priority=len(work.get(d.index, [])))
-                       for d in longest_first(draws, work)]
-            for fut in as_completed(futures):
+            # every MBS passage before any features (they feed them), the passages with
+            # the most fault conditions first; then the parts, the largest first, so
+            # that no worker starts a long one last while the other idles
+            mbs_f, mbs_t_f, futures = {}, {}, {}
+            for k, d in enumerate(order):
+                pair = client.submit(passage_mbs, cfg_f, layout_f, d, fe_x_max_m, key=f"population-mbs-{d.index}",
+                                     pure=False, priority=len(order) - k + n_units)
+                # the MBS result stays on the cluster for the passage's parts; the client
+                # takes only its timings
+                mbs_f[d.index] = client.submit(itemgetter(0), pair, key=f"population-mbs-result-{d.index}",
+                                               priority=len(order) - k + n_units)
+                mbs_t_f[d.index] = client.submit(itemgetter(1), pair, key=f"population-mbs-timings-{d.index}",
+                                                 priority=len(order) - k + n_units)
+            for d in order:
+                for j, (sc, first) in enumerate(passage_parts(work.get(d.index, []))):
+                    fut = client.submit(passage_part, cfg_f, fe_f, mbs_f[d.index], layout_f, cand_f, sc, first,
+                                        key=f"population-features-{d.index}-{j}", pure=False,
+                                        priority=len(sc))
+                    futures[fut.key] = (d, j, fut)
+            parts = {}
+            for fut in as_completed([f for _, _, f in futures.values()]):
+                d, j, _ = futures[fut.key]
                 r = fut.result()
-                results[r["draw"].index] = r
-                step.advance()
+                parts[(d.index, j)] = r
+                step.advance(len(r["faults"]) + (r["healthy"] is not None))
+            mbs_t = {i: f.result() for i, f in mbs_t_f.items()}
     finally:
         cluster.close()
         step.close()
-    return [results[d.index] for d in draws]
+    out = []
+    for d in draws:
+        n = len(passage_parts(work.get(d.index, [])))
+        out.append(merge_parts(d, mbs_t[d.index], [parts[(d.index, j)] for j in range(n)]))
+    return out
 
 
 def _tables(results, conditions, held: set, candidates, units: dict, features: dict):

@@ -18,7 +18,7 @@ from pipeline.config.loader import config_from_dict
 from pipeline.contact.profiles import s1002
 from pipeline.faults.kinds import fault_kind
 from pipeline.population.design import assign, draw_passages, fault_conditions, site_of, split_passages
-from pipeline.population.stage import longest_first
+from pipeline.population.stage import longest_first, merge_parts, passage_parts
 from pipeline.population.passage import (END_MARGIN_M, contact_tables_for, feature_noise_std,
                                          reaches_crossing, window_end_s)
 from pipeline.population.units import feature_units
@@ -119,6 +119,83 @@ def test_cluster_starts_the_passages_with_most_faults_first():
     for a, b in zip(order, order[1:]):
         if len(work.get(a, [])) == len(work.get(b, [])):
             assert a < b
+
+
+def test_a_passage_splits_into_parts_and_merges_back_in_order():
+    """passage_parts: at most `size` conditions a part, in order, the healthy features
+    with the first (a passage without faults: one healthy part); merge_parts: the first
+    part's healthy features and loads, every part's faults in order, timings summed.
+    Reference: the definitions (exact)."""
+    assert passage_parts([], 4) == [([], True)]
+    parts = passage_parts(list(range(10)), 4)
+    assert parts == [([0, 1, 2, 3], True), ([4, 5, 6, 7], False), ([8, 9], False)]
+    assert passage_parts(list(range(3)), 16) == [([0, 1, 2], True)]
+    with pytest.raises(ValueError, match="size"):
+        passage_parts([1], 0)
+
+    def part(ids, healthy, s):
+        return {"healthy": np.ones(2) if healthy else None, "faults": {i: np.full(2, float(ord(i))) for i in ids},
+                "wheel_Q_max_N": np.array([1.0, 2.0]) if healthy else np.zeros(2),
+                "timings": {"fe_healthy_s": 5.0 if healthy else 0.0, "fe_faults_s": s, "n_faults": len(ids),
+                            "passage_s": s + (5.0 if healthy else 0.0)}}
+    mbs_t = {"mbs_s": 20.0, "contact_tables_s": 1.0, "t_end_s": 0.5, "passage_s": 21.0}
+    r = merge_parts("draw", mbs_t, [part(["a", "b"], True, 3.0), part(["c"], False, 2.0)])
+    assert list(r["faults"]) == ["a", "b", "c"] and r["draw"] == "draw"
+    assert np.array_equal(r["healthy"], np.ones(2)) and np.array_equal(r["wheel_Q_max_N"], [1.0, 2.0])
+    t = r["timings"]
+    assert (t["fe_healthy_s"], t["fe_faults_s"], t["n_faults"], t["passage_s"]) == (5.0, 5.0, 3, 31.0)
+    assert (t["mbs_s"], t["contact_tables_s"], t["t_end_s"]) == (20.0, 1.0, 0.5)
+
+
+@pytest.mark.validation
+def test_cluster_parts_give_the_features_of_one_part(default_run, monkeypatch):
+    """The population on a cluster of 2 workers with its fault conditions in parts of 2 (3
+    parts for 5 conditions) against the same cluster with each passage in one part: the
+    same healthy and faulted features to the bit, the same wheel loads (a condition's
+    features do not depend on the others computed with it). Against the first passage
+    computed in this process (run_passage; this process's BLAS may run two threads, the
+    workers run one): within 1e-6 relative (measured 2.2e-7, round-off grown in the
+    peak-to-peak of the smallest signals). Two short passages of the default traffic on the default run's
+    FE model, one condition of each kind and two more."""
+    import pipeline.population.stage as pst
+    from pipeline.fe.passage_stage import fe_stage_result
+    from pipeline.runner.execute import run_stage_values
+    from tests.conftest import run_default_stage
+
+    report = run_default_stage(default_run, "sensors")
+    v = run_stage_values(report.run_dir, ("track", "fe_model", "fe_passage", "sensors"))
+    cfg = load_config(None)
+    fe = fe_stage_result(v["fe_model"], v["fe_passage"])
+    model, layout, cands = fe.model, v["track"], v["sensors"]["candidates"]
+    sec = dataclasses.replace(cfg.population, n_passages=2)
+    draws = draw_passages(sec, 3)
+    (lo, hi), rail = pst.crack_range(model, float(model.centre_x_m), sec.fault_half_length_m)
+    conds = fault_conditions(sec, model.sleeper_x_m, float(model.centre_x_m), (lo, hi), rail,
+                             2 * cfg.sensors.fe_wheelsets)
+    kinds = {}
+    for c in conds:
+        kinds.setdefault(c.fault_kind, c)
+    chosen = list(kinds.values()) + [c for c in conds if c not in kinds.values()][:2]
+    work = {0: chosen[:5], 1: chosen[5:7]}
+    fe_x_max = float(np.asarray(model.rail_station_x_m[0])[-1])
+    runs = {}
+    for size in (2, 16):
+        monkeypatch.setattr(pst, "FAULTS_PER_TASK", size)
+        assert len(pst.passage_parts(work[0])) == (3 if size == 2 else 1)
+        runs[size] = pst.run_population(cfg, fe, layout, cands, draws, work, fe_x_max, 2)
+    for d, a, b in zip(draws, runs[2], runs[16]):
+        assert a["draw"] == b["draw"] == d
+        assert list(a["faults"]) == list(b["faults"]) == [c.scenario_id for c in work[d.index]]
+        assert np.array_equal(a["healthy"], b["healthy"]) and np.array_equal(a["wheel_Q_max_N"], b["wheel_Q_max_N"])
+        for sid in a["faults"]:
+            assert np.array_equal(a["faults"][sid], b["faults"][sid]), sid
+        assert a["timings"]["n_faults"] == len(work[d.index])
+    one = pst.run_passage(cfg, fe, layout, cands, draws[0], work[0], fe_x_max)
+    got = np.array([runs[2][0]["healthy"]] + list(runs[2][0]["faults"].values()))
+    ref = np.array([one["healthy"]] + list(one["faults"].values()))
+    rel = np.max(np.abs(got - ref) / np.maximum(np.abs(ref), 1e-300))
+    print(f"cluster against this process: max relative difference {rel:.3g}")
+    assert rel <= 1e-6
 
 
 def test_hollow_worn_profile_removes_the_stated_depth():

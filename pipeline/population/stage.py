@@ -185,9 +185,10 @@ def run_population(config, fe, layout, candidates, draws, work: dict, fe_x_max_m
     try:
         with Client(cluster) as client:
             fe_f, layout_f, cand_f, cfg_f = client.scatter([fe, layout, candidates, config], broadcast=True)
-            # every MBS passage before any features (they feed them), the passages with
-            # the most fault conditions first; then the parts, the largest first, so
-            # that no worker starts a long one last while the other idles
+            # the MBS passages first, those with the most fault conditions first, each
+            # followed by its healthy part (the progress moves from the first minute);
+            # then the other parts, the largest first, so that no worker starts a long
+            # one last while the other idles
             mbs_f, mbs_t_f, futures = {}, {}, {}
             for k, d in enumerate(order):
                 pair = client.submit(passage_mbs, cfg_f, layout_f, d, fe_x_max_m, key=f"population-mbs-{d.index}",
@@ -198,18 +199,28 @@ def run_population(config, fe, layout, candidates, draws, work: dict, fe_x_max_m
                                                priority=len(order) - k + n_units)
                 mbs_t_f[d.index] = client.submit(itemgetter(1), pair, key=f"population-mbs-timings-{d.index}",
                                                  priority=len(order) - k + n_units)
-            for d in order:
+            for k, d in enumerate(order):
                 for j, (sc, first) in enumerate(passage_parts(work.get(d.index, []))):
                     fut = client.submit(passage_part, cfg_f, fe_f, mbs_f[d.index], layout_f, cand_f, sc, first,
                                         key=f"population-features-{d.index}-{j}", pure=False,
-                                        priority=len(sc))
+                                        priority=len(order) - k + n_units - 0.5 if first else len(sc))
                     futures[fut.key] = (d, j, fut)
-            parts = {}
-            for fut in as_completed([f for _, _, f in futures.values()]):
-                d, j, _ = futures[fut.key]
+            parts, left = {}, {}
+            for d, _, _ in futures.values():
+                left[d.index] = left.get(d.index, 0) + 1
+            pending = [f for _, _, f in futures.values()]
+            futures = {k: v[:2] for k, v in futures.items()}   # the results arrive once each
+            for fut in as_completed(pending):
+                d, j = futures[fut.key]
                 r = fut.result()
                 parts[(d.index, j)] = r
                 step.advance(len(r["faults"]) + (r["healthy"] is not None))
+                left[d.index] -= 1
+                if not left[d.index]:
+                    # the passage's last part is done: the cluster may drop its MBS result
+                    # (the wheel-rail table with the contact details of every step)
+                    mbs_f.pop(d.index).release()
+            del pending
             mbs_t = {i: f.result() for i, f in mbs_t_f.items()}
     finally:
         cluster.close()

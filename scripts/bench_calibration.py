@@ -33,6 +33,15 @@ run-to-run spread on this VM 10-15 %, its host is shared):
   The 0.628 % is the element: CalculiX's C3D8I keeps the bubble modes as mass-carrying
   DOFs, ours condenses them without mass (tests/fe/test_export_inp.py).
 
+Measured 2026-12-22, session 17, quiet VM: `snc modes --n 20` before (7d517d6) and after
+(fc9332f: pipeline.fe's lazy exports, the hex8 kernels' adjugate inverse and blocks),
+alternating three times, user + system CPU: before 6.38 / 6.00 / 5.96 s, after 5.38 / 4.96 /
+4.63 s. ccx on the same deck 11.9-13.1 s CPU in this session's four bench runs, so the ratio
+went from 0.47-0.52 to 0.38-0.44 (this bench: 0.44 and 0.48 in two later runs). Frequencies
+unchanged (0.628 %). Where the rest goes (plain-line region, 31 980 DOF): imports 1.1-1.3 s,
+model build 1.9 s (the MBS plain-line reference receptance for beta 0.5 s), shift-invert LU
+0.5-0.6 s (8.9 M entries in L + U), ARPACK 66-92 single-vector solves of 13-20 ms.
+
 Measured 2026-12-21 06:14-06:22 UTC, session 10 (OMP_NUM_THREADS=1, numba cache warm,
 load average 7-12 on 2 cores: wall times are 2x inflated, and even CPU times vary by ~10 %
 from run to run, the modal basis by 65-70 s for the same code), CPU seconds per part,

@@ -189,7 +189,7 @@ def run_population(config, fe, layout, candidates, draws, work: dict, fe_x_max_m
             # followed by its healthy part (the progress moves from the first minute);
             # then the other parts, the largest first, so that no worker starts a long
             # one last while the other idles
-            mbs_f, mbs_t_f, futures = {}, {}, {}
+            mbs_f, mbs_t_f = {}, {}
             for k, d in enumerate(order):
                 pair = client.submit(passage_mbs, cfg_f, layout_f, d, fe_x_max_m, key=f"population-mbs-{d.index}",
                                      pure=False, priority=len(order) - k + n_units)
@@ -199,19 +199,18 @@ def run_population(config, fe, layout, candidates, draws, work: dict, fe_x_max_m
                                                priority=len(order) - k + n_units)
                 mbs_t_f[d.index] = client.submit(itemgetter(1), pair, key=f"population-mbs-timings-{d.index}",
                                                  priority=len(order) - k + n_units)
+            where, pending, left = {}, [], {}       # part key -> (draw, part number); parts left
             for k, d in enumerate(order):
                 for j, (sc, first) in enumerate(passage_parts(work.get(d.index, []))):
                     fut = client.submit(passage_part, cfg_f, fe_f, mbs_f[d.index], layout_f, cand_f, sc, first,
                                         key=f"population-features-{d.index}-{j}", pure=False,
                                         priority=len(order) - k + n_units - 0.5 if first else len(sc))
-                    futures[fut.key] = (d, j, fut)
-            parts, left = {}, {}
-            for d, _, _ in futures.values():
-                left[d.index] = left.get(d.index, 0) + 1
-            pending = [f for _, _, f in futures.values()]
-            futures = {k: v[:2] for k, v in futures.items()}   # the results arrive once each
+                    where[fut.key] = (d, j)
+                    pending.append(fut)
+                    left[d.index] = left.get(d.index, 0) + 1
+            parts = {}
             for fut in as_completed(pending):
-                d, j = futures[fut.key]
+                d, j = where[fut.key]
                 r = fut.result()
                 parts[(d.index, j)] = r
                 step.advance(len(r["faults"]) + (r["healthy"] is not None))

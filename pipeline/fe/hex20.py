@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from pipeline.fe.hex8 import NODE_XI as CORNER_XI
-from pipeline.fe.hex8 import gauss_points, strain_matrix
+from pipeline.fe.hex8 import gauss_points, inverse_jacobian, jacobian, strain_matrix
 
 __all__ = ["NODE_XI", "EDGES", "N_NODES", "shape_functions", "shape_derivatives", "jacobian",
            "element_kinematics", "stiffness", "mass", "GAUSS_PER_AXIS"]
@@ -105,11 +105,6 @@ def shape_derivatives(xi: np.ndarray) -> np.ndarray:
     return d
 
 
-def jacobian(coords_m: np.ndarray, dN_dxi: np.ndarray) -> np.ndarray:
-    """Jacobian J_kj = d x_j / d xi_k, shape (n_el, n_gp, 3, 3), for coords (n_el, 20, 3)."""
-    return np.einsum("gak,eaj->egkj", dN_dxi, coords_m)
-
-
 def element_kinematics(coords_m: np.ndarray, xi: np.ndarray):
     """Strain-displacement matrices and det J at the reference points ``xi``.
 
@@ -128,14 +123,8 @@ def element_kinematics(coords_m: np.ndarray, xi: np.ndarray):
     if coords_m.ndim != 3 or coords_m.shape[1:] != (20, 3):
         raise ValueError(f"coords_m must have shape (n_el, 20, 3), got {coords_m.shape}")
     dN = shape_derivatives(xi)
-    J = jacobian(coords_m, dN)
-    detJ = np.linalg.det(J)
-    if np.any(detJ <= 0):
-        bad = int(np.argmin(detJ.min(axis=1)))
-        raise ValueError(f"coords_m: element {bad} has det J <= 0 (inverted or degenerate)")
-    Jinv = np.linalg.inv(J)
-    dN_dx = np.einsum("gak,egjk->egaj", dN, Jinv)
-    return strain_matrix(dN_dx), detJ
+    Jinv, detJ = inverse_jacobian(coords_m, dN)
+    return strain_matrix(dN[None] @ np.swapaxes(Jinv, 2, 3)), detJ
 
 
 def stiffness(coords_m: np.ndarray, D_Pa: np.ndarray) -> np.ndarray:

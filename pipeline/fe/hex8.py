@@ -110,22 +110,35 @@ def bubble_derivatives(xi: np.ndarray) -> np.ndarray:
 
 
 def jacobian(coords_m: np.ndarray, dN_dxi: np.ndarray) -> np.ndarray:
-    """Jacobian J_kj = d x_j / d xi_k for each element and point.
+    """Jacobian J_kj = d x_j / d xi_k for each element and point, for any node count
+    (the 20-node element's too, :mod:`pipeline.fe.hex20`).
 
     Parameters
     ----------
-    coords_m : ndarray, shape (n_el, 8, 3)
+    coords_m : ndarray, shape (n_el, n_nodes, 3)
         Nodal coordinates in m.
-    dN_dxi : ndarray, shape (n_gp, 8, 3)
+    dN_dxi : ndarray, shape (n_gp, n_nodes, 3)
 
     Returns
     -------
     ndarray, shape (n_el, n_gp, 3, 3)
     """
-    # one matrix product over all elements (BLAS) instead of einsum's loop
-    n_el, n_gp = coords_m.shape[0], dN_dxi.shape[0]
-    J = np.swapaxes(dN_dxi, 1, 2).reshape(n_gp * 3, 8) @ np.swapaxes(coords_m, 0, 1).reshape(8, n_el * 3)
+    # one matrix product over all elements and points (BLAS)
+    n_el, (n_gp, n_nodes) = coords_m.shape[0], dN_dxi.shape[:2]
+    J = np.swapaxes(dN_dxi, 1, 2).reshape(n_gp * 3, n_nodes) @ np.swapaxes(coords_m, 0, 1).reshape(n_nodes, n_el * 3)
     return J.reshape(n_gp, 3, n_el, 3).transpose(2, 0, 1, 3)
+
+
+def inverse_jacobian(coords_m: np.ndarray, dN_dxi: np.ndarray, element_offset: int = 0):
+    """(J^-1, det J) of every element at every point (:func:`jacobian`, :func:`inverse_3x3`):
+    (n_el, n_gp, 3, 3) with J^-1[j, k] = d xi_j / d x_k, and (n_el, n_gp), m^3 per unit
+    reference volume. ValueError naming the first inverted or degenerate element (det J
+    <= 0), numbered from ``element_offset`` (the caller's numbering of a block)."""
+    Jinv, detJ = inverse_3x3(jacobian(np.asarray(coords_m, dtype=float), dN_dxi))
+    if not np.all(detJ > 0):
+        bad = int(np.argmin(np.nan_to_num(detJ, nan=-1.0).min(axis=1)))
+        raise ValueError(f"coords_m: element {element_offset + bad} has det J <= 0 (inverted or degenerate)")
+    return Jinv, detJ
 
 
 def inverse_3x3(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -236,11 +249,7 @@ def element_kinematics(coords_m: np.ndarray, xi: np.ndarray, formulation: str = 
     """
     _check_formulation(formulation)
     coords_m = np.asarray(coords_m, dtype=float)
-    J = jacobian(coords_m, shape_derivatives(xi))
-    Jinv, detJ = inverse_3x3(J)  # dxi/dx, (n_el, n_p, 3(j), 3(k)) with Jinv[j,k] = dxi_j/dx_k
-    if not np.all(detJ > 0):
-        bad = int(np.argmin(np.nan_to_num(detJ, nan=-1.0).min(axis=1)))
-        raise ValueError(f"coords_m: element {element_offset + bad} has det J <= 0 (inverted or degenerate)")
+    Jinv, detJ = inverse_jacobian(coords_m, shape_derivatives(xi), element_offset)
     dN_dx = shape_derivatives(xi)[None] @ np.swapaxes(Jinv, 2, 3)
     B = strain_matrix(dN_dx)
     if formulation == "full":
@@ -249,6 +258,10 @@ def element_kinematics(coords_m: np.ndarray, xi: np.ndarray, formulation: str = 
     dP = bubble_derivatives(xi)  # (n_p, 3, 3)
     dP_dx = np.einsum("gmk,ejk->egmj", dP, J0inv) * (det0[:, None] / detJ)[..., None, None]
     return B, strain_matrix(dP_dx), detJ
+
+
+#: Elements per block of :func:`stiffness`.
+STIFFNESS_BLOCK = 1024
 
 
 def stiffness(coords_m: np.ndarray, D_Pa: np.ndarray, formulation: str = "incompatible",
@@ -284,10 +297,6 @@ def stiffness(coords_m: np.ndarray, D_Pa: np.ndarray, formulation: str = "incomp
     if not return_recovery:
         return K
     return K, (None if formulation == "full" else np.concatenate([p[1] for p in parts]))
-
-
-#: Elements per block of :func:`stiffness`.
-STIFFNESS_BLOCK = 1024
 
 
 def _stiffness_block(coords_m, D, formulation, first):

@@ -179,35 +179,38 @@ def run_population(config, fe, layout, candidates, draws, work: dict, fe_x_max_m
     # dask.distributed is imported only when a cluster is started (about 1.2 s of imports)
     from distributed import Client, LocalCluster, as_completed
 
+    order = longest_first(draws, work)
+    split = {d.index: passage_parts(work.get(d.index, [])) for d in draws}
     cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
                            dashboard_address=None, silence_logs=logging.ERROR)
-    order = longest_first(draws, work)
     try:
         with Client(cluster) as client:
             fe_f, layout_f, cand_f, cfg_f = client.scatter([fe, layout, candidates, config], broadcast=True)
             # the MBS passages first, those with the most fault conditions first, each
             # followed by its healthy part (the progress moves from the first minute);
-            # then the other parts, the largest first, so that no worker starts a long
-            # one last while the other idles
+            # then the other parts, the largest first (their priority, the condition
+            # count, is below every MBS one), so that no worker starts a long one last
+            # while the other idles
+            prio = {d.index: len(order) - k + n_units for k, d in enumerate(order)}
             mbs_f, mbs_t_f = {}, {}
-            for k, d in enumerate(order):
+            for d in order:
                 pair = client.submit(passage_mbs, cfg_f, layout_f, d, fe_x_max_m, key=f"population-mbs-{d.index}",
-                                     pure=False, priority=len(order) - k + n_units)
+                                     pure=False, priority=prio[d.index])
                 # the MBS result stays on the cluster for the passage's parts; the client
                 # takes only its timings
                 mbs_f[d.index] = client.submit(itemgetter(0), pair, key=f"population-mbs-result-{d.index}",
-                                               priority=len(order) - k + n_units)
+                                               priority=prio[d.index])
                 mbs_t_f[d.index] = client.submit(itemgetter(1), pair, key=f"population-mbs-timings-{d.index}",
-                                                 priority=len(order) - k + n_units)
-            where, pending, left = {}, [], {}       # part key -> (draw, part number); parts left
-            for k, d in enumerate(order):
-                for j, (sc, first) in enumerate(passage_parts(work.get(d.index, []))):
+                                                 priority=prio[d.index])
+            where, pending = {}, []       # part key -> (draw, part number)
+            for d in order:
+                for j, (sc, first) in enumerate(split[d.index]):
                     fut = client.submit(passage_part, cfg_f, fe_f, mbs_f[d.index], layout_f, cand_f, sc, first,
                                         key=f"population-features-{d.index}-{j}", pure=False,
-                                        priority=len(order) - k + n_units - 0.5 if first else len(sc))
+                                        priority=prio[d.index] - 0.5 if first else len(sc))
                     where[fut.key] = (d, j)
                     pending.append(fut)
-                    left[d.index] = left.get(d.index, 0) + 1
+            left = {i: len(p) for i, p in split.items()}
             parts = {}
             for fut in as_completed(pending):
                 d, j = where[fut.key]
@@ -224,11 +227,8 @@ def run_population(config, fe, layout, candidates, draws, work: dict, fe_x_max_m
     finally:
         cluster.close()
         step.close()
-    out = []
-    for d in draws:
-        n = len(passage_parts(work.get(d.index, [])))
-        out.append(merge_parts(d, mbs_t[d.index], [parts[(d.index, j)] for j in range(n)]))
-    return out
+    return [merge_parts(d, mbs_t[d.index], [parts[(d.index, j)] for j in range(len(split[d.index]))])
+            for d in draws]
 
 
 def _tables(results, conditions, held: set, candidates, units: dict, features: dict):

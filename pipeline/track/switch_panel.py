@@ -36,8 +36,8 @@ import pandas as pd
 
 from pipeline.config.schema import Config
 from pipeline.track.dynamics import SwitchRailSpec
+from pipeline.track import switch_rail_section as srs
 from pipeline.track.section import polygon_properties, rail_section
-from pipeline.track import switch_rail_section as swr
 from pipeline.track.turnout import TurnoutLayout, switch_side
 
 __all__ = ["switch_rail_sections", "switch_rail_spec", "closed_switch_rail_index", "switch_share",
@@ -98,11 +98,11 @@ def switch_rail_sections(slices: pd.DataFrame) -> pd.DataFrame:
         I_vertical_m4, I_lateral_m4 (centroidal, about the horizontal and vertical axes)
         and torsion_constant_m4 (scaled from 60E1, module docstring).
     """
-    geo = swr.switch_geometry()
-    w_min = swr.min_head_width_m(geo)
+    geo = srs.switch_geometry()
+    w_min = srs.min_head_width_m(geo)
     w = np.maximum(slices.head_width_m.to_numpy(float), w_min)
-    dz = np.clip(slices.height_below_stock_m.to_numpy(float), 0.0, 0.5 * swr.HEAD_DEPTH_M - 1e-4)
-    props = [polygon_properties(swr.switch_rail_outline(wi, dzi, geo)) for wi, dzi in zip(w, dz)]
+    dz = np.clip(slices.height_below_stock_m.to_numpy(float), 0.0, 0.5 * srs.HEAD_DEPTH_M - 1e-4)
+    props = [polygon_properties(srs.switch_rail_outline(wi, dzi, geo)) for wi, dzi in zip(w, dz)]
     area = np.array([p["area_m2"] for p in props])
     iv = np.array([p["iy_m4"] for p in props])
     il = np.array([p["iz_m4"] for p in props])
